@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# README command: reproduce the paper's figures and RMSE table (`uam paper`), from the repo root.
+set -eo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+"$root/scripts/setup.sh"
+. "$root/scripts/env.sh"
+cd "$root"
+exec "$root/.venv/bin/uam" paper "$@"

@@ -1,0 +1,1 @@
+"""uam_clik_node: the CLIK reference node (desired trajectory and eq. 21)."""

@@ -1,0 +1,27 @@
+"""ament_python package uam_control_node (built by colcon; see scripts/setup.sh)."""
+from setuptools import find_packages, setup
+
+package_name = 'uam_control_node'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'tests', 'tests.*']),
+    data_files=[
+        # ament index marker: lets ament_index_python find the package
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='UAM SIL maintainers',
+    maintainer_email='uam-sil@example.com',
+    description='UAM SIL quadrotor and arm controller nodes.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'quad_controller = uam_control_node.quad_controller:main',
+            'arm_controller = uam_control_node.arm_controller:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""uam_control_node: the quadrotor and arm controller nodes."""

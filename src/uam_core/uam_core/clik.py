@@ -1,0 +1,70 @@
+"""Closed-loop inverse kinematics, eq. 21: zeta_r and its derivatives from kappa_d.
+
+    zeta_r_dot = J_zeta^+(zeta_r, theta, phi) T(eta_T,r) (kappa_d_dot + K e)
+                 - J_zeta^+ J_beta(zeta_r, theta, phi) [theta_dot phi_dot]^T          (21)
+
+with e = kappa_d - kappa_r, kappa_r the forward kinematics (eq. 19) of zeta_r and the
+measured theta, phi, and J^+ = J^T (J J^T + mu^2 I)^-1 the damped least-squares inverse.
+T(eta_T,r) is block diag(I, T of eq. 20): it turns the Euler-rate part into an angular
+velocity. zeta_r is integrated by forward Euler over the control period; zeta_r_ddot is
+the filtered derivative of zeta_r_dot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .control.filters import FilteredDerivative
+from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
+from .model import PhysicalParams, UamModel
+from .signals import Measurement, References
+from .trajectory import Helix
+
+
+class Clik:
+    def __init__(self, p: dict, period: float):
+        self.period = period
+        self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+        self.helix = Helix(p)
+        self.set_params(p)
+        self._dd = FilteredDerivative(p['clik.acceleration_filter'], period)
+        self.zeta_r = None
+        self.error = np.zeros(6)
+
+    def set_params(self, p: dict) -> None:
+        self.K = np.array(p['clik.gain'])
+        self.mu2 = p['clik.damping'] ** 2
+        if hasattr(self, '_dd'):
+            self._dd.set_tau(p['clik.acceleration_filter'])
+
+    def reset(self, meas: Measurement) -> None:
+        """Start from the measured configuration; the helix starts at its end effector."""
+        q8 = meas.q8()
+        self.zeta_r = q8[[0, 1, 2, 3, 6, 7]].copy()
+        self.helix.start(self.kin.kappa(q8))
+        self._dd.reset()
+
+    def step(self, meas: Measurement) -> References:
+        if self.zeta_r is None:
+            self.reset(meas)
+        phi, theta, _ = meas.euler
+        dphi, dtheta, _ = meas.euler_rate
+        kappa_d, kappa_d_dot = self.helix(meas.t)
+        zr = self.zeta_r
+        q8 = np.array([zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]])
+        kappa_r, _, Jz, Jb = self.kin.pose_and_jacobians(q8)
+        e = kappa_d - kappa_r
+        for i in (3, 4, 5):
+            e[i] = wrap_angle(e[i])
+        self.error = e
+        w = kappa_d_dot + self.K * e
+        twist = np.empty(6)
+        twist[:3] = w[:3]
+        # T multiplies the rates in the order psi, theta, phi; kappa holds phi, theta, psi.
+        twist[3:] = euler_rate_matrix(*kappa_r[3:6]) @ w[5:2:-1]
+        b = twist - Jb @ np.array([dtheta, dphi])
+        zeta_dot = Jz.T @ np.linalg.solve(Jz @ Jz.T + self.mu2 * np.eye(6), b)
+        zeta_ddot = self._dd(zeta_dot)
+        ref = References(meas.t, zr.copy(), zeta_dot, zeta_ddot, kappa_d)
+        self.zeta_r = zr + self.period * zeta_dot
+        return ref

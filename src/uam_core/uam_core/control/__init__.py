@@ -1,0 +1,1 @@
+"""Control laws: PID, adaptive super-twisting, the quadrotor cascade and computed torque."""

@@ -1,0 +1,25 @@
+"""PID on one axis (Table I gains; eqs. 23-24 for the outer x/y loops)."""
+
+
+class Pid:
+    """u = kp e + ki int(e) + kd e_rate, the integral advanced by forward Euler after use.
+
+    The caller passes the error rate it wants differentiated: eqs. 23-24 use -x_dot (the
+    derivative on the measurement), the inner loops the error rate.
+    """
+
+    def __init__(self, kp: float, ki: float, kd: float, period: float):
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.period = period
+        self.integral = 0.0
+
+    def set_gains(self, kp: float, ki: float, kd: float) -> None:
+        self.kp, self.ki, self.kd = kp, ki, kd
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def __call__(self, e: float, e_rate: float) -> float:
+        u = self.kp * e + self.ki * self.integral + self.kd * e_rate
+        self.integral += e * self.period
+        return u

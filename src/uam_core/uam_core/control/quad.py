@@ -1,0 +1,146 @@
+"""Quadrotor controller: outer PID on x, y (eqs. 22-24), inner z/roll/pitch/yaw loops.
+
+Inner loops are either the adaptive super-twisting (``stwca``, eqs. 25-33) or PID
+(``pid``, Table I). STWCA keeps the model compensation of eqs. 28 and 31-33 (gravity, tilt,
+gyroscopic terms, reference acceleration feed-forward) and adds -lambda e_dot + u_STW. The
+PID baseline is plain feedback at the acceleration level, kp e + ki int(e) + kd e_dot
+scaled by the mass or inertia, with gravity and tilt compensation on z only (a PID
+baseline in the usual sense; the paper does not write its PID law out). The controller's
+model is the nominal one: UAV plus arm links, no payload.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..kinematics import wrap_angle
+from ..params import QUAD_LOOPS
+from ..signals import Measurement, References
+from .filters import FilteredDerivative
+from .pid import Pid
+from .super_twisting import AdaptiveSuperTwisting, StwGains
+
+
+def stw_gains(p: dict, loop: str) -> StwGains:
+    k = f'control.stwca.{loop}.'
+    return StwGains(p[k + 'lambda'], p[k + 'k1_0'], p[k + 'k2_0'], p[k + 'alpha'],
+                    p[k + 'epsilon'], p[k + 'tau'])
+
+
+def pid_gains(p: dict, prefix: str) -> tuple[float, float, float]:
+    return p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd']
+
+
+class InnerLoop:
+    """One inner loop: returns the commanded acceleration of its coordinate.
+
+    STWCA: a = a_r - lambda e_dot + u with sigma = e_dot + lambda e  (eqs. 25, 28, 31-33)
+    PID:   a = a_r - (kp e + ki int(e) + kd e_dot)
+    where e = measured - reference.
+    """
+
+    def __init__(self, law: str, p: dict, loop: str, period: float, feedforward: bool = True):
+        self.law, self.loop = law, loop
+        self.feedforward = feedforward
+        if law == 'stwca':
+            self.stw = AdaptiveSuperTwisting(
+                stw_gains(p, loop), period, p['control.stwca.gain_floor'],
+                p['control.stwca.gain_ceiling'], p['control.stwca.discretisation'])
+        else:
+            self.pid = Pid(*pid_gains(p, f'control.pid.{loop}'), period)
+        self.sigma = 0.0
+
+    def set_params(self, p: dict) -> None:
+        if self.law == 'stwca':
+            self.stw.set_gains(stw_gains(p, self.loop))
+            self.stw.floor = p['control.stwca.gain_floor']
+            self.stw.ceiling = p['control.stwca.gain_ceiling']
+        else:
+            self.pid.set_gains(*pid_gains(p, f'control.pid.{self.loop}'))
+
+    def __call__(self, e: float, e_dot: float, a_ref: float) -> float:
+        if self.law == 'stwca':
+            lam = self.stw.gains.lam
+            self.sigma = e_dot + lam * e  # eq. 25
+            return a_ref - lam * e_dot + self.stw(self.sigma)
+        self.sigma = e_dot
+        return (a_ref if self.feedforward else 0.0) - self.pid(e, e_dot)
+
+    def diagnostics(self) -> dict:
+        if self.law == 'stwca':
+            return {'sigma': self.sigma, 'k1': self.stw.k1, 'k2': self.stw.k2}
+        return {'error_rate': self.sigma, 'integral': self.pid.integral}
+
+
+class QuadController:
+    """Body wrench U1..U4 from the measured state and the CLIK references."""
+
+    def __init__(self, p: dict, period: float):
+        self.period = period
+        self.law = p['control.law']
+        inertia = p['uav.inertia']
+        self.Ixx, self.Iyy, self.Izz = inertia
+        self.mass = p['uav.mass'] + 2.0 * p['arm.link_mass']  # nominal: no payload
+        self.g = p['gravity']
+        self.outer = {ax: Pid(*pid_gains(p, f'control.outer.{ax}'), period) for ax in 'xy'}
+        # The PID baseline is plain feedback (no reference feed-forward, no gyroscopic
+        # compensation; gravity and tilt compensation on z only); STWCA is eqs. 28, 31-33.
+        self.model_based = self.law == 'stwca'
+        self.inner = {loop: InnerLoop(self.law, p, loop, period, self.model_based)
+                      for loop in QUAD_LOOPS}
+        tau = p['control.attitude_reference_filter']
+        # phi_d, theta_d come from eq. 22 each tick; their rates and accelerations, which
+        # eqs. 31-32 need, by filtered differentiation.
+        self._d1 = {a: FilteredDerivative(tau, period) for a in ('phi', 'theta')}
+        self._d2 = {a: FilteredDerivative(tau, period) for a in ('phi', 'theta')}
+        self.phi_d = self.theta_d = 0.0
+
+    def set_params(self, p: dict) -> None:
+        """Live gain change: takes effect at the next tick; integrators are kept."""
+        for ax in 'xy':
+            self.outer[ax].set_gains(*pid_gains(p, f'control.outer.{ax}'))
+        for loop in self.inner.values():
+            loop.set_params(p)
+        for d in (*self._d1.values(), *self._d2.values()):
+            d.set_tau(p['control.attitude_reference_filter'])
+
+    def step(self, meas: Measurement, ref: References) -> np.ndarray:
+        phi, theta, psi = meas.euler
+        dphi, dtheta, dpsi = meas.euler_rate
+        x, y, z = meas.position
+        vx, vy, vz = meas.velocity
+        zr, dzr, ddzr = ref.zeta, ref.zeta_dot, ref.zeta_ddot
+        m, g = self.mass, self.g
+        # Altitude, eq. 28.
+        az = self.inner['z'](z - zr[2], vz - dzr[2], ddzr[2])
+        U1 = m * (az + g) / (math.cos(theta) * math.cos(phi))
+        # Outer x/y PID, eqs. 23-24 (derivative on the measured velocity, as written).
+        v_phi = self.outer["x"](zr[0] - x, -vx)
+        v_theta = self.outer["y"](zr[1] - y, -vy)
+        # Desired roll and pitch, eq. 22 (U1 > 0 in flight; guarded against a zero).
+        k = m / max(U1, 1e-6 * m * g)
+        sp, cp = math.sin(psi), math.cos(psi)
+        phi_d = k * (sp * v_phi - cp * v_theta)
+        theta_d = k * (cp * v_phi + sp * v_theta)
+        self.phi_d, self.theta_d = phi_d, theta_d
+        dphi_d = self._d1['phi'](phi_d)
+        dtheta_d = self._d1['theta'](theta_d)
+        ddphi_d = self._d2['phi'](dphi_d)
+        ddtheta_d = self._d2['theta'](dtheta_d)
+        Ixx, Iyy, Izz = self.Ixx, self.Iyy, self.Izz
+        a_phi = self.inner['roll'](phi - phi_d, dphi - dphi_d, ddphi_d)
+        a_theta = self.inner['pitch'](theta - theta_d, dtheta - dtheta_d, ddtheta_d)
+        a_psi = self.inner['yaw'](wrap_angle(psi - zr[3]), dpsi - dzr[3], ddzr[3])
+        U2, U3, U4 = Ixx * a_phi, Iyy * a_theta, Izz * a_psi
+        if self.model_based:
+            U2 -= (Iyy - Izz) * dtheta * dpsi  # eq. 31
+            U3 -= (Izz - Ixx) * dphi * dpsi  # eq. 32
+            U4 -= (Ixx - Iyy) * dtheta * dphi  # eq. 33
+        return np.array([U1, U2, U3, U4])
+
+    def diagnostics(self) -> dict:
+        d = {loop: blk.diagnostics() for loop, blk in self.inner.items()}
+        d['phi_d'], d['theta_d'] = self.phi_d, self.theta_d
+        return d

@@ -1,0 +1,126 @@
+"""Forward kinematics of the end effector: kappa, J_zeta, J_beta and T(eta_T) (eqs. 19-20).
+
+kappa = [x_T y_T z_T phi_T theta_T psi_T] (the paper's order); zeta = [x y z psi q1 q2].
+Eq. 19 reads  kappa_dot = T(eta_T)^-1 [J_zeta zeta_dot + J_beta [theta_dot phi_dot]^T]
+where J_zeta, J_beta map to the end effector's world linear and angular velocity and T
+(block diag(I, T) on the linear part) turns Euler rates into angular velocity.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .model import BETA, ZETA, UamModel
+
+
+def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R = Rz(psi) Ry(theta) Rx(phi)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+                     [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+                     [-st, ct * sf, ct * cf]])
+
+
+def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
+    """(phi, theta, psi) of R = Rz(psi) Ry(theta) Rx(phi); theta in [-pi/2, pi/2]."""
+    theta = math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2]))
+    return math.atan2(R[2, 1], R[2, 2]), theta, math.atan2(R[1, 0], R[0, 0])
+
+
+def euler_rate_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """T(eta) of eq. 20: world angular velocity = T @ [psi_dot, theta_dot, phi_dot].
+
+    Its columns are z_W, Rz(psi) y and Rz(psi) Ry(theta) x, the ZYX rotation axes, so it
+    multiplies the Euler rates in the order psi, theta, phi (phi does not enter).
+    """
+    cp, sp = math.cos(psi), math.sin(psi)
+    ct, st = math.cos(theta), math.sin(theta)
+    return np.array([[0.0, -sp, cp * ct],
+                     [0.0, cp, sp * ct],
+                     [1.0, 0.0, -st]])
+
+
+def body_rates_from_euler(phi, theta, psi, dphi, dtheta, dpsi) -> tuple[float, float, float]:
+    """Body angular velocity omega_B from ZYX Euler rates."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    return (dphi - dpsi * st, dtheta * cf + dpsi * ct * sf, -dtheta * sf + dpsi * ct * cf)
+
+
+def euler_rates_from_body(phi, theta, omega) -> tuple[float, float, float]:
+    """(phi_dot, theta_dot, psi_dot) from body angular velocity (inverse of the above)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
+    p, q, r = omega
+    return (p + (q * sf + r * cf) * tt, q * cf - r * sf, (q * sf + r * cf) / ct)
+
+
+class Kinematics:
+    """End-effector kinematics on a model, with its own Pinocchio workspace."""
+
+    def __init__(self, model: UamModel):
+        self.model = model
+        self._data = model.data()
+        self._zeta = list(ZETA)
+        self._beta = list(BETA)
+
+    def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position and rotation matrix in the world frame."""
+        m, d = self.model.pin, self._data
+        pin.framesForwardKinematics(m, d, q)
+        oMf = d.oMf[self.model.ee_frame]
+        return oMf.translation.copy(), oMf.rotation.copy()
+
+    def kappa(self, q: np.ndarray) -> np.ndarray:
+        """kappa = [xi_T, phi_T, theta_T, psi_T] for the generalized coordinates q."""
+        p, R = self.ee_pose(q)
+        return np.array([p[0], p[1], p[2], *euler_zyx(R)])
+
+    def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J_zeta 6x6, J_beta 6x2) of eq. 19 at q, after the last kinematics call."""
+        m, d = self.model.pin, self._data
+        J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        return J[:, self._zeta], J[:, self._beta]
+
+    def pose_and_jacobians(self, q: np.ndarray):
+        """kappa, R_T, J_zeta and J_beta in one pass (computeFrameJacobian runs the FK)."""
+        m, d = self.model.pin, self._data
+        J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacement(m, d, self.model.ee_frame)
+        oMf = d.oMf[self.model.ee_frame]
+        p, R = oMf.translation, oMf.rotation
+        kappa = np.array([p[0], p[1], p[2], *euler_zyx(R)])
+        return kappa, R.copy(), J[:, self._zeta], J[:, self._beta]
+
+
+def kappa_dot(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Eq. 19: kappa_dot from zeta_dot and [theta_dot, phi_dot]."""
+    kappa, _, Jz, Jb = kin.pose_and_jacobians(q)
+    twist = Jz @ dq[list(ZETA)] + Jb @ dq[list(BETA)]
+    T = euler_rate_matrix(*kappa[3:6])
+    rates_psi_theta_phi = np.linalg.solve(T, twist[3:])
+    return np.concatenate((twist[:3], rates_psi_theta_phi[::-1]))
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in (-pi, pi]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def rotation_error(R_actual: np.ndarray, R_desired: np.ndarray) -> float:
+    """theta_e of section IV-A, the angle of R_T^T R_d, in [0, pi].
+
+    arccos((tr - 1)/2) loses precision near zero and gives NaN when rounding pushes its
+    argument past 1; atan2 of the sine (from the skew part) and cosine (from the trace)
+    does neither.
+    """
+    E = R_actual.T @ R_desired
+    s = 0.5 * math.sqrt((E[2, 1] - E[1, 2]) ** 2 + (E[0, 2] - E[2, 0]) ** 2
+                        + (E[1, 0] - E[0, 1]) ** 2)
+    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
+    return math.atan2(s, c)

@@ -1,0 +1,56 @@
+"""Tracking metrics of section IV: end-effector errors, RMSE, Figs. 10 and 11.
+
+* position error: Euclidean distance between desired and actual end-effector positions;
+* rotation error theta_e: angle of R_T^T R_d (kinematics.rotation_error, NaN-free);
+* RMSE of both over the run;
+* normalised RMSE (Fig. 10): each controller's RMSE divided by the largest RMSE among the
+  controllers compared in the same scenario, so the worst is 1;
+* force and torque variation (Fig. 11): the total variation sum |u_k+1 - u_k| of each
+  input (U1 force, U2..U4 torques, joint torques), normalised the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .kinematics import rot_zyx, rotation_error
+
+INPUT_NAMES = ('U1', 'U2', 'U3', 'U4', 'tau1', 'tau2')
+
+
+def tracking_errors(p_des, eul_des, p_act, R_act) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample position error [m] and rotation error [rad].
+
+    eul_des: desired [phi theta psi] rows; R_act: actual rotation matrices (N x 3 x 3).
+    """
+    e_pos = np.linalg.norm(np.asarray(p_des) - np.asarray(p_act), axis=1)
+    e_rot = np.array([rotation_error(R, rot_zyx(*eul)) for R, eul in zip(R_act, eul_des)])
+    return e_pos, e_rot
+
+
+def rmse(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return math.sqrt(float(np.mean(x * x))) if x.size else float('nan')
+
+
+def total_variation(u) -> np.ndarray:
+    """Sum over time of |u_k+1 - u_k|, per column."""
+    u = np.asarray(u, dtype=float)
+    return np.abs(np.diff(u, axis=0)).sum(axis=0) if len(u) > 1 else np.zeros(u.shape[1:])
+
+
+def summary(e_pos, e_rot, inputs) -> dict:
+    """The metrics of one run as plain floats."""
+    tv = total_variation(inputs)
+    return {'pos_rmse': rmse(e_pos), 'rot_rmse': rmse(e_rot),
+            'pos_max': float(np.max(e_pos)) if len(e_pos) else float('nan'),
+            'rot_max': float(np.max(e_rot)) if len(e_rot) else float('nan'),
+            'variation': {n: float(v) for n, v in zip(INPUT_NAMES, tv)}}
+
+
+def normalise(values: dict) -> dict:
+    """{name: x} -> {name: x / max(x)} (Figs. 10-11); zeros stay zero."""
+    top = max(values.values()) if values else 0.0
+    return {k: (v / top if top > 0 else 0.0) for k, v in values.items()}

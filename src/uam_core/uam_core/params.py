@@ -1,0 +1,324 @@
+"""Parameters: one schema for the YAML files, the nodes' declared parameters and batch mode.
+
+The YAML files are in ROS 2 ``ros__parameters`` form, so a node started with
+``--params-file`` and batch mode read the very same files. Every key is required (the YAML
+is the one source of truth; there are no hidden defaults in code), and each is checked for
+type, finiteness and range. A problem raises :class:`ParamError` with one line naming the
+file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import re
+
+import yaml
+
+
+class ParamError(ValueError):
+    """A bad parameter: the message is one line naming where (file, key) and what."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: its ROS type, bounds, meaning and the file it belongs in."""
+
+    kind: str  # 'double', 'double_array', 'string'
+    description: str
+    low: float | None = None  # inclusive bounds, like ROS FloatingPointRange
+    high: float | None = None
+    size: int | None = None  # array length
+    choices: tuple[str, ...] = ()
+    home: str = ''  # the config file where the key is expected
+    positive: bool = False  # strictly > 0 (ROS ranges are inclusive, so checked here)
+
+
+def _d(desc, low=None, high=None, home='', positive=False):
+    return Spec('double', desc, low, high, home=home, positive=positive)
+
+
+def _a(desc, size, low=None, high=None, home=''):
+    return Spec('double_array', desc, low, high, size=size, home=home)
+
+
+_UAM = 'config/uam.yaml'
+_MISSION = 'config/mission.yaml'
+_CTRL = 'config/controllers/<law>.yaml'
+_SCEN = 'config/scenarios/<scenario>.yaml'
+
+MODEL_SPECS: dict[str, Spec] = {
+    'gravity': _d('gravitational acceleration along world -z [m/s^2]', 0.0, 100.0, _UAM),
+    'uav.mass': _d('UAV mass [kg]', 0.0, 1e3, _UAM, positive=True),
+    'uav.inertia': _a('UAV inertia diag(Ixx, Iyy, Izz) [kg m^2]', 3, 1e-9, 1e3, _UAM),
+    'uav.rotor_arm_length': _d('rotor distance from the centre of mass [m]', 0.0, 10.0, _UAM,
+                               positive=True),
+    'uav.thrust_coefficient': _d('rotor thrust coefficient b [N s^2]', 0.0, 1.0, _UAM,
+                                 positive=True),
+    'uav.drag_coefficient': _d('rotor drag coefficient d [N m s^2]', 0.0, 1.0, _UAM,
+                               positive=True),
+    'uav.rotor_speed_min': _d('lowest rotor speed [rad/s]', 0.0, 1e5, _UAM),
+    'uav.rotor_speed_max': _d('highest rotor speed [rad/s]', 0.0, 1e5, _UAM, positive=True),
+    'uav.motor_time_constant': _d('first-order motor lag [s], 0 = none', 0.0, 10.0, _UAM),
+    'arm.base_offset': _a('joint 1 position in the UAV body frame [m]', 3, -10.0, 10.0, _UAM),
+    'arm.joint1_axis': _a('joint 1 axis in the UAV body frame', 3, -1.0, 1.0, _UAM),
+    'arm.joint2_axis': _a('joint 2 axis in the link 1 frame', 3, -1.0, 1.0, _UAM),
+    'arm.link_direction': _a('direction of each link in its own frame', 3, -1.0, 1.0, _UAM),
+    'arm.link_mass': _d('mass of each link [kg]', 0.0, 100.0, _UAM, positive=True),
+    'arm.link_length': _d('length of each link [m]', 0.0, 10.0, _UAM, positive=True),
+    'arm.link_inertia_joint': _d('link inertia about its joint [kg m^2]', 0.0, 100.0, _UAM,
+                                 positive=True),
+    'arm.link_inertia_axial': _d('link inertia about its own axis [kg m^2]', 0.0, 100.0, _UAM),
+}
+
+MISSION_SPECS: dict[str, Spec] = {
+    'rates.physics': _d('physics rate, RK4 steps per second [Hz]', 1.0, 1e6, _MISSION),
+    'rates.control': _d('control rate of CLIK and controllers [Hz]', 1.0, 1e6, _MISSION),
+    'initial.position': _a('initial UAV hover position [m]', 3, -1e4, 1e4, _MISSION),
+    'initial.yaw': _d('initial UAV yaw [rad]', -math.pi, math.pi, _MISSION),
+    'helix.radius': _d('helix radius [m]', 0.0, 100.0, _MISSION),
+    'helix.period': _d('time per turn once ramped up [s]', 0.0, 1e4, _MISSION, positive=True),
+    'helix.climb_rate': _d('vertical speed once ramped up [m/s]', -10.0, 10.0, _MISSION),
+    'helix.ramp_time': _d('duration of the smooth start [s]', 0.0, 1e3, _MISSION),
+    'helix.roll_amplitude': _d('end-effector roll amplitude [rad]', 0.0, 1.2, _MISSION),
+    'helix.pitch_amplitude': _d('end-effector pitch amplitude [rad]', 0.0, 1.2, _MISSION),
+    'helix.yaw_amplitude': _d('end-effector yaw amplitude [rad]', 0.0, math.pi, _MISSION),
+    'clik.gain': _a('CLIK gain K of eq. 21, diagonal [1/s]', 6, 0.0, 1e4, _MISSION),
+    'clik.damping': _d('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION),
+    'clik.acceleration_filter': _d('filter time constant on zeta_r_ddot [s]', 0.0, 10.0,
+                                   _MISSION),
+}
+
+SCENARIO_SPECS: dict[str, Spec] = {
+    'scenario.name': Spec('string', 'scenario name', home=_SCEN),
+    'scenario.duration': _d('simulated duration [s]', 0.0, 1e6, _SCEN, positive=True),
+    'scenario.plant': Spec('string', 'plant model', choices=('multibody', 'paper'), home=_SCEN),
+    'scenario.uav_force': _a('external force on the UAV, world frame [N]', 3, -1e3, 1e3, _SCEN),
+    'scenario.uav_force_start': _d('time the UAV force starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.tip_weight': _d('payload weight at the end effector [N]', 0.0, 1e3, _SCEN),
+}
+
+QUAD_LOOPS = ('z', 'roll', 'pitch', 'yaw')
+ARM_LOOPS = ('q1', 'q2')
+
+
+def _control_specs() -> dict[str, Spec]:
+    specs = {
+        'control.law': Spec('string', 'control law of the inner loops and the arm',
+                            choices=('stwca', 'pid'), home=_CTRL),
+        'control.attitude_reference_filter': _d(
+            'time constant of the filtered derivative of phi_d, theta_d [s]', 0.0, 10.0, _CTRL),
+    }
+    for ax in ('x', 'y'):
+        for g in ('kp', 'ki', 'kd'):
+            specs[f'control.outer.{ax}.{g}'] = _d(f'outer PID {g} on {ax} (eqs. 23-24)',
+                                                  0.0, 1e5, _CTRL)
+    for loop in QUAD_LOOPS + ARM_LOOPS:
+        for g in ('kp', 'ki', 'kd'):
+            specs[f'control.pid.{loop}.{g}'] = _d(f'PID {g} of the {loop} loop (Table I)',
+                                                  0.0, 1e5, _CTRL)
+        specs[f'control.stwca.{loop}.lambda'] = _d(
+            f'sliding surface slope of {loop} (eq. 25)', 0.0, 1e5, _CTRL, positive=True)
+        specs[f'control.stwca.{loop}.k1_0'] = _d(f'initial K1 of {loop}', 0.0, 1e6, _CTRL)
+        specs[f'control.stwca.{loop}.k2_0'] = _d(f'initial K2 of {loop}', 0.0, 1e6, _CTRL)
+        specs[f'control.stwca.{loop}.alpha'] = _d(f'adaptation rate alpha of {loop} (eqs. 38-39)',
+                                                  0.0, 1e7, _CTRL)
+        specs[f'control.stwca.{loop}.epsilon'] = _d(
+            f'accuracy band epsilon of {loop} (eqs. 38-39)', 0.0, 1e3, _CTRL, positive=True)
+        specs[f'control.stwca.{loop}.tau'] = _d(
+            f'differentiator time constant for sigma_dot of {loop} (eq. 40) [s]', 0.0, 10.0,
+            _CTRL)
+    specs['control.stwca.gain_floor'] = _d('lower bound on K1, K2 (0 = off)', 0.0, 1e6, _CTRL)
+    specs['control.stwca.gain_ceiling'] = _d('upper bound on K1, K2 (0 = off)', 0.0, 1e7, _CTRL)
+    specs['control.stwca.discretisation'] = Spec(
+        'string', 'super-twisting discretisation', choices=('explicit', 'implicit'), home=_CTRL)
+    return specs
+
+
+CONTROL_SPECS = _control_specs()
+ALL_SPECS: dict[str, Spec] = {**MODEL_SPECS, **MISSION_SPECS, **SCENARIO_SPECS, **CONTROL_SPECS}
+
+
+def active_specs(specs: dict[str, Spec], law: str | None) -> dict[str, Spec]:
+    """The specs in force: only the gain group of the selected control law is required."""
+    other = {'pid': 'control.stwca.', 'stwca': 'control.pid.'}.get(law or '', None)
+    if other is None:
+        return {k: s for k, s in specs.items()
+                if not k.startswith(('control.stwca.', 'control.pid.'))}
+    return {k: s for k, s in specs.items() if not k.startswith(other)}
+
+
+# ---------------------------------------------------------------------------------------
+# Reading YAML in ros__parameters form
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
+
+def _flatten(tree: dict, prefix: str = '') -> dict[str, Any]:
+    flat = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str, tuple[Any, str]]:
+    """Flat {key: (value, file)} of the parameters a node would get from one file.
+
+    Entries under ``/**`` apply to every node; entries under a node's name (``name`` or
+    ``/name``) only to that node, as in ROS 2.
+    """
+    path = Path(path)
+    where = str(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ParamError(f'{where}: file not found') from None
+    except OSError as exc:
+        raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
+    try:
+        doc = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        line = f' line {mark.line + 1}' if mark else ''
+        raise ParamError(f'{where}:{line} not valid YAML ({getattr(exc, "problem", exc)})') from None
+    if not isinstance(doc, dict):
+        raise ParamError(f'{where}: expected a mapping of node names to ros__parameters')
+    out: dict[str, tuple[Any, str]] = {}
+    for node, body in doc.items():
+        node_key = str(node).lstrip('/')
+        if node != '/**' and node_name is not None and node_key != node_name:
+            continue
+        if not isinstance(body, dict) or 'ros__parameters' not in body:
+            raise ParamError(f'{where}: {node}: expected a "ros__parameters" mapping')
+        params = body['ros__parameters']
+        if not isinstance(params, dict):
+            raise ParamError(f'{where}: {node}.ros__parameters: expected a mapping')
+        for key, value in _flatten(params).items():
+            out[key] = (value, where)
+    return out
+
+
+def check_value(key: str, value: Any, spec: Spec) -> Any:
+    """Return the value converted to its Python type, or raise ParamError (no location)."""
+    if spec.kind == 'string':
+        if not isinstance(value, str):
+            raise ParamError(f'{key}: expected a string, got {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise ParamError(f'{key}: {value!r} is not one of {", ".join(spec.choices)}')
+        return value
+    if spec.kind == 'double':
+        return _check_double(key, value, spec)
+    if spec.kind == 'double_array':
+        if not isinstance(value, (list, tuple)):
+            raise ParamError(f'{key}: expected a list of {spec.size} doubles, got {value!r}')
+        if spec.size is not None and len(value) != spec.size:
+            raise ParamError(f'{key}: expected {spec.size} values, got {len(value)}')
+        return tuple(_check_double(f'{key}[{i}]', v, spec) for i, v in enumerate(value))
+    raise AssertionError(spec.kind)
+
+
+def _check_double(key: str, value: Any, spec: Spec) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamError(f'{key}: expected a double, got {value!r}')
+    if isinstance(value, int):
+        # ROS 2 refuses an integer for a double parameter at declare time; say so here too.
+        raise ParamError(f'{key}: expected a double, got the integer {value} (write {value}.0)')
+    if not math.isfinite(value):
+        raise ParamError(f'{key}: value {value} is not finite')
+    if spec.positive and value <= 0.0:
+        raise ParamError(f'{key}: value {value} must be > 0')
+    if (spec.low is not None and value < spec.low) or (spec.high is not None and value > spec.high):
+        raise ParamError(f'{key}: value {value} is out of range [{spec.low}, {spec.high}]')
+    return float(value)
+
+
+def load(paths: Iterable[str | Path], node_name: str | None = None,
+         specs: dict[str, Spec] | None = None, strict_unknown: bool = True) -> dict[str, Any]:
+    """Load and validate parameter files (later files override earlier ones).
+
+    Returns the flat {key: value} of every active spec. Raises ParamError naming the file
+    and key of the first problem: unknown key, wrong type, non-finite or out-of-range
+    value, missing key, or rates that do not divide.
+    """
+    specs = ALL_SPECS if specs is None else specs
+    raw: dict[str, tuple[Any, str]] = {}
+    paths = [Path(p) for p in paths]
+    for path in paths:
+        raw.update(read_yaml_params(path, node_name))
+    law_entry = raw.get('control.law')
+    law = law_entry[0] if law_entry else None
+    if 'control.law' in specs and law_entry is not None:
+        try:
+            check_value('control.law', law, specs['control.law'])
+        except ParamError as exc:
+            raise ParamError(f'{law_entry[1]}: {exc}') from None
+    active = active_specs(specs, law if isinstance(law, str) else None)
+    values: dict[str, Any] = {}
+    for key, (value, where) in raw.items():
+        spec = active.get(key)
+        if spec is None:
+            if strict_unknown and key not in ALL_SPECS:
+                raise ParamError(f'{where}: {key}: unknown parameter')
+            continue
+        try:
+            values[key] = check_value(key, value, spec)
+        except ParamError as exc:
+            raise ParamError(f'{where}: {exc}') from None
+    names = ', '.join(str(p) for p in paths) or '(no files)'
+    for key, spec in active.items():
+        if key not in values:
+            raise ParamError(f'{names}: missing key {key} (expected in {spec.home})')
+    check_rates(values, raw)
+    return values
+
+
+def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None) -> None:
+    """Tc must be an integer number of physics steps (DESIGN.md section 6)."""
+    if 'rates.physics' not in values or 'rates.control' not in values:
+        return
+    where = raw['rates.control'][1] + ': ' if raw and 'rates.control' in raw else ''
+    ratio = substeps(values['rates.physics'], values['rates.control'])
+    if ratio is None:
+        raise ParamError(f'{where}rates.control: {values["rates.control"]} Hz does not divide '
+                         f'rates.physics {values["rates.physics"]} Hz into whole steps')
+
+
+def substeps(physics_rate: float, control_rate: float) -> int | None:
+    """Physics steps per control period, or None if not a positive integer."""
+    ratio = physics_rate / control_rate
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+        return None
+    return n
+
+
+def config_files(config_dir: str | Path, scenario: str, controller: str) -> list[Path]:
+    """The files of one run, in override order (the nodes get the same list)."""
+    root = Path(config_dir)
+    files = [root / 'uam.yaml', root / 'mission.yaml',
+             root / 'controllers' / f'{controller}.yaml',
+             root / 'scenarios' / f'{scenario}.yaml']
+    for f in files[2:]:
+        if not f.exists():
+            kind = 'controller' if 'controllers' in f.parts else 'scenario'
+            choices = sorted(p.stem for p in f.parent.glob('*.yaml'))
+            raise ParamError(f'{f}: no such {kind} "{f.stem}" (choices: {", ".join(choices)})')
+    return files

@@ -1,0 +1,242 @@
+"""Plants: the rotor mixer and two dynamics models, integrated with fixed-step RK4.
+
+State x = [q, v] with q = [x y z psi theta phi q1 q2] (see model.py) and v = dq/dt.
+
+* ``multibody``: exact floating-base dynamics by Pinocchio's ABA; the arm's reaction on the
+  UAV is in the equations of motion.
+* ``paper``: the UAV of eqs. 13-18 with the arm's base wrench (eqs. 8-12) from recursive
+  Newton-Euler. The loop "UAV acceleration -> arm base wrench -> UAV acceleration" that
+  Fig. 2 draws is algebraic; it is solved exactly each evaluation (it is linear in the
+  accelerations) instead of being broken by a delay.
+
+Commands are held (zero-order hold) over a control period: the body wrench U1..U4 after
+the mixer's rotor speed limits, and the joint torques.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .kinematics import euler_rate_matrix, rot_zyx
+from .model import NQ, PhysicalParams, UamModel, UavParams
+
+
+class PlantDiverged(RuntimeError):
+    """The integrated state is no longer finite."""
+
+
+class Mixer:
+    """'+' layout: rotor 1 on +x_B, 2 on +y_B, 3 on -x_B, 4 on -y_B; 1 and 3 spin so that
+    their drag torque is -z_B, 2 and 4 +z_B.
+
+        U1 = b sum(W_i^2)          U2 = b l (W2^2 - W4^2)
+        U3 = b l (W3^2 - W1^2)     U4 = d (W2^2 + W4^2 - W1^2 - W3^2)
+    """
+
+    def __init__(self, uav: UavParams):
+        b, d, l = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
+        self.A = np.array([[b, b, b, b],
+                           [0.0, b * l, 0.0, -b * l],
+                           [-b * l, 0.0, b * l, 0.0],
+                           [-d, d, -d, d]])
+        self.A_inv = np.linalg.inv(self.A)
+        self.w_min, self.w_max = uav.rotor_speed_min, uav.rotor_speed_max
+
+    def rotor_speeds(self, wrench) -> np.ndarray:
+        """Rotor speeds [rad/s] for a wrench (U1..U4) within the speed limits.
+
+        Yaw is given up first, as flight-controller mixers do: with a drag coefficient this
+        small the yaw torque available is a fraction of a newton metre, and clipping
+        single rotors for it would throw away roll and pitch authority. U4 is scaled down
+        until every rotor is in range; what is still out of range is then clipped.
+        """
+        U = np.asarray(wrench, dtype=float)
+        lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
+        base = self.A_inv[:, :3] @ U[:3]
+        yaw = self.A_inv[:, 3] * U[3]
+        scale = 1.0
+        for b, c in zip(base, yaw):
+            if lo <= b <= hi and c != 0.0:
+                limit = (hi - b) / c if c > 0.0 else (lo - b) / c
+                scale = min(scale, max(0.0, limit))
+        w2 = base + scale * yaw
+        return np.sqrt(np.clip(w2, lo, hi))
+
+    def wrench(self, speeds) -> np.ndarray:
+        """Body wrench (U1..U4) produced by rotor speeds."""
+        s = np.asarray(speeds, dtype=float)
+        return self.A @ (s * s)
+
+
+class Plant:
+    """Common part: commands, mixer, motor lag, disturbances, RK4 stepping."""
+
+    kind = ''
+
+    def __init__(self, phys: PhysicalParams, physics_rate: float, payload_mass: float = 0.0,
+                 lock_arm: bool = False):
+        self.phys = phys
+        self.h = 1.0 / physics_rate
+        self.model = UamModel(phys, payload_mass, lock_arm)
+        self.lock_arm = lock_arm
+        self.n = self.model.nq
+        self.mixer = Mixer(phys.uav)
+        self.x = np.zeros(2 * self.n)
+        self.speeds = np.zeros(4)  # actual rotor speeds
+        self.speeds_cmd = np.zeros(4)
+        self.wrench = np.zeros(4)  # U1..U4 actually applied (after limits and lag)
+        self.effort = np.zeros(2)  # joint torques applied
+        self.force_world = np.zeros(3)  # external force on the UAV, world frame
+        self._tau = np.zeros(self.n)
+        self._lag = phys.uav.motor_time_constant
+
+    def reset(self, q0, v0=None) -> None:
+        self.x = np.zeros(2 * self.n)
+        self.x[:self.n] = np.asarray(q0, dtype=float)[:self.n]
+        if v0 is not None:
+            self.x[self.n:] = np.asarray(v0, dtype=float)[:self.n]
+        self.speeds = np.zeros(4)
+
+    def hover_wrench(self) -> np.ndarray:
+        return np.array([self.model.total_mass * self.phys.gravity, 0.0, 0.0, 0.0])
+
+    def set_commands(self, wrench_cmd, effort_cmd, force_world=None) -> None:
+        """Hold these commands until the next call (zero-order hold)."""
+        self.speeds_cmd = self.mixer.rotor_speeds(wrench_cmd)
+        if self._lag <= 0.0:
+            self.speeds = self.speeds_cmd
+            self.wrench = self.mixer.wrench(self.speeds)
+        self.effort = np.asarray(effort_cmd, dtype=float)
+        if force_world is not None:
+            self.force_world = np.asarray(force_world, dtype=float)
+        self._on_commands()
+
+    def _on_commands(self) -> None:
+        tau = np.zeros(self.n)
+        tau[0:3] = self.force_world
+        if not self.lock_arm:
+            tau[6:8] = self.effort
+        self._tau = tau
+
+    def step(self) -> None:
+        """One RK4 step of length h with the held commands."""
+        if self._lag > 0.0:
+            # Exact first-order lag over the step, then held within it.
+            a = math.exp(-self.h / self._lag)
+            self.speeds = self.speeds_cmd + (self.speeds - self.speeds_cmd) * a
+            self.wrench = self.mixer.wrench(self.speeds)
+            self._on_commands()
+        f, h, x = self.f, self.h, self.x
+        k1 = f(x)
+        k2 = f(x + (0.5 * h) * k1)
+        k3 = f(x + (0.5 * h) * k2)
+        k4 = f(x + h * k3)
+        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if not np.isfinite(x).all():
+            raise PlantDiverged(f'{self.kind} plant state is no longer finite')
+        self.x = x
+
+    def q_full(self) -> np.ndarray:
+        """Generalized coordinates padded to 8 (a locked arm reads q = 0)."""
+        if self.n == NQ:
+            return self.x[:NQ]
+        return np.concatenate((self.x[:self.n], np.zeros(NQ - self.n)))
+
+    def v_full(self) -> np.ndarray:
+        if self.n == NQ:
+            return self.x[NQ:]
+        return np.concatenate((self.x[self.n:], np.zeros(NQ - self.n)))
+
+    def f(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class MultibodyPlant(Plant):
+    """Exact coupled dynamics: Pinocchio ABA on the whole tree."""
+
+    kind = 'multibody'
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._data = self.model.data()
+        self._fext = pin.StdVec_Force()
+        for _ in range(self.model.pin.njoints):
+            self._fext.append(pin.Force.Zero())
+
+    def _on_commands(self) -> None:
+        super()._on_commands()
+        # The rotor wrench is constant in the body frame during a step, and ABA takes
+        # external forces in each joint's local frame: the RX joint's frame is the body.
+        U = self.wrench
+        self._fext[self.model.body_joint] = pin.Force(np.array([0.0, 0.0, U[0]]), U[1:4].copy())
+
+    def f(self, x: np.ndarray) -> np.ndarray:
+        n = self.n
+        a = pin.aba(self.model.pin, self._data, x[:n], x[n:], self._tau, self._fext)
+        return np.concatenate((x[n:], a))
+
+
+class PaperPlant(Plant):
+    """Eqs. 13-18 for the UAV, the arm by RNE on the moving base (eqs. 7-12)."""
+
+    kind = 'paper'
+
+    def __init__(self, phys: PhysicalParams, physics_rate: float, payload_mass: float = 0.0,
+                 lock_arm: bool = False):
+        super().__init__(phys, physics_rate, payload_mass, lock_arm)
+        # The arm alone (massless UAV body) on the six base coordinates.
+        self.arm_model = UamModel(phys, payload_mass, lock_arm, uav_body=False)
+        self._data = self.arm_model.data()
+        self._I = np.array(phys.uav.inertia)
+
+    def f(self, x: np.ndarray) -> np.ndarray:
+        n, uav = self.n, self.phys.uav
+        q, v = x[:n], x[n:]
+        _, _, _, psi, theta, phi = q[:6]
+        _, _, _, dpsi, dtheta, dphi = v[:6]
+        m_arm, d = self.arm_model.pin, self._data
+        M = pin.crba(m_arm, d, q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        hq = pin.nonLinearEffects(m_arm, d, q, v)
+        R = rot_zyx(phi, theta, psi)
+        T = euler_rate_matrix(phi, theta, psi)
+        U = self.wrench
+        Ixx, Iyy, Izz = self._I
+        # c0: UAV accelerations of eqs. 13-18 without the arm, order [x y z psi theta phi].
+        c0 = np.empty(6)
+        c0[0:3] = (U[0] * R[:, 2] + self.force_world) / uav.mass
+        c0[2] -= self.phys.gravity
+        c0[3] = U[3] / Izz + (Ixx - Iyy) / Izz * dphi * dtheta  # eq. 18
+        c0[4] = U[2] / Iyy + (Izz - Ixx) / Iyy * dphi * dpsi  # eq. 17
+        c0[5] = U[1] / Ixx + (Iyy - Izz) / Ixx * dtheta * dpsi  # eq. 16
+        # The base must supply tau_b = M_bb a_b + M_bq qdd + h_b to the arm; the arm pushes
+        # back with f_W = -tau_b[0:3] (eq. 11) and a world moment m_W with T^T m_W =
+        # -tau_b[3:6], i.e. tau_B = R^T m_W in the body frame (eq. 12). G maps tau_b to
+        # the UAV's acceleration change: a_b = c0 - G tau_b.
+        G = np.zeros((6, 6))
+        G[0:3, 0:3] = np.eye(3) / uav.mass
+        body = R.T @ np.linalg.inv(T).T  # tau_B = -body @ tau_b[3:6]
+        G[3, 3:6] = body[2] / Izz  # psi_ddot from tau_B,z (eq. 18)
+        G[4, 3:6] = body[1] / Iyy  # theta_ddot from tau_B,y (eq. 17)
+        G[5, 3:6] = body[0] / Ixx  # phi_ddot from tau_B,x (eq. 16)
+        A = np.zeros((n, n))
+        rhs = np.zeros(n)
+        A[:6, :] = G @ M[:6, :]
+        A[:6, :6] += np.eye(6)
+        rhs[:6] = c0 - G @ hq[:6]
+        if n == NQ:
+            A[6:, :] = M[6:, :]
+            rhs[6:] = self.effort - hq[6:]
+        a = np.linalg.solve(A, rhs)
+        return np.concatenate((v, a))
+
+
+def make_plant(kind: str, phys: PhysicalParams, physics_rate: float,
+               payload_mass: float = 0.0, lock_arm: bool = False) -> Plant:
+    cls = {'multibody': MultibodyPlant, 'paper': PaperPlant}.get(kind)
+    if cls is None:
+        raise ValueError(f'unknown plant {kind!r} (multibody or paper)')
+    return cls(phys, physics_rate, payload_mass, lock_arm)

@@ -1,0 +1,165 @@
+"""Batch mode: the discrete-time schedule of DESIGN.md section 6, run in-process.
+
+At each tick t_k = k Tc:
+  1. the plant's state at t_k is published (encoded as the messages carry it);
+  2. CLIK computes the references from that state and kappa_d(t_k);
+  3. each controller computes its command from the state and the references of t_k;
+  4. the plant holds the commands and integrates n = Tc / h RK4 steps to t_k+1.
+The node graph in lockstep executes the same order with the same uam_core calls and the
+same encode/decode of every signal, so both give the same trajectory.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import params as params_mod
+from .clik import Clik
+from .control.computed_torque import ComputedTorque
+from .control.quad import QuadController
+from .disturbance import Disturbance
+from .kinematics import Kinematics
+from .metrics import summary, tracking_errors
+from .model import PhysicalParams, UamModel
+from .plant import Plant, make_plant
+from .signals import Measurement, decode_state, encode_state
+
+
+def initial_state(p: dict) -> np.ndarray:
+    """Generalized coordinates at hover: [x y z psi 0 0 0 0]."""
+    q = np.zeros(8)
+    q[0:3] = p['initial.position']
+    q[3] = p['initial.yaw']
+    return q
+
+
+def build_plant(p: dict) -> Plant:
+    dist = Disturbance(p)
+    plant = make_plant(p['scenario.plant'], PhysicalParams.from_params(p), p['rates.physics'],
+                       payload_mass=dist.payload_mass)
+    plant.reset(initial_state(p))
+    # Start from hover thrust so t = 0 is a rest state rather than a free fall.
+    plant.set_commands(plant.hover_wrench(), np.zeros(2), np.zeros(3))
+    return plant
+
+
+def measure(plant: Plant, t: float) -> Measurement:
+    """What the sim node publishes at t, decoded as a subscriber decodes it."""
+    odom, joints = encode_state(plant.q_full(), plant.v_full(), plant.effort)
+    return decode_state(t, odom, joints)
+
+
+class BadCommand(ValueError):
+    """A controller produced a non-finite command."""
+
+
+@dataclass
+class Trace:
+    """Time series sampled at every control tick (state at t_k, commands computed at t_k)."""
+
+    t: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+    v: list = field(default_factory=list)
+    ee_pos: list = field(default_factory=list)
+    ee_rot: list = field(default_factory=list)
+    kappa_d: list = field(default_factory=list)
+    zeta_r: list = field(default_factory=list)
+    wrench_cmd: list = field(default_factory=list)
+    wrench: list = field(default_factory=list)
+    effort: list = field(default_factory=list)
+    rotor_speeds: list = field(default_factory=list)
+    gains: list = field(default_factory=list)  # K1, K2 per STWCA loop (z roll pitch yaw q1 q2)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+
+
+class Simulation:
+    """One run of the whole system in-process (the same blocks the nodes wrap)."""
+
+    def __init__(self, p: dict):
+        self.p = p
+        self.tc = 1.0 / p['rates.control']
+        self.substeps = params_mod.substeps(p['rates.physics'], p['rates.control'])
+        if self.substeps is None:
+            raise params_mod.ParamError('rates.control: does not divide rates.physics')
+        self.plant = build_plant(p)
+        self.clik = Clik(p, self.tc)
+        self.quad = QuadController(p, self.tc)
+        self.arm = ComputedTorque(p, self.tc)
+        self.disturbance = Disturbance(p)
+        self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+        self.k = 0
+        self.trace = Trace()
+
+    def tick(self) -> None:
+        """One control period: steps 1-4 of the schedule."""
+        t = self.k * self.tc  # from the tick index, never accumulated
+        meas = measure(self.plant, t)
+        ref = self.clik.step(meas).wire()
+        wrench = self.quad.step(meas, ref)
+        effort = self.arm.step(meas, ref)
+        if not (np.isfinite(wrench).all() and np.isfinite(effort).all()):
+            raise BadCommand(f't={t:.4f}s: non-finite command (wrench {wrench}, effort {effort})')
+        self.plant.set_commands(wrench, effort, self.disturbance.force_world(t))
+        self._record(t, meas, ref, wrench)
+        for _ in range(self.substeps):
+            self.plant.step()
+        self.k += 1
+
+    def _record(self, t, meas, ref, wrench_cmd) -> None:
+        tr, pl = self.trace, self.plant
+        q8 = meas.q8()
+        p_ee, R_ee = self.kin.ee_pose(q8)
+        tr.t.append(t)
+        tr.q.append(q8)
+        tr.v.append(meas.v8())
+        tr.ee_pos.append(p_ee)
+        tr.ee_rot.append(R_ee)
+        tr.kappa_d.append(ref.kappa_d)
+        tr.zeta_r.append(ref.zeta)
+        tr.wrench_cmd.append(wrench_cmd)
+        tr.wrench.append(pl.wrench.copy())
+        tr.effort.append(pl.effort.copy())
+        tr.rotor_speeds.append(pl.speeds.copy())
+        tr.gains.append(self._gains())
+
+    def _gains(self) -> list[float]:
+        out = []
+        for loop in (*self.quad.inner.values(), *self.arm.loops):
+            if loop.law == 'stwca':
+                out += [loop.stw.k1, loop.stw.k2]
+            else:
+                out += [0.0, 0.0]
+        return out
+
+    def run(self, duration: float | None = None, progress=None) -> dict:
+        """Run to `duration` (default scenario.duration); returns metrics and timing."""
+        duration = self.p['scenario.duration'] if duration is None else duration
+        ticks = int(round(duration / self.tc))
+        start = time.perf_counter()
+        every = max(1, ticks // 50)
+        for _ in range(ticks):
+            self.tick()
+            if progress is not None and self.k % every == 0:
+                progress(self.k * self.tc, duration, time.perf_counter() - start)
+        wall = time.perf_counter() - start
+        return self.result(wall)
+
+    def result(self, wall: float) -> dict:
+        a = self.trace.arrays()
+        e_pos, e_rot = tracking_errors(a['kappa_d'][:, :3], a['kappa_d'][:, 3:6], a['ee_pos'],
+                                       a['ee_rot'])
+        self.e_pos, self.e_rot = e_pos, e_rot
+        inputs = np.hstack((a['wrench'], a['effort'])) if len(a['t']) else np.zeros((0, 6))
+        out = summary(e_pos, e_rot, inputs)
+        sim_time = self.k * self.tc
+        steps = self.k * self.substeps
+        out.update({'scenario': self.p['scenario.name'], 'controller': self.p['control.law'],
+                    'plant': self.p['scenario.plant'], 'sim_time': sim_time, 'wall_time': wall,
+                    'steps': steps, 'steps_per_second': steps / wall if wall > 0 else 0.0,
+                    'real_time_factor': sim_time / wall if wall > 0 else 0.0})
+        return out

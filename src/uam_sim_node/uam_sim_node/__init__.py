@@ -1,0 +1,1 @@
+"""uam_sim_node: the plant node and clock master."""

@@ -1,0 +1,1 @@
+"""uam_tools: the `uam` command line, recorder, replay, analysis and plots."""

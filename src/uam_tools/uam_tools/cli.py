@@ -1,0 +1,219 @@
+"""The `uam` command line: batch runs, the paper reproduction, the node graph, bags.
+
+Every error the user can cause ends in one line on stderr (`uam: error: ...`) and exit
+status 2; nothing already written is removed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from uam_core import params as params_mod
+
+SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
+CONTROLLERS = ('stwca', 'pid')
+
+# Section IV of the paper: end-effector position [m] and rotation RMSE.
+PAPER_RMSE = {
+    ('nominal', 'stwca'): (0.1187, 6.8767e-4), ('nominal', 'pid'): (0.1261, 0.0246),
+    ('uav_force_x', 'stwca'): (0.1226, 0.0011), ('uav_force_x', 'pid'): (0.1279, 0.0256),
+    ('tip_mass', 'stwca'): (0.1187, 7.1349e-4), ('tip_mass', 'pid'): (0.1519, 3.5637),
+}
+
+
+class UserError(Exception):
+    """Bad input from the user: printed as one line."""
+
+
+def repo_config_dir() -> Path:
+    """config/ of this checkout: from the working directory up, else beside the sources."""
+    for d in (Path.cwd(), *Path.cwd().parents):
+        if (d / 'config' / 'uam.yaml').is_file():
+            return d / 'config'
+    here = Path(__file__).resolve()
+    for d in here.parents:
+        if (d / 'config' / 'uam.yaml').is_file():
+            return d / 'config'
+    raise UserError('cannot find config/uam.yaml (run from the repository or pass --config)')
+
+
+def load_params(args) -> tuple[dict, list[Path]]:
+    config = Path(args.config) if args.config else repo_config_dir()
+    files = params_mod.config_files(config, args.scenario, args.controller)
+    files += [Path(f) for f in getattr(args, 'params_file', None) or []]
+    p = params_mod.load(files)
+    if getattr(args, 'plant', None):
+        p['scenario.plant'] = args.plant
+    return p, files
+
+
+class Progress:
+    """One self-overwriting line on stderr: sim time, real-time factor."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label = label
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def __call__(self, t_sim, t_end, wall):
+        if self.enabled:
+            rtf = t_sim / wall if wall > 0 else 0.0
+            sys.stderr.write(f'\r{self.label}: {t_sim:6.2f}/{t_end:.2f} s sim, {rtf:5.1f}x real time')
+            sys.stderr.flush()
+
+    def done(self):
+        if self.enabled:
+            sys.stderr.write('\n')
+
+
+def run_batch(p: dict, duration=None, label='batch', progress=True):
+    from uam_core.schedule import Simulation
+    sim = Simulation(p)
+    prog = Progress(label, progress)
+    result = sim.run(duration, progress=prog)
+    prog.done()
+    return sim, result
+
+
+def format_metrics(m: dict) -> str:
+    lines = [f"scenario {m['scenario']}, controller {m['controller']}, plant {m.get('plant', '?')}",
+             f"  end-effector position RMSE  {m['pos_rmse']:.6g} m   (max {m['pos_max']:.4g})",
+             f"  end-effector rotation RMSE  {m['rot_rmse']:.6g} rad (max {m['rot_max']:.4g})",
+             '  input total variation       ' + ', '.join(
+                 f'{k} {v:.4g}' for k, v in m['variation'].items())]
+    if 'wall_time' in m:
+        lines.append(f"  {m['sim_time']:.3f} s simulated in {m['wall_time']:.3f} s wall: "
+                     f"{m['steps_per_second']:.0f} steps/s, {m['real_time_factor']:.1f}x real time")
+    return '\n'.join(lines)
+
+
+def cmd_batch(args) -> int:
+    from .runs import from_simulation, write_csv
+    p, _ = load_params(args)
+    sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
+                            not args.json)
+    run = from_simulation(sim)
+    out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
+    write_csv(run, out)
+    result['time_series'] = str(out)
+    if args.record:
+        from .batch_bag import write_run_bag
+        write_run_bag(sim, args.record)
+        result['bag'] = str(args.record)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(format_metrics(result))
+        print(f'  time series: {out}')
+    return 0
+
+
+def paper_table(metrics: list[dict]) -> str:
+    """Our RMSE beside the paper's (section IV)."""
+    rows = ['scenario      controller   pos RMSE [m]          rot RMSE [rad]',
+            '                           ours      paper       ours        paper']
+    for m in metrics:
+        pp = PAPER_RMSE.get((m['scenario'], m['controller']), (float('nan'),) * 2)
+        rows.append(f"{m['scenario']:<13} {m['controller']:<10} {m['pos_rmse']:<9.4f} "
+                    f"{pp[0]:<11.4f} {m['rot_rmse']:<11.4g} {pp[1]:.4g}")
+    wins = []
+    for scen in dict.fromkeys(m['scenario'] for m in metrics):
+        by = {m['controller']: m for m in metrics if m['scenario'] == scen}
+        if 'stwca' in by and 'pid' in by:
+            for key in ('pos_rmse', 'rot_rmse'):
+                ok = by['stwca'][key] < by['pid'][key]
+                wins.append(f"{scen} {key[:3]}: STWCA {'<' if ok else '>='} PID")
+    return '\n'.join(rows + ([''] + wins if wins else []))
+
+
+def cmd_paper(args) -> int:
+    from .plots import paper_figures
+    from .runs import from_simulation, write_csv
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.batch:
+        from . import graph
+        return graph.main_paper(args)
+    runs, metrics = [], []
+    start = time.perf_counter()
+    for scen in SCENARIOS:
+        for ctrl in CONTROLLERS:
+            args.scenario, args.controller = scen, ctrl
+            p, _ = load_params(args)
+            sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}')
+            run = from_simulation(sim)
+            write_csv(run, out / f'{scen}-{ctrl}.csv')
+            runs.append(run)
+            metrics.append(result)
+    table = paper_table(metrics)
+    (out / 'rmse_table.txt').write_text(table + '\n')
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
+    figs = paper_figures(runs, out)
+    print(table)
+    print(f'\n{len(figs)} figures, table and time series in {out}/ '
+          f'({time.perf_counter() - start:.1f} s)')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest='command', required=True)
+
+    def common(sp, scenario=True):
+        sp.add_argument('--config', help='config folder (default: ./config of the checkout)')
+        sp.add_argument('--duration', type=float, help='simulated seconds (default: scenario)')
+        sp.add_argument('--plant', choices=('multibody', 'paper'), help='override the plant')
+        sp.add_argument('--params-file', action='append', metavar='YAML',
+                        help='extra parameter file applied last (repeatable)')
+        if scenario:
+            sp.add_argument('--scenario', default='nominal', help=f'one of {", ".join(SCENARIOS)}')
+            sp.add_argument('--controller', default='stwca',
+                            help=f'one of {", ".join(CONTROLLERS)}')
+
+    b = sub.add_parser('batch', help='run one scenario in-process (deterministic, fast)')
+    common(b)
+    b.add_argument('--json', action='store_true', help='print the metrics as one JSON object')
+    b.add_argument('--out', help='time-series CSV (default runs/batch-<scenario>-<controller>.csv)')
+    b.add_argument('--record', help='also write the run as an MCAP bag')
+    b.set_defaults(func=cmd_batch)
+
+    pp = sub.add_parser('paper', help='3 scenarios x 2 controllers: RMSE table and figures')
+    common(pp, scenario=False)
+    pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
+    pp.add_argument('--out', default='out/paper', help='output folder (default out/paper)')
+    pp.set_defaults(func=cmd_paper)
+
+    try:
+        from . import graph
+        r = sub.add_parser('run', help='run the ROS 2 node graph (separate processes)')
+        graph.add_run_arguments(r)
+        r.set_defaults(func=graph.main_run)
+    except ImportError:  # pragma: no cover - graph module not built
+        pass
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (UserError, params_mod.ParamError) as exc:
+        print(f'uam: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('uam: interrupted', file=sys.stderr)
+        return 130
+    except Exception as exc:  # one line, never a traceback, for model failures
+        from uam_core.plant import PlantDiverged
+        from uam_core.schedule import BadCommand
+        if isinstance(exc, (PlantDiverged, BadCommand)):
+            print(f'uam: error: simulation failed: {exc}', file=sys.stderr)
+            return 1
+        raise
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""Control laws on their own: super-twisting, the adaptation options, CLIK."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uam_core.clik import Clik
+from uam_core.control.super_twisting import AdaptiveSuperTwisting, StwGains
+from uam_core.schedule import build_plant, measure
+
+
+def _run_stw(stw, h, d, sigma0=1.0, seconds=5.0):
+    """sigma_dot = u + d(t), integrated finely between control samples (ZOH on u)."""
+    sigma, out = sigma0, []
+    n = 20
+    for k in range(int(seconds / h)):
+        u = stw(sigma)
+        for j in range(n):
+            t = (k + j / n) * h
+            sigma += (h / n) * (u + d(t))
+        out.append(sigma)
+    return np.array(out)
+
+
+@pytest.mark.parametrize('discretisation', ['explicit', 'implicit'])
+def test_super_twisting_drives_sigma_to_a_band_despite_unknown_bounded_d(discretisation):
+    h = 1e-3
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 50.0, 0.01, 0.01), h,
+                                discretisation=discretisation)
+    d = lambda t: 0.8 * math.sin(2.0 * t) + 0.3  # noqa: E731 - unknown to the controller
+    sig = _run_stw(stw, h, d)
+    tail = np.abs(sig[-2000:])
+    assert tail.max() < 0.05  # reached and kept a band around zero
+    assert abs(sig[0]) > 0.5  # it started far away
+
+
+def test_fixed_gain_super_twisting_converges_in_finite_time_to_order_h2():
+    h = 1e-3
+    # floor = ceiling pins K1 = K2 = 3: the classic fixed-gain super-twisting
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 3.0, 3.0, 0.0, 1e3, 0.01), h, 3.0, 3.0)
+    sig = _run_stw(stw, h, lambda t: 0.5 * math.sin(t), seconds=4.0)
+    assert np.abs(sig[-1000:]).max() < 50 * h * h
+
+
+def test_gain_floor_and_ceiling_bound_the_adaptation():
+    h = 1e-3
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 500.0, 0.01, 0.01), h,
+                                gain_floor=0.05, gain_ceiling=2.0)
+    _run_stw(stw, h, lambda t: 3.0 * math.copysign(1.0, math.sin(5 * t)), seconds=2.0)
+    assert 0.05 <= stw.k1 <= 2.0 and 0.05 <= stw.k2 <= 2.0
+    free = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 500.0, 0.01, 0.01), h)
+    _run_stw(free, h, lambda t: 3.0 * math.copysign(1.0, math.sin(5 * t)), seconds=2.0)
+    assert max(free.k1, free.k2) > 2.0  # without the ceiling it does go higher
+
+
+def test_gains_decay_inside_the_band_as_written():
+    """Eqs. 38-39: K_dot = -K while |sigma| <= epsilon."""
+    h = 1e-3
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 1.0, 1.0, 10.0, 0.1, 0.01), h)
+    for _ in range(1000):
+        stw(0.0)
+    assert stw.k1 == pytest.approx((1 - h) ** 1000) and stw.k2 == pytest.approx((1 - h) ** 1000)
+
+
+def test_implicit_super_twisting_has_no_numerical_chattering():
+    """At a large gain the explicit form chatters at O(h K1)^2; the implicit one settles."""
+    h = 2e-3
+    tails = {}
+    for disc in ('explicit', 'implicit'):
+        stw = AdaptiveSuperTwisting(StwGains(1.0, 200.0, 200.0, 0.0, 1e3, 0.01), h,
+                                    discretisation=disc)
+        tails[disc] = np.abs(_run_stw(stw, h, lambda t: 0.0, seconds=1.0)[-200:]).max()
+    assert tails['implicit'] < 1e-9 < tails['explicit']
+
+
+def test_clik_converges_to_a_fixed_desired_pose(load):
+    p = load(**{'helix.radius': 0.0, 'helix.climb_rate': 0.0, 'helix.roll_amplitude': 0.0,
+                'helix.pitch_amplitude': 0.0, 'helix.yaw_amplitude': 0.0})
+    tc = 1.0 / p['rates.control']
+    clik = Clik(p, tc)
+    plant = build_plant(p)
+    meas = measure(plant, 0.0)
+    clik.reset(meas)
+    # Desired pose away from the start: CLIK's zeta_r must bring kappa_r onto it.
+    target = clik.helix.origin + np.array([0.3, -0.2, 0.1, 0.2, -0.15, 0.3])
+    clik.helix.start(target)
+    for k in range(1000):
+        ref = clik.step(measure(plant, k * tc))
+    assert np.abs(clik.error).max() < 1e-6
+    assert np.abs(ref.zeta_dot).max() < 1e-4

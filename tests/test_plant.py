@@ -1,0 +1,102 @@
+"""Plants: conservation laws, paper plant against multibody plant, mixer, hover."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from uam_core.model import PhysicalParams
+from uam_core.plant import Mixer, make_plant
+from uam_core.schedule import Simulation
+
+
+def _phys(p, gravity=None):
+    if gravity is not None:
+        p = dict(p, gravity=gravity)
+    return PhysicalParams.from_params(p)
+
+
+def _momentum(plant):
+    """Linear momentum and angular momentum about the world origin."""
+    m, d = plant.model.pin, plant.model.data()
+    q, v = plant.x[:plant.n], plant.x[plant.n:]
+    hg = pin.computeCentroidalMomentum(m, d, q, v)
+    com = d.com[0]
+    return hg.linear.copy(), hg.angular + np.cross(com, hg.linear)
+
+
+def test_multibody_conserves_momentum_in_zero_gravity_with_the_arm_moving(load):
+    plant = make_plant('multibody', _phys(load(), gravity=0.0), 1000.0)
+    q0 = np.array([0.0, 0.0, 1.0, 0.2, 0.1, -0.1, 0.3, -0.2])
+    v0 = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.5, -0.4])
+    plant.reset(q0, v0)
+    L0, H0 = _momentum(plant)
+    for k in range(2000):  # 2 s of internal joint torques, no thrust
+        plant.set_commands(np.zeros(4), [0.05 * np.sin(3e-3 * k), -0.04 * np.cos(5e-3 * k)])
+        plant.step()
+    L1, H1 = _momentum(plant)
+    assert np.abs(plant.x[6:8] - q0[6:8]).max() > 0.1  # the arm did move
+    np.testing.assert_allclose(L1, L0, atol=1e-10)
+    np.testing.assert_allclose(H1, H0, atol=1e-10)
+
+
+def test_multibody_conserves_energy_without_inputs(load):
+    plant = make_plant('multibody', _phys(load()), 1000.0)
+    plant.reset(np.array([0, 0, 1.0, 0.1, 0.2, -0.3, 0.8, -0.6]),
+                np.array([0.2, 0.1, 0.3, 0.4, -0.5, 0.3, 1.0, 2.0]))
+    plant.set_commands(np.zeros(4), np.zeros(2))
+    m, d = plant.model.pin, plant.model.data()
+
+    def energy():
+        q, v = plant.x[:8], plant.x[8:]
+        return pin.computeKineticEnergy(m, d, q, v) + pin.computePotentialEnergy(m, d, q)
+
+    e0 = energy()
+    for _ in range(2000):
+        plant.step()
+    assert abs(energy() - e0) < 1e-8 * max(1.0, abs(e0))
+
+
+@pytest.mark.parametrize('lock', [True, False])
+def test_paper_plant_matches_multibody_plant(load, lock):
+    """Arm locked: both are one rigid body (the paper's UAV equations use Euler rates for
+    body rates, so they agree to second order in the angles). Arm free and slow: close."""
+    p = load()
+    out = {}
+    for kind in ('multibody', 'paper'):
+        plant = make_plant(kind, _phys(p), 1000.0, lock_arm=lock)
+        q0 = np.zeros(plant.n)
+        q0[2] = 1.0
+        plant.reset(q0)
+        U = plant.hover_wrench() + np.array([0.1, 0.005, -0.004, 0.01])
+        plant.set_commands(U, [0.002, -0.002])
+        for _ in range(1000):
+            plant.step()
+        out[kind] = plant.x.copy()
+    moved = np.abs(out['multibody']).max()
+    assert moved > 1e-3
+    tol = 1e-4 if lock else 1e-3
+    np.testing.assert_allclose(out['paper'], out['multibody'], atol=tol)
+
+
+def test_mixer_round_trip_and_limits(load):
+    uav = _phys(load()).uav
+    mix = Mixer(uav)
+    U = np.array([21.6, 0.3, -0.2, 0.05])
+    np.testing.assert_allclose(mix.wrench(mix.rotor_speeds(U)), U, rtol=1e-12, atol=1e-12)
+    speeds = mix.rotor_speeds(np.array([1e4, 0.0, 0.0, 0.0]))
+    assert np.all(speeds == uav.rotor_speed_max)
+    # yaw is given up first: roll survives a yaw demand beyond what the rotors can give
+    out = mix.wrench(mix.rotor_speeds(np.array([21.6, 0.5, 0.0, -5.0])))
+    assert out[1] == pytest.approx(0.5) and out[0] == pytest.approx(21.6) and -5.0 < out[3] < 0
+
+
+@pytest.mark.parametrize('controller', ['stwca', 'pid'])
+def test_hover_holds(load, controller):
+    p = load(controller=controller, **{'helix.radius': 0.0, 'helix.climb_rate': 0.0,
+                                        'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
+                                        'helix.yaw_amplitude': 0.0})
+    sim = Simulation(p)
+    sim.run(3.0)
+    q = sim.plant.x[:8]
+    assert np.abs(q[:3] - np.array(p['initial.position'])).max() < 1e-3
+    assert np.abs(q[3:]).max() < 1e-3
