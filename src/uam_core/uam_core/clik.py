@@ -13,6 +13,7 @@ the filtered derivative of zeta_r_dot.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from .control.filters import FilteredDerivative
 from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
@@ -34,6 +35,7 @@ class Clik:
     def set_params(self, p: dict) -> None:
         self.K = np.array(p['clik.gain'])
         self.mu2 = p['clik.damping'] ** 2
+        self._damp = self.mu2 * np.eye(6)
         if hasattr(self, '_dd'):
             self._dd.set_tau(p['clik.acceleration_filter'])
 
@@ -51,20 +53,22 @@ class Clik:
         dphi, dtheta, _ = meas.euler_rate
         kappa_d, kappa_d_dot = self.helix(meas.t)
         zr = self.zeta_r
-        q8 = np.array([zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]])
+        q8 = np.array((zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]))
         kappa_r, _, Jz, Jb = self.kin.pose_and_jacobians(q8)
         e = kappa_d - kappa_r
-        for i in (3, 4, 5):
-            e[i] = wrap_angle(e[i])
+        e[3:] = [wrap_angle(a) for a in e[3:].tolist()]
         self.error = e
         w = kappa_d_dot + self.K * e
-        twist = np.empty(6)
-        twist[:3] = w[:3]
         # T multiplies the rates in the order psi, theta, phi; kappa holds phi, theta, psi.
-        twist[3:] = euler_rate_matrix(*kappa_r[3:6]) @ w[5:2:-1]
-        b = twist - Jb @ np.array([dtheta, dphi])
-        zeta_dot = Jz.T @ np.linalg.solve(Jz @ Jz.T + self.mu2 * np.eye(6), b)
+        T = euler_rate_matrix(kappa_r[3], kappa_r[4], kappa_r[5])
+        twist = np.concatenate((w[:3], T @ w[5:2:-1]))
+        b = twist - Jb @ np.array((dtheta, dphi))
+        # J^+ b = J^T (J J^T + mu^2 I)^-1 b; the matrix is symmetric positive definite.
+        _, y, info = dposv(Jz @ Jz.T + self._damp, b)
+        if info != 0:
+            raise np.linalg.LinAlgError(f'CLIK: damped least squares failed (info {info})')
+        zeta_dot = Jz.T @ y
         zeta_ddot = self._dd(zeta_dot)
-        ref = References(meas.t, zr.copy(), zeta_dot, zeta_ddot, kappa_d)
+        ref = References(meas.t, zr, zeta_dot, zeta_ddot, kappa_d)
         self.zeta_r = zr + self.period * zeta_dot
         return ref

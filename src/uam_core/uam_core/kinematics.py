@@ -28,8 +28,8 @@ def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
     """(phi, theta, psi) of R = Rz(psi) Ry(theta) Rx(phi); theta in [-pi/2, pi/2]."""
-    theta = math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2]))
-    return math.atan2(R[2, 1], R[2, 2]), theta, math.atan2(R[1, 0], R[0, 0])
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = R.tolist()
+    return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22)), math.atan2(r10, r00)
 
 
 def euler_rate_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -66,8 +66,8 @@ class Kinematics:
     def __init__(self, model: UamModel):
         self.model = model
         self._data = model.data()
-        self._zeta = list(ZETA)
-        self._beta = list(BETA)
+        self._zeta = np.array(ZETA)
+        self._beta = np.array(BETA)
 
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position and rotation matrix in the world frame."""
@@ -85,7 +85,7 @@ class Kinematics:
         """(J_zeta 6x6, J_beta 6x2) of eq. 19 at q, after the last kinematics call."""
         m, d = self.model.pin, self._data
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
-        return J[:, self._zeta], J[:, self._beta]
+        return J.take(self._zeta, axis=1), J.take(self._beta, axis=1)
 
     def pose_and_jacobians(self, q: np.ndarray):
         """kappa, R_T, J_zeta and J_beta in one pass (computeFrameJacobian runs the FK)."""
@@ -93,9 +93,9 @@ class Kinematics:
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         pin.updateFramePlacement(m, d, self.model.ee_frame)
         oMf = d.oMf[self.model.ee_frame]
-        p, R = oMf.translation, oMf.rotation
-        kappa = np.array([p[0], p[1], p[2], *euler_zyx(R)])
-        return kappa, R.copy(), J[:, self._zeta], J[:, self._beta]
+        R = oMf.rotation
+        kappa = np.concatenate((oMf.translation, euler_zyx(R)))
+        return kappa, R, J.take(self._zeta, axis=1), J.take(self._beta, axis=1)
 
 
 def kappa_dot(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:

@@ -43,6 +43,7 @@ class Mixer:
                            [-b * l, 0.0, b * l, 0.0],
                            [-d, d, -d, d]])
         self.A_inv = np.linalg.inv(self.A)
+        self._A_inv_rows = self.A_inv.tolist()
         self.w_min, self.w_max = uav.rotor_speed_min, uav.rotor_speed_max
 
     def rotor_speeds(self, wrench) -> np.ndarray:
@@ -53,17 +54,19 @@ class Mixer:
         single rotors for it would throw away roll and pitch authority. U4 is scaled down
         until every rotor is in range; what is still out of range is then clipped.
         """
-        U = np.asarray(wrench, dtype=float)
+        U1, U2, U3, U4 = (float(u) for u in wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
-        base = self.A_inv[:, :3] @ U[:3]
-        yaw = self.A_inv[:, 3] * U[3]
+        # Scalar math: this runs at every control tick.
+        w2 = []
         scale = 1.0
-        for b, c in zip(base, yaw):
+        for row in self._A_inv_rows:
+            b = row[0] * U1 + row[1] * U2 + row[2] * U3
+            c = row[3] * U4
+            w2.append((b, c))
             if lo <= b <= hi and c != 0.0:
                 limit = (hi - b) / c if c > 0.0 else (lo - b) / c
                 scale = min(scale, max(0.0, limit))
-        w2 = base + scale * yaw
-        return np.sqrt(np.clip(w2, lo, hi))
+        return np.array([math.sqrt(min(max(b + scale * c, lo), hi)) for b, c in w2])
 
     def wrench(self, speeds) -> np.ndarray:
         """Body wrench (U1..U4) produced by rotor speeds."""
@@ -91,6 +94,7 @@ class Plant:
         self.effort = np.zeros(2)  # joint torques applied
         self.force_world = np.zeros(3)  # external force on the UAV, world frame
         self._tau = np.zeros(self.n)
+        self._zeros3 = np.zeros(3)
         self._lag = phys.uav.motor_time_constant
 
     def reset(self, q0, v0=None) -> None:
@@ -115,11 +119,11 @@ class Plant:
         self._on_commands()
 
     def _on_commands(self) -> None:
-        tau = np.zeros(self.n)
-        tau[0:3] = self.force_world
-        if not self.lock_arm:
-            tau[6:8] = self.effort
-        self._tau = tau
+        # Generalized forces held over the step: the world force on the three translations
+        # (their axes are the world axes), the joint torques on the arm joints.
+        parts = (self.force_world, self._zeros3) if self.lock_arm else (
+            self.force_world, self._zeros3, self.effort)
+        self._tau = np.concatenate(parts)
 
     def step(self) -> None:
         """One RK4 step of length h with the held commands."""

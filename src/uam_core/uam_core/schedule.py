@@ -11,8 +11,8 @@ same encode/decode of every signal, so both give the same trajectory.
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,25 +56,39 @@ class BadCommand(ValueError):
     """A controller produced a non-finite command."""
 
 
-@dataclass
 class Trace:
-    """Time series sampled at every control tick (state at t_k, commands computed at t_k)."""
+    """Time series sampled at every control tick (state at t_k, commands computed at t_k).
 
-    t: list = field(default_factory=list)
-    q: list = field(default_factory=list)
-    v: list = field(default_factory=list)
-    ee_pos: list = field(default_factory=list)
-    ee_rot: list = field(default_factory=list)
-    kappa_d: list = field(default_factory=list)
-    zeta_r: list = field(default_factory=list)
-    wrench_cmd: list = field(default_factory=list)
-    wrench: list = field(default_factory=list)
-    effort: list = field(default_factory=list)
-    rotor_speeds: list = field(default_factory=list)
-    gains: list = field(default_factory=list)  # K1, K2 per STWCA loop (z roll pitch yaw q1 q2)
+    Rows are preallocated and grown by doubling: appending is a row copy per column.
+    """
+
+    COLUMNS = {'t': (), 'q': (8,), 'v': (8,), 'ee_pos': (3,), 'ee_rot': (3, 3),
+               'kappa_d': (6,), 'zeta_r': (6,), 'wrench_cmd': (4,), 'wrench': (4,),
+               'effort': (2,), 'rotor_speeds': (4,),
+               'gains': (12,)}  # K1, K2 per STWCA loop (z roll pitch yaw q1 q2)
+
+    def __init__(self, capacity: int = 1024):
+        self.n = 0
+        self._cols = {k: np.zeros((capacity, *shape)) for k, shape in self.COLUMNS.items()}
+
+    def reserve(self, rows: int) -> None:
+        cap = len(self._cols['t'])
+        if rows > cap:
+            for k, a in self._cols.items():
+                b = np.zeros((rows, *a.shape[1:]))
+                b[:cap] = a
+                self._cols[k] = b
+
+    def append(self, **row) -> None:
+        if self.n == len(self._cols['t']):
+            self.reserve(2 * self.n)
+        i = self.n
+        for k, value in row.items():
+            self._cols[k][i] = value
+        self.n += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        return {k: a[:self.n].copy() for k, a in self._cols.items()}
 
 
 class Simulation:
@@ -94,52 +108,47 @@ class Simulation:
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
         self.k = 0
         self.trace = Trace()
+        self._loops = (*self.quad.inner.values(), *self.arm.loops)
+        self._no_gains = [0.0] * 12
+        self.listeners = []  # callables (sim, t, odom, joints, ref, wrench, effort)
 
     def tick(self) -> None:
         """One control period: steps 1-4 of the schedule."""
         t = self.k * self.tc  # from the tick index, never accumulated
-        meas = measure(self.plant, t)
+        pl = self.plant
+        odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
+        meas = decode_state(t, odom, joints)
         ref = self.clik.step(meas).wire()
         wrench = self.quad.step(meas, ref)
         effort = self.arm.step(meas, ref)
-        if not (np.isfinite(wrench).all() and np.isfinite(effort).all()):
+        if not math.isfinite(float(wrench.sum()) + float(effort.sum())):  # inf - inf is nan
             raise BadCommand(f't={t:.4f}s: non-finite command (wrench {wrench}, effort {effort})')
         self.plant.set_commands(wrench, effort, self.disturbance.force_world(t))
         self._record(t, meas, ref, wrench)
+        for listener in self.listeners:  # e.g. a bag writer: sees what the topics carry
+            listener(self, t, odom, joints, ref, wrench, effort)
         for _ in range(self.substeps):
             self.plant.step()
         self.k += 1
 
     def _record(self, t, meas, ref, wrench_cmd) -> None:
-        tr, pl = self.trace, self.plant
+        pl = self.plant
         q8 = meas.q8()
         p_ee, R_ee = self.kin.ee_pose(q8)
-        tr.t.append(t)
-        tr.q.append(q8)
-        tr.v.append(meas.v8())
-        tr.ee_pos.append(p_ee)
-        tr.ee_rot.append(R_ee)
-        tr.kappa_d.append(ref.kappa_d)
-        tr.zeta_r.append(ref.zeta)
-        tr.wrench_cmd.append(wrench_cmd)
-        tr.wrench.append(pl.wrench.copy())
-        tr.effort.append(pl.effort.copy())
-        tr.rotor_speeds.append(pl.speeds.copy())
-        tr.gains.append(self._gains())
+        self.trace.append(t=t, q=q8, v=meas.v8(), ee_pos=p_ee, ee_rot=R_ee, kappa_d=ref.kappa_d,
+                          zeta_r=ref.zeta, wrench_cmd=wrench_cmd, wrench=pl.wrench,
+                          effort=pl.effort, rotor_speeds=pl.speeds, gains=self._gains())
 
     def _gains(self) -> list[float]:
-        out = []
-        for loop in (*self.quad.inner.values(), *self.arm.loops):
-            if loop.law == 'stwca':
-                out += [loop.stw.k1, loop.stw.k2]
-            else:
-                out += [0.0, 0.0]
-        return out
+        if self.p['control.law'] != 'stwca':
+            return self._no_gains
+        return [k for loop in self._loops for k in (loop.stw.k1, loop.stw.k2)]
 
     def run(self, duration: float | None = None, progress=None) -> dict:
         """Run to `duration` (default scenario.duration); returns metrics and timing."""
         duration = self.p['scenario.duration'] if duration is None else duration
         ticks = int(round(duration / self.tc))
+        self.trace.reserve(self.trace.n + ticks)
         start = time.perf_counter()
         every = max(1, ticks // 50)
         for _ in range(ticks):
@@ -154,7 +163,8 @@ class Simulation:
         e_pos, e_rot = tracking_errors(a['kappa_d'][:, :3], a['kappa_d'][:, 3:6], a['ee_pos'],
                                        a['ee_rot'])
         self.e_pos, self.e_rot = e_pos, e_rot
-        inputs = np.hstack((a['wrench'], a['effort'])) if len(a['t']) else np.zeros((0, 6))
+        # Fig. 11 judges the controllers' action: the commanded wrench and joint torques.
+        inputs = np.hstack((a['wrench_cmd'], a['effort'])) if len(a['t']) else np.zeros((0, 6))
         out = summary(e_pos, e_rot, inputs)
         sim_time = self.k * self.tc
         steps = self.k * self.substeps

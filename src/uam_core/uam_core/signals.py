@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import body_rates_from_euler, euler_rates_from_body, rot_zyx
+from .kinematics import body_rates_from_euler, euler_rates_from_body
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
@@ -55,16 +55,31 @@ class Joints:
 
 
 def encode_state(q: np.ndarray, v: np.ndarray, effort=(0.0, 0.0)) -> tuple[Odometry, Joints]:
-    """Plant generalized coordinates/velocities -> the messages' fields."""
-    phi, theta, psi = float(q[5]), float(q[4]), float(q[3])
-    R = rot_zyx(phi, theta, psi)
-    vb = R.T @ v[0:3]
-    wb = body_rates_from_euler(phi, theta, psi, float(v[5]), float(v[4]), float(v[3]))
-    odom = Odometry((float(q[0]), float(q[1]), float(q[2])), quat_from_euler(phi, theta, psi),
-                    (float(vb[0]), float(vb[1]), float(vb[2])), wb)
-    joints = Joints((float(q[6]), float(q[7])), (float(v[6]), float(v[7])),
-                    (float(effort[0]), float(effort[1])))
+    """Plant generalized coordinates/velocities -> the messages' fields.
+
+    Written with scalar math (not numpy): it runs at every tick of every run.
+    """
+    x, y, z, psi, theta, phi, q1, q2 = q.tolist()
+    vx, vy, vz, dpsi, dtheta, dphi, dq1, dq2 = v.tolist()
+    R = _rot_rows(phi, theta, psi)
+    # body-frame linear velocity R^T v (rows of R^T are the columns of R)
+    vb = (R[0][0] * vx + R[1][0] * vy + R[2][0] * vz,
+          R[0][1] * vx + R[1][1] * vy + R[2][1] * vz,
+          R[0][2] * vx + R[1][2] * vy + R[2][2] * vz)
+    wb = body_rates_from_euler(phi, theta, psi, dphi, dtheta, dpsi)
+    odom = Odometry((x, y, z), quat_from_euler(phi, theta, psi), vb, wb)
+    joints = Joints((q1, q2), (dq1, dq2), (float(effort[0]), float(effort[1])))
     return odom, joints
+
+
+def _rot_rows(phi, theta, psi):
+    """Rz(psi) Ry(theta) Rx(phi) as nested tuples (see kinematics.rot_zyx)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
 
 
 @dataclass
@@ -72,12 +87,12 @@ class Measurement:
     """What a controller knows at t_k, decoded from odometry and joint states."""
 
     t: float
-    position: np.ndarray  # xi, world
-    velocity: np.ndarray  # xi_dot, world
+    position: tuple[float, float, float]  # xi, world
+    velocity: tuple[float, float, float]  # xi_dot, world
     euler: tuple[float, float, float]  # phi, theta, psi
     euler_rate: tuple[float, float, float]  # phi_dot, theta_dot, psi_dot
-    q: np.ndarray  # joints
-    dq: np.ndarray
+    q: tuple[float, float]  # joints
+    dq: tuple[float, float]
 
     def q8(self) -> np.ndarray:
         """Generalized coordinates [x y z psi theta phi q1 q2]."""
@@ -91,11 +106,14 @@ class Measurement:
 
 def decode_state(t: float, odom: Odometry, joints: Joints) -> Measurement:
     phi, theta, psi = euler_from_quat(*odom.orientation)
-    R = rot_zyx(phi, theta, psi)
-    vel = R @ np.array(odom.linear)
+    R = _rot_rows(phi, theta, psi)
+    bx, by, bz = odom.linear
+    vel = (R[0][0] * bx + R[0][1] * by + R[0][2] * bz,
+           R[1][0] * bx + R[1][1] * by + R[1][2] * bz,
+           R[2][0] * bx + R[2][1] * by + R[2][2] * bz)
     rates = euler_rates_from_body(phi, theta, odom.angular)
-    return Measurement(t, np.array(odom.position), vel, (phi, theta, psi), rates,
-                       np.array(joints.position), np.array(joints.velocity))
+    return Measurement(t, odom.position, vel, (phi, theta, psi), rates, joints.position,
+                       joints.velocity)
 
 
 @dataclass
@@ -109,11 +127,14 @@ class References:
     kappa_d: np.ndarray  # [x y z phi theta psi] desired end-effector pose
 
     def wire(self) -> 'References':
-        """The same references after the trip through the messages (yaw as a quaternion)."""
-        zeta = self.zeta.copy()
-        zeta[3] = yaw_from_quat(*yaw_quat(float(zeta[3])))
-        return References(self.t, zeta, self.zeta_dot.copy(), self.zeta_ddot.copy(),
-                          self.kappa_d.copy())
+        """The same references after the trip through the messages (yaw as a quaternion).
+
+        Tuples, as the message fields are: controllers index them at every tick.
+        """
+        zeta = self.zeta.tolist()
+        zeta[3] = yaw_from_quat(*yaw_quat(zeta[3]))
+        return References(self.t, tuple(zeta), tuple(self.zeta_dot.tolist()),
+                          tuple(self.zeta_ddot.tolist()), self.kappa_d)
 
 
 def yaw_quat(psi: float) -> tuple[float, float]:

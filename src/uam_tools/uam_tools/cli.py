@@ -69,12 +69,25 @@ class Progress:
             sys.stderr.write('\n')
 
 
-def run_batch(p: dict, duration=None, label='batch', progress=True):
+def run_batch(p: dict, duration=None, label='batch', progress=True, record=None):
+    """Run in-process; with `record`, every topic also goes to that MCAP file."""
     from uam_core.schedule import Simulation
     sim = Simulation(p)
+    rec = None
+    if record:
+        from .bag import BagError
+        from .batch_bag import record_batch
+        try:
+            rec = record_batch(sim, record)
+        except BagError as exc:
+            raise UserError(str(exc)) from None
     prog = Progress(label, progress)
-    result = sim.run(duration, progress=prog)
-    prog.done()
+    try:
+        result = sim.run(duration, progress=prog)
+    finally:
+        prog.done()
+        if rec is not None:
+            rec.close()  # a failed run keeps what was recorded
     return sim, result
 
 
@@ -94,14 +107,12 @@ def cmd_batch(args) -> int:
     from .runs import from_simulation, write_csv
     p, _ = load_params(args)
     sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
-                            not args.json)
+                            not args.json, args.record)
     run = from_simulation(sim)
     out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
     write_csv(run, out)
     result['time_series'] = str(out)
     if args.record:
-        from .batch_bag import write_run_bag
-        write_run_bag(sim, args.record)
         result['bag'] = str(args.record)
     if args.json:
         print(json.dumps(result))
@@ -158,6 +169,68 @@ def cmd_paper(args) -> int:
     return 0
 
 
+def _warn(msg: str) -> None:
+    print(f'uam: warning: {msg}', file=sys.stderr)
+
+
+def _bag_errors():
+    from .analysis import AnalysisError
+    from .bag import BagError
+    return (AnalysisError, BagError)
+
+
+def cmd_analyze(args) -> int:
+    from .analysis import metrics_of
+    try:
+        m = metrics_of(args.file, _warn)
+    except _bag_errors() as exc:
+        raise UserError(str(exc)) from None
+    print(json.dumps(m) if args.json else format_metrics(m))
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .analysis import read_run
+    from .plots import paper_figures
+    runs = []
+    for f in args.files:
+        try:
+            runs.append(read_run(f, _warn))
+        except _bag_errors() as exc:
+            raise UserError(str(exc)) from None
+    files = paper_figures(runs, args.out)
+    print('\n'.join(str(f) for f in files))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .analysis import compare_table, metrics_of
+    try:
+        metrics = [metrics_of(f, _warn) for f in (args.a, args.b, *args.more)]
+    except _bag_errors() as exc:
+        raise UserError(str(exc)) from None
+    print(json.dumps(metrics) if args.json else compare_table(metrics))
+    return 0
+
+
+def cmd_bag_check(args) -> int:
+    from .bag import BagError, check
+    try:
+        r = check(args.file)
+    except BagError as exc:
+        raise UserError(str(exc)) from None
+    if args.json:
+        print(json.dumps(r.to_dict()))
+    else:
+        state = 'intact' if r.readable else f'damaged: {r.error}'
+        print(f'{r.path}: {state}')
+        print(f'  {r.message_count} messages recovered in {len(r.messages)} topics'
+              + (f', up to t={r.last_log_time_ns * 1e-9:.3f} s' if r.last_log_time_ns else ''))
+        for topic, n in sorted(r.messages.items()):
+            print(f'  {topic:<24} {n:>8}  {r.topics.get(topic, "")}')
+    return 0 if r.readable else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='command', required=True)
@@ -185,6 +258,30 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
     pp.add_argument('--out', default='out/paper', help='output folder (default out/paper)')
     pp.set_defaults(func=cmd_paper)
+
+    an = sub.add_parser('analyze', help='metrics of a recorded run (MCAP)')
+    an.add_argument('file')
+    an.add_argument('--json', action='store_true')
+    an.set_defaults(func=cmd_analyze)
+
+    pl = sub.add_parser('plot', help="the paper's figures from recorded runs")
+    pl.add_argument('files', nargs='+')
+    pl.add_argument('-o', '--out', default='out/plots', help='output folder')
+    pl.set_defaults(func=cmd_plot)
+
+    cp = sub.add_parser('compare', help='side-by-side metrics of recorded runs')
+    cp.add_argument('a')
+    cp.add_argument('b')
+    cp.add_argument('more', nargs='*')
+    cp.add_argument('--json', action='store_true')
+    cp.set_defaults(func=cmd_compare)
+
+    bg = sub.add_parser('bag', help='bag utilities')
+    bsub = bg.add_subparsers(dest='bag_command', required=True)
+    bc = bsub.add_parser('check', help='check a bag; report what can be recovered')
+    bc.add_argument('file')
+    bc.add_argument('--json', action='store_true')
+    bc.set_defaults(func=cmd_bag_check)
 
     try:
         from . import graph

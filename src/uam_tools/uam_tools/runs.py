@@ -23,7 +23,7 @@ class RunData:
     ee_pos: np.ndarray  # N x 3 actual end-effector position
     ee_rot: np.ndarray  # N x 3 x 3 actual end-effector rotation
     kappa_d: np.ndarray  # N x 6 desired [x y z phi theta psi]
-    wrench: np.ndarray  # N x 4 applied U1..U4
+    wrench: np.ndarray  # N x 4 commanded U1..U4 (/uam/cmd/wrench)
     effort: np.ndarray  # N x 2 joint torques
     extra: dict = field(default_factory=dict)  # further columns (q, v, gains, ...)
 
@@ -46,8 +46,8 @@ class RunData:
 def from_simulation(sim) -> RunData:
     a = sim.trace.arrays()
     run = RunData(sim.p['scenario.name'], sim.p['control.law'], a['t'], a['ee_pos'],
-                  a['ee_rot'], a['kappa_d'], a['wrench'], a['effort'],
-                  {'q': a['q'], 'v': a['v'], 'zeta_r': a['zeta_r'], 'wrench_cmd': a['wrench_cmd'],
+                  a['ee_rot'], a['kappa_d'], a['wrench_cmd'], a['effort'],
+                  {'q': a['q'], 'v': a['v'], 'zeta_r': a['zeta_r'], 'wrench_applied': a['wrench'],
                    'rotor_speeds': a['rotor_speeds'], 'gains': a['gains']})
     return run
 
@@ -70,7 +70,7 @@ def write_csv(run: RunData, path: str | Path) -> Path:
     eul = np.array([euler_zyx(R) for R in run.ee_rot]).reshape(-1, 3)
     x = run.extra
     cols = np.column_stack((run.t, x['q'], x['v'], run.ee_pos, eul, run.kappa_d, x['zeta_r'],
-                            x['wrench_cmd'], run.wrench, run.effort, x['rotor_speeds'],
+                            run.wrench, x['wrench_applied'], run.effort, x['rotor_speeds'],
                             x['gains'], e_pos, e_rot))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

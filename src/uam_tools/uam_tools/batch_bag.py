@@ -1,0 +1,105 @@
+"""Record a batch run to MCAP with the graph's topics and types (`uam batch --record`).
+
+Messages are built from the same field descriptions as the nodes' (topics.py) and
+serialised with rosbags, so analysis reads a batch bag and a graph bag alike. Log times are
+sim time, as in the graph recorder.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from . import topics as T
+from .bag import BagWriter, typestore
+
+
+def to_rosbags(msgtype: str, tree: dict):
+    """A rosbags message object from a nested dict of fields (topics.py)."""
+    ts = typestore()
+    cls = ts.types[msgtype]
+    _, fields = ts.fielddefs[msgtype]
+    kwargs = {}
+    for name, (node, spec) in fields:
+        value = tree[name]
+        kwargs[name] = _convert(ts, node, spec, value)
+    return cls(**kwargs)
+
+
+def _convert(ts, node, spec, value):
+    kind = getattr(node, 'name', str(node))
+    if kind == 'NAME':
+        return to_rosbags(spec, value)
+    if kind == 'BASE':
+        return value
+    # SEQUENCE / ARRAY: spec = ((subnode, subspec), size)
+    (subnode, subspec), _ = spec
+    subkind = getattr(subnode, 'name', str(subnode))
+    if subkind == 'BASE' and subspec[0] in ('float64', 'float32'):
+        return np.array(value, dtype=np.float64 if subspec[0] == 'float64' else np.float32)
+    if subkind == 'BASE' and subspec[0] not in ('string',):
+        return np.array(value)
+    return [_convert(ts, subnode, subspec, v) for v in value]
+
+
+def git_revision(root: Path | None = None) -> str:
+    try:
+        out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
+                             cwd=root or Path.cwd(), timeout=5)
+        return out.stdout.strip() or 'unknown'
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+
+
+def run_metadata(p: dict, source: str) -> dict:
+    """What a bag stores about its run: scenario, controller, parameters, git revision."""
+    return {'scenario': p['scenario.name'], 'controller': p['control.law'],
+            'plant': p['scenario.plant'], 'source': source, 'git_revision': git_revision(),
+            'parameters': json.dumps(p, sort_keys=True)}
+
+
+class BatchRecorder:
+    """A Simulation listener writing every topic at every tick."""
+
+    def __init__(self, path, p: dict, overwrite: bool = False):
+        self.writer = BagWriter(path, overwrite=overwrite,
+                                metadata={'uam_run': run_metadata(p, 'batch')})
+        for topic, msgtype in T.TOPICS.items():
+            self.writer.add_topic(topic, msgtype)
+        self.period_ns = int(round(1e9 / p['rates.control']))
+        self.k = 0
+
+    def write(self, topic: str, tree: dict, ns: int) -> None:
+        self.writer.write_msg(topic, to_rosbags(T.TOPICS[topic], tree), ns)
+
+    def __call__(self, sim, t, odom, joints, ref, wrench, effort) -> None:
+        ns = self.k * self.period_ns
+        self.k += 1
+        pl = sim.plant
+        p_ee, R_ee = sim.kin.ee_pose(sim.trace._cols['q'][sim.trace.n - 1])
+        w = self.write
+        w('/clock', T.clock_msg(ns), ns)
+        w('/uam/odom', T.odom_msg(ns, odom), ns)
+        w('/uam/joint_states', T.joints_msg(ns, joints), ns)
+        w('/uam/ee_pose', T.ee_pose_msg(ns, p_ee, R_ee), ns)
+        w('/uam/rotor_speeds', T.rotor_msg(ns, pl.speeds), ns)
+        w('/uam/disturbance', T.force_msg(ns, pl.force_world), ns)
+        w('/uam/ee_desired', T.ee_desired_msg(ns, ref.kappa_d), ns)
+        w('/uam/reference/base', T.reference_base_msg(ns, ref), ns)
+        w('/uam/reference/arm', T.reference_arm_msg(ns, ref), ns)
+        w('/uam/cmd/wrench', T.wrench_msg(ns, wrench), ns)
+        w('/uam/cmd/arm_effort', T.effort_msg(ns, effort), ns)
+        w('/uam/diagnostics', T.diagnostics_msg(ns, 'quad_controller', sim.quad.diagnostics()), ns)
+        w('/uam/diagnostics', T.diagnostics_msg(ns, 'arm_controller', sim.arm.diagnostics()), ns)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def record_batch(sim, path, overwrite: bool = False) -> BatchRecorder:
+    rec = BatchRecorder(path, sim.p, overwrite)
+    sim.listeners.append(rec)
+    return rec

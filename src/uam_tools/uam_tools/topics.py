@@ -1,0 +1,174 @@
+"""The graph's topics (DESIGN.md section 7) and their message contents, without rclpy.
+
+Each ``*_msg`` function returns a message as a plain nested dict of its fields, built from
+uam_core signals. The nodes turn the dict into an rclpy message, batch mode into a rosbags
+message (:func:`to_rosbags`): one description of every message, so a recorded graph run
+and a recorded batch run carry the same fields with the same values.
+"""
+
+from __future__ import annotations
+
+import math
+
+from uam_core.signals import quat_from_euler, yaw_quat
+
+# topic -> message type
+TOPICS = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/uam/odom': 'nav_msgs/msg/Odometry',
+    '/uam/joint_states': 'sensor_msgs/msg/JointState',
+    '/uam/ee_pose': 'geometry_msgs/msg/PoseStamped',
+    '/uam/ee_desired': 'geometry_msgs/msg/PoseStamped',
+    '/uam/reference/base': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    '/uam/reference/arm': 'trajectory_msgs/msg/JointTrajectory',
+    '/uam/cmd/wrench': 'geometry_msgs/msg/WrenchStamped',
+    '/uam/cmd/arm_effort': 'sensor_msgs/msg/JointState',
+    '/uam/rotor_speeds': 'sensor_msgs/msg/JointState',
+    '/uam/disturbance': 'geometry_msgs/msg/WrenchStamped',
+    '/uam/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+WORLD, BASE = 'world', 'base_link'
+JOINTS = ['q1', 'q2']
+ROTORS = ['rotor1', 'rotor2', 'rotor3', 'rotor4']
+
+
+def ns_of(t: float, period_ns: int | None = None, k: int | None = None) -> int:
+    """Nanoseconds of a tick time; from the tick index when given (exact)."""
+    if k is not None and period_ns is not None:
+        return k * period_ns
+    return int(round(t * 1e9))
+
+
+def time_msg(ns: int) -> dict:
+    return {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}
+
+
+def header(ns: int, frame: str) -> dict:
+    return {'stamp': time_msg(ns), 'frame_id': frame}
+
+
+def _vec(v) -> dict:
+    return {'x': float(v[0]), 'y': float(v[1]), 'z': float(v[2])}
+
+
+def _quat(q) -> dict:
+    return {'x': float(q[0]), 'y': float(q[1]), 'z': float(q[2]), 'w': float(q[3])}
+
+
+def clock_msg(ns: int) -> dict:
+    return {'clock': time_msg(ns)}
+
+
+def odom_msg(ns: int, odom) -> dict:
+    zero36 = [0.0] * 36
+    return {'header': header(ns, WORLD), 'child_frame_id': BASE,
+            'pose': {'pose': {'position': _vec(odom.position),
+                              'orientation': _quat(odom.orientation)}, 'covariance': zero36},
+            'twist': {'twist': {'linear': _vec(odom.linear), 'angular': _vec(odom.angular)},
+                      'covariance': zero36}}
+
+
+def joint_state_msg(ns: int, names, position=(), velocity=(), effort=(), frame='') -> dict:
+    return {'header': header(ns, frame), 'name': list(names),
+            'position': [float(x) for x in position], 'velocity': [float(x) for x in velocity],
+            'effort': [float(x) for x in effort]}
+
+
+def joints_msg(ns: int, joints) -> dict:
+    return joint_state_msg(ns, JOINTS, joints.position, joints.velocity, joints.effort)
+
+
+def pose_msg(ns: int, position, orientation) -> dict:
+    return {'header': header(ns, WORLD),
+            'pose': {'position': _vec(position), 'orientation': _quat(orientation)}}
+
+
+def ee_pose_msg(ns: int, p, R) -> dict:
+    """Actual end-effector pose from a position and a rotation matrix."""
+    from uam_core.kinematics import euler_zyx
+    return pose_msg(ns, p, quat_from_euler(*euler_zyx(R)))
+
+
+def ee_desired_msg(ns: int, kappa_d) -> dict:
+    k = [float(x) for x in kappa_d]
+    return pose_msg(ns, k[0:3], quat_from_euler(k[3], k[4], k[5]))
+
+
+def _twist(lin, ang_z) -> dict:
+    return {'linear': _vec(lin), 'angular': {'x': 0.0, 'y': 0.0, 'z': float(ang_z)}}
+
+
+def reference_base_msg(ns: int, ref) -> dict:
+    """x y z psi of zeta_r with rates and accelerations; psi as a rotation about z."""
+    z, w = yaw_quat(ref.zeta[3])
+    point = {'transforms': [{'translation': _vec(ref.zeta[0:3]),
+                             'rotation': {'x': 0.0, 'y': 0.0, 'z': z, 'w': w}}],
+             'velocities': [_twist(ref.zeta_dot[0:3], ref.zeta_dot[3])],
+             'accelerations': [_twist(ref.zeta_ddot[0:3], ref.zeta_ddot[3])],
+             'time_from_start': {'sec': 0, 'nanosec': 0}}
+    return {'header': header(ns, WORLD), 'joint_names': ['base'], 'points': [point]}
+
+
+def reference_arm_msg(ns: int, ref) -> dict:
+    point = {'positions': [float(ref.zeta[4]), float(ref.zeta[5])],
+             'velocities': [float(ref.zeta_dot[4]), float(ref.zeta_dot[5])],
+             'accelerations': [float(ref.zeta_ddot[4]), float(ref.zeta_ddot[5])],
+             'effort': [], 'time_from_start': {'sec': 0, 'nanosec': 0}}
+    return {'header': header(ns, WORLD), 'joint_names': list(JOINTS), 'points': [point]}
+
+
+def wrench_msg(ns: int, wrench, frame=BASE) -> dict:
+    """U1 as force z, U2..U4 as torque, body frame."""
+    return {'header': header(ns, frame),
+            'wrench': {'force': {'x': 0.0, 'y': 0.0, 'z': float(wrench[0])},
+                       'torque': {'x': float(wrench[1]), 'y': float(wrench[2]),
+                                  'z': float(wrench[3])}}}
+
+
+def force_msg(ns: int, force) -> dict:
+    """An external force on the UAV, world frame."""
+    return {'header': header(ns, WORLD),
+            'wrench': {'force': _vec(force), 'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}
+
+
+def effort_msg(ns: int, effort) -> dict:
+    return joint_state_msg(ns, JOINTS, effort=effort)
+
+
+def rotor_msg(ns: int, speeds) -> dict:
+    return joint_state_msg(ns, ROTORS, velocity=speeds, frame=BASE)
+
+
+def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
+    """One DiagnosticStatus per loop of a controller's diagnostics() dict."""
+    status = []
+    for name, values in diag.items():
+        if isinstance(values, dict):
+            kv = [{'key': k, 'value': repr(float(v))} for k, v in values.items()]
+        else:
+            kv = [{'key': 'value', 'value': repr(float(values))}]
+        status.append({'level': 0, 'name': f'{node}/{name}', 'message': '',
+                       'hardware_id': 'uam', 'values': kv})
+    return {'header': header(ns, ''), 'status': status}
+
+
+# ---------------------------------------------------------------------------------------
+# Reading back (analysis)
+
+def stamp_ns(msg) -> int:
+    st = msg.header.stamp
+    return st.sec * 1_000_000_000 + st.nanosec
+
+
+def quat_tuple(q) -> tuple[float, float, float, float]:
+    return (q.x, q.y, q.z, q.w)
+
+
+def rotation_from_quat(x, y, z, w):
+    """Rotation matrix of a unit quaternion (normalised first)."""
+    import numpy as np
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
