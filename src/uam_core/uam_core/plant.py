@@ -54,7 +54,7 @@ class Mixer:
         single rotors for it would throw away roll and pitch authority. U4 is scaled down
         until every rotor is in range; what is still out of range is then clipped.
         """
-        U1, U2, U3, U4 = (float(u) for u in wrench)
+        U1, U2, U3, U4 = wrench.tolist() if isinstance(wrench, np.ndarray) else map(float, wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
         # Scalar math: this runs at every control tick.
         w2 = []
@@ -167,6 +167,7 @@ class MultibodyPlant(Plant):
         super().__init__(*args, **kwargs)
         self._data = self.model.data()
         self._fext = pin.StdVec_Force()
+        self._zeros2 = np.zeros(2)
         for _ in range(self.model.pin.njoints):
             self._fext.append(pin.Force.Zero())
 
@@ -174,8 +175,8 @@ class MultibodyPlant(Plant):
         super()._on_commands()
         # The rotor wrench is constant in the body frame during a step, and ABA takes
         # external forces in each joint's local frame: the RX joint's frame is the body.
-        U = self.wrench
-        self._fext[self.model.body_joint] = pin.Force(np.array([0.0, 0.0, U[0]]), U[1:4].copy())
+        # [f; m] = [0, 0, U1, U2, U3, U4]
+        self._fext[self.model.body_joint] = pin.Force(np.concatenate((self._zeros2, self.wrench)))
 
     def f(self, x: np.ndarray) -> np.ndarray:
         n = self.n

@@ -231,6 +231,25 @@ def cmd_bag_check(args) -> int:
     return 0 if r.readable else 1
 
 
+def cmd_replay(args) -> int:
+    from .bag import BagError
+    from .replay import replay
+    _ros_env()
+    try:
+        counts = replay(args.file, args.rate, args.topics, args.wait)
+    except BagError as exc:
+        raise UserError(str(exc)) from None
+    print(f'replayed {sum(counts.values())} messages on {len(counts)} topics from {args.file}')
+    return 0
+
+
+def _ros_env() -> None:
+    """Loopback-only discovery for anything this process starts (DESIGN.md section 4)."""
+    import os
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='command', required=True)
@@ -282,6 +301,11 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument('file')
     bc.add_argument('--json', action='store_true')
     bc.set_defaults(func=cmd_bag_check)
+
+    from .replay import add_arguments as replay_arguments
+    rp = sub.add_parser('replay', help='republish a recorded run with its timing and /clock')
+    replay_arguments(rp)
+    rp.set_defaults(func=cmd_replay)
 
     try:
         from . import graph

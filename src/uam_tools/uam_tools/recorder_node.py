@@ -1,0 +1,117 @@
+"""Recorder node: every topic of the graph into one MCAP file in the rosbag2 layout.
+
+Subscriptions are raw (the CDR bytes as they came off the wire, what `ros2 bag record`
+stores), reliable and keep-all, so in lockstep nothing is dropped. Log times are sim time:
+every message of the graph starts with a header stamp or, for /clock, the time itself, so
+the first 8 bytes after the CDR encapsulation are the tick time t_k.
+
+    recorder --ros-args -p output:=run.mcap -p metadata_json:='{...}'
+
+SIGINT or SIGTERM finalises the file (summary, rosbag2 metadata); after SIGKILL everything
+up to the last written chunk is still readable (`uam bag check`). A `counts` line with the
+messages per topic is printed on exit.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import struct
+import sys
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .bag import BagError, BagWriter
+from .topics import TOPICS
+
+_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time after the 4-byte CDR header
+
+
+def stamp_of(cdr: bytes) -> int:
+    """Sim time of a message of the graph, read from its CDR bytes without deserialising."""
+    sec, nsec = _STAMP.unpack_from(cdr, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def _msg_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    module = __import__(f'{pkg}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, depth=0)
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__('recorder')
+        self.declare_parameter('output', 'run.mcap')
+        self.declare_parameter('metadata_json', '{}')
+        self.declare_parameter('chunk_size', 262144)
+        path = self.get_parameter('output').value
+        try:
+            meta = json.loads(self.get_parameter('metadata_json').value)
+        except json.JSONDecodeError as exc:
+            raise BagError(f'recorder: parameter metadata_json is not JSON ({exc.msg})') from None
+        meta = {str(k): (v if isinstance(v, str) else json.dumps(v)) for k, v in meta.items()}
+        self.writer = BagWriter(path, overwrite=True, chunk_size=int(
+            self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
+        self.subs = []
+        self.received = 0
+        for topic, msgtype in TOPICS.items():
+            self.writer.add_topic(topic, msgtype)
+            self.subs.append(self.create_subscription(
+                _msg_class(msgtype), topic, self._callback(topic), RECORD_QOS, raw=True))
+
+    def _callback(self, topic):
+        write = self.writer.write
+
+        def on_message(data: bytes) -> None:
+            t = stamp_of(data)
+            write(topic, data, t, t)
+            self.received += 1
+        return on_message
+
+    def close(self) -> dict:
+        self.writer.close()
+        return self.writer.counts()
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv)
+    node = None
+    stop = {'now': False}
+
+    def on_signal(signum, frame):  # finish the file on SIGINT and SIGTERM alike
+        stop['now'] = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        node = Recorder()
+        print('recorder: ready', flush=True)
+        while not stop['now'] and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+        # Drain what is already queued: until 0.2 s pass with no message.
+        idle = 0
+        while idle < 4:
+            before = node.received
+            rclpy.spin_once(node, timeout_sec=0.05)
+            idle = idle + 1 if node.received == before else 0
+        counts = node.close()
+        print('recorder: counts ' + json.dumps(counts), flush=True)
+        return 0
+    except BagError as exc:
+        print(f'recorder: error: {exc}', file=sys.stderr, flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""`uam replay FILE`: republish a recorded run, in order, with its timing and /clock.
+
+The recorded CDR bytes are published as they are (no deserialisation), each at its log
+time (sim time) scaled by --rate on the wall clock. /clock is replayed from the file when it
+was recorded, so nodes with use_sim_time follow the run; with --topics that leave /clock
+out, a /clock is still published before each message time.
+"""
+
+from __future__ import annotations
+
+import time
+
+from . import bag
+from .recorder_node import _msg_class
+
+
+def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=print) -> dict:
+    """Publish the messages of `path`; returns {topic: messages published}."""
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    if rate <= 0.0:
+        raise bag.BagError(f'{path}: --rate must be > 0, got {rate}')
+    report = bag.check(path)
+    recover = not report.readable
+    available = report.topics
+    chosen = list(available) if not topics else list(topics)
+    unknown = [t for t in chosen if t not in available]
+    if unknown:
+        raise bag.BagError(f'{path}: no topic {", ".join(unknown)} in the file '
+                           f'(it has {", ".join(sorted(available))})')
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    rclpy.init()
+    node = rclpy.create_node('uam_replay')
+    try:
+        pubs = {t: node.create_publisher(_msg_class(available[t]), t, qos) for t in chosen}
+        own_clock = None if '/clock' in chosen else node.create_publisher(Clock, '/clock', qos)
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in
+                                                      pubs.values()):
+            rclpy.spin_once(node, timeout_sec=0.02)
+        counts = {t: 0 for t in chosen}
+        start_wall, start_sim = time.monotonic(), None
+        last_clock = None
+        for topic, _, log_ns, data in bag.read_messages(path, chosen, recover=recover):
+            if start_sim is None:
+                start_sim = log_ns
+            due = start_wall + (log_ns - start_sim) * 1e-9 / rate
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            if own_clock is not None and log_ns != last_clock:
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = divmod(log_ns, 1_000_000_000)
+                own_clock.publish(msg)
+                last_clock = log_ns
+            pubs[topic].publish(data)  # serialized bytes go out as they are
+            counts[topic] += 1
+        time.sleep(0.2)  # let reliable delivery finish before the publishers go away
+        return counts
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def add_arguments(sp) -> None:
+    sp.add_argument('file')
+    sp.add_argument('--rate', type=float, default=1.0, help='playback speed (1 = real time)')
+    sp.add_argument('--topics', nargs='+', help='only these topics')
+    sp.add_argument('--wait', type=float, default=2.0,
+                    help='seconds to wait for subscribers before starting')
