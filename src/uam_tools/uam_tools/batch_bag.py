@@ -7,6 +7,7 @@ sim time, as in the graph recorder.
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 from pathlib import Path
@@ -19,30 +20,40 @@ from .bag import BagWriter, typestore
 
 def to_rosbags(msgtype: str, tree: dict):
     """A rosbags message object from a nested dict of fields (topics.py)."""
+    return _builder(msgtype)(tree)
+
+
+@functools.lru_cache(maxsize=None)
+def _builder(msgtype: str):
+    """A function dict -> rosbags message for one type, made once from its field list."""
     ts = typestore()
     cls = ts.types[msgtype]
     _, fields = ts.fielddefs[msgtype]
-    kwargs = {}
-    for name, (node, spec) in fields:
-        value = tree[name]
-        kwargs[name] = _convert(ts, node, spec, value)
-    return cls(**kwargs)
+    convs = tuple((name, _field_converter(node, spec)) for name, (node, spec) in fields)
+
+    def build(tree):
+        return cls(**{name: conv(tree[name]) for name, conv in convs})
+    return build
 
 
-def _convert(ts, node, spec, value):
+def _field_converter(node, spec):
     kind = getattr(node, 'name', str(node))
     if kind == 'NAME':
-        return to_rosbags(spec, value)
+        return _builder(spec)
     if kind == 'BASE':
-        return value
+        return _identity
     # SEQUENCE / ARRAY: spec = ((subnode, subspec), size)
     (subnode, subspec), _ = spec
     subkind = getattr(subnode, 'name', str(subnode))
-    if subkind == 'BASE' and subspec[0] in ('float64', 'float32'):
-        return np.array(value, dtype=np.float64 if subspec[0] == 'float64' else np.float32)
-    if subkind == 'BASE' and subspec[0] not in ('string',):
-        return np.array(value)
-    return [_convert(ts, subnode, subspec, v) for v in value]
+    if subkind == 'BASE' and subspec[0] != 'string':
+        dtype = {'float64': np.float64, 'float32': np.float32}.get(subspec[0])
+        return lambda v: np.array(v, dtype=dtype)
+    item = _field_converter(subnode, subspec)
+    return lambda v: [item(x) for x in v]
+
+
+def _identity(v):
+    return v
 
 
 def git_revision(root: Path | None = None) -> str:
