@@ -11,7 +11,7 @@
       thrust_coefficient: 3.0e-5        # N s^2, thrust = b Omega^2
       drag_coefficient: 7.5e-7          # N m s^2, rotor drag torque = d Omega^2
       rotor_speed_min: 0.0              # rad/s
-      rotor_speed_max: 1000.0           # rad/s (hover needs about 404 rad/s)
+      rotor_speed_max: 1000.0           # rad/s (hover with the arm needs about 424 rad/s)
       motor_time_constant: 0.0          # s; 0 = no motor lag (as in the paper)
     arm:
       # Geometry of DESIGN.md section 5: joint 1 pitches about y_B at the UAV centre of

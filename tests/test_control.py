@@ -89,3 +89,12 @@ def test_clik_converges_to_a_fixed_desired_pose(load):
         ref = clik.step(measure(plant, k * tc))
     assert np.abs(clik.error).max() < 1e-6
     assert np.abs(ref.zeta_dot).max() < 1e-4
+
+
+@pytest.mark.parametrize('tau', [0.0, 0.005, 0.02])
+def test_filtered_derivative_returns_a_ramps_slope(tau):
+    from uam_core.control.filters import FilteredDerivative
+    h = 1e-3
+    d = FilteredDerivative(tau, h)
+    y = [d(2.0 * k * h) for k in range(2000)]
+    assert y[0] == 0.0 and y[-1] == pytest.approx(2.0, rel=1e-12)

@@ -90,3 +90,14 @@ def test_cli_reports_bad_file_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count('\n') == 0
     assert err.startswith('uam: error:') and 'gravity' in err and 'not finite' in err
+
+
+def test_cross_key_checks(tmp_path):
+    cfg = _copy_config(tmp_path)
+    _edit(cfg / 'uam.yaml', 'rotor_speed_min: 0.0', 'rotor_speed_min: 2000.0')
+    with pytest.raises(params.ParamError, match='uam.yaml: uav.rotor_speed_min: 2000.0 is above'):
+        _load(cfg)
+    cfg = _copy_config(tmp_path / 'b')
+    _edit(cfg / 'uam.yaml', 'link_inertia_joint: 0.0021', 'link_inertia_joint: 0.001')
+    with pytest.raises(params.ParamError, match='arm.link_inertia_joint: 0.001 must exceed'):
+        _load(cfg)

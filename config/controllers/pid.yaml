@@ -1,5 +1,6 @@
-# PID baseline (paper Table I). Gains act on accelerations: each loop keeps the model
-# compensation of eqs. 28 and 31-34 and replaces "-lambda e_dot + u" by the PID law.
+# PID baseline (paper Table I). Gains act on accelerations (times mass or inertia). The
+# quadrotor loops are plain feedback, with gravity and tilt compensation on z only; the arm
+# keeps the computed-torque structure of eq. 34 with q_ddot_r feed-forward.
 /**:
   ros__parameters:
     control:

@@ -87,7 +87,8 @@ MISSION_SPECS: dict[str, Spec] = {
     'helix.pitch_amplitude': _d('end-effector pitch amplitude [rad]', 0.0, 1.2, _MISSION),
     'helix.yaw_amplitude': _d('end-effector yaw amplitude [rad]', 0.0, math.pi, _MISSION),
     'clik.gain': _a('CLIK gain K of eq. 21, diagonal [1/s]', 6, 0.0, 1e4, _MISSION),
-    'clik.damping': _d('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION),
+    'clik.damping': _d('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION,
+                       positive=True),
     'clik.acceleration_filter': _d('filter time constant on zeta_r_ddot [s]', 0.0, 10.0,
                                    _MISSION),
 }
@@ -287,7 +288,25 @@ def load(paths: Iterable[str | Path], node_name: str | None = None,
         if key not in values:
             raise ParamError(f'{names}: missing key {key} (expected in {spec.home})')
     check_rates(values, raw)
+    check_consistency(values, raw)
     return values
+
+
+def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None):
+    """Checks across keys: each value alone can be in range and the set still unphysical."""
+    def where(key):
+        return raw[key][1] + ': ' if raw and key in raw else ''
+    lo, hi = values.get('uav.rotor_speed_min'), values.get('uav.rotor_speed_max')
+    if lo is not None and hi is not None and lo > hi:
+        raise ParamError(f'{where("uav.rotor_speed_min")}uav.rotor_speed_min: {lo} is above '
+                         f'uav.rotor_speed_max {hi}')
+    if all(k in values for k in ('arm.link_inertia_joint', 'arm.link_mass', 'arm.link_length')):
+        m, L = values['arm.link_mass'], values['arm.link_length']
+        if values['arm.link_inertia_joint'] <= m * (L / 2.0) ** 2:
+            raise ParamError(f'{where("arm.link_inertia_joint")}arm.link_inertia_joint: '
+                             f'{values["arm.link_inertia_joint"]} must exceed m (L/2)^2 = '
+                             f'{m * (L / 2.0) ** 2:.6g} (the inertia about the joint of a link '
+                             f'whose centre of mass is at L/2)')
 
 
 def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None) -> None:

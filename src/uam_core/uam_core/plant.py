@@ -97,6 +97,12 @@ class Plant:
         self._zeros3 = np.zeros(3)
         self._lag = phys.uav.motor_time_constant
 
+    def spin_up(self) -> None:
+        """Rotors at their commanded speeds now (a start from hover, motor lag or not)."""
+        self.speeds = self.speeds_cmd.copy()
+        self.wrench = self.mixer.wrench(self.speeds)
+        self._on_commands()
+
     def reset(self, q0, v0=None) -> None:
         self.x = np.zeros(2 * self.n)
         self.x[:self.n] = np.asarray(q0, dtype=float)[:self.n]
@@ -128,11 +134,12 @@ class Plant:
     def step(self) -> None:
         """One RK4 step of length h with the held commands."""
         if self._lag > 0.0:
-            # Exact first-order lag over the step, then held within it.
-            a = math.exp(-self.h / self._lag)
-            self.speeds = self.speeds_cmd + (self.speeds - self.speeds_cmd) * a
-            self.wrench = self.mixer.wrench(self.speeds)
+            # First-order lag: the wrench of the mid-step speed is held over the step (a
+            # second-order accurate hold), then the speed advances exactly by h.
+            gap = self.speeds - self.speeds_cmd
+            self.wrench = self.mixer.wrench(self.speeds_cmd + gap * math.exp(-0.5 * self.h / self._lag))
             self._on_commands()
+            self.speeds = self.speeds_cmd + gap * math.exp(-self.h / self._lag)
         f, h, x = self.f, self.h, self.x
         k1 = f(x)
         k2 = f(x + (0.5 * h) * k1)

@@ -43,6 +43,7 @@ def build_plant(p: dict) -> Plant:
     plant.reset(initial_state(p))
     # Start from hover thrust so t = 0 is a rest state rather than a free fall.
     plant.set_commands(plant.hover_wrench(), np.zeros(2), np.zeros(3))
+    plant.spin_up()
     return plant
 
 

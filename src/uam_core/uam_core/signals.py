@@ -30,7 +30,7 @@ def euler_from_quat(x: float, y: float, z: float, w: float) -> tuple[float, floa
     """(phi, theta, psi) of a unit quaternion, ZYX."""
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    theta = math.asin(s)
+    theta = math.atan2(s, math.sqrt(1.0 - s * s))  # asin loses precision near +-pi/2
     psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return phi, theta, psi
 

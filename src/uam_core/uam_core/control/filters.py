@@ -6,7 +6,7 @@ import math
 class FilteredDerivative:
     """y = d/dt of a signal through a first-order low-pass of time constant tau.
 
-    tau = 0 gives the backward difference. The first sample initialises the filter so the
+    tau = 0 gives the backward difference (a = 1: z is the previous sample). The first sample initialises the filter so the
     output starts at zero instead of kicking.
     """
 
@@ -26,11 +26,9 @@ class FilteredDerivative:
         if self._z is None:
             self._z = x * 1.0  # a copy, for numpy arrays too
             return 0.0 * x
-        if self.tau <= 0.0:
-            y = (x - self._z) / self.period
-            self._z = x * 1.0
-            return y
-        # State z tracks x with lag tau; (x - z)/tau is the filtered derivative.
-        y = (x - self._z) / self.tau
-        self._z = self._z + self._a * (x - self._z)
-        return y
+        # State z tracks x with lag tau (exact update for x held over the period); the
+        # output is z's own change over the period, (z_k+1 - z_k)/h. Taking (x - z_k)/tau
+        # instead overestimates every derivative by (h/tau)/(1 - exp(-h/tau)).
+        step = self._a * (x - self._z)
+        self._z = self._z + step
+        return step / self.period

@@ -1,0 +1,106 @@
+"""CLIK node: desired end-effector trajectory and the references of eq. 21.
+
+Thin wrapper over ``uam_core.clik.Clik``. Runs on sim time with a timer at rates.control;
+tick k is computed once the clock reached t_k and /uam/odom and /uam/joint_states stamped
+t_k are in (if the state is late the tick is pending and computed on its arrival; no
+callback ever blocks). Publishes, stamped t_k:
+
+* /uam/reference/base  trajectory_msgs/MultiDOFJointTrajectory: x y z, yaw as a quaternion,
+  their rates (linear, angular.z) and accelerations;
+* /uam/reference/arm   trajectory_msgs/JointTrajectory: q_r, qdot_r, qddot_r;
+* /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from uam_core.clik import Clik
+from uam_core.signals import decode_state
+from uam_tools import ros_io as io
+
+
+class ClikNode(Node):
+    node_name = io.CLIK
+
+    def __init__(self):
+        super().__init__(io.CLIK, parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.cfg = io.NodeConfig(self, io.CLIK, self._on_change)
+        p = self.cfg.p
+        rate = p['rates.control']
+        self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
+        self.per_ns = io.period_ns(rate)
+        self.clik = Clik(p, self.tc)
+        self.pub_base = self.create_publisher(MultiDOFJointTrajectory, io.TOPIC_REF_BASE,
+                                              io.QOS_LATCHED)
+        self.pub_arm = self.create_publisher(JointTrajectory, io.TOPIC_REF_ARM, io.QOS)
+        self.pub_des = self.create_publisher(PoseStamped, io.TOPIC_EE_DESIRED, io.QOS)
+        self.m_base, self.m_arm, self.m_des = io.new_ref_base(), io.new_ref_arm(), io.new_pose()
+        self.sync = io.TickSync(self.get_clock(), self.per_ns, ('odom', 'joints'), self._compute,
+                                self._resend, record_timing=bool(p['timing_file']))
+        self.create_subscription(Odometry, io.TOPIC_ODOM,
+                                 lambda m: self.sync.put('odom', m), io.QOS)
+        self.create_subscription(JointState, io.TOPIC_JOINTS,
+                                 lambda m: self.sync.put('joints', m), io.QOS)
+        self.create_timer(self.per_ns * 1e-9, self.sync.poll)
+        self.bad_inputs = 0
+        self.last_k = -1
+        self.trace: list[tuple] | None = [] if p['trace_file'] else None
+
+    def _on_change(self, p, keys) -> None:
+        self.clik.set_params(p)  # takes effect at the next tick
+
+    def _compute(self, k: int, msgs: dict) -> None:
+        try:
+            joints = io.joints_from_msg(msgs['joints'])
+        except ValueError as exc:
+            self.bad_inputs += 1
+            self.get_logger().error(f'tick {k}: malformed {io.TOPIC_JOINTS}: {exc}')
+            return
+        meas = decode_state(k * self.tc, io.odom_from_msg(msgs['odom']), joints)
+        ref = self.clik.step(meas)
+        ns = k * self.per_ns
+        io.fill_refs(self.m_base, self.m_arm, ref, ns)
+        io.fill_pose_euler(self.m_des, ref.kappa_d, ns)
+        self._publish()
+        self.last_k = k
+        if self.trace is not None:
+            self.trace.append((k, ref.kappa_d.copy(), ref.zeta.copy()))
+
+    def _publish(self) -> None:
+        self.pub_base.publish(self.m_base)
+        self.pub_arm.publish(self.m_arm)
+        self.pub_des.publish(self.m_des)
+
+    def _resend(self, k: int) -> None:
+        if k == self.last_k:  # the plant re-sent a tick we answered: answer again
+            self._publish()
+
+    def run(self) -> None:
+        io.spin(self)
+
+    def finish(self) -> None:
+        p = self.cfg.p
+        if p['timing_file'] and self.sync.timing is not None:
+            io.save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
+        if self.trace is not None:
+            # kappa_d exactly as computed (the PoseStamped carries it as a quaternion)
+            n = len(self.trace)
+            np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
+                     kappa_d=np.array([r[1] for r in self.trace]).reshape(n, 6),
+                     zeta_r=np.array([r[2] for r in self.trace]).reshape(n, 6))
+
+
+def main(args=None) -> int:
+    return io.main(ClikNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

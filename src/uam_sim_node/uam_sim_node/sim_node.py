@@ -1,0 +1,435 @@
+"""Plant node and /clock master (use_sim_time false).
+
+Thin wrapper over ``uam_core``: the plant is ``uam_core.schedule.build_plant(p)``, the
+disturbance ``uam_core.disturbance.Disturbance(p)``, and each tick does what
+``uam_core.schedule.Simulation.tick`` does, in the same order (DESIGN.md section 6):
+
+1. publish /clock and the state at t_k = k Tc (stamp k * round(1e9 / rates.control) ns):
+   /uam/odom, /uam/joint_states (from ``encode_state``), /uam/ee_pose, /uam/rotor_speeds,
+   /uam/disturbance;
+2.-3. (CLIK and the controllers compute);
+4. lockstep (default): spin (callbacks keep running) until /uam/cmd/wrench and
+   /uam/cmd/arm_effort stamped t_k are both in, then ``plant.set_commands(wrench, effort,
+   disturbance.force_world(t_k))`` and integrate n = Tc / h RK4 steps. A tick not answered
+   within ``command_timeout`` wall seconds ends the run with a one-line error naming the
+   node that did not answer.
+
+Real-time mode (``lockstep: false``): ticks paced on the wall clock at ``real_time_factor``;
+the latest valid commands are held; a command older than ``stale_command_age`` (sim
+seconds) switches that channel to the failsafe (hover thrust / zero arm effort). Command
+latency (state published -> command received) and its jitter are in /uam/diagnostics.
+
+A non-finite or malformed command is rejected (the last valid one is kept), counted and
+reported in /uam/diagnostics; the plant never integrates NaN. The run stops after
+scenario.duration; with ``trace_file`` set the trajectory is written to an .npz.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from uam_core import params as P
+from uam_core.disturbance import Disturbance
+from uam_core.kinematics import Kinematics
+from uam_core.model import PhysicalParams, UamModel
+from uam_core.plant import PlantDiverged
+from uam_core.schedule import build_plant
+from uam_core.signals import decode_state, encode_state
+from uam_tools import ros_io as io
+
+_WAIT_STEP = 0.05  # s, longest single spin while waiting (deadlines are checked between)
+
+
+class _Command:
+    """Latest command of one channel: the value in force and its bookkeeping."""
+
+    def __init__(self, topic: str, node: str, initial: np.ndarray):
+        self.topic, self.node = topic, node
+        self.value = initial  # last valid
+        self.k = -1  # tick of the last message (valid or rejected)
+        self.k_valid = -1
+        self.rejected = 0
+        self.off_grid = 0
+        self.last_error = ''
+
+
+class SimNode(Node):
+    node_name = io.SIM
+
+    def __init__(self):
+        super().__init__(io.SIM, parameter_overrides=[Parameter('use_sim_time', value=False)])
+        self.cfg = io.NodeConfig(self, io.SIM, self._on_change)
+        p = self.cfg.p
+        rate = p['rates.control']
+        self.tc = 1.0 / rate  # t_k = k * tc, exactly as Simulation.tick
+        self.per_ns = io.period_ns(rate)
+        self.substeps = P.substeps(p['rates.physics'], rate)
+        self.plant = build_plant(p)
+        self.disturbance = Disturbance(p)
+        self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+        self.duration = p['scenario.duration']
+        self.ticks = int(round(self.duration / self.tc))  # as Simulation.run
+        self.lockstep = p['lockstep']
+
+        self.pub_clock = self.create_publisher(Clock, io.TOPIC_CLOCK, io.QOS_CLOCK)
+        self.pub_odom = self.create_publisher(Odometry, io.TOPIC_ODOM, io.QOS)
+        self.pub_joints = self.create_publisher(JointState, io.TOPIC_JOINTS, io.QOS)
+        self.pub_ee = self.create_publisher(PoseStamped, io.TOPIC_EE_POSE, io.QOS)
+        self.pub_rotors = self.create_publisher(JointState, io.TOPIC_ROTORS, io.QOS)
+        self.pub_dist = self.create_publisher(WrenchStamped, io.TOPIC_DISTURBANCE, io.QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, io.TOPIC_DIAGNOSTICS, io.QOS)
+        self.m_clock, self.m_odom = Clock(), io.new_odom()
+        self.m_joints, self.m_ee = io.new_joint_state(), io.new_pose()
+        self.m_rotors, self.m_dist = io.new_joint_state(io.ROTOR_NAMES, io.BASE), io.new_wrench(
+            io.WORLD)
+
+        self.wrench = _Command(io.TOPIC_CMD_WRENCH, io.QUAD, self.plant.hover_wrench())
+        self.effort = _Command(io.TOPIC_CMD_EFFORT, io.ARM, np.zeros(2))
+        self.sub_wrench = self.create_subscription(WrenchStamped, io.TOPIC_CMD_WRENCH,
+                                                   self._on_wrench, io.QOS)
+        self.sub_effort = self.create_subscription(JointState, io.TOPIC_CMD_EFFORT,
+                                                   self._on_effort, io.QOS)
+        self.executor_ = io.make_executor()
+        self.executor_.add_node(self)
+
+        self.k = 0
+        self.pub_wall: dict[int, float] = {}  # tick -> wall time its state went out
+        self.latency: list[float] = []  # s, state published -> command in (both channels)
+        self.failsafe_ticks = 0
+        self._failsafe = {'wrench': False, 'effort': False}
+        self.trace = {n: [] for n in ('t', 'x', 'wrench_cmd', 'wrench', 'effort',
+                                      'rotor_speeds', 'force')}
+        self.timing: list[tuple] = []  # k, state published, commands in, stepped
+        self.wall_time = 0.0
+        self.startup_time = 0.0
+        self._next_diag = 0.0
+        self._next_progress = 0.0
+        self.status = 'running'
+        self._ok_checked = 0.0
+
+    # -- parameters ---------------------------------------------------------------------
+    def _on_change(self, p, keys) -> None:
+        if keys & {'scenario.uav_force', 'scenario.uav_force_start'}:
+            self.disturbance = Disturbance(p)  # sampled from the next tick on
+
+    # -- command callbacks ----------------------------------------------------------------
+    def _take(self, cmd: _Command, msg, decode) -> None:
+        k = io.tick_of(msg.header.stamp, self.per_ns)
+        if k is None:
+            cmd.off_grid += 1
+            return
+        if k <= cmd.k:
+            return  # a repeat (answer to a re-sent state) or out of order
+        if self.lockstep and k > self.k:
+            cmd.off_grid += 1  # a tick not published yet: not an answer to anything
+            return
+        try:
+            value = decode(msg)
+        except ValueError as exc:
+            cmd.rejected += 1
+            cmd.last_error = str(exc)
+            self.get_logger().warning(f'rejected {cmd.topic} stamped t={k * self.tc:.4f} s '
+                                      f'from {cmd.node}: {exc}; keeping the last valid command')
+        else:
+            cmd.value = value
+            cmd.k_valid = k
+        cmd.k = max(cmd.k, k)
+        sent = self.pub_wall.get(k)
+        if sent is not None:
+            self.latency.append(time.monotonic() - sent)
+
+    def _on_wrench(self, msg) -> None:
+        self._take(self.wrench, msg, io.wrench_cmd_from_msg)
+
+    def _on_effort(self, msg) -> None:
+        self._take(self.effort, msg, io.effort_cmd_from_msg)
+
+    # -- publishing -------------------------------------------------------------------------
+    def _publish_state(self, k: int) -> None:
+        ns = k * self.per_ns
+        pl = self.plant
+        odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
+        self.pub_clock.publish(io.clock_msg(ns, self.m_clock))
+        self.pub_odom.publish(io.fill_odom(self.m_odom, odom, ns))
+        self.pub_joints.publish(io.fill_joints(self.m_joints, joints, ns))
+        self.pub_wall[k] = time.monotonic()
+        # The other state topics only when someone listens (a message nobody takes still
+        # costs its serialisation, on the tick's critical path).
+        if self.pub_ee.get_subscription_count():
+            p_ee, R_ee = self.kin.ee_pose(pl.q_full())
+            self.pub_ee.publish(io.fill_pose_matrix(self.m_ee, p_ee, R_ee, ns))
+        if self.pub_rotors.get_subscription_count():
+            self.pub_rotors.publish(io.fill_rotor_speeds(self.m_rotors, pl.speeds, ns))
+        if self.pub_dist.get_subscription_count():
+            self.pub_dist.publish(io.fill_world_force(
+                self.m_dist, self.disturbance.force_world(k * self.tc), ns))
+
+    def _diagnostics(self, k: int, force: bool = False) -> None:
+        t = k * self.tc
+        if not force and t + 1e-12 < self._next_diag:
+            return
+        self._next_diag = t + self.cfg.p['diagnostics_period']
+        groups = {'commands': {
+            'lockstep': self.lockstep,
+            'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
+            'last_rejection': self.wrench.last_error or self.effort.last_error,
+            'failsafe_wrench': self._failsafe['wrench'],
+            'failsafe_effort': self._failsafe['effort'],
+            'failsafe_ticks': self.failsafe_ticks}}
+        groups['timing'] = {**self.latency_stats(), 'real_time_factor': self.rtf()}
+        bad = self.wrench.rejected or self.effort.rejected or any(self._failsafe.values())
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        self.pub_diag.publish(io.diagnostics_msg(k * self.per_ns, io.SIM, groups, level))
+
+    def latency_stats(self) -> dict:
+        if not self.latency:
+            return {'latency_samples': 0}
+        a = np.array(self.latency[-20000:]) * 1e3
+        return {'latency_samples': len(self.latency), 'latency_mean_ms': float(a.mean()),
+                'latency_p50_ms': float(np.percentile(a, 50)),
+                'latency_p95_ms': float(np.percentile(a, 95)),
+                'latency_max_ms': float(a.max()), 'latency_jitter_ms': float(a.std())}
+
+    def rtf(self) -> float:
+        return self.k * self.tc / self.wall_time if self.wall_time > 0 else 0.0
+
+    def _progress(self, wall: float, final: bool = False) -> None:
+        period = self.cfg.p['progress_period']
+        if period <= 0.0 or (not final and wall < self._next_progress):
+            return
+        self._next_progress = wall + period
+        print(f'@progress {self.k * self.tc:.6f} {self.duration:.6f} {wall:.6f}', flush=True)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _step(self, k: int, wrench: np.ndarray, effort: np.ndarray) -> None:
+        t = k * self.tc
+        force = self.disturbance.force_world(t)
+        pl = self.plant
+        x = pl.x.copy()
+        pl.set_commands(wrench, effort, force)
+        tr = self.trace
+        tr['t'].append(t)
+        tr['x'].append(x)
+        tr['wrench_cmd'].append(wrench)
+        tr['wrench'].append(pl.wrench.copy())
+        tr['effort'].append(pl.effort.copy())
+        tr['rotor_speeds'].append(pl.speeds.copy())
+        tr['force'].append(np.array(force, dtype=float))
+        try:
+            for _ in range(self.substeps):
+                pl.step()
+        except PlantDiverged as exc:
+            raise io.NodeFailure(f'{io.SIM}: t={t:.4f} s: {exc}') from None
+
+    def _spin(self, timeout: float) -> None:
+        self.executor_.spin_once(timeout_sec=max(0.0, timeout))
+        now = time.monotonic()
+        if now - self._ok_checked > 0.05:  # context.ok() costs ~15 us: not every event
+            self._ok_checked = now
+            if not self.context.ok():
+                raise KeyboardInterrupt
+
+    def _wait_for_peers(self) -> None:
+        """Before tick 0: every expected node is up with its endpoints matched to ours."""
+        expected = list(self.cfg.p['expected_nodes'])
+        need = {io.TOPIC_ODOM: expected, io.TOPIC_JOINTS: expected}
+        pubs = {io.TOPIC_CMD_WRENCH: [n for n in expected if n == io.QUAD],
+                io.TOPIC_CMD_EFFORT: [n for n in expected if n == io.ARM],
+                io.TOPIC_REF_BASE: [n for n in expected if n == io.CLIK]}
+        deadline = time.monotonic() + self.cfg.p['startup_timeout']
+        while True:
+            missing = []
+            for topic, nodes in need.items():
+                have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+                missing += [f'{n} (subscriber of {topic})' for n in nodes if n not in have]
+            for topic, nodes in pubs.items():
+                have = {i.node_name for i in self.get_publishers_info_by_topic(topic)}
+                missing += [f'{n} (publisher of {topic})' for n in nodes if n not in have]
+            n = len(expected)
+            matched = (self.pub_odom.get_subscription_count() >= n
+                       and self.pub_joints.get_subscription_count() >= n
+                       and self.pub_clock.get_subscription_count() >= n
+                       and self.sub_wrench.get_publisher_count() >= (io.QUAD in expected)
+                       and self.sub_effort.get_publisher_count() >= (io.ARM in expected))
+            if not missing and matched:
+                return
+            if time.monotonic() > deadline:
+                what = ', '.join(missing) if missing else 'endpoints not matched'
+                raise io.NodeFailure(f'{io.SIM}: startup timeout after '
+                                     f'{self.cfg.p["startup_timeout"]} s: missing {what}')
+            self._spin(0.02)
+
+    def run(self) -> None:
+        t0 = time.monotonic()
+        self._wait_for_peers()
+        self.startup_time = time.monotonic() - t0
+        self.get_logger().info(
+            f'{"lockstep" if self.lockstep else "real-time"} run: {self.ticks} ticks of '
+            f'{self.tc * 1e3:g} ms, {self.substeps} physics steps each')
+        if self.lockstep:
+            self._run_lockstep()
+        else:
+            self._run_realtime()
+        self.status = 'done'
+        self._diagnostics(self.k, force=True)
+        self._progress(self.wall_time, final=True)
+
+    def _run_lockstep(self) -> None:
+        start = time.monotonic()
+        p = self.cfg.p  # read each tick: live changes apply
+        w, e = self.wrench, self.effort
+        for k in range(self.ticks):
+            self.k = k
+            self._publish_state(k)
+            sent = last_send = self.pub_wall[k]
+            while w.k < k or e.k < k:
+                now = time.monotonic()
+                if now - sent > p['command_timeout']:
+                    self.wall_time = now - start
+                    raise io.NodeFailure(self._timeout_message(k))
+                if now - last_send > p['resend_period']:
+                    self._publish_state(k)  # lost at discovery? answered ticks are re-sent
+                    self.pub_wall[k] = sent
+                    last_send = now
+                self._spin(_WAIT_STEP)
+            got = time.monotonic()
+            self._step(k, w.value, e.value)
+            self.timing.append((k, sent, got, time.monotonic()))
+            self.pub_wall.pop(k - 2, None)
+            self.k = k + 1
+            self.wall_time = time.monotonic() - start
+            self._diagnostics(k)
+            self._progress(self.wall_time)
+
+    def _timeout_message(self, k: int) -> str:
+        t = k * self.tc
+        limit = self.cfg.p['command_timeout']
+        alive = set(self.get_node_names())
+
+        def who(node, topic):
+            gone = '' if node in alive else ', not running'
+            return f'{node} ({topic}{gone})'
+        if io.CLIK in self.cfg.p['expected_nodes'] and self._last_reference() < k:
+            culprits = [who(io.CLIK, io.TOPIC_REF_BASE)]
+        else:
+            culprits = [who(c.node, c.topic) for c in (self.wrench, self.effort) if c.k < k]
+        return (f'{io.SIM}: lockstep timeout at t={t:.4f} s: no answer within {limit:g} s '
+                f'from {" and ".join(culprits)}')
+
+    def _last_reference(self) -> int:
+        """Tick of the newest base reference the CLIK published (it keeps the last ones
+        for late subscribers), -1 if none within a second. Only asked after a timeout."""
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        seen = [-1]
+
+        def take(msg):
+            k = io.tick_of(msg.header.stamp, self.per_ns)
+            if k is not None:
+                seen[0] = max(seen[0], k)
+        sub = self.create_subscription(MultiDOFJointTrajectory, io.TOPIC_REF_BASE, take,
+                                       io.QOS_LATCHED)
+        deadline = time.monotonic() + 1.0
+        try:
+            while time.monotonic() < deadline and seen[0] < self.k:
+                self.executor_.spin_once(timeout_sec=0.05)
+        finally:
+            self.destroy_subscription(sub)
+        return seen[0]
+
+    def _run_realtime(self) -> None:
+        start = time.monotonic()
+        w, e = self.wrench, self.effort
+        hover, zero = self.plant.hover_wrench(), np.zeros(2)
+        for k in range(self.ticks):
+            self.k = k
+            deadline = start + k * self.tc / self.cfg.p['real_time_factor']
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    break
+                self._spin(min(left, _WAIT_STEP))
+            self._publish_state(k)
+            age = self.cfg.p['stale_command_age']
+            wrench = self._fresh('wrench', w, k, age, hover)
+            effort = self._fresh('effort', e, k, age, zero)
+            if self._failsafe['wrench'] or self._failsafe['effort']:
+                self.failsafe_ticks += 1
+            self._step(k, wrench, effort)
+            self.timing.append((k, self.pub_wall[k], math.nan, time.monotonic()))
+            self.pub_wall.pop(k - 1000, None)
+            self.k = k + 1
+            self.wall_time = time.monotonic() - start
+            self._diagnostics(k)
+            self._progress(self.wall_time)
+
+    def _fresh(self, name: str, cmd: _Command, k: int, age: float, failsafe):
+        stale = cmd.k_valid < 0 or (k - cmd.k_valid) * self.tc > age
+        if stale != self._failsafe[name]:
+            self._failsafe[name] = stale
+            if cmd.k_valid >= 0:
+                log = self.get_logger()
+                if stale:
+                    log.warning(f'{cmd.topic} from {cmd.node} is stale (last valid at '
+                                f't={cmd.k_valid * self.tc:.4f} s, now {k * self.tc:.4f} s): '
+                                f'failsafe {"hover thrust" if name == "wrench" else "zero effort"}')
+                else:
+                    log.info(f'{cmd.topic} from {cmd.node} fresh again: failsafe off')
+        return failsafe if stale else cmd.value
+
+    # -- output files -------------------------------------------------------------------------
+    def finish(self) -> None:
+        p = self.cfg.p
+        if p['trace_file']:
+            self._write_trace(p['trace_file'])
+        if p['timing_file']:
+            io.save_timing(p['timing_file'], self.timing, ('k', 'published', 'commands',
+                                                           'stepped'))
+
+    def _write_trace(self, path: str) -> None:
+        tr = self.trace
+        n = len(tr['t'])
+        x = np.array(tr['x']).reshape(n, -1)
+        nq = self.plant.n
+        q_true, v_true = np.zeros((n, 8)), np.zeros((n, 8))
+        q_true[:, :nq], v_true[:, :nq] = x[:, :nq], x[:, nq:]
+        # What the nodes saw: the state as the messages carried it, decoded (the batch
+        # trace holds the same).
+        q, v = np.zeros((n, 8)), np.zeros((n, 8))
+        for i in range(n):
+            m = decode_state(tr['t'][i], *encode_state(q_true[i], v_true[i]))
+            q[i], v[i] = m.q8(), m.v8()
+        meta = {'node': io.SIM, 'status': self.status, 'lockstep': self.lockstep,
+                'ticks': self.ticks, 'ticks_done': n, 'tc': self.tc, 'substeps': self.substeps,
+                'steps': n * self.substeps, 'sim_time': n * self.tc,
+                'wall_time': self.wall_time, 'startup_time': self.startup_time,
+                'real_time_factor': self.rtf(), 'plant': self.plant.kind,
+                'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
+                'failsafe_ticks': self.failsafe_ticks, **self.latency_stats()}
+        arr = lambda key, w: np.array(tr[key], dtype=float).reshape(n, w)  # noqa: E731
+        np.savez(path, t=np.array(tr['t'], dtype=float), q=q, v=v, q_true=q_true, v_true=v_true,
+                 wrench_cmd=arr('wrench_cmd', 4), wrench=arr('wrench', 4),
+                 effort=arr('effort', 2), rotor_speeds=arr('rotor_speeds', 4),
+                 force=arr('force', 3), meta=np.array(json.dumps(meta)))
+
+
+def main(args=None) -> int:
+    return io.main(SimNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

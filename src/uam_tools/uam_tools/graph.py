@@ -1,0 +1,611 @@
+"""`uam run`: the four node processes of one run, their environment, progress and metrics.
+
+Each node runs as its colcon-installed executable (ros_ws/install/<pkg>/lib/<pkg>/<exe>) with
+the same ``--params-file`` list as batch mode, in its own process group, with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own (DESIGN.md section 4:
+the given one if set, else a free one, held by a lock file for the run). The sim node
+reports progress on stdout (``@progress t duration wall``) and writes the trajectory it
+integrated to an .npz (``trace_file``) when it ends; the metrics are computed from that file
+with uam_core.metrics, exactly as ``Simulation.result`` does for a batch run. So the
+orchestrator needs no rclpy and no subscription that could miss a message.
+
+The run ends when the sim node exits; the other nodes then get SIGINT (SIGTERM, then
+SIGKILL after a timeout). A node that exits early, or a sim node that fails (a lockstep
+timeout names the silent node), ends the run with :class:`GraphError` naming the node.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from uam_core import params as params_mod
+
+ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_CONFIG = ROOT / 'config'
+DEFAULT_INSTALL = ROOT / 'ros_ws' / 'install'
+VENV = ROOT / '.venv'
+
+SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
+NODES = (SIM, CLIK, QUAD, ARM)
+EXECUTABLES = {SIM: ('uam_sim_node', 'sim_node'), CLIK: ('uam_clik_node', 'clik_node'),
+               QUAD: ('uam_control_node', 'quad_controller'),
+               ARM: ('uam_control_node', 'arm_controller')}
+STOP_TIMEOUT = 5.0  # s after SIGINT before SIGTERM, and again before SIGKILL
+
+
+class GraphError(RuntimeError):
+    """The run failed; one line, naming the node (``.node``) where known."""
+
+    def __init__(self, message: str, node: str | None = None, log_dir: str | None = None,
+                 code: int = 1):
+        super().__init__(message)
+        self.node = node
+        self.log_dir = log_dir
+        self.code = code  # exit code of `uam run`: 1 a node failed, 2 bad input
+
+
+class GraphInterrupted(GraphError):
+    """Ctrl-C (or SIGTERM) stopped the run."""
+
+
+# ---------------------------------------------------------------------------------------
+# Environment
+
+class DomainLease:
+    """A ROS_DOMAIN_ID held for the lifetime of this object (a lock file per id)."""
+
+    LOCK_DIR = Path(tempfile.gettempdir()) / 'uam-domain-locks'
+
+    def __init__(self, domain_id: int, fd=None):
+        self.domain_id = domain_id
+        self._fd = fd
+
+    def close(self) -> None:
+        if self._fd is not None:
+            self._fd.close()
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def allocate_domain_id(low: int = 1, high: int = 100) -> DomainLease:
+    """A domain id no other user of this function on this machine holds.
+
+    Candidates in random order; each is claimed with a non-blocking flock on
+    /tmp/uam-domain-locks/<id>.lock, released when the lease is closed or the process ends.
+    0 (every stray ROS process's default) is never used.
+    """
+    DomainLease.LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    ids = list(range(low, high + 1))
+    random.Random(os.getpid() ^ time.monotonic_ns()).shuffle(ids)
+    for i in ids:
+        fd = open(DomainLease.LOCK_DIR / f'{i}.lock', 'w')
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fd.close()
+            continue
+        fd.write(f'{os.getpid()}\n')
+        fd.flush()
+        return DomainLease(i, fd)
+    raise GraphError(f'no free ROS_DOMAIN_ID in {low}..{high} (all locked in '
+                     f'{DomainLease.LOCK_DIR})')
+
+
+def _read_dsv(prefix: Path, dsv: Path, env: dict, seen: set) -> None:
+    if dsv in seen or not dsv.is_file():
+        return
+    seen.add(dsv)
+    for line in dsv.read_text().splitlines():
+        parts = line.strip().split(';')
+        if len(parts) < 2:
+            continue
+        kind, var = parts[0], parts[1]
+        value = parts[2] if len(parts) > 2 else ''
+        if kind == 'source':
+            if var.endswith('.dsv'):
+                _read_dsv(prefix, (prefix / var).resolve(), env, seen)
+            continue
+        path = value if os.path.isabs(value) else str(prefix / value) if value else str(prefix)
+        if kind in ('prepend-non-duplicate', 'prepend-non-duplicate-if-exists'):
+            if kind.endswith('if-exists') and not os.path.exists(path):
+                continue
+            items = [x for x in env.get(var, '').split(os.pathsep) if x and x != path]
+            env[var] = os.pathsep.join([path] + items)
+        elif kind == 'set-if-unset' and var not in env:
+            env[var] = value
+
+
+def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
+                     base: dict | None = None) -> dict:
+    """The environment of a node process: what scripts/env.sh gives, plus isolation."""
+    env = dict(os.environ if base is None else base)
+    for pkg in sorted({p for p, _ in EXECUTABLES.values()} | {'uam_core', 'uam_tools'}):
+        prefix = install / pkg
+        _read_dsv(prefix, prefix / 'share' / pkg / 'package.dsv', env, set())
+    ament = [x for x in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if x]
+    if str(VENV) not in ament:
+        env['AMENT_PREFIX_PATH'] = os.pathsep.join(ament + [str(VENV)])
+    path = env.get('PATH', '').split(os.pathsep)
+    if str(VENV / 'bin') not in path:
+        env['PATH'] = os.pathsep.join([str(VENV / 'bin')] + path)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # DESIGN.md section 4: a hard rule
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    return env
+
+
+def executable(node: str, install: Path = DEFAULT_INSTALL) -> Path:
+    pkg, exe = EXECUTABLES[node]
+    path = install / pkg / 'lib' / pkg / exe
+    if not os.access(path, os.X_OK):
+        raise GraphError(f'{node}: executable {path} not found (run scripts/setup.sh)', node)
+    return path
+
+
+# ---------------------------------------------------------------------------------------
+# Processes
+
+def _describe_exit(rc: int) -> str:
+    if rc < 0:
+        try:
+            return f'killed by {signal.Signals(-rc).name}'
+        except ValueError:
+            return f'killed by signal {-rc}'
+    return f'exit code {rc}'
+
+
+def _last_line(path: Path) -> str:
+    """The last meaningful line a node wrote (its one-line error when it failed)."""
+    try:
+        lines = [ln.strip() for ln in path.read_text(errors='replace').splitlines()]
+    except OSError:
+        return ''
+    lines = [ln for ln in lines if ln and not ln.startswith('@progress')]
+    for ln in reversed(lines):
+        if 'Traceback' in ln:
+            break
+        return ln
+    return lines[-1] if lines else ''
+
+
+class NodeProcess:
+    def __init__(self, name: str, argv: list[str], env: dict, log_dir: Path,
+                 pipe_stdout: bool = False):
+        self.name = name
+        self.log = log_dir / f'{name}.log'
+        self._log_fd = open(self.log, 'wb')
+        self.popen = subprocess.Popen(
+            argv, env=env, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if pipe_stdout else self._log_fd, stderr=self._log_fd,
+            start_new_session=True)  # its own process group: signals go to it alone
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def poll(self):
+        return self.popen.poll()
+
+    def signal(self, sig) -> None:
+        if self.popen.poll() is None:
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+        """SIGINT to the group, then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.popen.poll() is not None:
+                break
+            self.signal(sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        rc = self.popen.wait()
+        self._close()
+        return rc
+
+    def _close(self) -> None:
+        if not self._log_fd.closed:
+            self._log_fd.close()
+        if self.popen.stdout is not None:
+            self.popen.stdout.close()
+
+
+def _param_arg(key: str, value) -> list[str]:
+    if isinstance(value, bool):
+        text = 'true' if value else 'false'
+    elif isinstance(value, float):
+        text = repr(value)
+    elif isinstance(value, (list, tuple)):
+        text = '[' + ', '.join(repr(float(v)) if isinstance(v, (int, float)) else
+                               json.dumps(v) for v in value) + ']'
+    else:
+        text = str(value)
+    return ['-p', f'{key}:={text}']
+
+
+def _write_extra(params: dict, directory: Path) -> Path:
+    """{key: value} overrides as a params file for every node (and for batch mode)."""
+    import yaml
+
+    path = directory / 'extra_params.yaml'
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': dict(params)}}))
+    return path
+
+
+def _files(config_dir, scenario, controller, extra_params, run_dir: Path) -> list[Path]:
+    files = list(params_mod.config_files(config_dir, scenario, controller))
+    if extra_params is None:
+        return files
+    if isinstance(extra_params, dict):
+        return files + [_write_extra(extra_params, run_dir)]
+    if isinstance(extra_params, (str, os.PathLike)):
+        extra_params = [extra_params]
+    return files + [Path(f) for f in extra_params]
+
+
+# ---------------------------------------------------------------------------------------
+# Metrics from the trace the sim node wrote
+
+def load_trace(path) -> dict:
+    with np.load(path) as d:
+        out = {k: d[k] for k in d.files}
+    out['meta'] = json.loads(str(out['meta']))
+    return out
+
+
+def trace_metrics(trace: dict, p: dict) -> dict:
+    """The keys of ``uam_core.schedule.Simulation.result``, computed the same way."""
+    from uam_core.kinematics import Kinematics
+    from uam_core.metrics import summary, tracking_errors
+    from uam_core.model import PhysicalParams, UamModel
+
+    meta = trace['meta']
+    kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+    q = trace['q']
+    n = len(q)
+    kd = trace['kappa_d']
+    have = np.isfinite(kd).all(axis=1) if n else np.zeros(0, dtype=bool)
+    ee_pos, ee_rot = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    for i in range(n):
+        ee_pos[i], ee_rot[i] = kin.ee_pose(q[i])
+    e_pos, e_rot = tracking_errors(kd[have, :3], kd[have, 3:6], ee_pos[have], ee_rot[have])
+    inputs = np.hstack((trace['wrench'], trace['effort'])) if n else np.zeros((0, 6))
+    out = summary(e_pos, e_rot, inputs)
+    wall = meta['wall_time']
+    sim_time = meta['sim_time']
+    steps = meta['steps']
+    out.update({'scenario': p['scenario.name'], 'controller': p['control.law'],
+                'plant': p['scenario.plant'], 'sim_time': sim_time, 'wall_time': wall,
+                'steps': steps, 'steps_per_second': steps / wall if wall > 0 else 0.0,
+                'real_time_factor': sim_time / wall if wall > 0 else 0.0})
+    out['mode'] = 'graph-lockstep' if meta['lockstep'] else 'graph-realtime'
+    out['startup_time'] = meta['startup_time']
+    out['rejected_commands'] = {'wrench': meta['rejected_wrench'],
+                                'effort': meta['rejected_effort']}
+    if n - int(have.sum()):
+        out['kappa_d_missing'] = int(n - have.sum())
+    if not meta['lockstep']:
+        out['failsafe_ticks'] = meta['failsafe_ticks']
+        out['command_latency_ms'] = {k[len('latency_'):-3]: v for k, v in meta.items()
+                                     if k.startswith('latency_') and k.endswith('_ms')}
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# The run
+
+class _Progress:
+    """Reads the sim node's stdout; renders sim time and real-time factor on stderr."""
+
+    def __init__(self, stream, show: bool):
+        self.t = 0.0
+        self.duration = 0.0
+        self.wall = 0.0
+        self.show = show
+        self.tty = sys.stderr.isatty()
+        self._last_print = 0.0
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        for raw in iter(stream.readline, b''):
+            parts = raw.decode(errors='replace').split()
+            if len(parts) == 4 and parts[0] == '@progress':
+                try:
+                    self.t, self.duration, self.wall = map(float, parts[1:])
+                except ValueError:
+                    continue
+                self._render()
+
+    def _render(self, final: bool = False) -> None:
+        if not self.show:
+            return
+        rtf = self.t / self.wall if self.wall > 0 else 0.0
+        line = (f'uam run: t = {self.t:7.2f} / {self.duration:.2f} s   '
+                f'real-time factor {rtf:5.2f}')
+        now = time.monotonic()
+        if self.tty:
+            sys.stderr.write('\r' + line + ('\n' if final else ''))
+            sys.stderr.flush()
+        elif final or now - self._last_print > 5.0:
+            self._last_print = now
+            print(line, file=sys.stderr, flush=True)
+
+    def finish(self) -> None:
+        self._thread.join(timeout=1.0)
+        if self.show and self.tty and self.t > 0:
+            sys.stderr.write('\n')
+            sys.stderr.flush()
+
+
+def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: str = 'stwca',
+              duration: float | None = None, json_out: bool = False, lockstep: bool = True,
+              extra_params=None, progress: bool = True, *, node_params: dict | None = None,
+              trace_file: str | os.PathLike | None = None, domain_id: int | None = None,
+              timeout: float | None = None, log_dir: str | os.PathLike | None = None,
+              install: str | os.PathLike = DEFAULT_INSTALL, timing: bool = False,
+              on_started=None) -> dict:
+    """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
+
+    extra_params: params files (or a {key: value} dict) after the standard four, for every
+    node. node_params: {node: {key: value}} given to one node with -p (e.g. the sim node's
+    ``command_timeout``, ``real_time_factor``). json_out: print the metrics as one JSON
+    object on stdout (False: a short table; None: print nothing). Progress goes to stderr. timeout: wall seconds
+    for the whole run (None: no limit; the sim node's own timeouts still apply).
+    on_started(procs: {name: NodeProcess}, domain_id): called once the nodes are started
+    (tests use it to disturb a run). timing: each node writes per-tick wall times;
+    the result then has 'timing_files'.
+
+    Raises GraphError (naming the node) if a node fails, GraphInterrupted on Ctrl-C.
+    """
+    install = Path(install)
+    own_dir = log_dir is None
+    run_dir = Path(tempfile.mkdtemp(prefix='uam-run-')) if own_dir else Path(log_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    lease = None
+    procs: dict[str, NodeProcess] = {}
+    ok = False
+    try:
+        files = _files(config_dir, scenario, controller, extra_params, run_dir)
+        env_domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
+        if domain_id is None and env_domain:
+            domain_id = int(env_domain)
+        if domain_id is None:
+            lease = allocate_domain_id()
+            domain_id = lease.domain_id
+        env = node_environment(domain_id, install)
+        trace = Path(trace_file) if trace_file else run_dir / 'trace.npz'
+        if trace.exists():
+            trace.unlink()
+        per_node = {n: dict((node_params or {}).get(n, {})) for n in NODES}
+        unknown = set(node_params or {}) - set(NODES)
+        if unknown:
+            raise GraphError(f'node_params: unknown node {", ".join(sorted(unknown))}')
+        sim = per_node[SIM]
+        sim.setdefault('lockstep', bool(lockstep))
+        sim['trace_file'] = str(trace)
+        sim.setdefault('progress_period', 0.25)
+        if duration is not None:
+            sim['scenario.duration'] = float(duration)
+        timing_files = {}
+        if timing:
+            for n in NODES:
+                timing_files[n] = str(run_dir / f'timing_{n}.npz')
+                per_node[n]['timing_file'] = timing_files[n]
+        base_args = ['--ros-args']
+        for f in files:
+            base_args += ['--params-file', str(f)]
+        wall0 = time.monotonic()
+        for name in NODES:
+            argv = [str(executable(name, install))] + base_args
+            for key, value in per_node[name].items():
+                argv += _param_arg(key, value)
+            procs[name] = NodeProcess(name, argv, env, run_dir, pipe_stdout=(name == SIM))
+        prog = _Progress(procs[SIM].popen.stdout, progress)
+        if on_started is not None:
+            on_started(procs, domain_id)
+        _monitor(procs, prog, wall0, timeout, run_dir)
+        rc = procs[SIM].poll()
+        prog.finish()
+        if rc != 0:
+            line = _last_line(procs[SIM].log)
+            raise GraphError(line or f'{SIM} failed ({_describe_exit(rc)})',
+                             _culprit(line), str(run_dir))
+        _stop_all(procs)
+        if not trace.exists():
+            raise GraphError(f'{SIM}: finished but wrote no trace ({trace})', SIM, str(run_dir))
+        p = params_mod.load(files, node_name=SIM, strict_unknown=False)
+        result = trace_metrics(load_trace(trace), p)
+        result['total_wall_time'] = time.monotonic() - wall0
+        result['domain_id'] = int(domain_id)
+        if trace_file:
+            result['trace_file'] = str(trace)
+        if timing:
+            result['timing_files'] = timing_files
+        ok = True
+    except KeyboardInterrupt:
+        raise GraphInterrupted('interrupted', None, str(run_dir)) from None
+    except params_mod.ParamError as exc:
+        raise GraphError(str(exc), code=2) from None
+    finally:
+        _stop_all(procs)
+        if lease is not None:
+            lease.close()
+        if own_dir and ok and not timing:
+            shutil.rmtree(run_dir, ignore_errors=True)
+    _print_result(result, json_out)
+    return result
+
+
+def _culprit(line: str) -> str | None:
+    """The node a sim error line names first (the one that failed to answer)."""
+    hits = [(line.find(n), n) for n in (CLIK, QUAD, ARM) if n in line]
+    return min(hits)[1] if hits else SIM
+
+
+def _monitor(procs: dict, prog: _Progress, wall0: float, timeout, run_dir: Path) -> None:
+    sim = procs[SIM]
+    while sim.poll() is None:
+        for name, proc in procs.items():
+            if name == SIM:
+                continue
+            rc = proc.poll()
+            if rc is not None:
+                line = _last_line(proc.log)
+                detail = f': {line}' if line and rc > 0 else ''
+                raise GraphError(f'{name} stopped ({_describe_exit(rc)}) at sim '
+                                 f't={prog.t:.3f} s{detail}', name, str(run_dir))
+        if timeout is not None and time.monotonic() - wall0 > timeout:
+            raise GraphError(f'run timed out after {timeout:g} s (sim t={prog.t:.3f} s)', None,
+                             str(run_dir))
+        time.sleep(0.02)
+
+
+def _stop_all(procs: dict) -> None:
+    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running."""
+    live = [p for p in procs.values() if p.poll() is None]
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        for p in live:
+            p.signal(sig)
+        deadline = time.monotonic() + STOP_TIMEOUT
+        while time.monotonic() < deadline and any(p.poll() is None for p in live):
+            time.sleep(0.02)
+        live = [p for p in live if p.poll() is None]
+        if not live:
+            break
+    for p in procs.values():
+        if p.poll() is not None:
+            p._close()
+
+
+def _print_result(result: dict, json_out: bool | None) -> None:
+    if json_out is None:
+        return
+    if json_out:
+        print(json.dumps(result), flush=True)
+        return
+    r = result
+    lines = [f'scenario {r["scenario"]}, controller {r["controller"]}, plant {r["plant"]} '
+             f'({r["mode"]})',
+             f'  position RMSE  {r["pos_rmse"]:.6g} m   (max {r["pos_max"]:.6g})',
+             f'  rotation RMSE  {r["rot_rmse"]:.6g} rad (max {r["rot_max"]:.6g})',
+             f'  sim time {r["sim_time"]:.3f} s in {r["wall_time"]:.3f} s wall: real-time factor '
+             f'{r["real_time_factor"]:.2f}, {r["steps_per_second"]:.0f} physics steps/s '
+             f'(start-up {r["startup_time"]:.2f} s)']
+    rej = r['rejected_commands']
+    if rej['wrench'] or rej['effort']:
+        lines.append(f'  rejected commands: wrench {rej["wrench"]}, effort {rej["effort"]}')
+    if 'command_latency_ms' in r:
+        lat = r['command_latency_ms']
+        if lat:
+            lines.append(f'  command latency {lat.get("mean", float("nan")):.3f} ms mean, '
+                         f'{lat.get("p95", float("nan")):.3f} ms p95, jitter '
+                         f'{lat.get("jitter", float("nan")):.3f} ms; failsafe ticks '
+                         f'{r["failsafe_ticks"]}')
+    print('\n'.join(lines), flush=True)
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of `uam run` (the same meaning as for `uam batch` where shared)."""
+    parser.add_argument('--scenario', default='nominal',
+                        help='scenario file in config/scenarios (default: nominal)')
+    parser.add_argument('--controller', default='stwca',
+                        help='controller file in config/controllers (default: stwca)')
+    parser.add_argument('--config-dir', dest='config_dir', default=str(DEFAULT_CONFIG),
+                        help='the config folder (default: %(default)s)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated seconds (default: scenario.duration)')
+    parser.add_argument('--json', action='store_true',
+                        help='print the metrics as one JSON object')
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='extra params file after the standard ones (repeatable)')
+    parser.add_argument('--realtime', action='store_true',
+                        help='real-time mode: the plant paced on the wall clock, latest '
+                             'commands held (default: lockstep)')
+    parser.add_argument('--rtf', type=float, default=None, metavar='X',
+                        help='real-time mode: target real-time factor (default 1.0)')
+    parser.add_argument('--command-timeout', type=float, default=None, metavar='S',
+                        help='lockstep: wall seconds to wait for a tick\'s commands (default 10)')
+    parser.add_argument('--trace', default=None, metavar='FILE.npz',
+                        help='keep the integrated trajectory in this file')
+    parser.add_argument('--log-dir', default=None, metavar='DIR',
+                        help='keep the node logs here (default: a temporary folder, removed '
+                             'after a successful run)')
+    parser.add_argument('--no-progress', action='store_true', help='no progress on stderr')
+    return parser
+
+
+def main_run(args: argparse.Namespace) -> int:
+    """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
+    sim = {}
+    if getattr(args, 'rtf', None) is not None:
+        sim['real_time_factor'] = float(args.rtf)
+    if getattr(args, 'command_timeout', None) is not None:
+        sim['command_timeout'] = float(args.command_timeout)
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _term)
+    try:
+        run_graph(getattr(args, 'config_dir', None) or getattr(args, 'config', None)
+                  or DEFAULT_CONFIG,
+                  args.scenario, args.controller, duration=args.duration,
+                  json_out=args.json, lockstep=not getattr(args, 'realtime', False),
+                  extra_params=list(getattr(args, 'params', None) or []) or None,
+                  progress=not getattr(args, 'no_progress', False),
+                  node_params={SIM: sim}, trace_file=getattr(args, 'trace', None),
+                  log_dir=getattr(args, 'log_dir', None))
+    except GraphInterrupted:
+        print('uam run: interrupted; all nodes stopped', file=sys.stderr)
+        return 130
+    except GraphError as exc:
+        where = f' (logs: {exc.log_dir})' if exc.log_dir else ''
+        print(f'uam run: {exc}{where}', file=sys.stderr)
+        return exc.code
+    finally:
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, previous)
+    return 0
+
+
+def main(argv: Iterable[str] | None = None) -> int:
+    """Stand-alone entry (python -m uam_tools.graph ...), same as `uam run`."""
+    parser = add_run_arguments(argparse.ArgumentParser(prog='uam run', description=__doc__
+                                                       .split('\n')[0]))
+    return main_run(parser.parse_args(argv))
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

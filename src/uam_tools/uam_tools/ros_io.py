@@ -1,0 +1,895 @@
+"""What the four nodes share: message conversion, tick bookkeeping and parameter declaration.
+
+This is the rclpy side of uam_core (which never imports rclpy). Every conversion copies
+float64 to float64, so a signal survives the trip through a message bit for bit; the yaw of
+the base reference travels as a quaternion (z, w) exactly as ``References.wire()`` models it.
+
+Time: tick k is stamped ``k * round(1e9 / rates.control)`` nanoseconds; the time a node
+computes with is ``k * (1.0 / rates.control)`` (the batch loop's ``t = k * tc``), the tick
+index being recovered from the stamp, so no float time is ever accumulated or rounded.
+
+Parameters: one schema, ``uam_core.params`` (ALL_SPECS, active_specs, check_value). A node
+declares the keys it uses with a ParameterDescriptor built from each Spec (description,
+FloatingPointRange, read_only for structural keys) after registering its on-set callback,
+so a bad value from a ``--params-file`` is refused at start-up; :class:`StartupError`
+carries the one-line message (node, key, value) that :func:`main` prints.
+"""
+
+from __future__ import annotations
+
+import array
+import gc
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
+
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
+from nav_msgs.msg import Odometry as OdometryMsg
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint,
+                                 MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint)
+
+from uam_core import params as P
+from uam_core.signals import (Joints, Odometry, References, quat_from_euler, euler_from_quat,
+                              yaw_from_quat, yaw_quat)
+
+# ---------------------------------------------------------------------------------------
+# Topics (DESIGN.md section 7) and node names
+
+TOPIC_CLOCK = '/clock'
+TOPIC_ODOM = '/uam/odom'
+TOPIC_JOINTS = '/uam/joint_states'
+TOPIC_EE_POSE = '/uam/ee_pose'
+TOPIC_EE_DESIRED = '/uam/ee_desired'
+TOPIC_REF_BASE = '/uam/reference/base'
+TOPIC_REF_ARM = '/uam/reference/arm'
+TOPIC_CMD_WRENCH = '/uam/cmd/wrench'
+TOPIC_CMD_EFFORT = '/uam/cmd/arm_effort'
+TOPIC_ROTORS = '/uam/rotor_speeds'
+TOPIC_DISTURBANCE = '/uam/disturbance'
+TOPIC_DIAGNOSTICS = '/uam/diagnostics'
+
+SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
+NODES = (SIM, CLIK, QUAD, ARM)
+
+JOINT_NAMES = ('q1', 'q2')
+ROTOR_NAMES = ('rotor1', 'rotor2', 'rotor3', 'rotor4')
+WORLD, BASE = 'world', 'base_link'
+
+# Reliable, volatile, keep-last: every tick's message is delivered to a matched reader, and
+# a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible.
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                 reliability=ReliabilityPolicy.RELIABLE)
+# The base reference also stays with its publisher for a late subscriber (the plant asks
+# for the last ones when a tick times out, to tell a silent CLIK from silent controllers);
+# compatible with volatile subscribers.
+QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE)
+
+
+# ---------------------------------------------------------------------------------------
+# Time
+
+def period_ns(rate: float) -> int:
+    """Nanoseconds per tick: tick k is stamped k * period_ns(rate)."""
+    return int(round(1e9 / rate))
+
+
+def set_stamp(header, ns: int) -> None:
+    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def tick_of(stamp, per_ns: int) -> int | None:
+    """Tick index of a stamp, or None if it is not on the tick grid."""
+    ns = stamp_ns(stamp)
+    k, rem = divmod(ns, per_ns)
+    return k if rem == 0 else None
+
+
+def clock_msg(ns: int, msg: Clock | None = None) -> Clock:
+    msg = msg or Clock()
+    msg.clock.sec, msg.clock.nanosec = divmod(int(ns), 1_000_000_000)
+    return msg
+
+
+# ---------------------------------------------------------------------------------------
+# State: nav_msgs/Odometry + sensor_msgs/JointState  <->  uam_core.signals.Odometry, Joints
+
+def new_odom() -> OdometryMsg:
+    m = OdometryMsg()
+    m.header.frame_id = WORLD
+    m.child_frame_id = BASE
+    return m
+
+
+def fill_odom(m: OdometryMsg, odom: Odometry, ns: int) -> OdometryMsg:
+    set_stamp(m.header, ns)
+    pp, po = m.pose.pose.position, m.pose.pose.orientation
+    pp.x, pp.y, pp.z = odom.position
+    po.x, po.y, po.z, po.w = odom.orientation
+    tl, ta = m.twist.twist.linear, m.twist.twist.angular
+    tl.x, tl.y, tl.z = odom.linear
+    ta.x, ta.y, ta.z = odom.angular
+    return m
+
+
+def odom_from_msg(m: OdometryMsg) -> Odometry:
+    pp, po = m.pose.pose.position, m.pose.pose.orientation
+    tl, ta = m.twist.twist.linear, m.twist.twist.angular
+    return Odometry((pp.x, pp.y, pp.z), (po.x, po.y, po.z, po.w), (tl.x, tl.y, tl.z),
+                    (ta.x, ta.y, ta.z))
+
+
+def new_joint_state(names=JOINT_NAMES, frame='') -> JointState:
+    m = JointState()
+    m.header.frame_id = frame
+    m.name = list(names)
+    return m
+
+
+def fill_joints(m: JointState, joints: Joints, ns: int) -> JointState:
+    set_stamp(m.header, ns)
+    m.position = array.array('d', joints.position)
+    m.velocity = array.array('d', joints.velocity)
+    m.effort = array.array('d', joints.effort)
+    return m
+
+
+def joints_from_msg(m: JointState) -> Joints:
+    """Raises ValueError on a malformed message (a state must carry q1, q2 completely)."""
+    if len(m.position) != 2 or len(m.velocity) != 2:
+        raise ValueError('joint state needs 2 positions and 2 velocities')
+    eff = tuple(m.effort) if len(m.effort) == 2 else (0.0, 0.0)
+    return Joints(tuple(m.position), tuple(m.velocity), eff)
+
+
+# ---------------------------------------------------------------------------------------
+# References: MultiDOFJointTrajectory (base) + JointTrajectory (arm) + PoseStamped (kappa_d)
+
+def new_ref_base() -> MultiDOFJointTrajectory:
+    m = MultiDOFJointTrajectory()
+    m.header.frame_id = WORLD
+    m.joint_names = [BASE]
+    m.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
+                                             accelerations=[Twist()])]
+    return m
+
+
+def new_ref_arm() -> JointTrajectory:
+    m = JointTrajectory()
+    m.joint_names = list(JOINT_NAMES)
+    m.points = [JointTrajectoryPoint()]
+    return m
+
+
+def fill_refs(base: MultiDOFJointTrajectory, arm: JointTrajectory, ref: References,
+              ns: int) -> None:
+    """zeta_r = [x y z psi q1 q2]: x y z psi into base (yaw as a quaternion), q1 q2 into arm."""
+    z, dz, ddz = ref.zeta, ref.zeta_dot, ref.zeta_ddot
+    set_stamp(base.header, ns)
+    pt = base.points[0]
+    tr = pt.transforms[0]
+    tr.translation.x, tr.translation.y, tr.translation.z = float(z[0]), float(z[1]), float(z[2])
+    qz, qw = yaw_quat(float(z[3]))
+    tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w = 0.0, 0.0, qz, qw
+    for tw, d in ((pt.velocities[0], dz), (pt.accelerations[0], ddz)):
+        tw.linear.x, tw.linear.y, tw.linear.z = float(d[0]), float(d[1]), float(d[2])
+        tw.angular.x, tw.angular.y, tw.angular.z = 0.0, 0.0, float(d[3])
+    set_stamp(arm.header, ns)
+    ap = arm.points[0]
+    ap.positions = array.array('d', (float(z[4]), float(z[5])))
+    ap.velocities = array.array('d', (float(dz[4]), float(dz[5])))
+    ap.accelerations = array.array('d', (float(ddz[4]), float(ddz[5])))
+
+
+def refs_from_msgs(t: float, base: MultiDOFJointTrajectory, arm: JointTrajectory) -> References:
+    """The References a controller computes with: identical to ``References.wire()``.
+
+    kappa_d is not carried by these two messages and no controller uses it: NaN, so that a
+    use of it would show at once.
+    """
+    pt = base.points[0]
+    tr, v, a = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
+    ap = arm.points[0]
+    zeta = np.array([tr.translation.x, tr.translation.y, tr.translation.z,
+                     yaw_from_quat(tr.rotation.z, tr.rotation.w),
+                     ap.positions[0], ap.positions[1]])
+    zeta_dot = np.array([v.linear.x, v.linear.y, v.linear.z, v.angular.z,
+                         ap.velocities[0], ap.velocities[1]])
+    zeta_ddot = np.array([a.linear.x, a.linear.y, a.linear.z, a.angular.z,
+                          ap.accelerations[0], ap.accelerations[1]])
+    return References(t, zeta, zeta_dot, zeta_ddot, np.full(6, np.nan))
+
+
+def check_refs(base: MultiDOFJointTrajectory, arm: JointTrajectory) -> None:
+    """Raises ValueError if the reference messages do not have the documented shape."""
+    if (len(base.points) < 1 or not base.points[0].transforms or not base.points[0].velocities
+            or not base.points[0].accelerations):
+        raise ValueError('base reference needs one point with transform, velocity, acceleration')
+    ap = arm.points[0] if arm.points else None
+    if ap is None or len(ap.positions) != 2 or len(ap.velocities) != 2 or len(ap.accelerations) != 2:
+        raise ValueError('arm reference needs one point with 2 positions/velocities/accelerations')
+
+
+def new_pose(frame=WORLD) -> PoseStamped:
+    m = PoseStamped()
+    m.header.frame_id = frame
+    return m
+
+
+def fill_pose_euler(m: PoseStamped, pose6, ns: int) -> PoseStamped:
+    """[x y z phi theta psi] (ZYX) -> PoseStamped."""
+    set_stamp(m.header, ns)
+    p, o = m.pose.position, m.pose.orientation
+    p.x, p.y, p.z = float(pose6[0]), float(pose6[1]), float(pose6[2])
+    o.x, o.y, o.z, o.w = quat_from_euler(float(pose6[3]), float(pose6[4]), float(pose6[5]))
+    return m
+
+
+def pose_euler_from_msg(m: PoseStamped) -> tuple[float, ...]:
+    p, o = m.pose.position, m.pose.orientation
+    return (p.x, p.y, p.z, *euler_from_quat(o.x, o.y, o.z, o.w))
+
+
+def quat_from_matrix(R) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation matrix (Shepperd's method, w >= 0)."""
+    m = np.asarray(R, dtype=float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
+    if q[3] < 0.0:
+        q = tuple(-c for c in q)
+    return tuple(float(c) for c in q)
+
+
+def fill_pose_matrix(m: PoseStamped, p, R, ns: int) -> PoseStamped:
+    set_stamp(m.header, ns)
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p[0]), float(p[1]),
+                                                               float(p[2]))
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = quat_from_matrix(R)
+    return m
+
+
+# ---------------------------------------------------------------------------------------
+# Commands: WrenchStamped (U1 = force.z, U2..U4 = torque) and JointState (effort)
+
+def new_wrench(frame=BASE) -> WrenchStamped:
+    m = WrenchStamped()
+    m.header.frame_id = frame
+    return m
+
+
+def fill_wrench_cmd(m: WrenchStamped, U, ns: int) -> WrenchStamped:
+    set_stamp(m.header, ns)
+    w = m.wrench
+    w.force.x, w.force.y, w.force.z = 0.0, 0.0, float(U[0])
+    w.torque.x, w.torque.y, w.torque.z = float(U[1]), float(U[2]), float(U[3])
+    return m
+
+
+def wrench_cmd_from_msg(m: WrenchStamped) -> np.ndarray:
+    """U1..U4; raises ValueError if non-finite or not a pure thrust + torque."""
+    w = m.wrench
+    U = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
+    if not np.isfinite(U).all():
+        raise ValueError(f'non-finite wrench {U.tolist()}')
+    if not (math.isfinite(w.force.x) and math.isfinite(w.force.y)) or w.force.x or w.force.y:
+        raise ValueError(f'wrench has a lateral force ({w.force.x}, {w.force.y}): '
+                         'U1 is body force z only')
+    return U
+
+
+def fill_effort_cmd(m: JointState, tau, ns: int) -> JointState:
+    set_stamp(m.header, ns)
+    m.effort = array.array('d', (float(tau[0]), float(tau[1])))
+    return m
+
+
+def effort_cmd_from_msg(m: JointState) -> np.ndarray:
+    """Gamma (q1, q2); raises ValueError if malformed or non-finite."""
+    if len(m.effort) != 2:
+        raise ValueError(f'expected 2 efforts, got {len(m.effort)}')
+    if m.name and list(m.name) != list(JOINT_NAMES):
+        raise ValueError(f'joint names {list(m.name)} are not {list(JOINT_NAMES)}')
+    tau = np.array(m.effort, dtype=float)
+    if not np.isfinite(tau).all():
+        raise ValueError(f'non-finite effort {tau.tolist()}')
+    return tau
+
+
+def fill_world_force(m: WrenchStamped, f, ns: int) -> WrenchStamped:
+    set_stamp(m.header, ns)
+    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = (float(f[0]), float(f[1]),
+                                                            float(f[2]))
+    return m
+
+
+def fill_rotor_speeds(m: JointState, speeds, ns: int) -> JointState:
+    set_stamp(m.header, ns)
+    m.velocity = array.array('d', (float(s) for s in speeds))
+    return m
+
+
+# ---------------------------------------------------------------------------------------
+# Diagnostics
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return repr(v)  # round-trips exactly
+    return str(v)
+
+
+def diagnostics_msg(ns: int, node: str, groups: dict[str, dict], level=DiagnosticStatus.OK,
+                    message='') -> DiagnosticArray:
+    """One DiagnosticStatus per group, named '<node>/<group>', values as KeyValue strings."""
+    arr = DiagnosticArray()
+    set_stamp(arr.header, ns)
+    for name, values in groups.items():
+        st = DiagnosticStatus(level=level, name=f'{node}/{name}', message=message,
+                              hardware_id=node)
+        st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
+        arr.status.append(st)
+    return arr
+
+
+def loop_diagnostics(diag: dict) -> dict[str, dict]:
+    """A controller's diagnostics() -> groups; STWCA loops report sigma, K1, K2."""
+    out = {}
+    for loop, d in diag.items():
+        if not isinstance(d, dict):
+            continue
+        if 'k1' in d:
+            out[loop] = {'sigma': float(d['sigma']), 'K1': float(d['k1']), 'K2': float(d['k2'])}
+        else:
+            out[loop] = {k: float(v) for k, v in d.items()}
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Tick synchronisation: compute tick k once the ROS clock reached t_k and every input
+# stamped t_k is here. Never blocks: a callback only files its message and checks.
+
+class TickSync:
+    """Inputs by tick; ``compute(k, msgs)`` runs once per tick, in order, never blocking.
+
+    A tick is ready when all named inputs stamped t_k have arrived and the node's clock
+    (ROS time) has reached t_k. The node's timer calls :meth:`poll` at each firing; each
+    input callback calls :meth:`put`. If a newer tick is complete, older incomplete ticks
+    are dropped (real-time mode; in lockstep they never occur). A repeated input for the
+    last computed tick (the plant re-sends a tick it is still waiting on) calls
+    ``resend(k)`` so the node re-publishes its outputs instead of computing twice.
+    """
+
+    def __init__(self, clock, per_ns: int, inputs: Iterable[str],
+                 compute: Callable[[int, dict], None], resend: Callable[[int], None] | None,
+                 record_timing: bool = False):
+        self.clock = clock
+        self.per_ns = per_ns
+        self.inputs = tuple(inputs)
+        self.compute = compute
+        self.resend = resend
+        self.buf: dict[int, dict] = {}
+        self.done = -1
+        self.dropped = 0
+        self.off_grid = 0
+        self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
+
+    def put(self, name: str, msg) -> None:
+        k = tick_of(msg.header.stamp, self.per_ns)
+        if k is None:
+            self.off_grid += 1
+            return
+        if k <= self.done:
+            if k == self.done and self.resend is not None:
+                self.resend(k)
+            return
+        self.buf.setdefault(k, {})[name] = msg
+        self.poll()
+
+    def poll(self) -> None:
+        if not self.buf:
+            return
+        now_k = self.clock.now().nanoseconds // self.per_ns
+        n = len(self.inputs)
+        best = -1
+        for k, d in self.buf.items():
+            if k <= now_k and len(d) == n and k > best:
+                best = k
+        if best < 0:
+            return
+        msgs = self.buf.pop(best)
+        for k in [k for k in self.buf if k < best]:
+            del self.buf[k]
+            self.dropped += 1
+        self.done = best
+        t0 = time.monotonic()
+        self.compute(best, msgs)
+        if self.timing is not None:
+            self.timing.append((best, t0, time.monotonic()))
+
+
+def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
+    """Per-tick wall times (CLOCK_MONOTONIC, comparable across processes) to an .npz."""
+    if not path:
+        return
+    a = np.array(rows, dtype=float).reshape(-1, len(names))
+    np.savez(path, **{n: a[:, i] for i, n in enumerate(names)})
+
+
+# ---------------------------------------------------------------------------------------
+# Parameters
+
+class StartupError(Exception):
+    """The node cannot start; the message is one line naming node, key and value."""
+
+
+class NodeFailure(Exception):
+    """The node ends the run with an error (one line)."""
+
+
+@dataclass(frozen=True)
+class NodeParam:
+    """A node's own setting (not in the shared YAML schema): has a default."""
+
+    kind: str  # 'double', 'bool', 'string', 'string_array'
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = True
+
+
+# Node-specific settings, by node. Passed with -p on the command line (or a node-scoped
+# section of a params file); not part of batch mode.
+NODE_PARAMS: dict[str, dict[str, NodeParam]] = {
+    SIM: {
+        'lockstep': NodeParam('bool', True, 'wait for every command stamped t_k before stepping '
+                              '(deterministic); false = wall-clock paced, latest commands held'),
+        'command_timeout': NodeParam('double', 10.0, 'lockstep: wall seconds to wait for the '
+                                     'commands of a tick before ending the run', 0.01, 3600.0,
+                                     read_only=False),
+        'startup_timeout': NodeParam('double', 60.0, 'wall seconds to wait for the other nodes '
+                                     'to appear before tick 0', 0.1, 3600.0),
+        'resend_period': NodeParam('double', 0.5, 'lockstep: re-publish the state of a tick not '
+                                   'answered after this many wall seconds (lost at discovery)',
+                                   0.01, 3600.0, read_only=False),
+        'real_time_factor': NodeParam('double', 1.0, 'real-time mode: target sim seconds per '
+                                      'wall second', 1e-3, 1e3, read_only=False),
+        'stale_command_age': NodeParam('double', 0.1, 'real-time mode: a command older than '
+                                       'this (sim seconds) is stale: failsafe hover thrust, zero '
+                                       'arm effort', 1e-4, 3600.0, read_only=False),
+        'expected_nodes': NodeParam('string_array', [CLIK, QUAD, ARM], 'nodes that must be up '
+                                    'before tick 0 (clik, quad controller, arm controller)'),
+        'trace_file': NodeParam('string', '', 'write the integrated trajectory to this .npz at '
+                                'the end (empty: off)'),
+        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz (empty: '
+                                 'off)'),
+        'progress_period': NodeParam('double', 0.0, 'print "@progress t duration wall" on stdout '
+                                     'every this many wall seconds (0: off)', 0.0, 3600.0),
+        'diagnostics_period': NodeParam('double', 1.0, 'sim seconds between /uam/diagnostics '
+                                        'messages', 0.0, 3600.0, read_only=False),
+    },
+    CLIK: {
+        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
+        'trace_file': NodeParam('string', '', 'write kappa_d and zeta_r of every tick to this '
+                                '.npz at the end (empty: off)'),
+    },
+    QUAD: {
+        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
+        'diagnostics_period': NodeParam('double', 0.0, 'sim seconds between /uam/diagnostics '
+                                        'messages (0: every tick)', 0.0, 3600.0,
+                                        read_only=False),
+    },
+    ARM: {
+        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
+        'diagnostics_period': NodeParam('double', 0.0, 'sim seconds between /uam/diagnostics '
+                                        'messages (0: every tick)', 0.0, 3600.0,
+                                        read_only=False),
+    },
+}
+_ALL_NODE_PARAMS = {k for d in NODE_PARAMS.values() for k in d}
+_ROS_BUILTIN = ('use_sim_time', 'start_type_description_service')
+
+
+def _model(k: str) -> bool:
+    return k == 'gravity' or k.startswith(('uav.', 'arm.'))
+
+
+def _uses(node: str, key: str) -> bool:
+    """Which shared keys a node declares (what its uam_core objects read)."""
+    if _model(key) or key.startswith('rates.'):
+        return True
+    if node == SIM:
+        return key.startswith(('initial.', 'scenario.'))
+    if node == CLIK:
+        return key.startswith(('helix.', 'clik.'))
+    if not key.startswith('control.'):
+        return False
+    parts = key.split('.')
+    loop = parts[2] if len(parts) == 4 and parts[1] in ('stwca', 'pid') else None
+    if node == QUAD:
+        return loop not in P.ARM_LOOPS
+    if node == ARM:
+        return (loop in P.ARM_LOOPS or key == 'control.law'
+                or key.startswith('control.stwca.') and loop is None)
+    return False
+
+
+def _tunable(node: str, key: str) -> bool:
+    """Keys a running node applies live (gains); everything else is structural: read-only."""
+    if node == SIM:
+        return key in ('scenario.uav_force', 'scenario.uav_force_start')
+    if node == CLIK:
+        return key.startswith('clik.')
+    return (key.startswith('control.')
+            and key not in ('control.law', 'control.stwca.discretisation'))
+
+
+def _py(value):
+    """A parameter value as the schema expects it (arrays as lists)."""
+    if isinstance(value, (array.array, np.ndarray)):
+        return list(value)
+    return value
+
+
+def _short(value) -> str:
+    return repr(_py(value))
+
+
+_ROS_TYPE = {'double': ParameterType.PARAMETER_DOUBLE,
+             'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
+             'string': ParameterType.PARAMETER_STRING,
+             'bool': ParameterType.PARAMETER_BOOL,
+             'string_array': ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def _descriptor(name: str, kind: str, description: str, low, high, read_only: bool,
+                constraints: str = '') -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, type=_ROS_TYPE[kind], description=description,
+                            read_only=read_only, additional_constraints=constraints)
+    if kind in ('double', 'double_array') and low is not None and high is not None:
+        # rclpy applies the range to doubles; for arrays it documents the per-element range
+        # (checked by the on-set callback).
+        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high),
+                                                     step=0.0)]
+    return d
+
+
+def _spec_constraints(spec: P.Spec) -> str:
+    c = []
+    if spec.kind == 'double_array':
+        c.append(f'{spec.size} doubles')
+        if spec.low is not None:
+            c.append(f'each in [{spec.low}, {spec.high}]')
+    elif spec.low is not None:
+        c.append(f'in [{spec.low}, {spec.high}]')
+    if spec.positive:
+        c.append('> 0')
+    if spec.choices:
+        c.append('one of: ' + ', '.join(spec.choices))
+    if spec.home:
+        c.append(f'set in {spec.home}')
+    return '; '.join(c)
+
+
+def _check_node_param(name: str, value, np_: NodeParam):
+    v = _py(value)
+    if np_.kind == 'bool':
+        if not isinstance(v, bool):
+            raise P.ParamError(f'{name}: expected true or false, got {v!r}')
+    elif np_.kind == 'string':
+        if not isinstance(v, str):
+            raise P.ParamError(f'{name}: expected a string, got {v!r}')
+    elif np_.kind == 'string_array':
+        if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+            raise P.ParamError(f'{name}: expected a list of strings, got {v!r}')
+    elif np_.kind == 'double':
+        v = P.check_value(name, v, P.Spec('double', np_.description, np_.low, np_.high))
+    return v
+
+
+class NodeConfig:
+    """Declares a node's parameters from the shared schema and applies live changes.
+
+    ``p`` is the flat {key: value} dict the node's uam_core objects are built from (the
+    same keys and types as ``uam_core.params.load``), plus the node's own settings.
+    ``on_change(p, keys)`` is called after a successful runtime set, between ticks.
+    """
+
+    def __init__(self, node, name: str, on_change: Callable[[dict, set], None] | None = None):
+        self.node, self.name = node, name
+        self.on_change = on_change
+        self.live = False
+        self.own = NODE_PARAMS.get(name, {})
+        overrides = {k: v.value for k, v in node._parameter_overrides.items()}
+        for key, value in overrides.items():
+            if (key not in P.ALL_SPECS and key not in _ALL_NODE_PARAMS
+                    and key not in _ROS_BUILTIN and not key.startswith('qos_overrides.')):
+                raise StartupError(f'{name}: unknown parameter {key} = {_short(value)}')
+        law = None
+        if _uses(name, 'control.law'):
+            if 'control.law' not in overrides:
+                raise StartupError(f'{name}: missing parameter control.law (expected in '
+                                   f'{P.ALL_SPECS["control.law"].home})')
+            law = _py(overrides['control.law'])
+        active = P.active_specs(P.ALL_SPECS, law if isinstance(law, str) else None)
+        self.specs = {k: s for k, s in active.items() if _uses(name, k)}
+        for key, spec in self.specs.items():
+            if key not in overrides:
+                raise StartupError(f'{name}: missing parameter {key} (expected in {spec.home})')
+        # The callback first, so that the values the files give are checked as declared.
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._applied)
+        self.p: dict[str, Any] = {}
+        order = sorted(self.specs, key=lambda k: k != 'control.law')
+        for key in order:
+            spec = self.specs[key]
+            desc = _descriptor(key, spec.kind, spec.description, spec.low, spec.high,
+                               not _tunable(name, key), _spec_constraints(spec))
+            self.p[key] = self._declare(key, desc, overrides[key],
+                                        lambda v, k=key, s=spec: P.check_value(k, v, s))
+        for key, np_ in self.own.items():
+            desc = _descriptor(key, np_.kind, np_.description, np_.low, np_.high, np_.read_only)
+            value = overrides.get(key, np_.default)
+            self.p[key] = self._declare(key, desc, value,
+                                        lambda v, k=key, n=np_: _check_node_param(k, v, n),
+                                        has_override=key in overrides)
+        try:
+            P.check_rates(self.p)
+        except P.ParamError as exc:
+            raise StartupError(f'{name}: {exc}') from None
+        self.live = True
+
+    def _declare(self, key, desc, value, check, has_override=True):
+        # Our own check first, for a precise message (integer for a double, > 0, array
+        # element ranges); then rclpy's declare, which runs descriptor and callback checks.
+        try:
+            check(_py(value))
+        except P.ParamError as exc:
+            raise StartupError(f'{self.name}: bad parameter {key} = {_short(value)}: '
+                               f'{_reason(exc, key)}') from None
+        try:
+            self.node.declare_parameter(key, _py(value), desc, ignore_override=not has_override)
+        except Exception as exc:  # rclpy's own rejection (range, type)
+            raise StartupError(f'{self.name}: bad parameter {key} = {_short(value)}: '
+                               f'{_one_line(exc)}') from None
+        return check(_py(self.node.get_parameter(key).value))
+
+    # -- runtime set requests ---------------------------------------------------------
+    def _validate(self, params) -> SetParametersResult:
+        for prm in params:
+            key = prm.name
+            try:
+                if key in self.specs:
+                    P.check_value(key, _py(prm.value), self.specs[key])
+                elif key in self.own:
+                    _check_node_param(key, prm.value, self.own[key])
+            except P.ParamError as exc:
+                return SetParametersResult(successful=False,
+                                           reason=f'{self.name}: {key} = {_short(prm.value)} '
+                                                  f'rejected: {_reason(exc, key)}')
+        return SetParametersResult(successful=True)
+
+    def _applied(self, params) -> None:
+        if not self.live:
+            return
+        changed = set()
+        for prm in params:
+            key = prm.name
+            if key in self.specs:
+                self.p[key] = P.check_value(key, _py(prm.value), self.specs[key])
+                changed.add(key)
+            elif key in self.own:
+                self.p[key] = _check_node_param(key, prm.value, self.own[key])
+                changed.add(key)
+        if changed and self.on_change is not None:
+            self.on_change(self.p, changed)
+            self.node.get_logger().info('parameters changed: ' + ', '.join(
+                f'{k} = {_short(self.p[k])}' for k in sorted(changed)))
+
+
+def _reason(exc: Exception, key: str) -> str:
+    msg = str(exc)
+    for prefix in (f'{key}: ',):
+        if msg.startswith(prefix):
+            msg = msg[len(prefix):]
+    return msg
+
+
+def _one_line(exc: Exception) -> str:
+    return ' '.join(str(exc).split())
+
+
+# ---------------------------------------------------------------------------------------
+# Process entry point shared by the four executables
+
+def main(node_factory: Callable[[], Any], args=None, use_sim_time: bool = True) -> int:
+    """Create the node (one-line error and exit 2 if it cannot start), run it, clean up.
+
+    The node object provides ``run()`` (returns when done; spins) and optionally
+    ``finish()`` (writes its files). SIGINT/SIGTERM end the spin through rclpy's handlers.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rc = 0
+    _scheduling()
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # bad --ros-args, unreadable params file
+        print(f'{_one_line(exc)}', file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = node_factory()
+    except StartupError as exc:
+        print(str(exc), file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    except Exception as exc:  # noqa: BLE001 - one line, no traceback, at start-up
+        name = getattr(node_factory, 'node_name', 'node')
+        print(f'{name}: cannot start: {_one_line(exc)}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    # Objects made at start-up (models, messages, modules) never become garbage: keep the
+    # cyclic collector off them, and let it run less often during the loop.
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(20000, 50, 50)
+    try:
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except NodeFailure as exc:
+        print(str(exc), file=sys.stderr, flush=True)
+        rc = 1
+    finally:
+        try:
+            if hasattr(node, 'finish'):
+                node.finish()
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    return rc
+
+
+def make_executor():
+    """The executor of every node: rclpy's EventsExecutor (C++; a fraction of the default
+    executor's per-message cost), or SingleThreadedExecutor with UAM_EXECUTOR=single."""
+    import os
+
+    kind = os.environ.get('UAM_EXECUTOR', 'events').strip().lower()
+    if kind == 'events':
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor()
+    if kind != 'single':
+        raise StartupError(f'UAM_EXECUTOR={kind!r}: expected events or single')
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
+def spin(node) -> None:
+    """Spin a callback-driven node until shutdown (SIGINT/SIGTERM)."""
+    ex = make_executor()
+    ex.add_node(node)
+    try:
+        ex.spin()
+    finally:
+        ex.remove_node(node)
+
+
+def _scheduling() -> None:
+    """UAM_SCHED=batch (what `uam run` sets): SCHED_BATCH for this process and the threads
+    it starts. A node woken by a message then does not preempt the one that is publishing,
+    which on two cores shortens the lockstep tick by a third (see benchmarks/bench_graph.py).
+    """
+    import os
+
+    if os.environ.get('UAM_SCHED', '').strip().lower() == 'batch':
+        try:
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
+
+
+# ---------------------------------------------------------------------------------------
+# The two controller nodes share everything but the uam_core object and their command.
+
+class ControllerBase:
+    """Mixin for a rclpy Node: state + references stamped t_k -> ``core.step`` -> command.
+
+    Subclass provides ``make_core(p, tc)``, ``publish_command(cmd, ns)`` and
+    ``republish()``; the core object provides ``step(meas, ref)``, ``set_params(p)`` and
+    ``diagnostics()``.
+    """
+
+    def setup_controller(self, name: str) -> None:
+        from nav_msgs.msg import Odometry as _Odom
+        from uam_core.signals import decode_state
+
+        self._decode_state = decode_state
+        self.cfg = NodeConfig(self, name, self._on_change)
+        p = self.cfg.p
+        rate = p['rates.control']
+        self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
+        self.per_ns = period_ns(rate)
+        self.core = self.make_core(p, self.tc)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
+        self.sync = TickSync(self.get_clock(), self.per_ns, ('odom', 'joints', 'base', 'arm'),
+                             self._compute, self._resend, record_timing=bool(p['timing_file']))
+        self.create_subscription(_Odom, TOPIC_ODOM, lambda m: self.sync.put('odom', m), QOS)
+        self.create_subscription(JointState, TOPIC_JOINTS, lambda m: self.sync.put('joints', m),
+                                 QOS)
+        self.create_subscription(MultiDOFJointTrajectory, TOPIC_REF_BASE,
+                                 lambda m: self.sync.put('base', m), QOS)
+        self.create_subscription(JointTrajectory, TOPIC_REF_ARM,
+                                 lambda m: self.sync.put('arm', m), QOS)
+        self.create_timer(self.per_ns * 1e-9, self.sync.poll)
+        self.node_label = name
+        self.last_k = -1
+        self.bad_inputs = 0
+        self._next_diag = 0.0
+
+    def _on_change(self, p, keys) -> None:
+        self.core.set_params(p)  # takes effect at the next tick
+
+    def _compute(self, k: int, msgs: dict) -> None:
+        t = k * self.tc
+        try:
+            joints = joints_from_msg(msgs['joints'])
+            check_refs(msgs['base'], msgs['arm'])
+        except ValueError as exc:
+            self.bad_inputs += 1
+            self.get_logger().error(f'tick {k}: malformed input: {exc}')
+            return
+        meas = self._decode_state(t, odom_from_msg(msgs['odom']), joints)
+        ref = refs_from_msgs(t, msgs['base'], msgs['arm'])
+        cmd = self.core.step(meas, ref)
+        ns = k * self.per_ns
+        self.publish_command(cmd, ns)
+        self.last_k = k
+        period = self.cfg.p['diagnostics_period']
+        if t + 1e-12 >= self._next_diag:
+            self._next_diag = t + period
+            self.pub_diag.publish(diagnostics_msg(ns, self.node_label,
+                                                  loop_diagnostics(self.core.diagnostics())))
+
+    def _resend(self, k: int) -> None:
+        if k == self.last_k:  # the plant re-sent a tick we answered: answer again
+            self.republish()
+
+    def run(self) -> None:
+        spin(self)
+
+    def finish(self) -> None:
+        if self.cfg.p['timing_file'] and self.sync.timing is not None:
+            save_timing(self.cfg.p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
