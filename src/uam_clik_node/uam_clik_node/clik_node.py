@@ -8,7 +8,10 @@ callback ever blocks). Publishes, stamped t_k:
 * /uam/reference/base  trajectory_msgs/MultiDOFJointTrajectory: x y z, yaw as a quaternion,
   their rates (linear, angular.z) and accelerations;
 * /uam/reference/arm   trajectory_msgs/JointTrajectory: q_r, qdot_r, qddot_r;
-* /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d.
+* /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d (while someone subscribes).
+
+With ``trace_file`` set it writes kappa_d and zeta_r of every tick (exact float64) to an
+.npz when it stops; `uam run` computes the tracking metrics from it.
 """
 
 from __future__ import annotations
@@ -77,7 +80,8 @@ class ClikNode(Node):
     def _publish(self) -> None:
         self.pub_base.publish(self.m_base)
         self.pub_arm.publish(self.m_arm)
-        self.pub_des.publish(self.m_des)
+        if self.pub_des.get_subscription_count():  # no cost when nobody listens
+            self.pub_des.publish(self.m_des)
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

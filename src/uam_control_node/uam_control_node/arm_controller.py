@@ -36,6 +36,9 @@ class ArmControllerNode(io.ControllerBase, Node):
     def republish(self) -> None:
         self.pub_cmd.publish(self.m_cmd)
 
+    def loops(self):
+        return list(self.core.loops)  # q1, q2
+
 
 def main(args=None) -> int:
     return io.main(ArmControllerNode, args)

@@ -37,6 +37,9 @@ class QuadControllerNode(io.ControllerBase, Node):
     def republish(self) -> None:
         self.pub_cmd.publish(self.m_cmd)
 
+    def loops(self):
+        return list(self.core.inner.values())  # z, roll, pitch, yaw
+
 
 def main(args=None) -> int:
     return io.main(QuadControllerNode, args)

@@ -21,7 +21,9 @@ latency (state published -> command received) and its jitter are in /uam/diagnos
 
 A non-finite or malformed command is rejected (the last valid one is kept), counted and
 reported in /uam/diagnostics; the plant never integrates NaN. The run stops after
-scenario.duration; with ``trace_file`` set the trajectory is written to an .npz.
+scenario.duration; with ``trace_file`` set the trajectory is written to an .npz (the CLIK
+node writes kappa_d to its own ``trace_file``). /uam/ee_pose, /uam/rotor_speeds,
+/uam/disturbance and /uam/diagnostics are published only while someone subscribes.
 """
 
 from __future__ import annotations
@@ -32,7 +34,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -120,6 +121,7 @@ class SimNode(Node):
         self._next_progress = 0.0
         self.status = 'running'
         self._ok_checked = 0.0
+        self.resends = 0
 
     # -- parameters ---------------------------------------------------------------------
     def _on_change(self, p, keys) -> None:
@@ -193,7 +195,8 @@ class SimNode(Node):
         groups['timing'] = {**self.latency_stats(), 'real_time_factor': self.rtf()}
         bad = self.wrench.rejected or self.effort.rejected or any(self._failsafe.values())
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        self.pub_diag.publish(io.diagnostics_msg(k * self.per_ns, io.SIM, groups, level))
+        if self.pub_diag.get_subscription_count():
+            self.pub_diag.publish(io.diagnostics_msg(k * self.per_ns, io.SIM, groups, level))
 
     def latency_stats(self) -> dict:
         if not self.latency:
@@ -252,13 +255,17 @@ class SimNode(Node):
                 io.TOPIC_REF_BASE: [n for n in expected if n == io.CLIK]}
         deadline = time.monotonic() + self.cfg.p['startup_timeout']
         while True:
-            missing = []
+            missing: dict[str, list[str]] = {}
             for topic, nodes in need.items():
                 have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
-                missing += [f'{n} (subscriber of {topic})' for n in nodes if n not in have]
+                for n in nodes:
+                    if n not in have:
+                        missing.setdefault(n, []).append(f'subscriber of {topic}')
             for topic, nodes in pubs.items():
                 have = {i.node_name for i in self.get_publishers_info_by_topic(topic)}
-                missing += [f'{n} (publisher of {topic})' for n in nodes if n not in have]
+                for n in nodes:
+                    if n not in have:
+                        missing.setdefault(n, []).append(f'publisher of {topic}')
             n = len(expected)
             matched = (self.pub_odom.get_subscription_count() >= n
                        and self.pub_joints.get_subscription_count() >= n
@@ -268,9 +275,12 @@ class SimNode(Node):
             if not missing and matched:
                 return
             if time.monotonic() > deadline:
-                what = ', '.join(missing) if missing else 'endpoints not matched'
+                alive = set(self.get_node_names())
+                what = '; '.join(
+                    f'{node} ({"not running" if node not in alive else ", ".join(parts)})'
+                    for node, parts in missing.items()) or 'endpoints not matched yet'
                 raise io.NodeFailure(f'{io.SIM}: startup timeout after '
-                                     f'{self.cfg.p["startup_timeout"]} s: missing {what}')
+                                     f'{self.cfg.p["startup_timeout"]:g} s: missing {what}')
             self._spin(0.02)
 
     def run(self) -> None:
@@ -305,6 +315,7 @@ class SimNode(Node):
                     self._publish_state(k)  # lost at discovery? answered ticks are re-sent
                     self.pub_wall[k] = sent
                     last_send = now
+                    self.resends += 1
                 self._spin(_WAIT_STEP)
             got = time.monotonic()
             self._step(k, w.value, e.value)
@@ -403,8 +414,8 @@ class SimNode(Node):
     def _write_trace(self, path: str) -> None:
         tr = self.trace
         n = len(tr['t'])
-        x = np.array(tr['x']).reshape(n, -1)
         nq = self.plant.n
+        x = np.array(tr['x'], dtype=float).reshape(n, 2 * nq)
         q_true, v_true = np.zeros((n, 8)), np.zeros((n, 8))
         q_true[:, :nq], v_true[:, :nq] = x[:, :nq], x[:, nq:]
         # What the nodes saw: the state as the messages carried it, decoded (the batch
@@ -419,7 +430,8 @@ class SimNode(Node):
                 'wall_time': self.wall_time, 'startup_time': self.startup_time,
                 'real_time_factor': self.rtf(), 'plant': self.plant.kind,
                 'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
-                'failsafe_ticks': self.failsafe_ticks, **self.latency_stats()}
+                'failsafe_ticks': self.failsafe_ticks, 'resends': self.resends,
+                **self.latency_stats()}
         arr = lambda key, w: np.array(tr[key], dtype=float).reshape(n, w)  # noqa: E731
         np.savez(path, t=np.array(tr['t'], dtype=float), q=q, v=v, q_true=q_true, v_true=v_true,
                  wrench_cmd=arr('wrench_cmd', 4), wrench=arr('wrench', 4),

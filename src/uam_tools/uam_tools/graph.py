@@ -29,7 +29,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Iterable
 
 import numpy as np
 
@@ -153,6 +153,7 @@ def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    env.setdefault('UAM_SCHED', 'batch')  # see ros_io._scheduling
     return env
 
 
@@ -221,6 +222,7 @@ class NodeProcess:
             if self.popen.poll() is not None:
                 break
             self.signal(sig)
+            self.signal(signal.SIGCONT)
             try:
                 self.popen.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -273,29 +275,71 @@ def _files(config_dir, scenario, controller, extra_params, run_dir: Path) -> lis
 # Metrics from the trace the sim node wrote
 
 def load_trace(path) -> dict:
+    """An .npz the sim node (or the CLIK node) wrote, as a dict of arrays (+ meta)."""
     with np.load(path) as d:
         out = {k: d[k] for k in d.files}
-    out['meta'] = json.loads(str(out['meta']))
+    if 'meta' in out:
+        out['meta'] = json.loads(str(out['meta']))
     return out
 
 
-def trace_metrics(trace: dict, p: dict) -> dict:
-    """The keys of ``uam_core.schedule.Simulation.result``, computed the same way."""
+def _by_tick(n: int, part: dict | None, key: str, width: int) -> np.ndarray:
+    """A node's per-tick column placed on the sim node's ticks (NaN where it has none)."""
+    out = np.full((n, width), np.nan)
+    if part is None or key not in part or len(part['k']) == 0:
+        return out
+    ks = part['k'].astype(int)
+    inside = (ks >= 0) & (ks < n)
+    out[ks[inside]] = np.asarray(part[key], dtype=float).reshape(len(ks), width)[inside]
+    return out
+
+
+def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
+             arm: dict | None = None):
+    """The run as a uam_tools.runs.RunData (what batch mode gives: CSV, plots, metrics).
+
+    trace: the sim node's (state at each tick, applied inputs); clik: the CLIK node's
+    (kappa_d and zeta_r of each tick, exactly as computed); quad, arm: the controllers'
+    (K1, K2 of each loop). Ticks a node did not compute (real-time mode can skip some)
+    hold NaN.
+    """
     from uam_core.kinematics import Kinematics
-    from uam_core.metrics import summary, tracking_errors
     from uam_core.model import PhysicalParams, UamModel
 
-    meta = trace['meta']
+    from .runs import RunData
+
     kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
     q = trace['q']
     n = len(q)
-    kd = trace['kappa_d']
-    have = np.isfinite(kd).all(axis=1) if n else np.zeros(0, dtype=bool)
     ee_pos, ee_rot = np.zeros((n, 3)), np.zeros((n, 3, 3))
     for i in range(n):
         ee_pos[i], ee_rot[i] = kin.ee_pose(q[i])
-    e_pos, e_rot = tracking_errors(kd[have, :3], kd[have, 3:6], ee_pos[have], ee_rot[have])
-    inputs = np.hstack((trace['wrench'], trace['effort'])) if n else np.zeros((0, 6))
+    gains = np.hstack((_by_tick(n, quad, 'gains', 8), _by_tick(n, arm, 'gains', 4)))
+    # the same columns as uam_tools.runs.from_simulation gives for a batch run
+    return RunData(p['scenario.name'], p['control.law'], trace['t'], ee_pos, ee_rot,
+                   _by_tick(n, clik, 'kappa_d', 6), trace['wrench_cmd'], trace['effort'],
+                   {'q': q, 'v': trace['v'], 'zeta_r': _by_tick(n, clik, 'zeta_r', 6),
+                    'wrench_applied': trace['wrench'], 'rotor_speeds': trace['rotor_speeds'],
+                    'gains': gains})
+
+
+def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
+    """The keys of ``uam_core.schedule.Simulation.result``, computed the same way.
+
+    Ticks without kappa_d are left out of the tracking errors and counted in
+    'kappa_d_missing'.
+    """
+    from uam_core.metrics import summary, tracking_errors
+
+    run = run_data(p, trace, clik) if run is None else run
+    meta = trace['meta']
+    n = len(run.t)
+    kd = run.kappa_d
+    have = np.isfinite(kd).all(axis=1) if n else np.zeros(0, dtype=bool)
+    e_pos, e_rot = tracking_errors(kd[have, :3], kd[have, 3:6], run.ee_pos[have],
+                                   run.ee_rot[have])
+    # the commanded wrench and the joint torques, as Simulation.result
+    inputs = np.hstack((trace['wrench_cmd'], trace['effort'])) if n else np.zeros((0, 6))
     out = summary(e_pos, e_rot, inputs)
     wall = meta['wall_time']
     sim_time = meta['sim_time']
@@ -314,6 +358,7 @@ def trace_metrics(trace: dict, p: dict) -> dict:
         out['failsafe_ticks'] = meta['failsafe_ticks']
         out['command_latency_ms'] = {k[len('latency_'):-3]: v for k, v in meta.items()
                                      if k.startswith('latency_') and k.endswith('_ms')}
+        out['command_latency_ms']['samples'] = meta.get('latency_samples', 0)
     return out
 
 
@@ -344,7 +389,7 @@ class _Progress:
                 self._render()
 
     def _render(self, final: bool = False) -> None:
-        if not self.show:
+        if not self.show or self.t <= 0.0:
             return
         rtf = self.t / self.wall if self.wall > 0 else 0.0
         line = (f'uam run: t = {self.t:7.2f} / {self.duration:.2f} s   '
@@ -359,9 +404,8 @@ class _Progress:
 
     def finish(self) -> None:
         self._thread.join(timeout=1.0)
-        if self.show and self.tty and self.t > 0:
-            sys.stderr.write('\n')
-            sys.stderr.flush()
+        if self.show and self.t > 0:
+            self._render(final=True)
 
 
 def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: str = 'stwca',
@@ -370,21 +414,29 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               trace_file: str | os.PathLike | None = None, domain_id: int | None = None,
               timeout: float | None = None, log_dir: str | os.PathLike | None = None,
               install: str | os.PathLike = DEFAULT_INSTALL, timing: bool = False,
-              on_started=None) -> dict:
+              on_started=None, nodes: Iterable[str] = NODES, plant: str | None = None,
+              csv_out: str | os.PathLike | None = None, keep_run: dict | None = None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
     extra_params: params files (or a {key: value} dict) after the standard four, for every
     node. node_params: {node: {key: value}} given to one node with -p (e.g. the sim node's
     ``command_timeout``, ``real_time_factor``). json_out: print the metrics as one JSON
-    object on stdout (False: a short table; None: print nothing). Progress goes to stderr. timeout: wall seconds
-    for the whole run (None: no limit; the sim node's own timeouts still apply).
+    object on stdout (False: a short table; None: print nothing). Progress goes to stderr.
+    timeout: wall seconds for the whole run (None: no limit; the sim node's own timeouts
+    still apply).
     on_started(procs: {name: NodeProcess}, domain_id): called once the nodes are started
     (tests use it to disturb a run). timing: each node writes per-tick wall times;
-    the result then has 'timing_files'.
+    the result then has 'timing_files'. nodes: the nodes to start (the sim node always; a
+    test may stand in for another one).
+    domain_id: None = $ROS_DOMAIN_ID if set, else a free one (see allocate_domain_id).
+    plant: override scenario.plant (multibody or paper). csv_out: write the time series as
+    `uam batch` does (uam_tools.runs.write_csv). keep_run: a dict that receives the run's
+    RunData under 'run' (for plots).
 
     Raises GraphError (naming the node) if a node fails, GraphInterrupted on Ctrl-C.
     """
     install = Path(install)
+    nodes = [n for n in NODES if n in set(nodes) | {SIM}]
     own_dir = log_dir is None
     run_dir = Path(tempfile.mkdtemp(prefix='uam-run-')) if own_dir else Path(log_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -400,9 +452,13 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             lease = allocate_domain_id()
             domain_id = lease.domain_id
         env = node_environment(domain_id, install)
-        trace = Path(trace_file) if trace_file else run_dir / 'trace.npz'
-        if trace.exists():
-            trace.unlink()
+        trace = Path(trace_file).resolve() if trace_file else run_dir / 'trace.npz'
+        trace.parent.mkdir(parents=True, exist_ok=True)
+        part = {n: trace.with_name(f'{trace.stem}_{tag}.npz')
+                for n, tag in ((CLIK, 'clik'), (QUAD, 'quad'), (ARM, 'arm'))}
+        for f in (trace, *part.values()):
+            if f.exists():
+                f.unlink()
         per_node = {n: dict((node_params or {}).get(n, {})) for n in NODES}
         unknown = set(node_params or {}) - set(NODES)
         if unknown:
@@ -410,19 +466,23 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         sim = per_node[SIM]
         sim.setdefault('lockstep', bool(lockstep))
         sim['trace_file'] = str(trace)
+        for n, f in part.items():
+            per_node[n]['trace_file'] = str(f)
+        if plant is not None:
+            sim['scenario.plant'] = plant
         sim.setdefault('progress_period', 0.25)
         if duration is not None:
             sim['scenario.duration'] = float(duration)
         timing_files = {}
         if timing:
-            for n in NODES:
+            for n in nodes:
                 timing_files[n] = str(run_dir / f'timing_{n}.npz')
                 per_node[n]['timing_file'] = timing_files[n]
         base_args = ['--ros-args']
         for f in files:
             base_args += ['--params-file', str(f)]
         wall0 = time.monotonic()
-        for name in NODES:
+        for name in nodes:
             argv = [str(executable(name, install))] + base_args
             for key, value in per_node[name].items():
                 argv += _param_arg(key, value)
@@ -441,7 +501,25 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         if not trace.exists():
             raise GraphError(f'{SIM}: finished but wrote no trace ({trace})', SIM, str(run_dir))
         p = params_mod.load(files, node_name=SIM, strict_unknown=False)
-        result = trace_metrics(load_trace(trace), p)
+        if plant is not None:
+            p['scenario.plant'] = plant
+        parts = {}
+        for n, f in part.items():
+            if f.exists():
+                parts[n] = load_trace(f)
+            elif n in procs:
+                raise GraphError(f'{n}: wrote no trace ({f})', n, str(run_dir))
+        sim_trace = load_trace(trace)
+        if CLIK not in parts:
+            parts[CLIK] = {'k': np.zeros(0, dtype=int), 'kappa_d': np.zeros((0, 6)),
+                           'zeta_r': np.zeros((0, 6))}
+        run = run_data(p, sim_trace, parts[CLIK], parts.get(QUAD), parts.get(ARM))
+        result = trace_metrics(sim_trace, p, parts[CLIK], run)
+        if keep_run is not None:
+            keep_run['run'] = run
+        if csv_out:
+            from .runs import write_csv
+            result['time_series'] = str(write_csv(run, csv_out))
         result['total_wall_time'] = time.monotonic() - wall0
         result['domain_id'] = int(domain_id)
         if trace_file:
@@ -488,20 +566,38 @@ def _monitor(procs: dict, prog: _Progress, wall0: float, timeout, run_dir: Path)
 
 
 def _stop_all(procs: dict) -> None:
-    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running."""
-    live = [p for p in procs.values() if p.poll() is None]
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        for p in live:
-            p.signal(sig)
-        deadline = time.monotonic() + STOP_TIMEOUT
-        while time.monotonic() < deadline and any(p.poll() is None for p in live):
-            time.sleep(0.02)
-        live = [p for p in live if p.poll() is None]
+    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running.
+
+    A Ctrl-C meanwhile skips to the next signal instead of leaving processes behind; it is
+    raised again once all are gone.
+    """
+    interrupted = False
+    level = 0
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+    while level < len(sigs):
+        live = [p for p in procs.values() if p.poll() is None]
         if not live:
             break
+        try:
+            for p in live:
+                p.signal(sigs[level])
+                p.signal(signal.SIGCONT)  # a stopped process handles nothing until continued
+            deadline = time.monotonic() + STOP_TIMEOUT
+            while time.monotonic() < deadline and any(p.poll() is None for p in live):
+                time.sleep(0.02)
+        except KeyboardInterrupt:
+            interrupted = True
+        level += 1
     for p in procs.values():
+        if p.poll() is None:  # only after SIGKILL and a second Ctrl-C
+            try:
+                p.popen.wait(5.0)
+            except subprocess.TimeoutExpired:
+                pass
         if p.poll() is not None:
             p._close()
+    if interrupted:
+        raise KeyboardInterrupt
 
 
 def _print_result(result: dict, json_out: bool | None) -> None:
@@ -510,24 +606,19 @@ def _print_result(result: dict, json_out: bool | None) -> None:
     if json_out:
         print(json.dumps(result), flush=True)
         return
+    from .cli import format_metrics  # the same layout as `uam batch`
+
     r = result
-    lines = [f'scenario {r["scenario"]}, controller {r["controller"]}, plant {r["plant"]} '
-             f'({r["mode"]})',
-             f'  position RMSE  {r["pos_rmse"]:.6g} m   (max {r["pos_max"]:.6g})',
-             f'  rotation RMSE  {r["rot_rmse"]:.6g} rad (max {r["rot_max"]:.6g})',
-             f'  sim time {r["sim_time"]:.3f} s in {r["wall_time"]:.3f} s wall: real-time factor '
-             f'{r["real_time_factor"]:.2f}, {r["steps_per_second"]:.0f} physics steps/s '
-             f'(start-up {r["startup_time"]:.2f} s)']
+    lines = [format_metrics(r) + f'  ({r["mode"]}, start-up {r["startup_time"]:.2f} s)']
     rej = r['rejected_commands']
     if rej['wrench'] or rej['effort']:
         lines.append(f'  rejected commands: wrench {rej["wrench"]}, effort {rej["effort"]}')
-    if 'command_latency_ms' in r:
-        lat = r['command_latency_ms']
-        if lat:
-            lines.append(f'  command latency {lat.get("mean", float("nan")):.3f} ms mean, '
-                         f'{lat.get("p95", float("nan")):.3f} ms p95, jitter '
-                         f'{lat.get("jitter", float("nan")):.3f} ms; failsafe ticks '
-                         f'{r["failsafe_ticks"]}')
+    lat = r.get('command_latency_ms')
+    if lat and lat.get('samples'):
+        lines.append(f'  command latency {lat["mean"]:.3f} ms mean, {lat["p95"]:.3f} ms p95, '
+                     f'jitter {lat["jitter"]:.3f} ms; failsafe ticks {r["failsafe_ticks"]}')
+    if 'time_series' in r:
+        lines.append(f'  time series: {r["time_series"]}')
     print('\n'.join(lines), flush=True)
 
 
@@ -535,76 +626,154 @@ def _print_result(result: dict, json_out: bool | None) -> None:
 # Command line
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of `uam run` (the same meaning as for `uam batch` where shared)."""
+    """The options of `uam run`: those of `uam batch` plus the graph's own."""
     parser.add_argument('--scenario', default='nominal',
                         help='scenario file in config/scenarios (default: nominal)')
     parser.add_argument('--controller', default='stwca',
                         help='controller file in config/controllers (default: stwca)')
-    parser.add_argument('--config-dir', dest='config_dir', default=str(DEFAULT_CONFIG),
-                        help='the config folder (default: %(default)s)')
-    parser.add_argument('--duration', type=float, default=None,
-                        help='simulated seconds (default: scenario.duration)')
+    _common_arguments(parser)
     parser.add_argument('--json', action='store_true',
                         help='print the metrics as one JSON object')
-    parser.add_argument('--params', action='append', default=[], metavar='FILE',
-                        help='extra params file after the standard ones (repeatable)')
+    parser.add_argument('--out', default=None, metavar='CSV',
+                        help='time-series CSV (default runs/graph-<scenario>-<controller>.csv)')
+    return parser
+
+
+def _common_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--config', default=None, metavar='DIR',
+                        help='config folder (default: the checkout\'s config/)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated seconds (default: scenario.duration)')
+    parser.add_argument('--plant', choices=('multibody', 'paper'), default=None,
+                        help='override the plant')
+    parser.add_argument('--params-file', action='append', default=[], metavar='YAML',
+                        help='extra parameter file applied last, for every node (repeatable)')
     parser.add_argument('--realtime', action='store_true',
                         help='real-time mode: the plant paced on the wall clock, latest '
-                             'commands held (default: lockstep)')
+                             'commands held (default: lockstep, deterministic)')
     parser.add_argument('--rtf', type=float, default=None, metavar='X',
                         help='real-time mode: target real-time factor (default 1.0)')
     parser.add_argument('--command-timeout', type=float, default=None, metavar='S',
-                        help='lockstep: wall seconds to wait for a tick\'s commands (default 10)')
+                        help="lockstep: wall seconds to wait for a tick's commands (default 10)")
     parser.add_argument('--trace', default=None, metavar='FILE.npz',
-                        help='keep the integrated trajectory in this file')
+                        help='keep the trajectory the plant integrated in this file')
     parser.add_argument('--log-dir', default=None, metavar='DIR',
                         help='keep the node logs here (default: a temporary folder, removed '
                              'after a successful run)')
     parser.add_argument('--no-progress', action='store_true', help='no progress on stderr')
-    return parser
 
 
-def main_run(args: argparse.Namespace) -> int:
-    """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
+def _run_kwargs(args) -> dict:
     sim = {}
     if getattr(args, 'rtf', None) is not None:
         sim['real_time_factor'] = float(args.rtf)
     if getattr(args, 'command_timeout', None) is not None:
         sim['command_timeout'] = float(args.command_timeout)
-    previous = signal.getsignal(signal.SIGTERM)
+    return dict(duration=args.duration, lockstep=not getattr(args, 'realtime', False),
+                extra_params=list(getattr(args, 'params_file', None) or []) or None,
+                progress=not getattr(args, 'no_progress', False), node_params={SIM: sim},
+                plant=getattr(args, 'plant', None))
 
-    def _term(signum, frame):
+
+def _config_dir(args) -> Path:
+    if getattr(args, 'config', None):
+        return Path(args.config)
+    for d in (Path.cwd(), *Path.cwd().parents):
+        if (d / 'config' / 'uam.yaml').is_file():
+            return d / 'config'
+    return DEFAULT_CONFIG
+
+
+class _Signals:
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt while a command runs (also when started
+    where SIGINT was ignored, as for a background job of a script); restored afterwards."""
+
+    def __enter__(self):
+        self.main = threading.current_thread() is threading.main_thread()
+        if self.main:
+            self.previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+            for s in self.previous:
+                signal.signal(s, self._stop)
+        return self
+
+    @staticmethod
+    def _stop(signum, frame):
         raise KeyboardInterrupt
 
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _term)
+    def __exit__(self, *exc):
+        if self.main:
+            for s, handler in self.previous.items():
+                signal.signal(s, handler)
+
+
+def _fail(exc: GraphError) -> int:
+    where = f' (logs: {exc.log_dir})' if exc.log_dir else ''
+    print(f'uam run: {exc}{where}', file=sys.stderr)
+    return exc.code
+
+
+def main_run(args: argparse.Namespace) -> int:
+    """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
+    out = getattr(args, 'out', None) or (Path('runs') /
+                                         f'graph-{args.scenario}-{args.controller}.csv')
     try:
-        run_graph(getattr(args, 'config_dir', None) or getattr(args, 'config', None)
-                  or DEFAULT_CONFIG,
-                  args.scenario, args.controller, duration=args.duration,
-                  json_out=args.json, lockstep=not getattr(args, 'realtime', False),
-                  extra_params=list(getattr(args, 'params', None) or []) or None,
-                  progress=not getattr(args, 'no_progress', False),
-                  node_params={SIM: sim}, trace_file=getattr(args, 'trace', None),
-                  log_dir=getattr(args, 'log_dir', None))
-    except GraphInterrupted:
+        with _Signals():
+            run_graph(_config_dir(args), args.scenario, args.controller,
+                      json_out=bool(getattr(args, 'json', False)),
+                      trace_file=getattr(args, 'trace', None),
+                      log_dir=getattr(args, 'log_dir', None), csv_out=out, **_run_kwargs(args))
+    except (GraphInterrupted, KeyboardInterrupt):
         print('uam run: interrupted; all nodes stopped', file=sys.stderr)
         return 130
     except GraphError as exc:
-        where = f' (logs: {exc.log_dir})' if exc.log_dir else ''
-        print(f'uam run: {exc}{where}', file=sys.stderr)
-        return exc.code
-    finally:
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, previous)
+        return _fail(exc)
+    return 0
+
+
+def main_paper(args: argparse.Namespace) -> int:
+    """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a `uam run`;
+    writes the CSVs, the RMSE table, metrics.json and the figures as the batch version."""
+    from .cli import CONTROLLERS, SCENARIOS, paper_table
+    from .plots import paper_figures
+    from .runs import write_csv
+
+    out = Path(getattr(args, 'out', None) or 'out/paper')
+    out.mkdir(parents=True, exist_ok=True)
+    runs, metrics = [], []
+    start = time.monotonic()
+    kwargs = _run_kwargs(args)
+    try:
+        with _Signals():
+            for scen in SCENARIOS:
+                for ctrl in CONTROLLERS:
+                    if kwargs['progress']:
+                        print(f'uam paper: {scen}/{ctrl} on the node graph', file=sys.stderr)
+                    keep: dict = {}
+                    m = run_graph(_config_dir(args), scen, ctrl, json_out=None,
+                                  keep_run=keep, **kwargs)
+                    write_csv(keep['run'], out / f'{scen}-{ctrl}.csv')
+                    runs.append(keep['run'])
+                    metrics.append(m)
+    except (GraphInterrupted, KeyboardInterrupt):
+        print('uam paper: interrupted; all nodes stopped', file=sys.stderr)
+        return 130
+    except GraphError as exc:
+        return _fail(exc)
+    table = paper_table(metrics)
+    (out / 'rmse_table.txt').write_text(table + '\n')
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
+    figs = paper_figures(runs, out)
+    print(table)
+    print(f'\n{len(figs)} figures, table and time series in {out}/ (node graph, '
+          f'{time.monotonic() - start:.1f} s)')
     return 0
 
 
 def main(argv: Iterable[str] | None = None) -> int:
-    """Stand-alone entry (python -m uam_tools.graph ...), same as `uam run`."""
-    parser = add_run_arguments(argparse.ArgumentParser(prog='uam run', description=__doc__
-                                                       .split('\n')[0]))
-    return main_run(parser.parse_args(argv))
+    """Stand-alone entry (python -m uam_tools.graph ...), the same as `uam run`."""
+    parser = add_run_arguments(argparse.ArgumentParser(
+        prog='uam run', description='Run the ROS 2 node graph (four processes) once.'))
+    return main_run(parser.parse_args(None if argv is None else list(argv)))
 
 
 if __name__ == '__main__':

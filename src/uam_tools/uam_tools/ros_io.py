@@ -39,6 +39,7 @@ from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint,
                                  MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint)
 
 from uam_core import params as P
+from uam_core.kinematics import euler_zyx
 from uam_core.signals import (Joints, Odometry, References, quat_from_euler, euler_from_quat,
                               yaw_from_quat, yaw_quat)
 
@@ -64,6 +65,9 @@ NODES = (SIM, CLIK, QUAD, ARM)
 JOINT_NAMES = ('q1', 'q2')
 ROTOR_NAMES = ('rotor1', 'rotor2', 'rotor3', 'rotor4')
 WORLD, BASE = 'world', 'base_link'
+REF_BASE_JOINT = 'base'
+# The field conventions are those of uam_tools.topics (what batch mode records), so a bag of
+# a graph run and one of a batch run carry the same fields (tests/test_graph.py checks).
 
 # Reliable, volatile, keep-last: every tick's message is delivered to a matched reader, and
 # a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible.
@@ -165,7 +169,7 @@ def joints_from_msg(m: JointState) -> Joints:
 def new_ref_base() -> MultiDOFJointTrajectory:
     m = MultiDOFJointTrajectory()
     m.header.frame_id = WORLD
-    m.joint_names = [BASE]
+    m.joint_names = [REF_BASE_JOINT]
     m.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
                                              accelerations=[Twist()])]
     return m
@@ -173,6 +177,7 @@ def new_ref_base() -> MultiDOFJointTrajectory:
 
 def new_ref_arm() -> JointTrajectory:
     m = JointTrajectory()
+    m.header.frame_id = WORLD
     m.joint_names = list(JOINT_NAMES)
     m.points = [JointTrajectoryPoint()]
     return m
@@ -223,7 +228,7 @@ def check_refs(base: MultiDOFJointTrajectory, arm: JointTrajectory) -> None:
             or not base.points[0].accelerations):
         raise ValueError('base reference needs one point with transform, velocity, acceleration')
     ap = arm.points[0] if arm.points else None
-    if ap is None or len(ap.positions) != 2 or len(ap.velocities) != 2 or len(ap.accelerations) != 2:
+    if ap is None or not (len(ap.positions) == len(ap.velocities) == len(ap.accelerations) == 2):
         raise ValueError('arm reference needs one point with 2 positions/velocities/accelerations')
 
 
@@ -247,33 +252,14 @@ def pose_euler_from_msg(m: PoseStamped) -> tuple[float, ...]:
     return (p.x, p.y, p.z, *euler_from_quat(o.x, o.y, o.z, o.w))
 
 
-def quat_from_matrix(R) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation matrix (Shepperd's method, w >= 0)."""
-    m = np.asarray(R, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
-    if q[3] < 0.0:
-        q = tuple(-c for c in q)
-    return tuple(float(c) for c in q)
-
-
 def fill_pose_matrix(m: PoseStamped, p, R, ns: int) -> PoseStamped:
+    """Position and rotation matrix -> PoseStamped (the quaternion of its ZYX angles, as
+    uam_tools.topics.ee_pose_msg writes it)."""
     set_stamp(m.header, ns)
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p[0]), float(p[1]),
                                                                float(p[2]))
     o = m.pose.orientation
-    o.x, o.y, o.z, o.w = quat_from_matrix(R)
+    o.x, o.y, o.z, o.w = quat_from_euler(*euler_zyx(R))
     return m
 
 
@@ -361,17 +347,18 @@ def diagnostics_msg(ns: int, node: str, groups: dict[str, dict], level=Diagnosti
     return arr
 
 
-def loop_diagnostics(diag: dict) -> dict[str, dict]:
-    """A controller's diagnostics() -> groups; STWCA loops report sigma, K1, K2."""
-    out = {}
-    for loop, d in diag.items():
-        if not isinstance(d, dict):
-            continue
-        if 'k1' in d:
-            out[loop] = {'sigma': float(d['sigma']), 'K1': float(d['k1']), 'K2': float(d['k2'])}
-        else:
-            out[loop] = {k: float(v) for k, v in d.items()}
-    return out
+def controller_diagnostics(ns: int, node: str, diag: dict) -> DiagnosticArray:
+    """A controller's diagnostics() as uam_tools.topics.diagnostics_msg lays it out: one
+    status '<node>/<loop>' per loop (STWCA: sigma, k1, k2 = K1, K2; PID: error_rate,
+    integral), 'value' for plain numbers (phi_d, theta_d), values as repr(float)."""
+    arr = DiagnosticArray()
+    set_stamp(arr.header, ns)
+    for name, values in diag.items():
+        items = values.items() if isinstance(values, dict) else (('value', values),)
+        arr.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=f'{node}/{name}', message='', hardware_id='uam',
+            values=[KeyValue(key=str(k), value=repr(float(v))) for k, v in items]))
+    return arr
 
 
 # ---------------------------------------------------------------------------------------
@@ -505,15 +492,19 @@ NODE_PARAMS: dict[str, dict[str, NodeParam]] = {
     },
     QUAD: {
         'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
-        'diagnostics_period': NodeParam('double', 0.0, 'sim seconds between /uam/diagnostics '
-                                        'messages (0: every tick)', 0.0, 3600.0,
-                                        read_only=False),
+        'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
+                                'of every tick to this .npz at the end (empty: off)'),
+        'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
+                                        'messages (0: every tick; only published while '
+                                        'someone subscribes)', 0.0, 3600.0, read_only=False),
     },
     ARM: {
         'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
-        'diagnostics_period': NodeParam('double', 0.0, 'sim seconds between /uam/diagnostics '
-                                        'messages (0: every tick)', 0.0, 3600.0,
-                                        read_only=False),
+        'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
+                                'of every tick to this .npz at the end (empty: off)'),
+        'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
+                                        'messages (0: every tick; only published while '
+                                        'someone subscribes)', 0.0, 3600.0, read_only=False),
     },
 }
 _ALL_NODE_PARAMS = {k for d in NODE_PARAMS.values() for k in d}
@@ -665,6 +656,7 @@ class NodeConfig:
                                         has_override=key in overrides)
         try:
             P.check_rates(self.p)
+            _consistency(self.p)
         except P.ParamError as exc:
             raise StartupError(f'{name}: {exc}') from None
         self.live = True
@@ -686,17 +678,23 @@ class NodeConfig:
 
     # -- runtime set requests ---------------------------------------------------------
     def _validate(self, params) -> SetParametersResult:
+        candidate = dict(self.p)
         for prm in params:
             key = prm.name
             try:
                 if key in self.specs:
-                    P.check_value(key, _py(prm.value), self.specs[key])
+                    candidate[key] = P.check_value(key, _py(prm.value), self.specs[key])
                 elif key in self.own:
-                    _check_node_param(key, prm.value, self.own[key])
+                    candidate[key] = _check_node_param(key, prm.value, self.own[key])
             except P.ParamError as exc:
                 return SetParametersResult(successful=False,
                                            reason=f'{self.name}: {key} = {_short(prm.value)} '
                                                   f'rejected: {_reason(exc, key)}')
+        if self.live:
+            try:
+                _consistency(candidate)
+            except P.ParamError as exc:
+                return SetParametersResult(successful=False, reason=f'{self.name}: {exc}')
         return SetParametersResult(successful=True)
 
     def _applied(self, params) -> None:
@@ -717,6 +715,13 @@ class NodeConfig:
                 f'{k} = {_short(self.p[k])}' for k in sorted(changed)))
 
 
+def _consistency(p: dict) -> None:
+    """uam_core.params' checks across keys (when this uam_core has them)."""
+    check = getattr(P, 'check_consistency', None)
+    if check is not None:
+        check(p)
+
+
 def _reason(exc: Exception, key: str) -> str:
     msg = str(exc)
     for prefix in (f'{key}: ',):
@@ -732,7 +737,7 @@ def _one_line(exc: Exception) -> str:
 # ---------------------------------------------------------------------------------------
 # Process entry point shared by the four executables
 
-def main(node_factory: Callable[[], Any], args=None, use_sim_time: bool = True) -> int:
+def main(node_factory: Callable[[], Any], args=None) -> int:
     """Create the node (one-line error and exit 2 if it cannot start), run it, clean up.
 
     The node object provides ``run()`` (returns when done; spins) and optionally
@@ -801,8 +806,12 @@ def spin(node) -> None:
     """Spin a callback-driven node until shutdown (SIGINT/SIGTERM)."""
     ex = make_executor()
     ex.add_node(node)
+    context = node.context
     try:
-        ex.spin()
+        # spin_once in a loop: rclpy 7.1's EventsExecutor.spin() does not deliver messages
+        # from other processes here (it sat idle; spin_once works), and shutdown wakes it.
+        while context.ok():
+            ex.spin_once(timeout_sec=0.5)
     finally:
         ex.remove_node(node)
 
@@ -827,9 +836,9 @@ def _scheduling() -> None:
 class ControllerBase:
     """Mixin for a rclpy Node: state + references stamped t_k -> ``core.step`` -> command.
 
-    Subclass provides ``make_core(p, tc)``, ``publish_command(cmd, ns)`` and
-    ``republish()``; the core object provides ``step(meas, ref)``, ``set_params(p)`` and
-    ``diagnostics()``.
+    Subclass provides ``make_core(p, tc)``, ``publish_command(cmd, ns)``, ``republish()``
+    and ``loops()`` (its InnerLoop objects, for the K1, K2 trace); the core object provides
+    ``step(meas, ref)``, ``set_params(p)`` and ``diagnostics()``.
     """
 
     def setup_controller(self, name: str) -> None:
@@ -855,6 +864,7 @@ class ControllerBase:
                                  lambda m: self.sync.put('arm', m), QOS)
         self.create_timer(self.per_ns * 1e-9, self.sync.poll)
         self.node_label = name
+        self.trace: list[tuple] | None = [] if p['trace_file'] else None
         self.last_k = -1
         self.bad_inputs = 0
         self._next_diag = 0.0
@@ -877,11 +887,16 @@ class ControllerBase:
         ns = k * self.per_ns
         self.publish_command(cmd, ns)
         self.last_k = k
+        if self.trace is not None:
+            gains = []
+            for loop in self.loops():
+                gains += [loop.stw.k1, loop.stw.k2] if loop.law == 'stwca' else [0.0, 0.0]
+            self.trace.append((k, np.array(cmd, dtype=float), gains))
         period = self.cfg.p['diagnostics_period']
-        if t + 1e-12 >= self._next_diag:
+        if t + 1e-12 >= self._next_diag and self.pub_diag.get_subscription_count():
             self._next_diag = t + period
-            self.pub_diag.publish(diagnostics_msg(ns, self.node_label,
-                                                  loop_diagnostics(self.core.diagnostics())))
+            self.pub_diag.publish(controller_diagnostics(ns, self.node_label,
+                                                         self.core.diagnostics()))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again
@@ -891,5 +906,11 @@ class ControllerBase:
         spin(self)
 
     def finish(self) -> None:
-        if self.cfg.p['timing_file'] and self.sync.timing is not None:
-            save_timing(self.cfg.p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
+        p = self.cfg.p
+        if p['timing_file'] and self.sync.timing is not None:
+            save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
+        if self.trace is not None:
+            n = len(self.trace)
+            np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
+                     command=np.array([r[1] for r in self.trace]).reshape(n, -1),
+                     gains=np.array([r[2] for r in self.trace], dtype=float).reshape(n, -1))

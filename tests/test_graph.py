@@ -1,0 +1,584 @@
+"""Integration tests of the node graph: real node processes, real DDS, no mocks (issue 3).
+
+Every run gets a ROS_DOMAIN_ID of its own (uam_tools.graph.allocate_domain_id: a lock file
+per id, so concurrent runs on this machine never share one) and localhost-only discovery;
+every test stops the processes it started (run_graph does, in a finally).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
+
+from uam_core import params as params_mod  # noqa: E402
+from uam_core.schedule import Simulation  # noqa: E402
+from uam_tools import graph  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config'
+
+
+@pytest.fixture
+def domain():
+    with graph.allocate_domain_id() as lease:
+        yield lease.domain_id
+
+
+def _params(*extra):
+    return params_mod.load(list(params_mod.config_files(CONFIG, 'nominal', 'stwca')) + list(extra))
+
+
+def _batch(p, duration, before_tick=None):
+    sim = Simulation(p)
+    ticks = int(round(duration / sim.tc))
+    for k in range(ticks):
+        if before_tick is not None:
+            before_tick(sim, k)
+        sim.tick()
+    return sim
+
+
+def _rclpy_context(domain_id):
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    return ctx
+
+
+# ---------------------------------------------------------------------------------------
+# Determinism: graph == batch, and two graph runs are identical
+
+@pytest.fixture(scope='module')
+def graph_5s(tmp_path_factory):
+    """One lockstep graph run of 5 s of the nominal helix (STWCA, default rates)."""
+    d = tmp_path_factory.mktemp('graph5')
+    with graph.allocate_domain_id() as lease:
+        r = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=5.0, progress=False,
+                            trace_file=d / 'trace.npz', domain_id=lease.domain_id,
+                            log_dir=d / 'logs', json_out=None)
+    return r, graph.load_trace(d / 'trace.npz'), graph.load_trace(d / 'trace_clik.npz')
+
+
+def test_graph_equals_batch_5s(graph_5s):
+    r, tr, clik = graph_5s
+    p = _params()
+    sim = _batch(p, 5.0)
+    a = sim.trace.arrays()
+    assert tr['q'].shape == a['q'].shape == (5000, 8)
+    dq = np.abs(tr['q'] - a['q']).max()
+    dv = np.abs(tr['v'] - a['v']).max()
+    print(f'graph vs batch over 5 s: max |dq| = {dq:.3e}, max |dv| = {dv:.3e}')
+    assert dq <= 1e-9 and dv <= 1e-9
+    assert np.abs(tr['wrench'] - a['wrench']).max() <= 1e-9
+    assert np.abs(tr['effort'] - a['effort']).max() <= 1e-9
+    assert np.abs(clik['kappa_d'] - a['kappa_d']).max() <= 1e-12
+    res = sim.result(1.0)
+    for key in ('pos_rmse', 'rot_rmse', 'pos_max', 'rot_max'):
+        assert r[key] == pytest.approx(res[key], rel=1e-9, abs=1e-15), key
+    for name, value in res['variation'].items():
+        assert r['variation'][name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+    for key in ('pos_rmse', 'rot_rmse', 'sim_time', 'wall_time', 'steps', 'steps_per_second',
+                'real_time_factor', 'scenario', 'controller', 'plant', 'variation'):
+        assert key in r
+    assert r['steps'] == 5000 and r['sim_time'] == pytest.approx(5.0)
+    assert r['rejected_commands'] == {'wrench': 0, 'effort': 0}
+
+
+def test_two_lockstep_runs_identical_cli(graph_5s, tmp_path, domain):
+    """`uam run --json` (graph.main) once more: the same trajectory, bit for bit."""
+    _, first, _ = graph_5s
+    trace = tmp_path / 'again.npz'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    csv = tmp_path / 'run.csv'
+    out = subprocess.run([sys.executable, '-m', 'uam_tools.graph', '--duration', '1.0',
+                          '--json', '--trace', str(trace), '--no-progress', '--out', str(csv)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    import json
+
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result['sim_time'] == pytest.approx(1.0) and result['mode'] == 'graph-lockstep'
+    assert result['time_series'] == str(csv) and csv.is_file()
+    header = csv.read_text().splitlines()[0].split(',')
+    rows = np.loadtxt(csv, delimiter=',', skiprows=1)
+    assert rows.shape == (1000, len(header))
+    assert np.isfinite(rows).all()  # every column, the gains of both controllers included
+    assert rows[-1, header.index('K1_z')] != 0.1  # K1 adapted from its initial value
+    again = graph.load_trace(trace)
+    n = len(again['q'])
+    assert n == 1000
+    # Lockstep is deterministic: the 1 s run is exactly the first second of the 5 s run.
+    for key in ('q', 'v', 'q_true', 'v_true', 'wrench', 'effort', 'rotor_speeds'):
+        assert np.array_equal(again[key], first[key][:n]), key
+
+
+# ---------------------------------------------------------------------------------------
+# Parameters: a bad YAML value stops a node at start-up with one line
+
+BAD = {
+    'sim_node': ('gravity', '-9.81'),
+    'clik_node': ('clik.damping', '.nan'),
+    'quad_controller': ('control.stwca.z.lambda', '0.0'),
+    'arm_controller': ('control.stwca.q1.alpha', '510'),  # an integer for a double
+}
+
+
+def test_bad_yaml_value_rejected_by_each_node(tmp_path, domain):
+    env = graph.node_environment(domain)
+    procs = {}
+    for node, (key, text) in BAD.items():
+        head, _, leaf = key.rpartition('.')
+        yaml_text = '/**:\n  ros__parameters:\n'
+        indent = '    '
+        for part in head.split('.') if head else []:
+            yaml_text += f'{indent}{part}:\n'
+            indent += '  '
+        yaml_text += f'{indent}{leaf}: {text}\n'
+        bad = tmp_path / f'bad_{node}.yaml'
+        bad.write_text(yaml_text)
+        argv = [str(graph.executable(node)), '--ros-args']
+        for f in params_mod.config_files(CONFIG, 'nominal', 'stwca') + [bad]:
+            argv += ['--params-file', str(f)]
+        procs[node] = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True,
+                                       start_new_session=True)
+    try:
+        for node, proc in procs.items():
+            _, err = proc.communicate(timeout=60)
+            key, text = BAD[node]
+            lines = [ln for ln in err.splitlines() if ln.strip()]
+            assert proc.returncode == 2, (node, err)
+            assert len(lines) == 1, (node, err)  # one line, no traceback
+            line = lines[0]
+            assert line.startswith(f'{node}:') and key in line, line
+            value = {'.nan': 'nan', '0.0': '0.0', '-9.81': '-9.81', '510': '510'}[text]
+            assert value in line, line
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def test_bad_yaml_value_fails_the_run_naming_the_node(tmp_path, domain):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    helix:\n      period: -10.0\n')
+    with pytest.raises(graph.GraphError) as info:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=1.0, extra_params=[bad],
+                        progress=False, domain_id=domain, log_dir=tmp_path / 'logs',
+                        timeout=60, json_out=None)
+    msg = str(info.value)
+    assert info.value.node == 'clik_node'  # the only node that reads the helix
+    assert 'clik_node' in msg and 'helix.period' in msg and '-10.0' in msg
+    assert '\n' not in msg
+
+
+# ---------------------------------------------------------------------------------------
+# A live run with a test node on the bus: parameter service, documented topics
+
+TOPICS = {
+    '/clock': ('rosgraph_msgs.msg', 'Clock'),
+    '/uam/odom': ('nav_msgs.msg', 'Odometry'),
+    '/uam/joint_states': ('sensor_msgs.msg', 'JointState'),
+    '/uam/ee_pose': ('geometry_msgs.msg', 'PoseStamped'),
+    '/uam/ee_desired': ('geometry_msgs.msg', 'PoseStamped'),
+    '/uam/reference/base': ('trajectory_msgs.msg', 'MultiDOFJointTrajectory'),
+    '/uam/reference/arm': ('trajectory_msgs.msg', 'JointTrajectory'),
+    '/uam/cmd/wrench': ('geometry_msgs.msg', 'WrenchStamped'),
+    '/uam/cmd/arm_effort': ('sensor_msgs.msg', 'JointState'),
+    '/uam/rotor_speeds': ('sensor_msgs.msg', 'JointState'),
+    '/uam/disturbance': ('geometry_msgs.msg', 'WrenchStamped'),
+    '/uam/diagnostics': ('diagnostic_msgs.msg', 'DiagnosticArray'),
+}
+NEW_LAMBDA = 14.0
+
+
+@pytest.fixture(scope='module')
+def live_run(tmp_path_factory):
+    """A 3 s lockstep run; meanwhile a plain rclpy node (default QoS, standard types)
+    listens to every documented topic and sends parameter set requests."""
+    import importlib
+
+    import rclpy
+    from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+    from rclpy.executors import SingleThreadedExecutor
+
+    d = tmp_path_factory.mktemp('live')
+    lease = graph.allocate_domain_id()
+    ctx = _rclpy_context(lease.domain_id)
+    node = rclpy.create_node('uam_test_listener', context=ctx)
+    got: dict[str, list] = {t: [] for t in TOPICS}
+    for topic, (mod, name) in TOPICS.items():
+        cls = getattr(importlib.import_module(mod), name)
+        node.create_subscription(cls, topic, lambda m, t=topic: got[t].append(m), 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    out: dict = {'set': {}, 'get': {}}
+    box: dict = {}
+
+    def run():
+        try:
+            box['result'] = graph.run_graph(
+                CONFIG, 'nominal', 'stwca', duration=3.0, progress=False,
+                trace_file=d / 'trace.npz', domain_id=lease.domain_id, log_dir=d / 'logs',
+                timeout=120, json_out=None,
+                node_params={'quad_controller': {'diagnostics_period': 0.0}})
+        except Exception as exc:  # noqa: BLE001 - reported by the tests
+            box['error'] = exc
+
+    def call(srv, cls, req, timeout=20.0):
+        cli = node.create_client(cls, srv)
+        try:
+            deadline = time.monotonic() + timeout
+            while not cli.service_is_ready():
+                assert time.monotonic() < deadline, f'no service {srv}'
+                ex.spin_once(timeout_sec=0.05)
+            fut = cli.call_async(req)
+            while not fut.done():
+                assert time.monotonic() < deadline, f'no answer from {srv}'
+                ex.spin_once(timeout_sec=0.05)
+            return fut.result()
+        finally:
+            node.destroy_client(cli)
+
+    def dbl(name, v):
+        return ParamMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                        double_value=v))
+
+    def get(name):
+        res = call('/quad_controller/get_parameters', GetParameters,
+                   GetParameters.Request(names=[name]))
+        return res.values[0].double_value
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    try:
+        # wait until the run is ticking (the controllers' clock moves)
+        deadline = time.monotonic() + 60
+        while len(got['/clock']) < 50 and worker.is_alive():
+            assert time.monotonic() < deadline, 'the graph did not start'
+            ex.spin_once(timeout_sec=0.05)
+        key = 'control.stwca.z.lambda'
+        before = get(key)
+        out['describe'] = call('/quad_controller/describe_parameters', DescribeParameters,
+                               DescribeParameters.Request(
+                                   names=[key, 'rates.control', 'uav.inertia'])).descriptors
+        for label, value in (('negative', -5.0), ('zero', 0.0), ('nan', math.nan)):
+            res = call('/quad_controller/set_parameters', SetParameters,
+                       SetParameters.Request(parameters=[dbl(key, value)]))
+            out['set'][label] = res.results[0]
+            out['get'][label] = get(key)
+        res = call('/quad_controller/set_parameters', SetParameters,
+                   SetParameters.Request(parameters=[dbl('rates.control', 500.0)]))
+        out['set']['read_only'] = res.results[0]
+        out['before'] = before
+        res = call('/quad_controller/set_parameters', SetParameters,
+                   SetParameters.Request(parameters=[dbl(key, NEW_LAMBDA)]))
+        out['set']['good'] = res.results[0]
+        out['get']['good'] = get(key)
+        while worker.is_alive():
+            ex.spin_once(timeout_sec=0.05)
+        worker.join()
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        lease.close()
+    out['got'] = got
+    out.update(box)
+    out['trace'] = graph.load_trace(d / 'trace.npz') if (d / 'trace.npz').exists() else None
+    return out
+
+
+def test_runtime_set_rejects_bad_values(live_run):
+    assert 'error' not in live_run, live_run.get('error')
+    for label in ('negative', 'zero', 'nan'):
+        res = live_run['set'][label]
+        assert not res.successful, label
+        assert res.reason, label
+        assert live_run['get'][label] == live_run['before'] == 10.0  # nothing changed
+    assert 'must be > 0' in live_run['set']['zero'].reason
+    ro = live_run['set']['read_only']
+    assert not ro.successful and 'read-only' in ro.reason
+
+
+def test_parameters_are_declared_with_description_and_range(live_run):
+    assert 'error' not in live_run, live_run.get('error')
+    lam, rate, inertia = live_run['describe']
+    spec = params_mod.ALL_SPECS['control.stwca.z.lambda']
+    assert lam.description and not lam.read_only
+    assert lam.floating_point_range[0].from_value == spec.low
+    assert lam.floating_point_range[0].to_value == spec.high
+    assert '> 0' in lam.additional_constraints
+    assert rate.read_only and rate.description  # structural
+    assert inertia.read_only and '3 doubles' in inertia.additional_constraints
+
+
+def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
+    assert 'error' not in live_run, live_run.get('error')
+    assert live_run['set']['good'].successful
+    assert live_run['get']['good'] == NEW_LAMBDA
+    tr = live_run['trace']
+    p = _params()
+    plain = _batch(p, 3.0).trace.arrays()
+    diff = np.abs(tr['q'] - plain['q']).max(axis=1)
+    changed = np.nonzero(diff > 0.0)[0]
+    assert len(changed), 'the new gain had no effect'
+    first = int(changed[0])  # the first state integrated with the new gain's command
+    assert first > 50
+    # A batch run that changes the gain between ticks first-1 and first gives exactly the
+    # graph's trajectory: the change took effect at one tick boundary, in full.
+    p_new = dict(p, **{'control.stwca.z.lambda': NEW_LAMBDA})
+
+    def switch(sim, k):
+        if k == first - 1:
+            sim.quad.set_params(p_new)
+    again = _batch(p, 3.0, switch).trace.arrays()
+    assert np.abs(tr['q'] - again['q']).max() <= 1e-9
+    assert np.abs(tr['v'] - again['v']).max() <= 1e-9
+
+
+def test_documented_topics_reach_a_plain_subscriber(live_run):
+    assert 'error' not in live_run, live_run.get('error')
+    got = live_run['got']
+    for topic, msgs in got.items():
+        assert msgs, f'nothing received on {topic}'
+    odom = got['/uam/odom'][-1]
+    assert odom.header.frame_id == 'world' and odom.child_frame_id == 'base_link'
+    js = got['/uam/joint_states'][-1]
+    assert list(js.name) == ['q1', 'q2'] and len(js.position) == len(js.velocity) == 2
+    ref = got['/uam/reference/base'][-1]
+    assert len(ref.points) == 1 and ref.points[0].transforms[0].rotation.w > 0.0
+    assert len(got['/uam/reference/arm'][-1].points[0].positions) == 2
+    assert got['/uam/cmd/wrench'][-1].wrench.force.z > 0.0
+    assert len(got['/uam/cmd/arm_effort'][-1].effort) == 2
+    assert len(got['/uam/rotor_speeds'][-1].velocity) == 4
+    diag = [s for a in got['/uam/diagnostics'] for s in a.status]
+    z = [s for s in diag if s.name == 'quad_controller/z']
+    assert z, [s.name for s in diag]
+    keys = {kv.key for kv in z[-1].values}
+    assert {'sigma', 'k1', 'k2'} <= keys  # K1, K2 of the loop
+    # stamps are on the tick grid and the state a subscriber decodes is the plant's
+    assert odom.header.stamp.nanosec % 1_000_000 == 0
+
+
+# ---------------------------------------------------------------------------------------
+# Faults
+
+def _after(seconds, action):
+    """on_started hook: `seconds` after the sim node started ticking, do `action(procs)`."""
+    def on_started(procs, domain_id):
+        log = procs['sim_node'].log
+
+        def later():
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                text = log.read_text(errors='replace') if log.exists() else ''
+                if ' run: ' in text:  # "lockstep run: ..." / "real-time run: ..."
+                    break
+                time.sleep(0.05)
+            time.sleep(seconds)
+            action(procs)
+        threading.Thread(target=later, daemon=True).start()
+    return on_started
+
+
+def test_killed_controller_ends_the_run_naming_it(tmp_path, domain):
+    started = time.monotonic()
+    procs_seen = {}
+
+    def kill(procs):
+        procs_seen.update(procs)
+        os.killpg(procs['quad_controller'].pid, signal.SIGKILL)
+
+    with pytest.raises(graph.GraphError) as info:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
+                        domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
+                        on_started=_after(2.0, kill))
+    assert info.value.node == 'quad_controller'
+    assert 'quad_controller' in str(info.value) and 'SIGKILL' in str(info.value)
+    assert time.monotonic() - started < 60
+    for p in procs_seen.values():
+        assert p.poll() is not None  # every process is gone
+
+
+@pytest.mark.parametrize('silent', ['arm_controller', 'clik_node'])
+def test_silent_node_times_out_naming_it(tmp_path, domain, silent):
+    """A node that stops answering (SIGSTOP: alive, silent) ends a lockstep run after the
+    command timeout with the plant's one-line error naming it."""
+    with pytest.raises(graph.GraphError) as info:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
+                        domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
+                        node_params={'sim_node': {'command_timeout': 2.0}},
+                        on_started=_after(1.0, lambda procs: os.killpg(procs[silent].pid,
+                                                                       signal.SIGSTOP)))
+    msg = str(info.value)
+    assert 'lockstep timeout' in msg and silent in msg, msg
+    others = {'arm_controller', 'clik_node', 'quad_controller'} - {silent}
+    assert not any(o in msg for o in others), msg
+    assert info.value.node == silent
+
+
+def test_plant_rejects_bad_commands(tmp_path, domain):
+    """The test stands in for quad_controller: hover thrust, but NaN at tick 5 and a
+    lateral force at tick 7. The plant keeps the last valid wrench, counts both, reports
+    them in /uam/diagnostics and never integrates NaN."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    ctx = _rclpy_context(domain)
+    node = rclpy.create_node('quad_controller', context=ctx)
+    pub = node.create_publisher(WrenchStamped, '/uam/cmd/wrench', 10)
+    per_ns = 1_000_000  # 1 kHz control
+    hover = (2.0 + 0.2) * 9.81
+    diags = []
+
+    def answer(odom):
+        k = (odom.header.stamp.sec * 10**9 + odom.header.stamp.nanosec) // per_ns
+        m = WrenchStamped()
+        m.header.stamp = odom.header.stamp
+        m.wrench.force.z = math.nan if k == 5 else hover
+        if k == 7:
+            m.wrench.force.x = 1.0
+        pub.publish(m)
+
+    node.create_subscription(Odometry, '/uam/odom', answer, 10)
+    # what a controller subscribes to besides (the plant waits for these before tick 0)
+    node.create_subscription(JointState, '/uam/joint_states', lambda m: None, 10)
+    node.create_subscription(Clock, '/clock', lambda m: None, 10)
+    node.create_subscription(DiagnosticArray, '/uam/diagnostics', diags.append, 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    box = {}
+
+    def run():
+        try:
+            box['r'] = graph.run_graph(
+                CONFIG, 'nominal', 'stwca', duration=0.2, progress=False, domain_id=domain,
+                log_dir=tmp_path, timeout=90, json_out=None, trace_file=tmp_path / 't.npz',
+                nodes=('sim_node', 'clik_node', 'arm_controller'),
+                node_params={'sim_node': {'diagnostics_period': 0.05}})
+        except Exception as exc:  # noqa: BLE001
+            box['e'] = exc
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            ex.spin_once(timeout_sec=0.02)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert 'e' not in box, box.get('e')
+    r = box['r']
+    assert r['rejected_commands'] == {'wrench': 2, 'effort': 0}
+    tr = graph.load_trace(tmp_path / 't.npz')
+    assert np.isfinite(tr['q_true']).all() and np.isfinite(tr['wrench_cmd']).all()
+    assert np.array_equal(tr['wrench_cmd'][5], tr['wrench_cmd'][4])  # the last valid one
+    counts = [int(kv.value) for a in diags for s in a.status if s.name == 'sim_node/commands'
+              for kv in s.values if kv.key == 'rejected_wrench']
+    assert counts and max(counts) >= 1, counts
+
+
+def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
+    """Real time at 0.5x with control at 200 Hz; the quad controller is stopped halfway:
+    its wrench goes stale and the plant holds hover thrust (failsafe), reported."""
+    rates = tmp_path / 'rates.yaml'
+    rates.write_text('/**:\n  ros__parameters:\n    rates:\n      control: 200.0\n')
+    r = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=2.0, lockstep=False,
+                        extra_params=[rates], progress=False, domain_id=domain,
+                        log_dir=tmp_path / 'logs', timeout=90, json_out=None,
+                        node_params={'sim_node': {'real_time_factor': 0.5,
+                                                  'stale_command_age': 0.05}},
+                        on_started=_after(1.5, lambda procs: os.killpg(
+                            procs['quad_controller'].pid, signal.SIGSTOP)))
+    assert r['mode'] == 'graph-realtime'
+    assert r['real_time_factor'] == pytest.approx(0.5, rel=0.1)
+    lat = r['command_latency_ms']
+    assert lat['samples'] > 100 and 0.0 < lat['p50'] < 20.0 and lat['jitter'] >= 0.0
+    assert r['failsafe_ticks'] > 10
+    log = (tmp_path / 'logs' / 'sim_node.log').read_text()
+    assert 'stale' in log and 'failsafe hover thrust' in log
+
+
+def test_launch_file_is_valid_python_naming_the_four_nodes():
+    launch = ROOT / 'src' / 'uam_sim_node' / 'launch' / 'uam_sil.launch.py'
+    text = launch.read_text()
+    compile(text, str(launch), 'exec')
+    for exe in ('sim_node', 'clik_node', 'quad_controller', 'arm_controller'):
+        assert f"executable='{exe}'" in text
+
+
+def test_messages_match_the_documented_layout():
+    """ros_io's messages carry exactly the fields uam_tools.topics describes (what batch
+    mode records), float64 for float64: a recorded graph run and a batch run compare."""
+    from uam_core.schedule import measure
+    from uam_core.signals import encode_state
+    from uam_tools import ros_io as io
+    from uam_tools import topics as T
+
+    def as_dict(msg):
+        if hasattr(msg, 'get_fields_and_field_types'):
+            return {f: as_dict(getattr(msg, f)) for f in msg.get_fields_and_field_types()}
+        if isinstance(msg, (list, tuple)) or type(msg).__name__ in ('array', 'ndarray'):
+            return [as_dict(x) for x in msg]
+        if isinstance(msg, bytes) and len(msg) == 1:  # a ROS byte (DiagnosticStatus.level)
+            return msg[0]
+        return msg
+
+    p = _params()
+    sim = _batch(p, 0.05)
+    pl = sim.plant
+    ns = 50 * 1_000_000
+    odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
+    ref = sim.clik.step(measure(pl, 0.05))
+    p_ee, R_ee = sim.kin.ee_pose(pl.q_full())
+    base, arm = io.new_ref_base(), io.new_ref_arm()
+    io.fill_refs(base, arm, ref, ns)
+    cases = [
+        (io.fill_odom(io.new_odom(), odom, ns), T.odom_msg(ns, odom)),
+        (io.fill_joints(io.new_joint_state(), joints, ns), T.joints_msg(ns, joints)),
+        (base, T.reference_base_msg(ns, ref)),
+        (arm, T.reference_arm_msg(ns, ref)),
+        (io.fill_pose_euler(io.new_pose(), ref.kappa_d, ns), T.ee_desired_msg(ns, ref.kappa_d)),
+        (io.fill_pose_matrix(io.new_pose(), p_ee, R_ee, ns), T.ee_pose_msg(ns, p_ee, R_ee)),
+        (io.fill_wrench_cmd(io.new_wrench(), pl.wrench, ns), T.wrench_msg(ns, pl.wrench)),
+        (io.fill_effort_cmd(io.new_joint_state(), pl.effort, ns), T.effort_msg(ns, pl.effort)),
+        (io.fill_rotor_speeds(io.new_joint_state(io.ROTOR_NAMES, io.BASE), pl.speeds, ns),
+         T.rotor_msg(ns, pl.speeds)),
+        (io.fill_world_force(io.new_wrench(io.WORLD), [1.5, 0.0, 0.0], ns),
+         T.force_msg(ns, [1.5, 0.0, 0.0])),
+        (io.controller_diagnostics(ns, 'quad_controller', sim.quad.diagnostics()),
+         T.diagnostics_msg(ns, 'quad_controller', sim.quad.diagnostics())),
+        (io.clock_msg(ns), T.clock_msg(ns)),
+    ]
+    for msg, doc in cases:
+        assert as_dict(msg) == doc, type(msg).__name__
+    # and back: what a controller decodes is exactly what the CLIK computed (wire())
+    back = io.refs_from_msgs(0.05, base, arm)
+    wired = ref.wire()
+    for a, b in ((back.zeta, wired.zeta), (back.zeta_dot, wired.zeta_dot),
+                 (back.zeta_ddot, wired.zeta_ddot)):
+        assert np.array_equal(a, b)
+    assert io.odom_from_msg(cases[0][0]) == odom and io.joints_from_msg(cases[1][0]) == joints
