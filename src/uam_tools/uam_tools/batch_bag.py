@@ -57,9 +57,10 @@ def _identity(v):
 
 
 def git_revision(root: Path | None = None) -> str:
+    """The checkout's revision (of the sources, wherever the command is run from)."""
     try:
         out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
-                             cwd=root or Path.cwd(), timeout=5)
+                             cwd=root or Path(__file__).resolve().parent, timeout=5)
         return out.stdout.strip() or 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'

@@ -415,7 +415,8 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               timeout: float | None = None, log_dir: str | os.PathLike | None = None,
               install: str | os.PathLike = DEFAULT_INSTALL, timing: bool = False,
               on_started=None, nodes: Iterable[str] = NODES, plant: str | None = None,
-              csv_out: str | os.PathLike | None = None, keep_run: dict | None = None) -> dict:
+              csv_out: str | os.PathLike | None = None, keep_run: dict | None = None,
+              record: str | os.PathLike | None = None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
     extra_params: params files (or a {key: value} dict) after the standard four, for every
@@ -431,7 +432,9 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     domain_id: None = $ROS_DOMAIN_ID if set, else a free one (see allocate_domain_id).
     plant: override scenario.plant (multibody or paper). csv_out: write the time series as
     `uam batch` does (uam_tools.runs.write_csv). keep_run: a dict that receives the run's
-    RunData under 'run' (for plots).
+    RunData under 'run' (for plots). record: an MCAP file; the recorder node starts first,
+    the sim waits for it too, and the result gets 'bag', 'recorded' and 'published' (per
+    topic: what is in the file and what the nodes sent).
 
     Raises GraphError (naming the node) if a node fails, GraphInterrupted on Ctrl-C.
     """
@@ -482,6 +485,13 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         for f in files:
             base_args += ['--params-file', str(f)]
         wall0 = time.monotonic()
+        if record is not None:
+            record = Path(record)
+            p_rec = params_mod.load(files, node_name=SIM, strict_unknown=False)
+            if plant is not None:
+                p_rec['scenario.plant'] = plant
+            procs[RECORDER] = start_recorder(record, p_rec, env, run_dir, install)
+            sim['expected_nodes'] = list(sim.get('expected_nodes', nodes[1:])) + [RECORDER]
         for name in nodes:
             argv = [str(executable(name, install))] + base_args
             for key, value in per_node[name].items():
@@ -497,6 +507,8 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             line = _last_line(procs[SIM].log)
             raise GraphError(line or f'{SIM} failed ({_describe_exit(rc)})',
                              _culprit(line), str(run_dir))
+        # The graph first, the recorder last: it drains what is still in flight.
+        _stop_all({n: pr for n, pr in procs.items() if n != RECORDER})
         _stop_all(procs)
         if not trace.exists():
             raise GraphError(f'{SIM}: finished but wrote no trace ({trace})', SIM, str(run_dir))
@@ -520,6 +532,10 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         if csv_out:
             from .runs import write_csv
             result['time_series'] = str(write_csv(run, csv_out))
+        if record is not None:
+            result['bag'] = str(record)
+            result['recorded'] = _logged_json(procs[RECORDER].log, 'recorder: counts ')
+            result['published'] = published_counts(procs, run_dir)
         result['total_wall_time'] = time.monotonic() - wall0
         result['domain_id'] = int(domain_id)
         if trace_file:
@@ -539,6 +555,50 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             shutil.rmtree(run_dir, ignore_errors=True)
     _print_result(result, json_out)
     return result
+
+
+RECORDER = 'recorder'
+
+
+def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
+                   timeout: float = 30.0) -> 'NodeProcess':
+    """The recorder node, subscribed to every topic before anything publishes."""
+    from .batch_bag import run_metadata
+    exe = install / 'uam_tools' / 'lib' / 'uam_tools' / 'recorder'
+    if not os.access(exe, os.X_OK):
+        raise GraphError(f'{RECORDER}: executable {exe} not found (run scripts/setup.sh)',
+                         RECORDER)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = run_dir / 'recorder_metadata.json'
+    meta.write_text(json.dumps(run_metadata(p, 'graph')))
+    proc = NodeProcess(RECORDER, [str(exe), '--ros-args', '-p', f'output:={path.resolve()}',
+                                  '-p', f'metadata_file:={meta}'], env, run_dir)
+    deadline = time.monotonic() + timeout
+    while 'recorder: ready' not in proc.log.read_text(errors='replace'):
+        if proc.poll() is not None:
+            raise GraphError(_last_line(proc.log) or f'{RECORDER} failed to start', RECORDER,
+                             str(run_dir))
+        if time.monotonic() > deadline:
+            raise GraphError(f'{RECORDER}: not ready after {timeout:g} s', RECORDER, str(run_dir))
+        time.sleep(0.05)
+    return proc
+
+
+def _logged_json(log: Path, prefix: str) -> dict:
+    for line in reversed(log.read_text(errors='replace').splitlines()):
+        if prefix in line:
+            return json.loads(line.split(prefix, 1)[1])
+    return {}
+
+
+def published_counts(procs: dict, run_dir: Path) -> dict:
+    """Messages per topic that the graph's nodes report having published."""
+    total: dict[str, int] = {}
+    for name in NODES:
+        if name in procs:
+            for topic, n in _logged_json(procs[name].log, f'{name}: published ').items():
+                total[topic] = total.get(topic, 0) + n
+    return total
 
 
 def _culprit(line: str) -> str | None:
@@ -619,6 +679,11 @@ def _print_result(result: dict, json_out: bool | None) -> None:
                      f'jitter {lat["jitter"]:.3f} ms; failsafe ticks {r["failsafe_ticks"]}')
     if 'time_series' in r:
         lines.append(f'  time series: {r["time_series"]}')
+    if 'bag' in r:
+        lost = {t: n - r['recorded'].get(t, 0) for t, n in r['published'].items()
+                if n != r['recorded'].get(t, 0)}
+        lines.append(f'  recorded: {r["bag"]} ({sum(r["recorded"].values())} messages'
+                     + (f'; MISSING {lost})' if lost else ', all that was published)'))
     print('\n'.join(lines), flush=True)
 
 
@@ -636,7 +701,21 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                         help='print the metrics as one JSON object')
     parser.add_argument('--out', default=None, metavar='CSV',
                         help='time-series CSV (default runs/graph-<scenario>-<controller>.csv)')
+    parser.add_argument('--record', default=None, metavar='FILE.mcap',
+                        help='the MCAP file of the run (default: a new file under runs/)')
+    parser.add_argument('--no-record', action='store_true', help='do not record the run')
     return parser
+
+
+def default_bag(scenario: str, controller: str) -> Path:
+    """runs/<scenario>-<controller>-<UTC time>.mcap, never an existing file."""
+    stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
+    path = Path('runs') / f'{scenario}-{controller}-{stamp}.mcap'
+    n = 1
+    while path.exists():
+        n += 1
+        path = Path('runs') / f'{scenario}-{controller}-{stamp}-{n}.mcap'
+    return path
 
 
 def _common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -716,12 +795,17 @@ def main_run(args: argparse.Namespace) -> int:
     """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
     out = getattr(args, 'out', None) or (Path('runs') /
                                          f'graph-{args.scenario}-{args.controller}.csv')
+    record = None
+    if not getattr(args, 'no_record', False):
+        record = Path(args.record) if getattr(args, 'record', None) else default_bag(
+            args.scenario, args.controller)
     try:
         with _Signals():
             run_graph(_config_dir(args), args.scenario, args.controller,
                       json_out=bool(getattr(args, 'json', False)),
                       trace_file=getattr(args, 'trace', None),
-                      log_dir=getattr(args, 'log_dir', None), csv_out=out, **_run_kwargs(args))
+                      log_dir=getattr(args, 'log_dir', None), csv_out=out, record=record,
+                      **_run_kwargs(args))
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam run: interrupted; all nodes stopped', file=sys.stderr)
         return 130

@@ -5,7 +5,7 @@ stores), reliable and keep-all, so in lockstep nothing is dropped. Log times are
 every message of the graph starts with a header stamp or, for /clock, the time itself, so
 the first 8 bytes after the CDR encapsulation are the tick time t_k.
 
-    recorder --ros-args -p output:=run.mcap -p metadata_json:='{...}'
+    recorder --ros-args -p output:=run.mcap -p metadata_file:=meta.json
 
 SIGINT or SIGTERM finalises the file (summary, rosbag2 metadata); after SIGKILL everything
 up to the last written chunk is still readable (`uam bag check`). A `counts` line with the
@@ -49,13 +49,14 @@ class Recorder(Node):
     def __init__(self):
         super().__init__('recorder')
         self.declare_parameter('output', 'run.mcap')
-        self.declare_parameter('metadata_json', '{}')
+        self.declare_parameter('metadata_file', '')
         self.declare_parameter('chunk_size', 262144)
         path = self.get_parameter('output').value
+        meta_file = self.get_parameter('metadata_file').value
         try:
-            meta = json.loads(self.get_parameter('metadata_json').value)
-        except json.JSONDecodeError as exc:
-            raise BagError(f'recorder: parameter metadata_json is not JSON ({exc.msg})') from None
+            meta = json.loads(open(meta_file).read()) if meta_file else {}
+        except (OSError, json.JSONDecodeError) as exc:
+            raise BagError(f'recorder: metadata_file {meta_file}: {exc}') from None
         meta = {str(k): (v if isinstance(v, str) else json.dumps(v)) for k, v in meta.items()}
         self.writer = BagWriter(path, overwrite=True, chunk_size=int(
             self.get_parameter('chunk_size').value), metadata={'uam_run': meta})

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import array
 import gc
+import json
 import math
 import sys
 import time
@@ -770,6 +771,7 @@ def main(node_factory: Callable[[], Any], args=None) -> int:
     gc.collect()
     gc.freeze()
     gc.set_threshold(20000, 50, 50)
+    published = count_publishes(node)
     try:
         node.run()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -782,9 +784,28 @@ def main(node_factory: Callable[[], Any], args=None) -> int:
             if hasattr(node, 'finish'):
                 node.finish()
         finally:
+            # What this node sent, for the recorder's nothing-lost check (`uam run --record`).
+            print(f'{node.get_name()}: published {json.dumps(published)}', file=sys.stderr,
+                  flush=True)
             node.destroy_node()
             rclpy.try_shutdown()
     return rc
+
+
+def count_publishes(node) -> dict[str, int]:
+    """Count every publish of the node's publishers, per topic (a dict updated in place)."""
+    counts: dict[str, int] = {}
+    for pub in list(node.publishers):
+        topic = pub.topic_name
+        if topic in ('/rosout', '/parameter_events'):
+            continue
+        counts.setdefault(topic, 0)
+
+        def counted(msg, _publish=pub.publish, _topic=topic):
+            _publish(msg)
+            counts[_topic] += 1
+        pub.publish = counted
+    return counts
 
 
 def make_executor():
