@@ -815,8 +815,10 @@ def main_run(args: argparse.Namespace) -> int:
 
 
 def main_paper(args: argparse.Namespace) -> int:
-    """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a `uam run`;
-    writes the CSVs, the RMSE table, metrics.json and the figures as the batch version."""
+    """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a recorded
+    `uam run`. The table, metrics.json and figures are made from the six MCAP files by the
+    offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
+    from .analysis import read_run
     from .cli import CONTROLLERS, SCENARIOS, paper_table
     from .plots import paper_figures
     from .runs import write_csv
@@ -833,11 +835,18 @@ def main_paper(args: argparse.Namespace) -> int:
                     if kwargs['progress']:
                         print(f'uam paper: {scen}/{ctrl} on the node graph', file=sys.stderr)
                     keep: dict = {}
+                    bag_path = out / f'{scen}-{ctrl}.mcap'
                     m = run_graph(_config_dir(args), scen, ctrl, json_out=None,
-                                  keep_run=keep, **kwargs)
+                                  keep_run=keep, record=bag_path, **kwargs)
                     write_csv(keep['run'], out / f'{scen}-{ctrl}.csv')
-                    runs.append(keep['run'])
-                    metrics.append(m)
+                    run = read_run(bag_path)
+                    runs.append(run)
+                    # metrics from the file; timing and recording counts from the run
+                    mm = run.metrics()
+                    mm.update({k: m[k] for k in ('plant', 'wall_time', 'steps_per_second',
+                                                 'real_time_factor', 'bag', 'recorded',
+                                                 'published') if k in m})
+                    metrics.append(mm)
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam paper: interrupted; all nodes stopped', file=sys.stderr)
         return 130
@@ -848,7 +857,7 @@ def main_paper(args: argparse.Namespace) -> int:
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
     figs = paper_figures(runs, out)
     print(table)
-    print(f'\n{len(figs)} figures, table and time series in {out}/ (node graph, '
+    print(f'\n{len(figs)} figures, table, six bags and time series in {out}/ (node graph, '
           f'{time.monotonic() - start:.1f} s)')
     return 0
 
