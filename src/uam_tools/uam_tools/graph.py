@@ -490,7 +490,8 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             p_rec = params_mod.load(files, node_name=SIM, strict_unknown=False)
             if plant is not None:
                 p_rec['scenario.plant'] = plant
-            procs[RECORDER] = start_recorder(record, p_rec, env, run_dir, install)
+            procs[RECORDER] = start_recorder(record, p_rec, env, run_dir, install,
+                                             gate=recorder_gate(nodes))
             sim['expected_nodes'] = list(sim.get('expected_nodes', nodes[1:])) + [RECORDER]
         for name in nodes:
             argv = [str(executable(name, install))] + base_args
@@ -560,8 +561,23 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
 RECORDER = 'recorder'
 
 
+def recorder_gate(nodes) -> list[str]:
+    """Publishers the recorder must have matched before it lets the sim start."""
+    from .ros_io import TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_EE_DESIRED, \
+        TOPIC_REF_ARM, TOPIC_REF_BASE
+    gate = {TOPIC_CLOCK: 1, '/uam/ee_pose': 1, '/uam/rotor_speeds': 1, '/uam/disturbance': 1}
+    if CLIK in nodes:
+        gate.update({TOPIC_REF_BASE: 1, TOPIC_REF_ARM: 1, TOPIC_EE_DESIRED: 1})
+    if QUAD in nodes:
+        gate[TOPIC_CMD_WRENCH] = 1
+    if ARM in nodes:
+        gate[TOPIC_CMD_EFFORT] = 1
+    gate['/uam/diagnostics'] = 1 + (QUAD in nodes) + (ARM in nodes)
+    return [f'{t}={n}' for t, n in gate.items()]
+
+
 def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
-                   timeout: float = 30.0) -> 'NodeProcess':
+                   timeout: float = 30.0, gate=()) -> 'NodeProcess':
     """The recorder node, subscribed to every topic before anything publishes."""
     from .batch_bag import run_metadata
     exe = install / 'uam_tools' / 'lib' / 'uam_tools' / 'recorder'
@@ -571,8 +587,11 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = run_dir / 'recorder_metadata.json'
     meta.write_text(json.dumps(run_metadata(p, 'graph')))
-    proc = NodeProcess(RECORDER, [str(exe), '--ros-args', '-p', f'output:={path.resolve()}',
-                                  '-p', f'metadata_file:={meta}'], env, run_dir)
+    argv = [str(exe), '--ros-args', '-p', f'output:={path.resolve()}',
+            '-p', f'metadata_file:={meta}']
+    if gate:
+        argv += ['-p', 'gate:=[' + ', '.join(f"'{g}'" for g in gate) + ']']
+    proc = NodeProcess(RECORDER, argv, env, run_dir)
     deadline = time.monotonic() + timeout
     while 'recorder: ready' not in proc.log.read_text(errors='replace'):
         if proc.poll() is not None:

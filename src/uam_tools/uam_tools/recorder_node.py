@@ -18,6 +18,7 @@ import json
 import signal
 import struct
 import sys
+import time
 
 import rclpy
 from rclpy.node import Node
@@ -41,6 +42,8 @@ def _msg_class(msgtype: str):
     return getattr(module, name)
 
 
+GATED_LAST = ('/uam/odom', '/uam/joint_states')
+GATE_SETTLE = 0.5  # s
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, depth=0)
 
@@ -60,12 +63,44 @@ class Recorder(Node):
         meta = {str(k): (v if isinstance(v, str) else json.dumps(v)) for k, v in meta.items()}
         self.writer = BagWriter(path, overwrite=True, chunk_size=int(
             self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
-        self.subs = []
+        self.subs = {}
         self.received = 0
+        # gate: ["topic=n", ...]. The state topics are subscribed only once every gated topic
+        # has n publishers matched: the sim waits for the recorder's state subscriptions
+        # before tick 0, so no publisher's first messages can go out before the recorder
+        # sees it (DDS discovery is not instantaneous).
+        self.gate = {}
+        self._matched_at = None
+        for item in self.declare_parameter('gate', ['']).value:
+            if item:
+                topic, _, n = item.partition('=')
+                self.gate[topic] = int(n or 1)
         for topic, msgtype in TOPICS.items():
             self.writer.add_topic(topic, msgtype)
-            self.subs.append(self.create_subscription(
-                _msg_class(msgtype), topic, self._callback(topic), RECORD_QOS, raw=True))
+            if not (self.gate and topic in GATED_LAST):
+                self._subscribe(topic)
+
+    def _subscribe(self, topic):
+        self.subs[topic] = self.create_subscription(
+            _msg_class(TOPICS[topic]), topic, self._callback(topic), RECORD_QOS, raw=True)
+
+    def open_gate(self) -> bool:
+        """True once every topic is subscribed (after the gate's publishers matched)."""
+        if all(t in self.subs for t in TOPICS):
+            return True
+        if not all(self.subs[t].get_publisher_count() >= n for t, n in self.gate.items()):
+            self._matched_at = None
+            return False
+        # Matched here does not mean matched at the writers (discovery is not symmetric):
+        # give them a moment to see this reader too before the sim may start.
+        now = time.monotonic()
+        self._matched_at = self._matched_at or now
+        if now - self._matched_at < GATE_SETTLE:
+            return False
+        for topic in GATED_LAST:
+            self._subscribe(topic)
+        print('recorder: all publishers matched', flush=True)
+        return True
 
     def _callback(self, topic):
         write = self.writer.write
@@ -93,11 +128,14 @@ def main(argv=None) -> int:
     try:
         node = Recorder()
         print('recorder: ready', flush=True)
+        gate_open = False
         while not stop['now'] and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
-        # Drain what is already queued: until 0.2 s pass with no message.
-        idle = 0
-        while idle < 4:
+            rclpy.spin_once(node, timeout_sec=0.01 if not gate_open else 0.1)
+            gate_open = gate_open or node.open_gate()
+        # Drain what is already queued: until 0.2 s pass with no message, at most 1 s (a
+        # graph still running would otherwise keep it going).
+        idle, until = 0, time.monotonic() + 1.0
+        while idle < 4 and time.monotonic() < until:
             before = node.received
             rclpy.spin_once(node, timeout_sec=0.05)
             idle = idle + 1 if node.received == before else 0

@@ -71,16 +71,19 @@ REF_BASE_JOINT = 'base'
 # a graph run and one of a batch run carry the same fields (tests/test_graph.py checks).
 
 # Reliable, volatile, keep-last: every tick's message is delivered to a matched reader, and
-# a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible.
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+# a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible. The history is
+# deep because a reliable writer drops what falls out of it even if a slow reader (the
+# recorder, on a busy machine) has not acknowledged it yet: 1000 ticks of slack.
+DEPTH = 1000
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                  reliability=ReliabilityPolicy.RELIABLE)
 # The base reference also stays with its publisher for a late subscriber (the plant asks
 # for the last ones when a tick times out, to tell a silent CLIK from silent controllers);
 # compatible with volatile subscribers.
-QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -792,8 +795,14 @@ def main(node_factory: Callable[[], Any], args=None) -> int:
     return rc
 
 
-def count_publishes(node) -> dict[str, int]:
-    """Count every publish of the node's publishers, per topic (a dict updated in place)."""
+def count_publishes(node, settle: float = 2.0) -> dict[str, int]:
+    """Count every publish of the node's publishers, per topic (a dict updated in place).
+
+    Before a publisher's first message it waits (at most `settle` s) until every subscriber
+    that discovery has shown this node is matched to it: discovery is not symmetric, and a
+    reader known here but not yet matched by the writer would miss the first messages of a
+    volatile topic (the recorder did, by 1-4 ticks, before this wait).
+    """
     counts: dict[str, int] = {}
     for pub in list(node.publishers):
         topic = pub.topic_name
@@ -801,7 +810,12 @@ def count_publishes(node) -> dict[str, int]:
             continue
         counts.setdefault(topic, 0)
 
-        def counted(msg, _publish=pub.publish, _topic=topic):
+        def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):
+            if counts[_topic] == 0:
+                deadline = time.monotonic() + settle
+                while (_pub.get_subscription_count() < node.count_subscribers(_topic)
+                       and time.monotonic() < deadline):
+                    time.sleep(0.002)
             _publish(msg)
             counts[_topic] += 1
         pub.publish = counted
