@@ -183,7 +183,9 @@ def _last_line(path: Path) -> str:
         lines = [ln.strip() for ln in path.read_text(errors='replace').splitlines()]
     except OSError:
         return ''
-    lines = [ln for ln in lines if ln and not ln.startswith('@progress')]
+    # (the counts line every node prints at exit is not an error)
+    lines = [ln for ln in lines if ln and not ln.startswith('@progress')
+             and ': published {' not in ln]
     for ln in reversed(lines):
         if 'Traceback' in ln:
             break
