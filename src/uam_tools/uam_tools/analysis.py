@@ -9,6 +9,7 @@ damaged record and what was recovered is analysed, with a warning.
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,66 @@ from .runs import RunData
 
 NEEDED = ('/uam/ee_pose', '/uam/ee_desired', '/uam/cmd/wrench', '/uam/cmd/arm_effort')
 
+# ---------------------------------------------------------------------------------------
+# The four message types analysis reads, decoded straight from their CDR bytes (little
+# endian, XCDR1 as rosbag2 stores it): deserialising 120,000 messages of a 30 s run with
+# rosbags takes seconds; these read only the fields needed. Offsets are relative to the
+# payload after the 4-byte encapsulation header, as CDR alignment is.
+
+_TIME = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+
+
+def _header(b: memoryview) -> tuple[int, int]:
+    """(stamp in ns, offset after the header) of a std_msgs/Header at the payload start."""
+    sec, nsec = _TIME.unpack_from(b, 0)
+    (n,) = _U32.unpack_from(b, 8)  # frame_id: length with the NUL, then the bytes
+    return sec * 1_000_000_000 + nsec, 12 + n
+
+
+def _align(off: int, k: int) -> int:
+    return off + (-off % k)
+
+
+def _doubles(b, off, count):
+    return struct.unpack_from(f'<{count}d', b, _align(off, 8))
+
+
+def _pose_stamped(data: bytes):
+    b = memoryview(data)[4:]
+    stamp, off = _header(b)
+    return stamp, _doubles(b, off, 7)  # position xyz, orientation xyzw
+
+
+def _wrench_stamped(data: bytes):
+    b = memoryview(data)[4:]
+    stamp, off = _header(b)
+    f = _doubles(b, off, 6)
+    return stamp, (f[2], f[3], f[4], f[5])  # U1 = force.z, U2..U4 = torque
+
+
+def _joint_effort(data: bytes):
+    b = memoryview(data)[4:]
+    stamp, off = _header(b)
+    off = _align(off, 4)
+    (names,) = _U32.unpack_from(b, off)
+    off += 4
+    for _ in range(names):  # name: sequence<string>
+        off = _align(off, 4)
+        (n,) = _U32.unpack_from(b, off)
+        off += 4 + n
+    for _ in range(2):  # position, velocity: sequence<float64>, skipped
+        off = _align(off, 4)
+        (n,) = _U32.unpack_from(b, off)
+        off = (_align(off + 4, 8) if n else off + 4) + 8 * n
+    off = _align(off, 4)
+    (n,) = _U32.unpack_from(b, off)
+    return stamp, (_doubles(b, off + 4, n) if n else ())
+
+
+_DECODE = {'/uam/ee_pose': _pose_stamped, '/uam/ee_desired': _pose_stamped,
+           '/uam/cmd/wrench': _wrench_stamped, '/uam/cmd/arm_effort': _joint_effort}
+
 
 class AnalysisError(Exception):
     """A file that cannot be analysed: one line naming the file and what is missing."""
@@ -29,20 +90,27 @@ class AnalysisError(Exception):
 def read_run(path, warn=None) -> RunData:
     """A RunData from a bag recorded by the graph or by batch mode."""
     path = Path(path)
-    report = bag.check(path)  # raises BagError for missing/foreign/empty files
-    recover = not report.readable
-    if recover and warn is not None:
-        warn(f'{path}: {report.error or "incomplete file"}; analysing the '
-             f'{sum(report.messages.values())} messages recovered')
-    info_meta = report.metadata.get('uam_run', {}) if hasattr(report, 'metadata') else {}
-    series: dict[str, dict[int, object]] = {t: {} for t in NEEDED}
-    types_seen = {}
-    for topic, msgtype, _, data in bag.read_messages(path, NEEDED, recover=recover):
+    summary = bag.info(path)  # raises BagError for missing/foreign/empty files
+    recover = not summary['summary_present']
+    if recover:
+        report = bag.check(path)
+        if warn is not None:
+            warn(f'{path}: {report.error or "incomplete file"}; analysing the '
+                 f'{sum(report.messages.values())} messages recovered')
+        info_meta = report.metadata.get('uam_run', {})
+    else:
+        info_meta = summary['metadata'].get('uam_run', {})
+    series: dict[str, dict[int, tuple]] = {t: {} for t in NEEDED}
+    with bag.BagReader(path, recover=recover) as reader:
+        messages = list(reader.chunk_messages(NEEDED) if not recover else reader.messages(NEEDED))
+    for topic, msgtype, _, data in messages:
         if msgtype != T.TOPICS[topic]:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
-        types_seen[topic] = msgtype
-        msg = bag.deserialize(msgtype, data)
-        series[topic][T.stamp_ns(msg)] = msg
+        try:
+            stamp, values = _DECODE[topic](data)
+        except (struct.error, ValueError) as exc:
+            raise AnalysisError(f'{path}: {topic}: malformed message ({exc})') from None
+        series[topic][stamp] = values
     missing = [t for t in NEEDED if not series[t]]
     if missing:
         raise AnalysisError(f'{path}: no messages on {", ".join(missing)} '
@@ -52,22 +120,20 @@ def read_run(path, warn=None) -> RunData:
         raise AnalysisError(f'{path}: the topics {", ".join(NEEDED)} share no time stamp')
     n = len(stamps)
     t = np.array(stamps, dtype=float) * 1e-9
-    ee_pos, ee_rot = np.zeros((n, 3)), np.zeros((n, 3, 3))
-    kappa_d, wrench, effort = np.zeros((n, 6)), np.zeros((n, 4)), np.zeros((n, 2))
-    for i, ns in enumerate(stamps):
-        pe = series['/uam/ee_pose'][ns].pose
-        ee_pos[i] = (pe.position.x, pe.position.y, pe.position.z)
-        ee_rot[i] = T.rotation_from_quat(*T.quat_tuple(pe.orientation))
-        pd = series['/uam/ee_desired'][ns].pose
-        kappa_d[i, :3] = (pd.position.x, pd.position.y, pd.position.z)
-        kappa_d[i, 3:] = euler_zyx(T.rotation_from_quat(*T.quat_tuple(pd.orientation)))
-        w = series['/uam/cmd/wrench'][ns].wrench
-        wrench[i] = (w.force.z, w.torque.x, w.torque.y, w.torque.z)
-        e = series['/uam/cmd/arm_effort'][ns].effort
-        if len(e) != 2:
-            raise AnalysisError(f'{path}: /uam/cmd/arm_effort at t={ns * 1e-9:.4f}s has '
-                                f'{len(e)} efforts, expected 2')
-        effort[i] = e
+    pose = np.array([series['/uam/ee_pose'][ns] for ns in stamps])
+    des = np.array([series['/uam/ee_desired'][ns] for ns in stamps])
+    wrench = np.array([series['/uam/cmd/wrench'][ns] for ns in stamps])
+    effort_rows = [series['/uam/cmd/arm_effort'][ns] for ns in stamps]
+    bad = next((i for i, e in enumerate(effort_rows) if len(e) != 2), None)
+    if bad is not None:
+        raise AnalysisError(f'{path}: /uam/cmd/arm_effort at t={t[bad]:.4f}s has '
+                            f'{len(effort_rows[bad])} efforts, expected 2')
+    effort = np.array(effort_rows, dtype=float).reshape(n, 2)
+    ee_pos = pose[:, :3]
+    ee_rot = np.array([T.rotation_from_quat(*q) for q in pose[:, 3:7]]).reshape(n, 3, 3)
+    kappa_d = np.zeros((n, 6))
+    kappa_d[:, :3] = des[:, :3]
+    kappa_d[:, 3:] = [euler_zyx(T.rotation_from_quat(*q)) for q in des[:, 3:7]]
     scenario = info_meta.get('scenario', path.stem)
     controller = info_meta.get('controller', '?')
     return RunData(scenario, controller, t, ee_pos, ee_rot, kappa_d, wrench, effort,

@@ -1244,6 +1244,59 @@ class BagReader:
             out[channel.topic] = schema.name if schema is not None else ""
         return out
 
+    def chunk_messages(self, topics: Union[str, Iterable[str], None] = None
+                       ) -> Iterator[Tuple[str, str, int, bytes]]:
+        """Messages chunk by chunk in file order (not sorted by log time): a fast path for
+        a complete file. mcap's reader parses every record of a chunk into objects and
+        orders messages through a heap; this walks the decompressed chunk bytes and slices
+        out only the wanted channels' messages, about ten times faster on our bags."""
+        if self._reader is None:
+            yield from self.messages(topics)
+            return
+        wanted = {topics} if isinstance(topics, str) else (
+            set(topics) if topics is not None else None)
+        types = {cid: (self._schemas[c.schema_id].name if c.schema_id in self._schemas else "")
+                 for cid, c in self._channels.items()}
+        keep = {cid: c.topic for cid, c in self._channels.items()
+                if wanted is None or c.topic in wanted}
+        summary = self._reader.get_summary()
+        f = self._file
+        u64, u32 = struct.Struct("<Q"), struct.Struct("<I")
+        msg_head = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            f.seek(ci.chunk_start_offset)
+            raw = f.read(ci.chunk_length)
+            try:
+                # opcode(1) length(8) start(8) end(8) uncompressed size(8) crc(4)
+                size = u64.unpack_from(raw, 25)[0]
+                n = u32.unpack_from(raw, 37)[0]
+                compression = raw[41:41 + n].decode()
+                off = 41 + n
+                rec_len = u64.unpack_from(raw, off)[0]
+                body = raw[off + 8:off + 8 + rec_len]
+                if compression == "zstd":
+                    import zstandard
+                    body = zstandard.ZstdDecompressor().decompress(body, max_output_size=size)
+                elif compression == "lz4":
+                    import lz4.frame
+                    body = lz4.frame.decompress(body)
+                elif compression:
+                    raise ValueError(f"unknown compression {compression!r}")
+            except Exception as exc:
+                raise _err(self.path, f"corrupt chunk at byte {ci.chunk_start_offset}: "
+                                      f"{_exc_text(exc)}") from None
+            pos, end = 0, len(body)
+            while pos < end:
+                op = body[pos]
+                length = u64.unpack_from(body, pos + 1)[0]
+                start = pos + 9
+                pos = start + length
+                if op == Opcode.MESSAGE:
+                    cid, _, log_time, _ = msg_head.unpack_from(body, start)
+                    topic = keep.get(cid)
+                    if topic is not None:
+                        yield topic, types[cid], log_time, body[start + 22:pos]
+
     def messages(self, topics: Union[str, Iterable[str], None] = None
                  ) -> Iterator[Tuple[str, str, int, bytes]]:
         """Messages in log-time order (ties in file order), optionally only of ``topics``."""

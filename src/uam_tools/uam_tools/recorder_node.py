@@ -125,19 +125,25 @@ def main(argv=None) -> int:
         stop['now'] = True
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    executor = None
     try:
         node = Recorder()
+        # The nodes' executor (rclpy's EventsExecutor): a fraction of the default
+        # executor's cost per message, which matters at ~13 messages per tick.
+        from .ros_io import make_executor
+        executor = make_executor()
+        executor.add_node(node)
         print('recorder: ready', flush=True)
         gate_open = False
         while not stop['now'] and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.01 if not gate_open else 0.1)
+            executor.spin_once(timeout_sec=0.01 if not gate_open else 0.1)
             gate_open = gate_open or node.open_gate()
         # Drain what is already queued: until 0.2 s pass with no message, at most 1 s (a
         # graph still running would otherwise keep it going).
         idle, until = 0, time.monotonic() + 1.0
         while idle < 4 and time.monotonic() < until:
             before = node.received
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             idle = idle + 1 if node.received == before else 0
         counts = node.close()
         print('recorder: counts ' + json.dumps(counts), flush=True)
@@ -146,6 +152,8 @@ def main(argv=None) -> int:
         print(f'recorder: error: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:
+        if executor is not None and node is not None:
+            executor.remove_node(node)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
