@@ -116,7 +116,21 @@ class Recorder(Node):
         return self.writer.counts()
 
 
+def _background() -> None:
+    """SCHED_IDLE: the recorder runs only on a core the graph leaves idle. In lockstep the
+    graph is a serial chain, so a core is idle most of the time; the writers' deep reliable
+    histories (ros_io.DEPTH) hold what the recorder has not taken yet. UAM_RECORDER_SCHED=normal
+    turns this off."""
+    import os
+    if os.environ.get('UAM_RECORDER_SCHED', 'idle').strip().lower() == 'idle':
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
+
+
 def main(argv=None) -> int:
+    _background()
     rclpy.init(args=argv)
     node = None
     stop = {'now': False}
