@@ -154,7 +154,7 @@ def cmd_paper(args) -> int:
         for ctrl in CONTROLLERS:
             args.scenario, args.controller = scen, ctrl
             p, _ = load_params(args)
-            sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}')
+            sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}', not args.no_progress)
             run = from_simulation(sim)
             write_csv(run, out / f'{scen}-{ctrl}.csv')
             runs.append(run)
@@ -276,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(pp, scenario=False)
     pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
     pp.add_argument('--out', default='out/paper', help='output folder (default out/paper)')
+    pp.add_argument('--no-progress', action='store_true', help='no progress on stderr')
     pp.set_defaults(func=cmd_paper)
 
     an = sub.add_parser('analyze', help='metrics of a recorded run (MCAP)')
