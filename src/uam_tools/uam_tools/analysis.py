@@ -8,7 +8,6 @@ damaged record and what was recovered is analysed, with a warning.
 
 from __future__ import annotations
 
-import json
 import struct
 from pathlib import Path
 
@@ -168,6 +167,3 @@ def compare_table(metrics: list[dict]) -> str:
     row('samples', [m['samples'] for m in metrics], '{}')
     return '\n'.join(rows)
 
-
-def to_json(m: dict) -> str:
-    return json.dumps(m)

@@ -32,13 +32,6 @@ JOINTS = ['q1', 'q2']
 ROTORS = ['rotor1', 'rotor2', 'rotor3', 'rotor4']
 
 
-def ns_of(t: float, period_ns: int | None = None, k: int | None = None) -> int:
-    """Nanoseconds of a tick time; from the tick index when given (exact)."""
-    if k is not None and period_ns is not None:
-        return k * period_ns
-    return int(round(t * 1e9))
-
-
 def time_msg(ns: int) -> dict:
     return {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}
 
@@ -154,15 +147,6 @@ def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
 
 # ---------------------------------------------------------------------------------------
 # Reading back (analysis)
-
-def stamp_ns(msg) -> int:
-    st = msg.header.stamp
-    return st.sec * 1_000_000_000 + st.nanosec
-
-
-def quat_tuple(q) -> tuple[float, float, float, float]:
-    return (q.x, q.y, q.z, q.w)
-
 
 def rotation_from_quat(x, y, z, w):
     """Rotation matrix of a unit quaternion (normalised first)."""
