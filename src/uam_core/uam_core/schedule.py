@@ -161,16 +161,21 @@ class Simulation:
 
     def result(self, wall: float) -> dict:
         a = self.trace.arrays()
-        e_pos, e_rot = tracking_errors(a['kappa_d'][:, :3], a['kappa_d'][:, 3:6], a['ee_pos'],
-                                       a['ee_rot'])
-        self.e_pos, self.e_rot = e_pos, e_rot
-        # Fig. 11 judges the controllers' action: the commanded wrench and joint torques.
-        inputs = np.hstack((a['wrench_cmd'], a['effort'])) if len(a['t']) else np.zeros((0, 6))
-        out = summary(e_pos, e_rot, inputs)
-        sim_time = self.k * self.tc
-        steps = self.k * self.substeps
-        out.update({'scenario': self.p['scenario.name'], 'controller': self.p['control.law'],
-                    'plant': self.p['scenario.plant'], 'sim_time': sim_time, 'wall_time': wall,
-                    'steps': steps, 'steps_per_second': steps / wall if wall > 0 else 0.0,
-                    'real_time_factor': sim_time / wall if wall > 0 else 0.0})
+        out, self.e_pos, self.e_rot = run_result(
+            self.p, a['kappa_d'], a['ee_pos'], a['ee_rot'], a['wrench_cmd'], a['effort'],
+            self.k * self.tc, self.k * self.substeps, wall)
         return out
+
+
+def run_result(p: dict, kappa_d, ee_pos, ee_rot, wrench_cmd, effort, sim_time: float,
+               steps: int, wall: float):
+    """(metrics and timing of a run, e_pos, e_rot): one definition for batch mode and the
+    node graph. Fig. 11 judges the controllers' action: the commanded wrench and torques."""
+    e_pos, e_rot = tracking_errors(kappa_d[:, :3], kappa_d[:, 3:6], ee_pos, ee_rot)
+    inputs = np.hstack((wrench_cmd, effort)) if len(wrench_cmd) else np.zeros((0, 6))
+    out = summary(e_pos, e_rot, inputs)
+    out.update({'scenario': p['scenario.name'], 'controller': p['control.law'],
+                'plant': p['scenario.plant'], 'sim_time': sim_time, 'wall_time': wall,
+                'steps': steps, 'steps_per_second': steps / wall if wall > 0 else 0.0,
+                'real_time_factor': sim_time / wall if wall > 0 else 0.0})
+    return out, e_pos, e_rot

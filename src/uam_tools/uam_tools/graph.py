@@ -331,25 +331,16 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
     Ticks without kappa_d are left out of the tracking errors and counted in
     'kappa_d_missing'.
     """
-    from uam_core.metrics import summary, tracking_errors
+    from uam_core.schedule import run_result
 
     run = run_data(p, trace, clik) if run is None else run
     meta = trace['meta']
     n = len(run.t)
     kd = run.kappa_d
     have = np.isfinite(kd).all(axis=1) if n else np.zeros(0, dtype=bool)
-    e_pos, e_rot = tracking_errors(kd[have, :3], kd[have, 3:6], run.ee_pos[have],
-                                   run.ee_rot[have])
-    # the commanded wrench and the joint torques, as Simulation.result
-    inputs = np.hstack((trace['wrench_cmd'], trace['effort'])) if n else np.zeros((0, 6))
-    out = summary(e_pos, e_rot, inputs)
-    wall = meta['wall_time']
-    sim_time = meta['sim_time']
-    steps = meta['steps']
-    out.update({'scenario': p['scenario.name'], 'controller': p['control.law'],
-                'plant': p['scenario.plant'], 'sim_time': sim_time, 'wall_time': wall,
-                'steps': steps, 'steps_per_second': steps / wall if wall > 0 else 0.0,
-                'real_time_factor': sim_time / wall if wall > 0 else 0.0})
+    out, _, _ = run_result(p, kd[have], run.ee_pos[have], run.ee_rot[have],
+                           trace['wrench_cmd'], trace['effort'],
+                           meta['sim_time'], meta['steps'], meta['wall_time'])
     out['mode'] = 'graph-lockstep' if meta['lockstep'] else 'graph-realtime'
     out['startup_time'] = meta['startup_time']
     out['rejected_commands'] = {'wrench': meta['rejected_wrench'],
