@@ -141,7 +141,6 @@ def paper_table(metrics: list[dict]) -> str:
 
 
 def cmd_paper(args) -> int:
-    from .plots import paper_figures
     from .runs import from_simulation, write_csv
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -159,14 +158,20 @@ def cmd_paper(args) -> int:
             write_csv(run, out / f'{scen}-{ctrl}.csv')
             runs.append(run)
             metrics.append(result)
+    write_paper_outputs(runs, metrics, out, f'table and time series in {out}/ '
+                        f'({time.perf_counter() - start:.1f} s)')
+    return 0
+
+
+def write_paper_outputs(runs, metrics, out: Path, what: str) -> None:
+    """The RMSE table, metrics.json and the figures of a `uam paper` run, and a summary."""
+    from .plots import paper_figures
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
     figs = paper_figures(runs, out)
     print(table)
-    print(f'\n{len(figs)} figures, table and time series in {out}/ '
-          f'({time.perf_counter() - start:.1f} s)')
-    return 0
+    print(f'\n{len(figs)} figures, {what}')
 
 
 def _warn(msg: str) -> None:

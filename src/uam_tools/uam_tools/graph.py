@@ -831,8 +831,7 @@ def main_paper(args: argparse.Namespace) -> int:
     `uam run`. The table, metrics.json and figures are made from the six MCAP files by the
     offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
     from .analysis import read_run
-    from .cli import CONTROLLERS, SCENARIOS, paper_table
-    from .plots import paper_figures
+    from .cli import CONTROLLERS, SCENARIOS, write_paper_outputs
     from .runs import write_csv
 
     out = Path(getattr(args, 'out', None) or 'out/paper')
@@ -864,13 +863,8 @@ def main_paper(args: argparse.Namespace) -> int:
         return 130
     except GraphError as exc:
         return _fail(exc)
-    table = paper_table(metrics)
-    (out / 'rmse_table.txt').write_text(table + '\n')
-    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
-    figs = paper_figures(runs, out)
-    print(table)
-    print(f'\n{len(figs)} figures, table, six bags and time series in {out}/ (node graph, '
-          f'{time.monotonic() - start:.1f} s)')
+    write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '
+                        f'(node graph, {time.monotonic() - start:.1f} s)')
     return 0
 
 
