@@ -41,7 +41,8 @@ def test_paper_batch_writes_table_and_figures(tmp_path):
                  'fig9_errors_tip_mass.png', 'fig10_normalised_rmse.png',
                  'fig11_normalised_variation.png', 'rmse_table.txt', 'metrics.json'):
         f = tmp_path / name
-        assert f.is_file() and f.stat().st_size > 1000 or name.endswith(('.txt', '.json')), name
+        assert f.is_file(), name
+        assert name.endswith(('.txt', '.json')) or f.stat().st_size > 1000, name
     assert len(json.loads((tmp_path / 'metrics.json').read_text())) == 6
 
 
