@@ -128,6 +128,12 @@ def read_run(path, warn=None) -> RunData:
         raise AnalysisError(f'{path}: /uam/cmd/arm_effort at t={t[bad]:.4f}s has '
                             f'{len(effort_rows[bad])} efforts, expected 2')
     effort = np.array(effort_rows, dtype=float).reshape(n, 2)
+    for name, arr in (('/uam/ee_pose', pose), ('/uam/ee_desired', des)):
+        norms = np.linalg.norm(arr[:, 3:7], axis=1)
+        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1) | (norms < 1e-12))
+        if len(bad):
+            raise AnalysisError(f'{path}: {name} at t={t[bad[0]]:.4f}s: non-finite value or '
+                                f'zero quaternion')
     ee_pos = pose[:, :3]
     ee_rot = np.array([T.rotation_from_quat(*q) for q in pose[:, 3:7]]).reshape(n, 3, 3)
     kappa_d = np.zeros((n, 6))

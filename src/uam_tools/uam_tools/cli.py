@@ -241,7 +241,8 @@ def cmd_replay(args) -> int:
     from .replay import replay
     _ros_env()
     try:
-        counts = replay(args.file, args.rate, args.topics, args.wait)
+        counts = replay(args.file, args.rate, args.topics, args.wait,
+                        log=lambda m: print(m, file=sys.stderr))
     except BagError as exc:
         raise UserError(str(exc)) from None
     print(f'replayed {sum(counts.values())} messages on {len(counts)} topics from {args.file}')
@@ -329,6 +330,10 @@ def main(argv=None) -> int:
         return args.func(args)
     except (UserError, params_mod.ParamError) as exc:
         print(f'uam: error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output path that cannot be written, a folder that is a file
+        where = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
+        print(f'uam: error: {where}{exc.strerror or exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print('uam: interrupted', file=sys.stderr)

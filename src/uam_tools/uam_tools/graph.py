@@ -541,6 +541,9 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         raise GraphInterrupted('interrupted', None, str(run_dir)) from None
     except params_mod.ParamError as exc:
         raise GraphError(str(exc), code=2) from None
+    except OSError as exc:
+        where = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
+        raise GraphError(f'{where}{exc.strerror or exc}', None, str(run_dir), code=2) from None
     finally:
         _stop_all(procs)
         if lease is not None:
@@ -586,20 +589,28 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
         argv += ['-p', 'gate:=[' + ', '.join(f"'{g}'" for g in gate) + ']']
     proc = NodeProcess(RECORDER, argv, env, run_dir)
     deadline = time.monotonic() + timeout
-    while 'recorder: ready' not in proc.log.read_text(errors='replace'):
-        if proc.poll() is not None:
-            raise GraphError(_last_line(proc.log) or f'{RECORDER} failed to start', RECORDER,
-                             str(run_dir))
-        if time.monotonic() > deadline:
-            raise GraphError(f'{RECORDER}: not ready after {timeout:g} s', RECORDER, str(run_dir))
-        time.sleep(0.05)
+    try:
+        while 'recorder: ready' not in proc.log.read_text(errors='replace'):
+            if proc.poll() is not None:
+                raise GraphError(_last_line(proc.log) or f'{RECORDER} failed to start',
+                                 RECORDER, str(run_dir))
+            if time.monotonic() > deadline:
+                raise GraphError(f'{RECORDER}: not ready after {timeout:g} s', RECORDER,
+                                 str(run_dir))
+            time.sleep(0.05)
+    except BaseException:
+        proc.stop()  # its own session: nothing else would stop it
+        raise
     return proc
 
 
 def _logged_json(log: Path, prefix: str) -> dict:
     for line in reversed(log.read_text(errors='replace').splitlines()):
         if prefix in line:
-            return json.loads(line.split(prefix, 1)[1])
+            try:
+                return json.loads(line.split(prefix, 1)[1])
+            except json.JSONDecodeError:  # a line cut by a kill
+                continue
     return {}
 
 
@@ -811,6 +822,9 @@ def main_run(args: argparse.Namespace) -> int:
     if not getattr(args, 'no_record', False):
         record = Path(args.record) if getattr(args, 'record', None) else default_bag(
             args.scenario, args.controller)
+    if record is not None and record.exists():
+        print(f'uam run: {record}: file exists; refusing to overwrite it', file=sys.stderr)
+        return 2
     try:
         with _Signals():
             run_graph(_config_dir(args), args.scenario, args.controller,
@@ -830,7 +844,8 @@ def main_paper(args: argparse.Namespace) -> int:
     """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a recorded
     `uam run`. The table, metrics.json and figures are made from the six MCAP files by the
     offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
-    from .analysis import read_run
+    from .analysis import AnalysisError, read_run
+    from .bag import BagError
     from .cli import CONTROLLERS, SCENARIOS, write_paper_outputs
     from .runs import write_csv
 
@@ -863,6 +878,9 @@ def main_paper(args: argparse.Namespace) -> int:
         return 130
     except GraphError as exc:
         return _fail(exc)
+    except (AnalysisError, BagError) as exc:
+        print(f'uam paper: {exc}', file=sys.stderr)
+        return 1
     write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '
                         f'(node graph, {time.monotonic() - start:.1f} s)')
     return 0

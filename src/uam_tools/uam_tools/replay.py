@@ -14,7 +14,7 @@ from . import bag
 from .recorder_node import _msg_class
 
 
-def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=print) -> dict:
+def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) -> dict:
     """Publish the messages of `path`; returns {topic: messages published}."""
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -30,12 +30,23 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=print) -
     if unknown:
         raise bag.BagError(f'{path}: no topic {", ".join(unknown)} in the file '
                            f'(it has {", ".join(sorted(available))})')
+    classes = {}
+    for t in chosen:
+        try:
+            classes[t] = _msg_class(available[t])
+        except (ImportError, AttributeError, ValueError):
+            raise bag.BagError(f'{path}: {t}: message type {available[t]!r} is not '
+                               f'installed here') from None
+    if recover and log is not None:
+        log(f'uam: warning: {path}: {report.error or "incomplete file"}; replaying the '
+            f'{report.message_count} messages recovered')
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
     rclpy.init()
-    node = rclpy.create_node('uam_replay')
+    node = None
     try:
-        pubs = {t: node.create_publisher(_msg_class(available[t]), t, qos) for t in chosen}
+        node = rclpy.create_node('uam_replay')
+        pubs = {t: node.create_publisher(classes[t], t, qos) for t in chosen}
         own_clock = None if '/clock' in chosen else node.create_publisher(Clock, '/clock', qos)
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline and not all(p.get_subscription_count() for p in
@@ -61,7 +72,8 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=print) -
         time.sleep(0.2)  # let reliable delivery finish before the publishers go away
         return counts
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.shutdown()
 
 

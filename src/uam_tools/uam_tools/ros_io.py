@@ -798,12 +798,14 @@ def main(node_factory: Callable[[], Any], args=None) -> int:
 def count_publishes(node, settle: float = 2.0) -> dict[str, int]:
     """Count every publish of the node's publishers, per topic (a dict updated in place).
 
-    Before a publisher's first message it waits (at most `settle` s) until every subscriber
+    Before a publisher's first message it waits (at most `settle` s for the whole node,
+    however many publishers it has) until every subscriber
     that discovery has shown this node is matched to it: discovery is not symmetric, and a
     reader known here but not yet matched by the writer would miss the first messages of a
     volatile topic (the recorder did, by 1-4 ticks, before this wait).
     """
     counts: dict[str, int] = {}
+    deadline = []  # one settle budget for the whole node, set at its first publish
     for pub in list(node.publishers):
         topic = pub.topic_name
         if topic in ('/rosout', '/parameter_events'):
@@ -812,9 +814,10 @@ def count_publishes(node, settle: float = 2.0) -> dict[str, int]:
 
         def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):
             if counts[_topic] == 0:
-                deadline = time.monotonic() + settle
+                if not deadline:
+                    deadline.append(time.monotonic() + settle)
                 while (_pub.get_subscription_count() < node.count_subscribers(_topic)
-                       and time.monotonic() < deadline):
+                       and time.monotonic() < deadline[0]):
                     time.sleep(0.002)
             _publish(msg)
             counts[_topic] += 1
