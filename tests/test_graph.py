@@ -502,7 +502,8 @@ def test_plant_rejects_bad_commands(tmp_path, domain):
 
 
 def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
-    """Real time at 0.5x with control at 200 Hz; the quad controller is stopped halfway:
+    """Real time at 0.5x with control at 200 Hz; the quad controller is stopped 3 s after
+    the start (start-up takes about 2 s, the run 4 s):
     its wrench goes stale and the plant holds hover thrust (failsafe), reported."""
     rates = tmp_path / 'rates.yaml'
     rates.write_text('/**:\n  ros__parameters:\n    rates:\n      control: 200.0\n')
@@ -511,7 +512,7 @@ def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
                         log_dir=tmp_path / 'logs', timeout=90, json_out=None,
                         node_params={'sim_node': {'real_time_factor': 0.5,
                                                   'stale_command_age': 0.05}},
-                        on_started=_after(1.5, lambda procs: os.killpg(
+                        on_started=_after(3.0, lambda procs: os.killpg(
                             procs['quad_controller'].pid, signal.SIGSTOP)))
     assert r['mode'] == 'graph-realtime'
     assert r['real_time_factor'] == pytest.approx(0.5, rel=0.1)
