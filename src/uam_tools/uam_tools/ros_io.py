@@ -259,12 +259,7 @@ def pose_euler_from_msg(m: PoseStamped) -> tuple[float, ...]:
 def fill_pose_matrix(m: PoseStamped, p, R, ns: int) -> PoseStamped:
     """Position and rotation matrix -> PoseStamped (the quaternion of its ZYX angles, as
     uam_tools.topics.ee_pose_msg writes it)."""
-    set_stamp(m.header, ns)
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p[0]), float(p[1]),
-                                                               float(p[2]))
-    o = m.pose.orientation
-    o.x, o.y, o.z, o.w = quat_from_euler(*euler_zyx(R))
-    return m
+    return fill_pose_euler(m, (*p[:3], *euler_zyx(R)), ns)
 
 
 # ---------------------------------------------------------------------------------------
