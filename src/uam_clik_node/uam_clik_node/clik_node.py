@@ -3,7 +3,8 @@
 Thin wrapper over ``uam_core.clik.Clik``. Runs on sim time with a timer at rates.control;
 tick k is computed once the clock reached t_k and /uam/odom and /uam/joint_states stamped
 t_k are in (if the state is late the tick is pending and computed on its arrival; no
-callback ever blocks). Publishes, stamped t_k:
+callback ever blocks). Inputs and outputs travel as serialized messages (uam_tools.wire).
+Publishes, stamped t_k:
 
 * /uam/reference/base  trajectory_msgs/MultiDOFJointTrajectory: x y z, yaw as a quaternion,
   their rates (linear, angular.z) and accelerations;
@@ -21,8 +22,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from uam_core.clik import Clik
@@ -45,14 +44,10 @@ class ClikNode(Node):
                                               io.QOS_LATCHED)
         self.pub_arm = self.create_publisher(JointTrajectory, io.TOPIC_REF_ARM, io.QOS)
         self.pub_des = self.create_publisher(PoseStamped, io.TOPIC_EE_DESIRED, io.QOS)
-        self.m_base, self.m_arm, self.m_des = io.new_ref_base(), io.new_ref_arm(), io.new_pose()
-        self.sync = io.TickSync(self.get_clock(), self.per_ns, ('odom', 'joints'), self._compute,
-                                self._resend, record_timing=bool(p['timing_file']))
-        self.create_subscription(Odometry, io.TOPIC_ODOM,
-                                 lambda m: self.sync.put('odom', m), io.QOS)
-        self.create_subscription(JointState, io.TOPIC_JOINTS,
-                                 lambda m: self.sync.put('joints', m), io.QOS)
-        self.create_timer(self.per_ns * 1e-9, self.sync.poll)
+        self.wire = io.wire.Wire()
+        self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
+        self.sync = io.subscribe_inputs(self, io.CLIK, self._compute, self._resend,
+                                        bool(p['timing_file']))
         self.bad_inputs = 0
         self.last_k = -1
         self.trace: list[tuple] | None = [] if p['trace_file'] else None
@@ -62,26 +57,28 @@ class ClikNode(Node):
 
     def _compute(self, k: int, msgs: dict) -> None:
         try:
-            joints = io.joints_from_msg(msgs['joints'])
+            _, odom = io.wire.odom_from_bytes(msgs['odom'])
+            _, joints = io.wire.joints_from_bytes(msgs['joints'])
         except ValueError as exc:
             self.bad_inputs += 1
-            self.get_logger().error(f'tick {k}: malformed {io.TOPIC_JOINTS}: {exc}')
+            self.get_logger().error(f'tick {k}: malformed state: {exc}')
             return
-        meas = decode_state(k * self.tc, io.odom_from_msg(msgs['odom']), joints)
+        meas = decode_state(k * self.tc, odom, joints)
         ref = self.clik.step(meas)
         ns = k * self.per_ns
-        io.fill_refs(self.m_base, self.m_arm, ref, ns)
-        io.fill_pose_euler(self.m_des, ref.kappa_d, ns)
+        base, arm = self.wire.refs(ref, ns)
+        self.out = (base, arm, self.wire.pose_euler(ref.kappa_d, ns))
         self._publish()
         self.last_k = k
         if self.trace is not None:
             self.trace.append((k, ref.kappa_d.copy(), ref.zeta.copy()))
 
     def _publish(self) -> None:
-        self.pub_base.publish(self.m_base)
-        self.pub_arm.publish(self.m_arm)
+        base, arm, desired = self.out
+        self.pub_base.publish(base)
+        self.pub_arm.publish(arm)
         if self.pub_des.get_subscription_count():  # no cost when nobody listens
-            self.pub_des.publish(self.m_des)
+            self.pub_des.publish(desired)
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

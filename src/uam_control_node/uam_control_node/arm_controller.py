@@ -2,8 +2,9 @@
 
 Thin wrapper over ``uam_core.control.computed_torque.ComputedTorque``. Sim time, a timer at
 rates.control; tick k is computed once the clock reached t_k and /uam/odom,
-/uam/joint_states, /uam/reference/base and /uam/reference/arm stamped t_k are in (pending
-until then; no callback blocks). Publishes /uam/cmd/arm_effort (sensor_msgs/JointState,
+/uam/joint_states and /uam/reference/arm stamped t_k are in (pending until then; no
+callback blocks; the base reference is not its input). Inputs and outputs travel as
+serialized messages (uam_tools.wire). Publishes /uam/cmd/arm_effort (sensor_msgs/JointState,
 effort of q1, q2) stamped t_k, and /uam/diagnostics (sigma, K1, K2 of each joint loop).
 """
 
@@ -24,17 +25,19 @@ class ArmControllerNode(io.ControllerBase, Node):
     def __init__(self):
         Node.__init__(self, io.ARM, parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.pub_cmd = self.create_publisher(JointState, io.TOPIC_CMD_EFFORT, io.QOS)
-        self.m_cmd = io.new_joint_state()
+        self.wire = io.wire.Wire()
+        self.last_cmd = b''
         self.setup_controller(io.ARM)
 
     def make_core(self, p, tc):
         return ComputedTorque(p, tc)
 
     def publish_command(self, tau, ns: int) -> None:
-        self.pub_cmd.publish(io.fill_effort_cmd(self.m_cmd, tau, ns))
+        self.last_cmd = self.wire.effort_cmd(tau, ns)
+        self.pub_cmd.publish(self.last_cmd)
 
     def republish(self) -> None:
-        self.pub_cmd.publish(self.m_cmd)
+        self.pub_cmd.publish(self.last_cmd)
 
     def loops(self):
         return list(self.core.loops)  # q1, q2

@@ -23,7 +23,8 @@ A non-finite or malformed command is rejected (the last valid one is kept), coun
 reported in /uam/diagnostics; the plant never integrates NaN. The run stops after
 scenario.duration; with ``trace_file`` set the trajectory is written to an .npz (the CLIK
 node writes kappa_d to its own ``trace_file``). /uam/ee_pose, /uam/rotor_speeds,
-/uam/disturbance and /uam/diagnostics are published only while someone subscribes.
+/uam/disturbance and /uam/diagnostics are published only while someone subscribes. The
+per-tick messages are published and taken as serialized bytes (uam_tools.wire).
 """
 
 from __future__ import annotations
@@ -93,17 +94,14 @@ class SimNode(Node):
         self.pub_rotors = self.create_publisher(JointState, io.TOPIC_ROTORS, io.QOS)
         self.pub_dist = self.create_publisher(WrenchStamped, io.TOPIC_DISTURBANCE, io.QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, io.TOPIC_DIAGNOSTICS, io.QOS)
-        self.m_clock, self.m_odom = Clock(), io.new_odom()
-        self.m_joints, self.m_ee = io.new_joint_state(), io.new_pose()
-        self.m_rotors, self.m_dist = io.new_joint_state(io.ROTOR_NAMES, io.BASE), io.new_wrench(
-            io.WORLD)
+        self.wire = io.wire.Wire()
 
         self.wrench = _Command(io.TOPIC_CMD_WRENCH, io.QUAD, self.plant.hover_wrench())
         self.effort = _Command(io.TOPIC_CMD_EFFORT, io.ARM, np.zeros(2))
         self.sub_wrench = self.create_subscription(WrenchStamped, io.TOPIC_CMD_WRENCH,
-                                                   self._on_wrench, io.QOS)
+                                                   self._on_wrench, io.QOS, raw=True)
         self.sub_effort = self.create_subscription(JointState, io.TOPIC_CMD_EFFORT,
-                                                   self._on_effort, io.QOS)
+                                                   self._on_effort, io.QOS, raw=True)
         self.executor_ = io.make_executor()
         self.executor_.add_node(self)
 
@@ -129,8 +127,8 @@ class SimNode(Node):
             self.disturbance = Disturbance(p)  # sampled from the next tick on
 
     # -- command callbacks ----------------------------------------------------------------
-    def _take(self, cmd: _Command, msg, decode) -> None:
-        k = io.tick_of(msg.header.stamp, self.per_ns)
+    def _take(self, cmd: _Command, data: bytes, decode) -> None:
+        k = io.tick_of_bytes(data, self.per_ns)
         if k is None:
             cmd.off_grid += 1
             return
@@ -140,7 +138,7 @@ class SimNode(Node):
             cmd.off_grid += 1  # a tick not published yet: not an answer to anything
             return
         try:
-            value = decode(msg)
+            value = decode(data)
         except ValueError as exc:
             cmd.rejected += 1
             cmd.last_error = str(exc)
@@ -154,31 +152,31 @@ class SimNode(Node):
         if sent is not None:
             self.latency.append(time.monotonic() - sent)
 
-    def _on_wrench(self, msg) -> None:
-        self._take(self.wrench, msg, io.wrench_cmd_from_msg)
+    def _on_wrench(self, data: bytes) -> None:
+        self._take(self.wrench, data, io.wire.wrench_cmd_from_bytes)
 
-    def _on_effort(self, msg) -> None:
-        self._take(self.effort, msg, io.effort_cmd_from_msg)
+    def _on_effort(self, data: bytes) -> None:
+        self._take(self.effort, data, io.wire.effort_cmd_from_bytes)
 
     # -- publishing -------------------------------------------------------------------------
     def _publish_state(self, k: int) -> None:
         ns = k * self.per_ns
         pl = self.plant
         odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
-        self.pub_clock.publish(io.clock_msg(ns, self.m_clock))
-        self.pub_odom.publish(io.fill_odom(self.m_odom, odom, ns))
-        self.pub_joints.publish(io.fill_joints(self.m_joints, joints, ns))
+        w = self.wire
+        self.pub_clock.publish(w.clock(ns))
+        self.pub_odom.publish(w.odom(odom, ns))
+        self.pub_joints.publish(w.joints(joints, ns))
         self.pub_wall[k] = time.monotonic()
         # The other state topics only when someone listens (a message nobody takes still
         # costs its serialisation, on the tick's critical path).
         if self.pub_ee.get_subscription_count():
             p_ee, R_ee = self.kin.ee_pose(pl.q_full())
-            self.pub_ee.publish(io.fill_pose_matrix(self.m_ee, p_ee, R_ee, ns))
+            self.pub_ee.publish(w.pose_matrix(p_ee, R_ee, ns))
         if self.pub_rotors.get_subscription_count():
-            self.pub_rotors.publish(io.fill_rotor_speeds(self.m_rotors, pl.speeds, ns))
+            self.pub_rotors.publish(w.rotor_speeds(pl.speeds, ns))
         if self.pub_dist.get_subscription_count():
-            self.pub_dist.publish(io.fill_world_force(
-                self.m_dist, self.disturbance.force_world(k * self.tc), ns))
+            self.pub_dist.publish(w.world_force(self.disturbance.force_world(k * self.tc), ns))
 
     def _diagnostics(self, k: int, force: bool = False) -> None:
         t = k * self.tc
@@ -249,7 +247,14 @@ class SimNode(Node):
     def _wait_for_peers(self) -> None:
         """Before tick 0: every expected node is up with its endpoints matched to ours."""
         expected = list(self.cfg.p['expected_nodes'])
-        need = {io.TOPIC_ODOM: expected, io.TOPIC_JOINTS: expected}
+        # our state topics -> the expected nodes that subscribe to them: the graph's nodes
+        # as io.INPUTS lists, any other expected node (the recorder) to both
+        need = {io.TOPIC_ODOM: [], io.TOPIC_JOINTS: []}
+        for node in expected:
+            topics = [i[1] for i in io.INPUTS[node]] if node in io.INPUTS else list(need)
+            for topic in topics:
+                if topic in need:
+                    need[topic].append(node)
         pubs = {io.TOPIC_CMD_WRENCH: [n for n in expected if n == io.QUAD],
                 io.TOPIC_CMD_EFFORT: [n for n in expected if n == io.ARM],
                 io.TOPIC_REF_BASE: [n for n in expected if n == io.CLIK]}
@@ -267,8 +272,8 @@ class SimNode(Node):
                     if n not in have:
                         missing.setdefault(n, []).append(f'publisher of {topic}')
             n = len(expected)
-            matched = (self.pub_odom.get_subscription_count() >= n
-                       and self.pub_joints.get_subscription_count() >= n
+            matched = (self.pub_odom.get_subscription_count() >= len(need[io.TOPIC_ODOM])
+                       and self.pub_joints.get_subscription_count() >= len(need[io.TOPIC_JOINTS])
                        and self.pub_clock.get_subscription_count() >= n
                        and self.sub_wrench.get_publisher_count() >= (io.QUAD in expected)
                        and self.sub_effort.get_publisher_count() >= (io.ARM in expected))

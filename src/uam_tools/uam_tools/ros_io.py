@@ -1,8 +1,8 @@
-"""What the four nodes share: message conversion, tick bookkeeping and parameter declaration.
+"""What the four nodes share: topics, inputs, tick bookkeeping and parameter declaration.
 
-This is the rclpy side of uam_core (which never imports rclpy). Every conversion copies
-float64 to float64, so a signal survives the trip through a message bit for bit; the yaw of
-the base reference travels as a quaternion (z, w) exactly as ``References.wire()`` models it.
+This is the rclpy side of uam_core (which never imports rclpy). The per-tick messages are
+published and taken as serialized bytes (uam_tools.wire: templates and decoders, bit for
+bit float64); the subscriptions that carry them are ``raw=True``.
 
 Time: tick k is stamped ``k * round(1e9 / rates.control)`` nanoseconds; the time a node
 computes with is ``k * (1.0 / rates.control)`` (the batch loop's ``t = k * tc``), the tick
@@ -18,6 +18,7 @@ carries the one-line message (node, key, value) that :func:`main` prints.
 from __future__ import annotations
 
 import array
+import struct
 import gc
 import json
 import math
@@ -32,17 +33,15 @@ from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, Paramet
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry as OdometryMsg
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint,
-                                 MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint)
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from uam_core import params as P
-from uam_core.kinematics import euler_zyx
-from uam_core.signals import (Joints, Odometry, References, quat_from_euler, euler_from_quat,
-                              yaw_from_quat, yaw_quat)
+
+from uam_core.signals import Joints
+
+from . import cdr, wire
 
 # ---------------------------------------------------------------------------------------
 # Topics (DESIGN.md section 7) and node names
@@ -63,12 +62,18 @@ TOPIC_DIAGNOSTICS = '/uam/diagnostics'
 SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
 NODES = (SIM, CLIK, QUAD, ARM)
 
-JOINT_NAMES = ('q1', 'q2')
-ROTOR_NAMES = ('rotor1', 'rotor2', 'rotor3', 'rotor4')
-WORLD, BASE = 'world', 'base_link'
-REF_BASE_JOINT = 'base'
-# The field conventions are those of uam_tools.topics (what batch mode records), so a bag of
-# a graph run and one of a batch run carry the same fields (tests/test_graph.py checks).
+NO_JOINTS = Joints((math.nan, math.nan), (math.nan, math.nan), (0.0, 0.0))
+
+# What each node takes per tick: (input name, topic, message type). Only what its uam_core
+# block uses (the quadrotor controller no joint state or arm reference, the arm controller
+# no base reference): every reader of a topic costs its publisher a delivery, on the tick's
+# critical path. The plant waits for exactly these subscriptions before tick 0.
+INPUTS = {
+    CLIK: (('odom', TOPIC_ODOM, OdometryMsg), ('joints', TOPIC_JOINTS, JointState)),
+    QUAD: (('odom', TOPIC_ODOM, OdometryMsg), ('base', TOPIC_REF_BASE, MultiDOFJointTrajectory)),
+    ARM: (('odom', TOPIC_ODOM, OdometryMsg), ('joints', TOPIC_JOINTS, JointState),
+          ('arm', TOPIC_REF_ARM, JointTrajectory)),
+}
 
 # Reliable, volatile, keep-last: every tick's message is delivered to a matched reader, and
 # a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible. The history is
@@ -104,222 +109,21 @@ def stamp_ns(stamp) -> int:
 
 
 def tick_of(stamp, per_ns: int) -> int | None:
-    """Tick index of a stamp, or None if it is not on the tick grid."""
-    ns = stamp_ns(stamp)
+    """Tick index of a stamp (a message's header.stamp), or None if off the tick grid."""
+    return tick_of_ns(stamp_ns(stamp), per_ns)
+
+
+def tick_of_ns(ns: int, per_ns: int) -> int | None:
     k, rem = divmod(ns, per_ns)
     return k if rem == 0 else None
 
 
-def clock_msg(ns: int, msg: Clock | None = None) -> Clock:
-    msg = msg or Clock()
-    msg.clock.sec, msg.clock.nanosec = divmod(int(ns), 1_000_000_000)
-    return msg
-
-
-# ---------------------------------------------------------------------------------------
-# State: nav_msgs/Odometry + sensor_msgs/JointState  <->  uam_core.signals.Odometry, Joints
-
-def new_odom() -> OdometryMsg:
-    m = OdometryMsg()
-    m.header.frame_id = WORLD
-    m.child_frame_id = BASE
-    return m
-
-
-def fill_odom(m: OdometryMsg, odom: Odometry, ns: int) -> OdometryMsg:
-    set_stamp(m.header, ns)
-    pp, po = m.pose.pose.position, m.pose.pose.orientation
-    pp.x, pp.y, pp.z = odom.position
-    po.x, po.y, po.z, po.w = odom.orientation
-    tl, ta = m.twist.twist.linear, m.twist.twist.angular
-    tl.x, tl.y, tl.z = odom.linear
-    ta.x, ta.y, ta.z = odom.angular
-    return m
-
-
-def odom_from_msg(m: OdometryMsg) -> Odometry:
-    pp, po = m.pose.pose.position, m.pose.pose.orientation
-    tl, ta = m.twist.twist.linear, m.twist.twist.angular
-    return Odometry((pp.x, pp.y, pp.z), (po.x, po.y, po.z, po.w), (tl.x, tl.y, tl.z),
-                    (ta.x, ta.y, ta.z))
-
-
-def new_joint_state(names=JOINT_NAMES, frame='') -> JointState:
-    m = JointState()
-    m.header.frame_id = frame
-    m.name = list(names)
-    return m
-
-
-def fill_joints(m: JointState, joints: Joints, ns: int) -> JointState:
-    set_stamp(m.header, ns)
-    m.position = array.array('d', joints.position)
-    m.velocity = array.array('d', joints.velocity)
-    m.effort = array.array('d', joints.effort)
-    return m
-
-
-def joints_from_msg(m: JointState) -> Joints:
-    """Raises ValueError on a malformed message (a state must carry q1, q2 completely)."""
-    if len(m.position) != 2 or len(m.velocity) != 2:
-        raise ValueError('joint state needs 2 positions and 2 velocities')
-    eff = tuple(m.effort) if len(m.effort) == 2 else (0.0, 0.0)
-    return Joints(tuple(m.position), tuple(m.velocity), eff)
-
-
-# ---------------------------------------------------------------------------------------
-# References: MultiDOFJointTrajectory (base) + JointTrajectory (arm) + PoseStamped (kappa_d)
-
-def new_ref_base() -> MultiDOFJointTrajectory:
-    m = MultiDOFJointTrajectory()
-    m.header.frame_id = WORLD
-    m.joint_names = [REF_BASE_JOINT]
-    m.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
-                                             accelerations=[Twist()])]
-    return m
-
-
-def new_ref_arm() -> JointTrajectory:
-    m = JointTrajectory()
-    m.header.frame_id = WORLD
-    m.joint_names = list(JOINT_NAMES)
-    m.points = [JointTrajectoryPoint()]
-    return m
-
-
-def fill_refs(base: MultiDOFJointTrajectory, arm: JointTrajectory, ref: References,
-              ns: int) -> None:
-    """zeta_r = [x y z psi q1 q2]: x y z psi into base (yaw as a quaternion), q1 q2 into arm."""
-    z, dz, ddz = ref.zeta, ref.zeta_dot, ref.zeta_ddot
-    set_stamp(base.header, ns)
-    pt = base.points[0]
-    tr = pt.transforms[0]
-    tr.translation.x, tr.translation.y, tr.translation.z = float(z[0]), float(z[1]), float(z[2])
-    qz, qw = yaw_quat(float(z[3]))
-    tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w = 0.0, 0.0, qz, qw
-    for tw, d in ((pt.velocities[0], dz), (pt.accelerations[0], ddz)):
-        tw.linear.x, tw.linear.y, tw.linear.z = float(d[0]), float(d[1]), float(d[2])
-        tw.angular.x, tw.angular.y, tw.angular.z = 0.0, 0.0, float(d[3])
-    set_stamp(arm.header, ns)
-    ap = arm.points[0]
-    ap.positions = array.array('d', (float(z[4]), float(z[5])))
-    ap.velocities = array.array('d', (float(dz[4]), float(dz[5])))
-    ap.accelerations = array.array('d', (float(ddz[4]), float(ddz[5])))
-
-
-def refs_from_msgs(t: float, base: MultiDOFJointTrajectory, arm: JointTrajectory) -> References:
-    """The References a controller computes with: identical to ``References.wire()``.
-
-    kappa_d is not carried by these two messages and no controller uses it: NaN, so that a
-    use of it would show at once.
-    """
-    pt = base.points[0]
-    tr, v, a = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
-    ap = arm.points[0]
-    zeta = np.array([tr.translation.x, tr.translation.y, tr.translation.z,
-                     yaw_from_quat(tr.rotation.z, tr.rotation.w),
-                     ap.positions[0], ap.positions[1]])
-    zeta_dot = np.array([v.linear.x, v.linear.y, v.linear.z, v.angular.z,
-                         ap.velocities[0], ap.velocities[1]])
-    zeta_ddot = np.array([a.linear.x, a.linear.y, a.linear.z, a.angular.z,
-                          ap.accelerations[0], ap.accelerations[1]])
-    return References(t, zeta, zeta_dot, zeta_ddot, np.full(6, np.nan))
-
-
-def check_refs(base: MultiDOFJointTrajectory, arm: JointTrajectory) -> None:
-    """Raises ValueError if the reference messages do not have the documented shape."""
-    if (len(base.points) < 1 or not base.points[0].transforms or not base.points[0].velocities
-            or not base.points[0].accelerations):
-        raise ValueError('base reference needs one point with transform, velocity, acceleration')
-    ap = arm.points[0] if arm.points else None
-    if ap is None or not (len(ap.positions) == len(ap.velocities) == len(ap.accelerations) == 2):
-        raise ValueError('arm reference needs one point with 2 positions/velocities/accelerations')
-
-
-def new_pose(frame=WORLD) -> PoseStamped:
-    m = PoseStamped()
-    m.header.frame_id = frame
-    return m
-
-
-def fill_pose_euler(m: PoseStamped, pose6, ns: int) -> PoseStamped:
-    """[x y z phi theta psi] (ZYX) -> PoseStamped."""
-    set_stamp(m.header, ns)
-    p, o = m.pose.position, m.pose.orientation
-    p.x, p.y, p.z = float(pose6[0]), float(pose6[1]), float(pose6[2])
-    o.x, o.y, o.z, o.w = quat_from_euler(float(pose6[3]), float(pose6[4]), float(pose6[5]))
-    return m
-
-
-def pose_euler_from_msg(m: PoseStamped) -> tuple[float, ...]:
-    p, o = m.pose.position, m.pose.orientation
-    return (p.x, p.y, p.z, *euler_from_quat(o.x, o.y, o.z, o.w))
-
-
-def fill_pose_matrix(m: PoseStamped, p, R, ns: int) -> PoseStamped:
-    """Position and rotation matrix -> PoseStamped (the quaternion of its ZYX angles, as
-    uam_tools.topics.ee_pose_msg writes it)."""
-    return fill_pose_euler(m, (*p[:3], *euler_zyx(R)), ns)
-
-
-# ---------------------------------------------------------------------------------------
-# Commands: WrenchStamped (U1 = force.z, U2..U4 = torque) and JointState (effort)
-
-def new_wrench(frame=BASE) -> WrenchStamped:
-    m = WrenchStamped()
-    m.header.frame_id = frame
-    return m
-
-
-def fill_wrench_cmd(m: WrenchStamped, U, ns: int) -> WrenchStamped:
-    set_stamp(m.header, ns)
-    w = m.wrench
-    w.force.x, w.force.y, w.force.z = 0.0, 0.0, float(U[0])
-    w.torque.x, w.torque.y, w.torque.z = float(U[1]), float(U[2]), float(U[3])
-    return m
-
-
-def wrench_cmd_from_msg(m: WrenchStamped) -> np.ndarray:
-    """U1..U4; raises ValueError if non-finite or not a pure thrust + torque."""
-    w = m.wrench
-    U = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
-    if not np.isfinite(U).all():
-        raise ValueError(f'non-finite wrench {U.tolist()}')
-    if not (math.isfinite(w.force.x) and math.isfinite(w.force.y)) or w.force.x or w.force.y:
-        raise ValueError(f'wrench has a lateral force ({w.force.x}, {w.force.y}): '
-                         'U1 is body force z only')
-    return U
-
-
-def fill_effort_cmd(m: JointState, tau, ns: int) -> JointState:
-    set_stamp(m.header, ns)
-    m.effort = array.array('d', (float(tau[0]), float(tau[1])))
-    return m
-
-
-def effort_cmd_from_msg(m: JointState) -> np.ndarray:
-    """Gamma (q1, q2); raises ValueError if malformed or non-finite."""
-    if len(m.effort) != 2:
-        raise ValueError(f'expected 2 efforts, got {len(m.effort)}')
-    if m.name and list(m.name) != list(JOINT_NAMES):
-        raise ValueError(f'joint names {list(m.name)} are not {list(JOINT_NAMES)}')
-    tau = np.array(m.effort, dtype=float)
-    if not np.isfinite(tau).all():
-        raise ValueError(f'non-finite effort {tau.tolist()}')
-    return tau
-
-
-def fill_world_force(m: WrenchStamped, f, ns: int) -> WrenchStamped:
-    set_stamp(m.header, ns)
-    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = (float(f[0]), float(f[1]),
-                                                            float(f[2]))
-    return m
-
-
-def fill_rotor_speeds(m: JointState, speeds, ns: int) -> JointState:
-    set_stamp(m.header, ns)
-    m.velocity = array.array('d', (float(s) for s in speeds))
-    return m
+def tick_of_bytes(data: bytes, per_ns: int) -> int | None:
+    """Tick index of a serialized stamped message, None if off the grid or unreadable."""
+    try:
+        return tick_of_ns(cdr.stamp_ns(data), per_ns)
+    except struct.error:
+        return None
 
 
 # ---------------------------------------------------------------------------------------
@@ -367,6 +171,9 @@ def controller_diagnostics(ns: int, node: str, diag: dict) -> DiagnosticArray:
 class TickSync:
     """Inputs by tick; ``compute(k, msgs)`` runs once per tick, in order, never blocking.
 
+    Inputs are serialized messages (raw subscriptions); only the stamp is read here, the
+    rest is decoded by ``compute`` for the one tick that is computed.
+
     A tick is ready when all named inputs stamped t_k have arrived and the node's clock
     (ROS time) has reached t_k. The node's timer calls :meth:`poll` at each firing; each
     input callback calls :meth:`put`. If a newer tick is complete, older incomplete ticks
@@ -389,8 +196,8 @@ class TickSync:
         self.off_grid = 0
         self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
 
-    def put(self, name: str, msg) -> None:
-        k = tick_of(msg.header.stamp, self.per_ns)
+    def put(self, name: str, data: bytes) -> None:
+        k = tick_of_bytes(data, self.per_ns)
         if k is None:
             self.off_grid += 1
             return
@@ -398,7 +205,7 @@ class TickSync:
             if k == self.done and self.resend is not None:
                 self.resend(k)
             return
-        self.buf.setdefault(k, {})[name] = msg
+        self.buf.setdefault(k, {})[name] = data
         self.poll()
 
     def poll(self) -> None:
@@ -421,6 +228,18 @@ class TickSync:
         self.compute(best, msgs)
         if self.timing is not None:
             self.timing.append((best, t0, time.monotonic()))
+
+
+def subscribe_inputs(node, name: str, compute, resend, record_timing: bool) -> TickSync:
+    """The node's raw subscriptions of INPUTS[name] feeding a TickSync, and its sim-time
+    timer at rates.control (a tick whose inputs came before the clock is computed then)."""
+    sync = TickSync(node.get_clock(), node.per_ns, [i[0] for i in INPUTS[name]], compute,
+                    resend, record_timing=record_timing)
+    for key, topic, msg_type in INPUTS[name]:
+        node.create_subscription(msg_type, topic, lambda data, _k=key: sync.put(_k, data), QOS,
+                                 raw=True)
+    node.create_timer(node.per_ns * 1e-9, sync.poll)
+    return sync
 
 
 def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
@@ -875,7 +694,6 @@ class ControllerBase:
     """
 
     def setup_controller(self, name: str) -> None:
-        from nav_msgs.msg import Odometry as _Odom
         from uam_core.signals import decode_state
 
         self._decode_state = decode_state
@@ -886,16 +704,8 @@ class ControllerBase:
         self.per_ns = period_ns(rate)
         self.core = self.make_core(p, self.tc)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
-        self.sync = TickSync(self.get_clock(), self.per_ns, ('odom', 'joints', 'base', 'arm'),
-                             self._compute, self._resend, record_timing=bool(p['timing_file']))
-        self.create_subscription(_Odom, TOPIC_ODOM, lambda m: self.sync.put('odom', m), QOS)
-        self.create_subscription(JointState, TOPIC_JOINTS, lambda m: self.sync.put('joints', m),
-                                 QOS)
-        self.create_subscription(MultiDOFJointTrajectory, TOPIC_REF_BASE,
-                                 lambda m: self.sync.put('base', m), QOS)
-        self.create_subscription(JointTrajectory, TOPIC_REF_ARM,
-                                 lambda m: self.sync.put('arm', m), QOS)
-        self.create_timer(self.per_ns * 1e-9, self.sync.poll)
+        self.sync = subscribe_inputs(self, name, self._compute, self._resend,
+                                     bool(p['timing_file']))
         self.node_label = name
         self.trace: list[tuple] | None = [] if p['trace_file'] else None
         self.last_k = -1
@@ -908,14 +718,15 @@ class ControllerBase:
     def _compute(self, k: int, msgs: dict) -> None:
         t = k * self.tc
         try:
-            joints = joints_from_msg(msgs['joints'])
-            check_refs(msgs['base'], msgs['arm'])
+            _, odom = wire.odom_from_bytes(msgs['odom'])
+            # The quadrotor controller takes no joint state: NaN, a use would show at once.
+            joints = wire.joints_from_bytes(msgs['joints'])[1] if 'joints' in msgs else NO_JOINTS
+            ref = wire.refs_from_bytes(t, msgs.get('base'), msgs.get('arm'))
+            meas = self._decode_state(t, odom, joints)
         except ValueError as exc:
             self.bad_inputs += 1
             self.get_logger().error(f'tick {k}: malformed input: {exc}')
             return
-        meas = self._decode_state(t, odom_from_msg(msgs['odom']), joints)
-        ref = refs_from_msgs(t, msgs['base'], msgs['arm'])
         cmd = self.core.step(meas, ref)
         ns = k * self.per_ns
         self.publish_command(cmd, ns)

@@ -1,0 +1,157 @@
+"""uam_core signals <-> the serialized messages of the graph's per-tick topics.
+
+The field conventions are those of uam_tools.topics (what batch mode records), so a graph
+bag and a batch bag carry the same bytes (tests/test_cdr.py). Every conversion copies
+float64 to float64: a signal survives the trip bit for bit; the base reference's yaw
+travels as a quaternion (z, w) exactly as ``References.wire()`` models it.
+
+``Wire`` holds a node's message templates (encode); the ``*_from_bytes`` functions decode
+whatever a publisher sent and raise ValueError if it does not have the documented shape.
+No rclpy here: the nodes hand these bytes to ``Publisher.publish`` and take them from
+``raw=True`` subscriptions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uam_core.kinematics import euler_zyx
+from uam_core.signals import Joints, Odometry, References, quat_from_euler, yaw_from_quat, yaw_quat
+
+from . import cdr
+from .topics import BASE, JOINTS, ROTORS, WORLD
+
+JOINT_NAMES = tuple(JOINTS)
+ROTOR_NAMES = tuple(ROTORS)
+REF_BASE_JOINT = 'base'
+_NAN2 = (math.nan, math.nan)
+_NAN4 = (math.nan,) * 4
+
+
+class Wire:
+    """One node's templates of the messages it publishes each tick."""
+
+    def __init__(self):
+        self._clock = cdr.clock()
+        self._odom = cdr.odometry(WORLD, BASE)
+        self._joints = cdr.joint_state(JOINT_NAMES, '', position=2, velocity=2, effort=2)
+        self._base = cdr.multi_dof_trajectory(WORLD, REF_BASE_JOINT)
+        self._arm = cdr.joint_trajectory(WORLD, JOINT_NAMES)
+        self._pose = cdr.pose_stamped(WORLD)
+        self._wrench = cdr.wrench_stamped(BASE)
+        self._effort = cdr.joint_state(JOINT_NAMES, '', effort=2)
+        self._force = cdr.wrench_stamped(WORLD)
+        self._rotors = cdr.joint_state(ROTOR_NAMES, BASE, velocity=4)
+
+    def clock(self, ns: int) -> bytes:
+        """rosgraph_msgs/Clock."""
+        return self._clock.encode(ns)
+
+    def odom(self, odom: Odometry, ns: int) -> bytes:
+        """nav_msgs/Odometry of the base: world pose, body-frame twist (child base_link)."""
+        return self._odom.encode(ns, (*odom.position, *odom.orientation),
+                                 (*odom.linear, *odom.angular))
+
+    def joints(self, joints: Joints, ns: int) -> bytes:
+        """sensor_msgs/JointState of q1, q2: position, velocity, applied effort."""
+        return self._joints.encode(ns, joints.position, joints.velocity, joints.effort)
+
+    def refs(self, ref: References, ns: int) -> tuple[bytes, bytes]:
+        """zeta_r = [x y z psi q1 q2] and its derivatives: x y z psi into the base
+        reference (trajectory_msgs/MultiDOFJointTrajectory, yaw as a quaternion), q1 q2
+        into the arm reference (trajectory_msgs/JointTrajectory)."""
+        z, dz, ddz = ref.zeta.tolist(), ref.zeta_dot.tolist(), ref.zeta_ddot.tolist()
+        qz, qw = yaw_quat(z[3])
+        base = self._base.encode(ns, (z[0], z[1], z[2], 0.0, 0.0, qz, qw),
+                                 (dz[0], dz[1], dz[2], 0.0, 0.0, dz[3]),
+                                 (ddz[0], ddz[1], ddz[2], 0.0, 0.0, ddz[3]))
+        arm = self._arm.encode(ns, z[4:6], dz[4:6], ddz[4:6])
+        return base, arm
+
+    def pose_euler(self, pose6, ns: int) -> bytes:
+        """geometry_msgs/PoseStamped of [x y z phi theta psi] (ZYX)."""
+        x, y, z, phi, theta, psi = (float(v) for v in pose6)
+        return self._pose.encode(ns, (x, y, z, *quat_from_euler(phi, theta, psi)))
+
+    def pose_matrix(self, p, R, ns: int) -> bytes:
+        """PoseStamped of a position and rotation matrix (the quaternion of its ZYX angles,
+        as uam_tools.topics.ee_pose_msg writes it)."""
+        return self.pose_euler((*p[:3], *euler_zyx(R)), ns)
+
+    def wrench_cmd(self, U, ns: int) -> bytes:
+        """geometry_msgs/WrenchStamped, body frame: force.z = U1, torque = U2..U4."""
+        return self._wrench.encode(ns, (0.0, 0.0, float(U[0]), float(U[1]), float(U[2]),
+                                        float(U[3])))
+
+    def effort_cmd(self, tau, ns: int) -> bytes:
+        """sensor_msgs/JointState of q1, q2 with the effort field only."""
+        return self._effort.encode(ns, (float(tau[0]), float(tau[1])))
+
+    def world_force(self, f, ns: int) -> bytes:
+        """WrenchStamped in the world frame: an external force on the UAV."""
+        return self._force.encode(ns, (float(f[0]), float(f[1]), float(f[2]), 0.0, 0.0, 0.0))
+
+    def rotor_speeds(self, speeds, ns: int) -> bytes:
+        """JointState of rotor1..rotor4 with the velocity field (rad/s)."""
+        return self._rotors.encode(ns, [float(s) for s in speeds])
+
+
+def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
+    ns, pose, twist = cdr.read_odometry(data)
+    return ns, Odometry(pose[0:3], pose[3:7], twist[0:3], twist[3:6])
+
+
+def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
+    """A state must carry q1, q2 completely (the effort is optional)."""
+    ns, _, pos, vel, eff = cdr.read_joint_state(data)
+    if len(pos) != 2 or len(vel) != 2:
+        raise ValueError('joint state needs 2 positions and 2 velocities')
+    return ns, Joints(pos, vel, eff if len(eff) == 2 else (0.0, 0.0))
+
+
+def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> References:
+    """The References a controller computes with: identical to ``References.wire()``.
+
+    A controller takes only the part it uses; the other part, and kappa_d (which no
+    controller uses), are NaN, so that a use of them would show at once.
+    """
+    zeta, dzeta, ddzeta = list(_NAN4), list(_NAN4), list(_NAN4)
+    if base is not None:
+        _, tr, v, a = cdr.read_multi_dof_trajectory(base)
+        zeta = [tr[0], tr[1], tr[2], yaw_from_quat(tr[5], tr[6])]
+        dzeta = [v[0], v[1], v[2], v[5]]
+        ddzeta = [a[0], a[1], a[2], a[5]]
+    qa = dqa = ddqa = _NAN2
+    if arm is not None:
+        _, _, qa, dqa, ddqa = cdr.read_joint_trajectory(arm)
+        if not len(qa) == len(dqa) == len(ddqa) == 2:
+            raise ValueError('arm reference needs one point with 2 positions/velocities/'
+                             'accelerations')
+    return References(t, np.array((*zeta, *qa)), np.array((*dzeta, *dqa)),
+                      np.array((*ddzeta, *ddqa)), np.full(6, np.nan))
+
+
+def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
+    """U1..U4; raises ValueError if non-finite or not a pure thrust + torque."""
+    _, (fx, fy, fz, tx, ty, tz) = cdr.read_wrench_stamped(data)
+    U = np.array((fz, tx, ty, tz))
+    if not np.isfinite(U).all():
+        raise ValueError(f'non-finite wrench {U.tolist()}')
+    if not (math.isfinite(fx) and math.isfinite(fy)) or fx or fy:
+        raise ValueError(f'wrench has a lateral force ({fx}, {fy}): U1 is body force z only')
+    return U
+
+
+def effort_cmd_from_bytes(data: bytes) -> np.ndarray:
+    """Gamma (q1, q2); raises ValueError if malformed or non-finite."""
+    _, names, _, _, eff = cdr.read_joint_state(data)
+    if len(eff) != 2:
+        raise ValueError(f'expected 2 efforts, got {len(eff)}')
+    if names and names != JOINT_NAMES:
+        raise ValueError(f'joint names {list(names)} are not {list(JOINT_NAMES)}')
+    tau = np.array(eff)
+    if not np.isfinite(tau).all():
+        raise ValueError(f'non-finite effort {tau.tolist()}')
+    return tau

@@ -1,0 +1,191 @@
+"""The serialized messages the nodes publish and take (uam_tools.cdr, uam_tools.wire).
+
+Written bytes are compared with rosbags' CDR serializer on the field descriptions of
+uam_tools.topics (what batch mode records) and read back by rclpy's deserializer; the
+readers are fed what rclpy serializes from ordinary messages, with other frame ids and
+names than ours, as a foreign publisher would send them.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from uam_core import params as params_mod  # noqa: E402
+from uam_core.schedule import Simulation, measure  # noqa: E402
+from uam_core.signals import encode_state  # noqa: E402
+from uam_tools import cdr, topics as T, wire  # noqa: E402
+from uam_tools.bag import typestore  # noqa: E402
+from uam_tools.batch_bag import to_rosbags  # noqa: E402
+
+from test_graph import CONFIG  # noqa: E402
+
+
+def _rosbags_bytes(msgtype: str, tree: dict) -> bytes:
+    return bytes(typestore().serialize_cdr(to_rosbags(msgtype, tree), msgtype))
+
+
+def _msg_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    return getattr(__import__(f'{pkg}.msg', fromlist=[name]), name)
+
+
+@pytest.fixture(scope='module')
+def tick():
+    """Signals of a real tick (0.05 s into the nominal helix), stamped 50 ms."""
+    p = params_mod.load(params_mod.config_files(CONFIG, 'nominal', 'stwca'))
+    sim = Simulation(p)
+    sim.run(0.05)
+    pl = sim.plant
+    odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
+    ref = sim.clik.step(measure(pl, 0.05))
+    p_ee, R_ee = sim.kin.ee_pose(pl.q_full())
+    return {'ns': 50_000_000, 'odom': odom, 'joints': joints, 'ref': ref, 'p_ee': p_ee,
+            'R_ee': R_ee, 'wrench': pl.wrench, 'effort': pl.effort, 'speeds': pl.speeds}
+
+
+def test_written_bytes_equal_rosbags_serialization_of_the_documented_fields(tick):
+    w, ns, ref = wire.Wire(), tick['ns'], tick['ref']
+    base, arm = w.refs(ref, ns)
+    cases = [
+        ('/clock', w.clock(ns), T.clock_msg(ns)),
+        ('/uam/odom', w.odom(tick['odom'], ns), T.odom_msg(ns, tick['odom'])),
+        ('/uam/joint_states', w.joints(tick['joints'], ns), T.joints_msg(ns, tick['joints'])),
+        ('/uam/reference/base', base, T.reference_base_msg(ns, ref)),
+        ('/uam/reference/arm', arm, T.reference_arm_msg(ns, ref)),
+        ('/uam/ee_desired', w.pose_euler(ref.kappa_d, ns), T.ee_desired_msg(ns, ref.kappa_d)),
+        ('/uam/ee_pose', w.pose_matrix(tick['p_ee'], tick['R_ee'], ns),
+         T.ee_pose_msg(ns, tick['p_ee'], tick['R_ee'])),
+        ('/uam/cmd/wrench', w.wrench_cmd(tick['wrench'], ns), T.wrench_msg(ns, tick['wrench'])),
+        ('/uam/cmd/arm_effort', w.effort_cmd(tick['effort'], ns),
+         T.effort_msg(ns, tick['effort'])),
+        ('/uam/rotor_speeds', w.rotor_speeds(tick['speeds'], ns),
+         T.rotor_msg(ns, tick['speeds'])),
+        ('/uam/disturbance', w.world_force([1.5, 0.0, 0.0], ns),
+         T.force_msg(ns, [1.5, 0.0, 0.0])),
+    ]
+    for topic, data, tree in cases:
+        msgtype = T.TOPICS[topic]
+        assert data == _rosbags_bytes(msgtype, tree), topic
+        msg = deserialize_message(data, _msg_class(msgtype))  # rclpy reads them too
+        if hasattr(msg, 'header'):
+            assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, ns), topic
+
+
+def test_templates_are_rewritten_every_tick(tick):
+    """A template's old values never leak into the next message."""
+    w = wire.Wire()
+    first = w.wrench_cmd([1.0, 2.0, 3.0, 4.0], 1_000_000)
+    second = w.wrench_cmd([5.0, 6.0, 7.0, 8.0], 2_000_000)
+    assert first != second
+    assert wire.wrench_cmd_from_bytes(first).tolist() == [1.0, 2.0, 3.0, 4.0]
+    assert wire.wrench_cmd_from_bytes(second).tolist() == [5.0, 6.0, 7.0, 8.0]
+    assert cdr.stamp_ns(second) == 2_000_000
+
+
+def test_readers_take_what_ordinary_publishers_send():
+    """rclpy-serialized messages with other frame ids and names (and whatever rclpy puts
+    in the padding) decode to the same fields."""
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import (JointTrajectory, JointTrajectoryPoint,
+                                     MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint)
+    from geometry_msgs.msg import Transform, Twist
+
+    o = Odometry()
+    o.header.stamp.sec, o.header.stamp.nanosec = 3, 250_000_000
+    o.header.frame_id, o.child_frame_id = 'odom_frame_with_a_long_name', 'b'
+    o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = 1.0, 2.0, 3.0
+    o.pose.pose.orientation.w = 1.0
+    o.pose.covariance[0] = 9.0
+    o.twist.twist.linear.x, o.twist.twist.angular.z = 4.0, 5.0
+    ns, od = wire.odom_from_bytes(serialize_message(o))
+    assert ns == 3_250_000_000
+    assert od.position == (1.0, 2.0, 3.0) and od.orientation == (0.0, 0.0, 0.0, 1.0)
+    assert od.linear == (4.0, 0.0, 0.0) and od.angular == (0.0, 0.0, 5.0)
+
+    j = JointState(name=['a', 'bb'], position=[1.0, 2.0], velocity=[3.0, 4.0])
+    j.header.frame_id = 'x'
+    _, joints = wire.joints_from_bytes(serialize_message(j))
+    assert joints.position == (1.0, 2.0) and joints.velocity == (3.0, 4.0)
+    assert joints.effort == (0.0, 0.0)  # effort optional in a state
+
+    b = MultiDOFJointTrajectory(joint_names=['base_with_another_name'])
+    tr = Transform()
+    tr.translation.x, tr.rotation.z, tr.rotation.w = 1.5, math.sin(0.3), math.cos(0.3)
+    vel, acc = Twist(), Twist()
+    vel.linear.y, vel.angular.z, acc.linear.z, acc.angular.z = 2.0, 0.1, 3.0, 0.2
+    b.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[vel],
+                                             accelerations=[acc])]
+    a = JointTrajectory(joint_names=['q1', 'q2'],
+                        points=[JointTrajectoryPoint(positions=[0.1, 0.2], velocities=[0.3, 0.4],
+                                                     accelerations=[0.5, 0.6])])
+    ref = wire.refs_from_bytes(0.5, serialize_message(b), serialize_message(a))
+    assert ref.zeta.tolist() == pytest.approx([1.5, 0.0, 0.0, 0.6, 0.1, 0.2], abs=1e-15)
+    assert ref.zeta_dot.tolist() == [0.0, 2.0, 0.0, 0.1, 0.3, 0.4]
+    assert ref.zeta_ddot.tolist() == [0.0, 0.0, 3.0, 0.2, 0.5, 0.6]
+    only_base = wire.refs_from_bytes(0.5, serialize_message(b), None)
+    assert np.isnan(only_base.zeta[4:]).all() and np.isfinite(only_base.zeta[:4]).all()
+
+    m = WrenchStamped()
+    m.wrench.force.z, m.wrench.torque.x = 21.0, 0.5
+    assert wire.wrench_cmd_from_bytes(serialize_message(m)).tolist() == [21.0, 0.5, 0.0, 0.0]
+    e = JointState(effort=[0.1, -0.2])  # no names: accepted
+    assert wire.effort_cmd_from_bytes(serialize_message(e)).tolist() == [0.1, -0.2]
+
+
+def test_reference_round_trip_is_what_batch_mode_computes_with(tick):
+    ref = tick['ref']
+    base, arm = wire.Wire().refs(ref, tick['ns'])
+    back, wired = wire.refs_from_bytes(0.05, base, arm), ref.wire()
+    for a, b in ((back.zeta, wired.zeta), (back.zeta_dot, wired.zeta_dot),
+                 (back.zeta_ddot, wired.zeta_ddot)):
+        assert np.array_equal(a, np.array(b))
+    w = wire.Wire()
+    assert wire.odom_from_bytes(w.odom(tick['odom'], 7))[1] == tick['odom']
+    assert wire.joints_from_bytes(w.joints(tick['joints'], 7))[1] == tick['joints']
+
+
+def test_bad_messages_raise_value_error_with_the_reason():
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    w = wire.Wire()
+    good = w.odom(wire.Odometry((0.0,) * 3, (0.0, 0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3), 0)
+    for bad, what in ((good[:60], 'malformed'), (b'\x00\x00\x00\x00' + good[4:], 'little-endian'),
+                      (b'', 'little-endian')):
+        with pytest.raises(ValueError, match=what):
+            wire.odom_from_bytes(bad)
+    with pytest.raises(ValueError, match='no point'):
+        wire.refs_from_bytes(0.0, serialize_message(MultiDOFJointTrajectory()), None)
+    m = WrenchStamped()
+    m.wrench.force.z = math.nan
+    with pytest.raises(ValueError, match='non-finite'):
+        wire.wrench_cmd_from_bytes(serialize_message(m))
+    m.wrench.force.z, m.wrench.force.x = 20.0, 1.0
+    with pytest.raises(ValueError, match='lateral'):
+        wire.wrench_cmd_from_bytes(serialize_message(m))
+    with pytest.raises(ValueError, match='expected 2 efforts'):
+        wire.effort_cmd_from_bytes(serialize_message(JointState(effort=[1.0])))
+    with pytest.raises(ValueError, match='joint names'):
+        wire.effort_cmd_from_bytes(serialize_message(JointState(name=['a', 'b'],
+                                                                effort=[1.0, 2.0])))
+    with pytest.raises(ValueError, match='2 positions'):
+        wire.joints_from_bytes(serialize_message(JointState(position=[1.0])))
+    # a sequence length pointing past the end is refused, not read out of bounds
+    data = bytearray(w.joints(wire.Joints((1.0, 2.0), (3.0, 4.0), (0.0, 0.0)), 0))
+    effort_at = w._joints._slots[-1][1]  # the effort values; their count is just before
+    count_at = next(o for o in (effort_at - 4, effort_at - 8)
+                    if data[o:o + 4] == (2).to_bytes(4, 'little'))
+    data[count_at:count_at + 4] = (10**6).to_bytes(4, 'little')
+    with pytest.raises(ValueError, match='exceeds'):
+        wire.joints_from_bytes(bytes(data))
