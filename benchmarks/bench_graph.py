@@ -15,8 +15,9 @@ the real-time factor and, per tick, the median / 95th percentile of each hop:
   controllers -> sim   the later command published .. the plant has both commands
   sim step             set commands, n RK4 steps, publishing the next state
 
-and, for scale, the round trip of one small message between two bare rclpy processes with
-the same executor (--no-ping to skip): the floor of one hop on this machine.
+and, for scale, the round trip of an Odometry as bytes (as the nodes send it) between two
+bare rclpy processes with the same executor (--no-ping to skip; benchmarks/bench_wire.py):
+the floor of one hop on this machine.
 """
 
 from __future__ import annotations
@@ -32,81 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'uam_tools'
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'uam_core'))
 
 from uam_tools import graph  # noqa: E402
-
-PONG = """
-import sys, rclpy
-from std_msgs.msg import Header
-from rclpy.experimental.events_executor import EventsExecutor
-rclpy.init()
-n = rclpy.create_node('uam_bench_pong')
-pub = n.create_publisher(Header, 'uam_bench_pong', 10)
-n.create_subscription(Header, 'uam_bench_ping', pub.publish, 10)
-ex = EventsExecutor()
-ex.add_node(n)
-while rclpy.ok():
-    ex.spin_once(timeout_sec=0.5)
-"""
-
-
-def ping(rounds: int = 2000) -> dict:
-    """Round trip of a std_msgs/Header between this process and a bare pong process."""
-    import os
-    import subprocess
-    import time
-
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    import rclpy
-    from rclpy.experimental.events_executor import EventsExecutor
-    from std_msgs.msg import Header
-
-    with graph.allocate_domain_id() as lease:
-        env = graph.node_environment(lease.domain_id)
-        pong = subprocess.Popen([sys.executable, '-c', PONG], env=env, start_new_session=True)
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, domain_id=lease.domain_id)
-        try:
-            node = rclpy.create_node('uam_bench_ping', context=ctx)
-            pub = node.create_publisher(Header, 'uam_bench_ping', 10)
-            state = {'n': 0, 't0': 0.0}
-            rtt = []
-
-            def back(msg):
-                rtt.append(time.perf_counter() - state['t0'])
-                state['n'] += 1
-                if state['n'] < rounds:
-                    send()
-
-            def send():
-                state['t0'] = time.perf_counter()
-                pub.publish(Header())
-            node.create_subscription(Header, 'uam_bench_pong', back, 10)
-            ex = EventsExecutor(context=ctx)
-            ex.add_node(node)
-            deadline = time.monotonic() + 30
-            while (pub.get_subscription_count() < 1 or node.count_publishers('uam_bench_pong') < 1
-                   or state['n'] == 0):
-                if time.monotonic() > deadline:
-                    return {}
-                if pub.get_subscription_count() and node.count_publishers('uam_bench_pong'):
-                    time.sleep(0.3)
-                    send()
-                    ex.spin_once(timeout_sec=1.0)
-                else:
-                    ex.spin_once(timeout_sec=0.05)
-            rtt.clear()
-            state['n'] = 0
-            cpu0 = time.process_time()
-            send()
-            while state['n'] < rounds and time.monotonic() < deadline + 60:
-                ex.spin_once(timeout_sec=0.5)
-            cpu = (time.process_time() - cpu0) / max(1, len(rtt))
-            a = np.array(rtt) * 1e3
-            return {'median_ms': float(np.median(a)), 'p95_ms': float(np.percentile(a, 95)),
-                    'cpu_ms': cpu * 1e3}
-        finally:
-            rclpy.try_shutdown(context=ctx)
-            os.killpg(pong.pid, 9)
-            pong.wait()
+from bench_wire import round_trips  # noqa: E402
 
 
 def _load(path):
@@ -195,11 +122,13 @@ def main(argv=None) -> int:
     print(f'  batch mode, same config, one process: real-time factor '
           f'{batch["real_time_factor"]:.2f}')
     if not args.no_ping:
-        pp = ping()
+        with graph.allocate_domain_id() as lease:
+            pp = round_trips(lease.domain_id, raw=True, rounds=2000)
         if pp:
-            print(f'  bare rclpy round trip between two processes (EventsExecutor): median '
-                  f'{pp["median_ms"]:.3f} ms, p95 {pp["p95_ms"]:.3f} ms, '
-                  f'{pp["cpu_ms"]:.3f} ms CPU per round trip on the pinging side')
+            print(f'  bare rclpy round trip of an Odometry as bytes between two processes '
+                  f'(EventsExecutor): median {pp["median_us"] / 1e3:.3f} ms, p95 '
+                  f'{pp["p95_us"] / 1e3:.3f} ms, {pp["cpu_us"] / 1e3:.3f} ms CPU per round '
+                  f'trip on the pinging side')
     return 0
 
 

@@ -1,8 +1,9 @@
 """Record a batch run to MCAP with the graph's topics and types (`uam batch --record`).
 
-Messages are built from the same field descriptions as the nodes' (topics.py) and
-serialised with rosbags, so analysis reads a batch bag and a graph bag alike. Log times are
-sim time, as in the graph recorder.
+The per-tick messages are the bytes the nodes publish (uam_tools.wire templates, equal to
+rosbags' serialization of the topics.py field descriptions: tests/test_cdr.py), the
+diagnostics are built from topics.py and serialised with rosbags; so analysis reads a batch
+bag and a graph bag alike. Log times are sim time, as in the graph recorder.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import topics as T
+from .wire import Wire
 from .bag import BagWriter, typestore
 
 
@@ -83,8 +85,9 @@ class BatchRecorder:
             self.writer.add_topic(topic, msgtype)
         self.period_ns = int(round(1e9 / p['rates.control']))
         self.k = 0
+        self.wire = Wire()
 
-    def write(self, topic: str, tree: dict, ns: int) -> None:
+    def write_tree(self, topic: str, tree: dict, ns: int) -> None:
         self.writer.write_msg(topic, to_rosbags(T.TOPICS[topic], tree), ns)
 
     def __call__(self, sim, t, odom, joints, ref, wrench, effort) -> None:
@@ -92,20 +95,21 @@ class BatchRecorder:
         self.k += 1
         pl = sim.plant
         p_ee, R_ee = sim.kin.ee_pose(sim.trace._cols['q'][sim.trace.n - 1])
-        w = self.write
-        w('/clock', T.clock_msg(ns), ns)
-        w('/uam/odom', T.odom_msg(ns, odom), ns)
-        w('/uam/joint_states', T.joints_msg(ns, joints), ns)
-        w('/uam/ee_pose', T.ee_pose_msg(ns, p_ee, R_ee), ns)
-        w('/uam/rotor_speeds', T.rotor_msg(ns, pl.speeds), ns)
-        w('/uam/disturbance', T.force_msg(ns, pl.force_world), ns)
-        w('/uam/ee_desired', T.ee_desired_msg(ns, ref.kappa_d), ns)
-        w('/uam/reference/base', T.reference_base_msg(ns, ref), ns)
-        w('/uam/reference/arm', T.reference_arm_msg(ns, ref), ns)
-        w('/uam/cmd/wrench', T.wrench_msg(ns, wrench), ns)
-        w('/uam/cmd/arm_effort', T.effort_msg(ns, effort), ns)
-        w('/uam/diagnostics', T.diagnostics_msg(ns, 'quad_controller', sim.quad.diagnostics()), ns)
-        w('/uam/diagnostics', T.diagnostics_msg(ns, 'arm_controller', sim.arm.diagnostics()), ns)
+        m, write = self.wire, self.writer.write
+        base, arm = m.refs(ref, ns)
+        for topic, data in (('/clock', m.clock(ns)), ('/uam/odom', m.odom(odom, ns)),
+                            ('/uam/joint_states', m.joints(joints, ns)),
+                            ('/uam/ee_pose', m.pose_matrix(p_ee, R_ee, ns)),
+                            ('/uam/rotor_speeds', m.rotor_speeds(pl.speeds, ns)),
+                            ('/uam/disturbance', m.world_force(pl.force_world, ns)),
+                            ('/uam/ee_desired', m.pose_euler(ref.kappa_d, ns)),
+                            ('/uam/reference/base', base), ('/uam/reference/arm', arm),
+                            ('/uam/cmd/wrench', m.wrench_cmd(wrench, ns)),
+                            ('/uam/cmd/arm_effort', m.effort_cmd(effort, ns))):
+            write(topic, data, ns, ns)
+        for node, block in (('quad_controller', sim.quad), ('arm_controller', sim.arm)):
+            self.write_tree('/uam/diagnostics', T.diagnostics_msg(ns, node, block.diagnostics()),
+                            ns)
 
     def close(self) -> None:
         self.writer.close()

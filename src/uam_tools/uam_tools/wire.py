@@ -62,7 +62,7 @@ class Wire:
         """zeta_r = [x y z psi q1 q2] and its derivatives: x y z psi into the base
         reference (trajectory_msgs/MultiDOFJointTrajectory, yaw as a quaternion), q1 q2
         into the arm reference (trajectory_msgs/JointTrajectory)."""
-        z, dz, ddz = ref.zeta.tolist(), ref.zeta_dot.tolist(), ref.zeta_ddot.tolist()
+        z, dz, ddz = list(ref.zeta), list(ref.zeta_dot), list(ref.zeta_ddot)  # arrays or tuples
         qz, qw = yaw_quat(z[3])
         base = self._base.encode(ns, (z[0], z[1], z[2], 0.0, 0.0, qz, qw),
                                  (dz[0], dz[1], dz[2], 0.0, 0.0, dz[3]),
