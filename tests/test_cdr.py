@@ -189,3 +189,18 @@ def test_bad_messages_raise_value_error_with_the_reason():
     data[count_at:count_at + 4] = (10**6).to_bytes(4, 'little')
     with pytest.raises(ValueError, match='exceeds'):
         wire.joints_from_bytes(bytes(data))
+
+
+def test_stamps_off_the_grid_before_zero_or_unreadable():
+    from uam_tools import ros_io as io
+
+    w = wire.Wire()
+    per = 2_000_000
+    assert io.tick_of_bytes(w.clock(6_000_000), per) == 3
+    assert io.tick_of_bytes(w.clock(5_000_000), per) is None  # between ticks
+    neg = bytearray(w.clock(0))
+    neg[4:12] = (-1).to_bytes(4, 'little', signed=True) + (10**9 - per).to_bytes(4, 'little')
+    assert io.tick_of_bytes(bytes(neg), per) is None  # t = -2 ms is no tick
+    for bad in (b'', b'\x00\x01\x00\x00\x01', b'\x00\x00\x00\x00' + bytes(8)):
+        with pytest.raises(ValueError):
+            io.tick_of_bytes(bad, per)

@@ -461,7 +461,8 @@ def test_plant_rejects_bad_commands(tmp_path, domain):
         pub.publish(m)
 
     node.create_subscription(Odometry, '/uam/odom', answer, 10)
-    # what a controller subscribes to besides (the plant waits for these before tick 0)
+    # a stand-in subscribes to the state topics and /clock as the nodes do (the plant
+    # waits for an expected node's odom and /clock subscriptions before tick 0)
     node.create_subscription(JointState, '/uam/joint_states', lambda m: None, 10)
     node.create_subscription(Clock, '/clock', lambda m: None, 10)
     node.create_subscription(DiagnosticArray, '/uam/diagnostics', diags.append, 10)

@@ -128,7 +128,13 @@ class SimNode(Node):
 
     # -- command callbacks ----------------------------------------------------------------
     def _take(self, cmd: _Command, data: bytes, decode) -> None:
-        k = io.tick_of_bytes(data, self.per_ns)
+        try:
+            k = io.tick_of_bytes(data, self.per_ns)
+        except ValueError as exc:  # no readable stamp: rejected, as a malformed command is
+            cmd.rejected += 1
+            cmd.last_error = str(exc)
+            self.get_logger().warning(f'rejected {cmd.topic} from {cmd.node}: {exc}')
+            return
         if k is None:
             cmd.off_grid += 1
             return

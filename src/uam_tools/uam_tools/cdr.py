@@ -3,7 +3,7 @@ parser, without rclpy message objects.
 
 Why: rclpy turns every message into a tree of Python objects on each side of the wire, and
 for these types that costs more than the transfer. A round trip of a nav_msgs/Odometry
-between two processes here takes 226 us with message objects and 104 us as bytes
+between two processes here takes about 210 us with message objects and 105 us as bytes
 (benchmarks/bench_wire.py). So the nodes publish serialized messages (rclpy's
 ``Publisher.publish`` takes ``bytes``) and subscribe with ``raw=True``; any other ROS 2 node
 still sees ordinary messages of the standard types.
@@ -175,7 +175,10 @@ def joint_trajectory(frame: str, names: Sequence[str]) -> Template:
 # Reading
 
 def stamp_ns(data: bytes) -> int:
-    """Header stamp (or Clock time) of a serialized message, in nanoseconds."""
+    """Header stamp (or Clock time) of a serialized message, in nanoseconds; ValueError if
+    it is not a little-endian CDR message that long."""
+    if len(data) < 12 or data[0] != 0 or data[1] != 1:
+        raise ValueError('not a little-endian CDR message')
     sec, nsec = _STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
 

@@ -18,7 +18,6 @@ carries the one-line message (node, key, value) that :func:`main` prints.
 from __future__ import annotations
 
 import array
-import struct
 import gc
 import json
 import math
@@ -67,7 +66,8 @@ NO_JOINTS = Joints((math.nan, math.nan), (math.nan, math.nan), (0.0, 0.0))
 # What each node takes per tick: (input name, topic, message type). Only what its uam_core
 # block uses (the quadrotor controller no joint state or arm reference, the arm controller
 # no base reference): every reader of a topic costs its publisher a delivery, on the tick's
-# critical path. The plant waits for exactly these subscriptions before tick 0.
+# critical path. Before tick 0 the plant waits for the subscriptions of its own topics
+# (odom, joint states) that this table lists.
 INPUTS = {
     CLIK: (('odom', TOPIC_ODOM, OdometryMsg), ('joints', TOPIC_JOINTS, JointState)),
     QUAD: (('odom', TOPIC_ODOM, OdometryMsg), ('base', TOPIC_REF_BASE, MultiDOFJointTrajectory)),
@@ -114,16 +114,15 @@ def tick_of(stamp, per_ns: int) -> int | None:
 
 
 def tick_of_ns(ns: int, per_ns: int) -> int | None:
+    """None for a stamp off the grid or before t = 0."""
     k, rem = divmod(ns, per_ns)
-    return k if rem == 0 else None
+    return k if rem == 0 and k >= 0 else None
 
 
 def tick_of_bytes(data: bytes, per_ns: int) -> int | None:
-    """Tick index of a serialized stamped message, None if off the grid or unreadable."""
-    try:
-        return tick_of_ns(cdr.stamp_ns(data), per_ns)
-    except struct.error:
-        return None
+    """Tick index of a serialized stamped message, None if off the grid; raises ValueError
+    if the bytes are not a little-endian CDR message with a stamp."""
+    return tick_of_ns(cdr.stamp_ns(data), per_ns)
 
 
 # ---------------------------------------------------------------------------------------
@@ -197,7 +196,10 @@ class TickSync:
         self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
 
     def put(self, name: str, data: bytes) -> None:
-        k = tick_of_bytes(data, self.per_ns)
+        try:
+            k = tick_of_bytes(data, self.per_ns)
+        except ValueError:
+            k = None  # unreadable: counted with the off-grid ones
         if k is None:
             self.off_grid += 1
             return
