@@ -48,12 +48,14 @@ def tick():
     ref = sim.clik.step(measure(pl, 0.05))
     p_ee, R_ee = sim.kin.ee_pose(pl.q_full())
     return {'ns': 50_000_000, 'odom': odom, 'joints': joints, 'ref': ref, 'p_ee': p_ee,
-            'R_ee': R_ee, 'wrench': pl.wrench, 'effort': pl.effort, 'speeds': pl.speeds}
+            'R_ee': R_ee, 'wrench': pl.wrench, 'effort': pl.effort, 'speeds': pl.speeds,
+            'diagnostics': sim.quad.diagnostics()}
 
 
 def test_written_bytes_equal_rosbags_serialization_of_the_documented_fields(tick):
     w, ns, ref = wire.Wire(), tick['ns'], tick['ref']
     base, arm = w.refs(ref, ns)
+    diag = T.diagnostics_msg(ns, 'quad_controller', tick['diagnostics'])
     cases = [
         ('/clock', w.clock(ns), T.clock_msg(ns)),
         ('/uam/odom', w.odom(tick['odom'], ns), T.odom_msg(ns, tick['odom'])),
@@ -70,6 +72,7 @@ def test_written_bytes_equal_rosbags_serialization_of_the_documented_fields(tick
          T.rotor_msg(ns, tick['speeds'])),
         ('/uam/disturbance', w.world_force([1.5, 0.0, 0.0], ns),
          T.force_msg(ns, [1.5, 0.0, 0.0])),
+        ('/uam/diagnostics', wire.diagnostics_bytes(diag), diag),
     ]
     for topic, data, tree in cases:
         msgtype = T.TOPICS[topic]

@@ -1,9 +1,8 @@
 """Record a batch run to MCAP with the graph's topics and types (`uam batch --record`).
 
-The per-tick messages are the bytes the nodes publish (uam_tools.wire templates, equal to
-rosbags' serialization of the topics.py field descriptions: tests/test_cdr.py), the
-diagnostics are built from topics.py and serialised with rosbags; so analysis reads a batch
-bag and a graph bag alike. Log times are sim time, as in the graph recorder.
+The messages are the bytes the nodes publish (uam_tools.wire, equal to rosbags'
+serialization of the topics.py field descriptions: tests/test_cdr.py), so analysis reads a
+batch bag and a graph bag alike. Log times are sim time, as in the graph recorder.
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import topics as T
-from .wire import Wire
+from .wire import Wire, diagnostics_bytes
 from .bag import BagWriter, typestore
 
 
@@ -87,9 +86,6 @@ class BatchRecorder:
         self.k = 0
         self.wire = Wire()
 
-    def write_tree(self, topic: str, tree: dict, ns: int) -> None:
-        self.writer.write_msg(topic, to_rosbags(T.TOPICS[topic], tree), ns)
-
     def __call__(self, sim, t, odom, joints, ref, wrench, effort) -> None:
         ns = self.k * self.period_ns
         self.k += 1
@@ -108,8 +104,8 @@ class BatchRecorder:
                             ('/uam/cmd/arm_effort', m.effort_cmd(effort, ns))):
             write(topic, data, ns, ns)
         for node, block in (('quad_controller', sim.quad), ('arm_controller', sim.arm)):
-            self.write_tree('/uam/diagnostics', T.diagnostics_msg(ns, node, block.diagnostics()),
-                            ns)
+            write('/uam/diagnostics', diagnostics_bytes(
+                T.diagnostics_msg(ns, node, block.diagnostics())), ns, ns)
 
     def close(self) -> None:
         self.writer.close()

@@ -158,6 +158,24 @@ def multi_dof_trajectory(frame: str, joint: str) -> Template:
     return Template(o)
 
 
+def diagnostic_array(ns: int, frame: str, statuses) -> bytes:
+    """diagnostic_msgs/DiagnosticArray, written whole (its strings change every time):
+    statuses are (level, name, message, hardware_id, [(key, value), ...])."""
+    o = _Out()
+    o.header(frame)
+    _STAMP.pack_into(o.buf, 4, *divmod(int(ns), 1_000_000_000))
+    o.u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        o.buf.append(level)  # byte: no alignment
+        for s in (name, message, hardware_id):
+            o.string(s)
+        o.u32(len(values))
+        for key, value in values:
+            o.string(key)
+            o.string(value)
+    return bytes(o.buf)
+
+
 def joint_trajectory(frame: str, names: Sequence[str]) -> Template:
     """trajectory_msgs/JointTrajectory with one point; slots: positions, velocities,
     accelerations (len(names) each); effort empty."""

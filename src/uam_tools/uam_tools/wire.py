@@ -98,6 +98,15 @@ class Wire:
         return self._rotors.encode(ns, [float(s) for s in speeds])
 
 
+def diagnostics_bytes(tree: dict) -> bytes:
+    """A DiagnosticArray from its field tree (uam_tools.topics.diagnostics_msg)."""
+    h = tree['header']
+    ns = h['stamp']['sec'] * 1_000_000_000 + h['stamp']['nanosec']
+    return cdr.diagnostic_array(ns, h['frame_id'], [
+        (s['level'], s['name'], s['message'], s['hardware_id'],
+         [(kv['key'], kv['value']) for kv in s['values']]) for s in tree['status']])
+
+
 def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
     ns, pose, twist = cdr.read_odometry(data)
     return ns, Odometry(pose[0:3], pose[3:7], twist[0:3], twist[3:6])
