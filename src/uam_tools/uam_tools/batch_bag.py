@@ -7,54 +7,13 @@ batch bag and a graph bag alike. Log times are sim time, as in the graph recorde
 
 from __future__ import annotations
 
-import functools
 import json
 import subprocess
 from pathlib import Path
 
-import numpy as np
-
 from . import topics as T
 from .wire import Wire, diagnostics_bytes
-from .bag import BagWriter, typestore
-
-
-def to_rosbags(msgtype: str, tree: dict):
-    """A rosbags message object from a nested dict of fields (topics.py)."""
-    return _builder(msgtype)(tree)
-
-
-@functools.lru_cache(maxsize=None)
-def _builder(msgtype: str):
-    """A function dict -> rosbags message for one type, made once from its field list."""
-    ts = typestore()
-    cls = ts.types[msgtype]
-    _, fields = ts.fielddefs[msgtype]
-    convs = tuple((name, _field_converter(node, spec)) for name, (node, spec) in fields)
-
-    def build(tree):
-        return cls(**{name: conv(tree[name]) for name, conv in convs})
-    return build
-
-
-def _field_converter(node, spec):
-    kind = getattr(node, 'name', str(node))
-    if kind == 'NAME':
-        return _builder(spec)
-    if kind == 'BASE':
-        return _identity
-    # SEQUENCE / ARRAY: spec = ((subnode, subspec), size)
-    (subnode, subspec), _ = spec
-    subkind = getattr(subnode, 'name', str(subnode))
-    if subkind == 'BASE' and subspec[0] != 'string':
-        dtype = {'float64': np.float64, 'float32': np.float32}.get(subspec[0])
-        return lambda v: np.array(v, dtype=dtype)
-    item = _field_converter(subnode, subspec)
-    return lambda v: [item(x) for x in v]
-
-
-def _identity(v):
-    return v
+from .bag import BagWriter
 
 
 def git_revision(root: Path | None = None) -> str:

@@ -1,9 +1,9 @@
 """The graph's topics (DESIGN.md section 7) and their message contents, without rclpy.
 
 Each ``*_msg`` function returns a message as a plain nested dict of its fields, built from
-uam_core signals. The nodes turn the dict into an rclpy message, batch mode into a rosbags
-message (:func:`to_rosbags`): one description of every message, so a recorded graph run
-and a recorded batch run carry the same fields with the same values.
+uam_core signals: the documented contents of every message. uam_tools.wire writes the same
+messages as bytes for the nodes and batch mode; tests/test_cdr.py checks those bytes
+against rosbags' serialization of these dicts.
 """
 
 from __future__ import annotations
