@@ -530,3 +530,19 @@ def test_launch_file_is_valid_python_naming_the_four_nodes():
     compile(text, str(launch), 'exec')
     for exe in ('sim_node', 'clik_node', 'quad_controller', 'arm_controller'):
         assert f"executable='{exe}'" in text
+
+
+def test_realtime_report_warns_when_commands_lag_a_tick(capsys):
+    """The real-time summary says so when the held commands are older than half a tick
+    (latency is wall time; a tick lasts control period / real-time factor of it)."""
+    base = {'scenario': 'nominal', 'controller': 'pid', 'plant': 'multibody',
+            'pos_rmse': 0.1, 'pos_max': 0.2, 'rot_rmse': 0.01, 'rot_max': 0.02,
+            'variation': {'U1': 1.0}, 'sim_time': 3.0, 'wall_time': 3.0,
+            'steps_per_second': 1000.0, 'mode': 'graph-realtime', 'startup_time': 0.1,
+            'rejected_commands': {'wrench': 0, 'effort': 0}, 'failsafe_ticks': 0,
+            'control_period_ms': 1.0}
+    lat = {'mean': 1.3, 'p95': 1.9, 'jitter': 0.4, 'samples': 3000}
+    graph._print_result({**base, 'real_time_factor': 1.0, 'command_latency_ms': lat}, False)
+    assert 'warning: commands arrive 1.3 control periods' in capsys.readouterr().out
+    graph._print_result({**base, 'real_time_factor': 0.3, 'command_latency_ms': lat}, False)
+    assert 'warning' not in capsys.readouterr().out  # a tick lasts 3.3 ms of wall time

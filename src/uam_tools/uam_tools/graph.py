@@ -352,6 +352,7 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
         out['command_latency_ms'] = {k[len('latency_'):-3]: v for k, v in meta.items()
                                      if k.startswith('latency_') and k.endswith('_ms')}
         out['command_latency_ms']['samples'] = meta.get('latency_samples', 0)
+        out['control_period_ms'] = meta['tc'] * 1e3
     return out
 
 
@@ -700,6 +701,13 @@ def _print_result(result: dict, json_out: bool | None) -> None:
     if lat and lat.get('samples'):
         lines.append(f'  command latency {lat["mean"]:.3f} ms mean, {lat["p95"]:.3f} ms p95, '
                      f'jitter {lat["jitter"]:.3f} ms; failsafe ticks {r["failsafe_ticks"]}')
+        # latency is wall time; a control period lasts tc / (real-time factor) of it
+        wall_period = r['control_period_ms'] / max(r['real_time_factor'], 1e-9)
+        late = lat['mean'] / wall_period
+        if late > 0.5:  # the commands the plant holds are this many ticks old
+            lines.append(f'  warning: commands arrive {late:.1f} control periods after their '
+                         f'state on average; the graph does not keep up at this real-time '
+                         f'factor and control rate (lower --rtf or rates.control)')
     if 'time_series' in r:
         lines.append(f'  time series: {r["time_series"]}')
     if 'bag' in r:
