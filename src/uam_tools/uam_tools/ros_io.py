@@ -662,8 +662,9 @@ def spin(node) -> None:
     ex.add_node(node)
     context = node.context
     try:
-        # spin_once in a loop: rclpy 7.1's EventsExecutor.spin() does not deliver messages
-        # from other processes here (it sat idle; spin_once works), and shutdown wakes it.
+        # spin_once in a loop: rclpy 7.1.5's EventsExecutor.spin() busy-waits here (a full
+        # core with no traffic at all) and does not return on shutdown; spin_once blocks,
+        # and shutdown wakes it.
         while context.ok():
             ex.spin_once(timeout_sec=0.5)
     finally:
