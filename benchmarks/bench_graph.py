@@ -83,22 +83,14 @@ def main(argv=None) -> int:
     ap.add_argument('--scenario', default='nominal')
     ap.add_argument('--controller', default='stwca')
     ap.add_argument('--no-ping', action='store_true', help='skip the bare round-trip figure')
-    ap.add_argument('--diagnostics-period', type=float, default=None,
-                    help='controllers: sim seconds between /uam/diagnostics (default: node '
-                         'default, every tick)')
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix='uam-bench-') as tmp:
         extra = Path(tmp) / 'rates.yaml'
         extra.write_text('/**:\n  ros__parameters:\n    rates:\n'
                          f'      physics: {args.physics!r}\n      control: {args.control!r}\n')
-        node_params = {}
-        if args.diagnostics_period is not None:
-            for n in (graph.QUAD, graph.ARM):
-                node_params[n] = {'diagnostics_period': args.diagnostics_period}
         r = graph.run_graph(graph.DEFAULT_CONFIG, args.scenario, args.controller,
                             duration=args.duration, extra_params=[extra], progress=False,
-                            timing=True, log_dir=Path(tmp) / 'run', node_params=node_params,
-                            json_out=None)
+                            timing=True, log_dir=Path(tmp) / 'run', json_out=None)
         h = hops(r['timing_files'])
         # the same blocks in one process, for reference (uam batch)
         from uam_core import params as params_mod

@@ -32,6 +32,10 @@ if [ ! -x "$venv/bin/python" ]; then
     py=$(command -v python3)
   fi
   [ -n "$py" ] || { echo "setup.sh: need python3.11 (or python3 being 3.11)" >&2; exit 1; }
+  # Debian's own python3.11 ships venv/ensurepip separately: say so in one line.
+  "$py" -c 'import ensurepip, venv' 2>/dev/null || {
+    echo "setup.sh: $py has no venv/ensurepip module (on Debian: apt install python3.11-venv)" >&2
+    exit 1; }
   echo "setup: creating .venv with $py"
   run "$root/ros_ws/log/setup-venv.log" venv "$py" -m venv "$venv"
 else

@@ -1,4 +1,5 @@
-"""Shared fixtures: the repository's config files loaded for a scenario and controller."""
+"""Shared fixtures: the repository's config files loaded for a scenario and controller, and
+a ROS_DOMAIN_ID of the test's own."""
 
 import os
 import sys
@@ -27,3 +28,13 @@ def load():
         p.update(overrides)
         return p
     return _load
+
+
+@pytest.fixture
+def domain():
+    """A ROS_DOMAIN_ID no other run on this machine holds while the test runs (the lock
+    files of uam_tools.graph.allocate_domain_id, which `uam run` uses too)."""
+    from uam_tools import graph
+
+    with graph.allocate_domain_id() as lease:
+        yield lease.domain_id

@@ -6,7 +6,6 @@ AnyReader and mcap-ros2-support (which decodes with the definition text in the f
 
 import json
 import os
-import random
 import re
 import subprocess
 import sys
@@ -359,12 +358,31 @@ def test_qos_and_writer_options(tmp_path):
     assert bag.check(path).readable
 
 
+def test_chunk_fast_path_checks_crcs(tmp_path):
+    """A complete file with one flipped byte inside a chunk: the fast path analysis reads
+    by (chunk_messages) refuses it, as messages() does."""
+    path = tmp_path / "crc.mcap"
+    with bag.BagWriter(path, compression="none") as w:
+        w.add_topic("/a", "std_msgs/msg/String")
+        for i in range(50):
+            w.write_msg("/a", T["std_msgs/msg/String"](data=f"message {i:04d}"), i + 1)
+    with bag.BagReader(path) as r:
+        assert len(list(r.chunk_messages("/a"))) == 50
+    data = bytearray(path.read_bytes())
+    at = data.index(b"message 0025")
+    data[at + 8] ^= 0x01
+    path.write_bytes(bytes(data))
+    with bag.BagReader(path) as r:  # the summary is intact
+        with pytest.raises(bag.BagError, match="CRC mismatch"):
+            list(r.chunk_messages("/a"))
+
+
 # --- CDR from rclpy and from rosbags ---------------------------------------------------------
 
 @pytest.fixture
-def ros_env(monkeypatch):
+def ros_env(monkeypatch, domain):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
 
 
 def to_rclpy(src, cls):
@@ -475,13 +493,13 @@ RAW_SUBSCRIPTION_PROBE = textwrap.dedent("""
 """)
 
 
-def test_raw_subscription_bytes_are_byte_identical(tmp_path):
+def test_raw_subscription_bytes_are_byte_identical(tmp_path, domain):
     """What a recorder receives (a raw subscription, as ros2 bag record takes it) is exactly
     rosbags' CDR, padding included, even where serialize_message's output is not."""
     script = tmp_path / "probe.py"
     script.write_text(RAW_SUBSCRIPTION_PROBE)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(random.randint(1, 100)))
+               ROS_DOMAIN_ID=str(domain))
     result = subprocess.run([sys.executable, str(script), str(ROOT / "src" / "uam_tools")],
                             env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-3000:]

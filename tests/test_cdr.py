@@ -127,10 +127,12 @@ def test_templates_are_rewritten_every_tick(tick):
     w = wire.Wire()
     first = w.wrench_cmd([1.0, 2.0, 3.0, 4.0], 1_000_000)
     second = w.wrench_cmd([5.0, 6.0, 7.0, 8.0], 2_000_000)
-    assert first != second
     assert wire.wrench_cmd_from_bytes(first).tolist() == [1.0, 2.0, 3.0, 4.0]
     assert wire.wrench_cmd_from_bytes(second).tolist() == [5.0, 6.0, 7.0, 8.0]
     assert cdr.stamp_ns(second) == 2_000_000
+    with pytest.raises(ValueError, match='2 value blocks for 3 slots'):  # not a stale third
+        cdr.joint_state(['q1', 'q2'], position=2, velocity=2, effort=2).encode(
+            0, (1.0, 2.0), (3.0, 4.0))
 
 
 def test_readers_take_what_ordinary_publishers_send():

@@ -52,6 +52,13 @@ def test_gain_floor_and_ceiling_bound_the_adaptation():
     free = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 500.0, 0.01, 0.01), h)
     _run_stw(free, h, lambda t: 3.0 * math.copysign(1.0, math.sin(5 * t)), seconds=2.0)
     assert max(free.k1, free.k2) > 2.0  # without the ceiling it does go higher
+    # Inside the band the gains decay (K_dot = -K): the floor stops them, without it they
+    # go on towards zero.
+    for floor, check in ((0.05, lambda k: k == 0.05), (0.0, lambda k: k < 0.01)):
+        quiet = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 500.0, 0.01, 0.01), h,
+                                      gain_floor=floor)
+        _run_stw(quiet, h, lambda t: 0.0, sigma0=0.0, seconds=5.0)
+        assert check(quiet.k1) and check(quiet.k2), (floor, quiet.k1, quiet.k2)
 
 
 def test_gains_decay_inside_the_band_as_written():

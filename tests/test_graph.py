@@ -29,12 +29,6 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
 
 
-@pytest.fixture
-def domain():
-    with graph.allocate_domain_id() as lease:
-        yield lease.domain_id
-
-
 def _params(*extra):
     return params_mod.load(list(params_mod.config_files(CONFIG, 'nominal', 'stwca')) + list(extra))
 

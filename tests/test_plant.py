@@ -67,14 +67,19 @@ def test_paper_plant_matches_multibody_plant(load, lock):
         q0 = np.zeros(plant.n)
         q0[2] = 1.0
         plant.reset(q0)
+        x0 = plant.x.copy()
         U = plant.hover_wrench() + np.array([0.1, 0.005, -0.004, 0.01])
         plant.set_commands(U, [0.002, -0.002])
         for _ in range(1000):
             plant.step()
         out[kind] = plant.x.copy()
-    moved = np.abs(out['multibody']).max()
-    assert moved > 1e-3
-    tol = 1e-4 if lock else 1e-3
+    # the comparison means something only if both the UAV's position and attitude (and the
+    # free arm) moved by much more than the tolerance
+    tol = 5e-5 if lock else 1e-4
+    moved = np.abs(out['multibody'] - x0)
+    assert moved[:3].max() > 100 * tol and moved[3:6].max() > 10 * tol
+    if not lock:
+        assert moved[6:8].max() > 10 * tol
     np.testing.assert_allclose(out['paper'], out['multibody'], atol=tol)
 
 
@@ -96,7 +101,9 @@ def test_hover_holds(load, controller):
                                         'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
                                         'helix.yaw_amplitude': 0.0})
     sim = Simulation(p)
-    sim.run(3.0)
-    q = sim.plant.x[:8]
-    assert np.abs(q[:3] - np.array(p['initial.position'])).max() < 1e-3
-    assert np.abs(q[3:]).max() < 1e-3
+    hover = np.array([*p['initial.position'], p['initial.yaw'], 0.0, 0.0, 0.0, 0.0])
+    sim.plant.x[8 + 2] = sim.plant.x[8 + 5] = sim.plant.x[8 + 6] = 0.1  # kick: vz, roll, q1 rates
+    sim.run(0.5)
+    assert np.abs(sim.plant.x[:8] - hover).max() > 5e-4  # the kick did move it
+    sim.run(4.5)
+    assert np.abs(sim.plant.x[:8] - hover).max() < 1e-3  # and it came back

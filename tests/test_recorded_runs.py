@@ -2,7 +2,7 @@
 
 import json
 import os
-import random
+import re
 import subprocess
 import sys
 
@@ -82,7 +82,7 @@ def test_run_metadata_is_stored(batch_bag):
     meta = bag.check(path).metadata['uam_run']
     assert meta['scenario'] == 'nominal' and meta['source'] == 'batch'
     assert json.loads(meta['parameters'])['uav.mass'] == 2.0
-    assert len(meta['git_revision']) >= 7
+    assert re.fullmatch(r'[0-9a-f]{40}', meta['git_revision'])  # not 'unknown'
 
 
 def _uam(*args):
@@ -133,11 +133,11 @@ def test_truncated_file_is_analysed_as_far_as_it_goes(batch_bag, tmp_path):
     assert json.loads(r.stdout)['complete'] is False
 
 
-def test_replay_is_received_in_order_and_complete(batch_bag):
+def test_replay_is_received_in_order_and_complete(batch_bag, domain):
     """A subscriber written against the documented topic and type gets every message."""
     path, sim, _ = batch_bag
     env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-           'ROS_DOMAIN_ID': str(random.randint(120, 180)),
+           'ROS_DOMAIN_ID': str(domain),
            'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
     probe = r'''
 import sys, time, rclpy

@@ -88,6 +88,10 @@ class Trace:
             self._cols[k][i] = value
         self.n += 1
 
+    def last(self, name: str) -> np.ndarray:
+        """The newest sample of a column (a view)."""
+        return self._cols[name][self.n - 1]
+
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: a[:self.n].copy() for k, a in self._cols.items()}
 

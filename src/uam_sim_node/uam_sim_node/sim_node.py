@@ -87,7 +87,7 @@ class SimNode(Node):
         self.ticks = int(round(self.duration / self.tc))  # as Simulation.run
         self.lockstep = p['lockstep']
 
-        self.pub_clock = self.create_publisher(Clock, io.TOPIC_CLOCK, io.QOS_CLOCK)
+        self.pub_clock = self.create_publisher(Clock, io.TOPIC_CLOCK, io.QOS)
         self.pub_odom = self.create_publisher(Odometry, io.TOPIC_ODOM, io.QOS)
         self.pub_joints = self.create_publisher(JointState, io.TOPIC_JOINTS, io.QOS)
         self.pub_ee = self.create_publisher(PoseStamped, io.TOPIC_EE_POSE, io.QOS)
@@ -189,6 +189,8 @@ class SimNode(Node):
         if not force and t + 1e-12 < self._next_diag:
             return
         self._next_diag = t + self.cfg.p['diagnostics_period']
+        if not self.pub_diag.get_subscription_count():
+            return
         groups = {'commands': {
             'lockstep': self.lockstep,
             'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
@@ -199,8 +201,7 @@ class SimNode(Node):
         groups['timing'] = {**self.latency_stats(), 'real_time_factor': self.rtf()}
         bad = self.wrench.rejected or self.effort.rejected or any(self._failsafe.values())
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        if self.pub_diag.get_subscription_count():
-            self.pub_diag.publish(io.diagnostics_msg(k * self.per_ns, io.SIM, groups, level))
+        self.pub_diag.publish(io.diagnostics_bytes(k * self.per_ns, io.SIM, groups, level))
 
     def latency_stats(self) -> dict:
         if not self.latency:
@@ -359,12 +360,15 @@ class SimNode(Node):
 
         seen = [-1]
 
-        def take(msg):
-            k = io.tick_of(msg.header.stamp, self.per_ns)
+        def take(data: bytes):
+            try:
+                k = io.tick_of_bytes(data, self.per_ns)
+            except ValueError:
+                return
             if k is not None:
                 seen[0] = max(seen[0], k)
         sub = self.create_subscription(MultiDOFJointTrajectory, io.TOPIC_REF_BASE, take,
-                                       io.QOS_LATCHED)
+                                       io.QOS_LATCHED, raw=True)
         deadline = time.monotonic() + 1.0
         try:
             while time.monotonic() < deadline and seen[0] < self.k:

@@ -8,78 +8,33 @@ damaged record and what was recovered is analysed, with a warning.
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
 
 from uam_core.kinematics import euler_zyx
 
-from . import bag
+from . import bag, cdr
 from . import topics as T
 from .runs import RunData
 
 NEEDED = ('/uam/ee_pose', '/uam/ee_desired', '/uam/cmd/wrench', '/uam/cmd/arm_effort')
 
-# ---------------------------------------------------------------------------------------
-# The four message types analysis reads, decoded straight from their CDR bytes (little
-# endian, XCDR1 as rosbag2 stores it): deserialising 120,000 messages of a 30 s run with
-# rosbags takes seconds; these read only the fields needed. Offsets are relative to the
-# payload after the 4-byte encapsulation header, as CDR alignment is.
-
-_TIME = struct.Struct('<iI')
-_U32 = struct.Struct('<I')
+def _wrench(data: bytes):
+    stamp, (_, _, fz, tx, ty, tz) = cdr.read_wrench_stamped(data)
+    return stamp, (fz, tx, ty, tz)  # U1 = force.z, U2..U4 = torque
 
 
-def _header(b: memoryview) -> tuple[int, int]:
-    """(stamp in ns, offset after the header) of a std_msgs/Header at the payload start."""
-    sec, nsec = _TIME.unpack_from(b, 0)
-    (n,) = _U32.unpack_from(b, 8)  # frame_id: length with the NUL, then the bytes
-    return sec * 1_000_000_000 + nsec, 12 + n
+def _effort(data: bytes):
+    stamp, _, _, _, effort = cdr.read_joint_state(data)
+    return stamp, effort
 
 
-def _align(off: int, k: int) -> int:
-    return off + (-off % k)
-
-
-def _doubles(b, off, count):
-    return struct.unpack_from(f'<{count}d', b, _align(off, 8))
-
-
-def _pose_stamped(data: bytes):
-    b = memoryview(data)[4:]
-    stamp, off = _header(b)
-    return stamp, _doubles(b, off, 7)  # position xyz, orientation xyzw
-
-
-def _wrench_stamped(data: bytes):
-    b = memoryview(data)[4:]
-    stamp, off = _header(b)
-    f = _doubles(b, off, 6)
-    return stamp, (f[2], f[3], f[4], f[5])  # U1 = force.z, U2..U4 = torque
-
-
-def _joint_effort(data: bytes):
-    b = memoryview(data)[4:]
-    stamp, off = _header(b)
-    off = _align(off, 4)
-    (names,) = _U32.unpack_from(b, off)
-    off += 4
-    for _ in range(names):  # name: sequence<string>
-        off = _align(off, 4)
-        (n,) = _U32.unpack_from(b, off)
-        off += 4 + n
-    for _ in range(2):  # position, velocity: sequence<float64>, skipped
-        off = _align(off, 4)
-        (n,) = _U32.unpack_from(b, off)
-        off = (_align(off + 4, 8) if n else off + 4) + 8 * n
-    off = _align(off, 4)
-    (n,) = _U32.unpack_from(b, off)
-    return stamp, (_doubles(b, off + 4, n) if n else ())
-
-
-_DECODE = {'/uam/ee_pose': _pose_stamped, '/uam/ee_desired': _pose_stamped,
-           '/uam/cmd/wrench': _wrench_stamped, '/uam/cmd/arm_effort': _joint_effort}
+# The four message types analysis reads, decoded straight from their CDR bytes by
+# uam_tools.cdr (reading only the fields needed): deserialising the 120,000 messages of a
+# 30 s run with rosbags takes seconds.
+_DECODE = {'/uam/ee_pose': cdr.read_pose_stamped, '/uam/ee_desired': cdr.read_pose_stamped,
+           '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort}
 
 
 class AnalysisError(Exception):
@@ -107,7 +62,7 @@ def read_run(path, warn=None) -> RunData:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
         try:
             stamp, values = _DECODE[topic](data)
-        except (struct.error, ValueError) as exc:
+        except ValueError as exc:
             raise AnalysisError(f'{path}: {topic}: malformed message ({exc})') from None
         series[topic][stamp] = values
     missing = [t for t in NEEDED if not series[t]]

@@ -35,6 +35,7 @@ Public API::
     BagReader(path, *, recover=False)
         .topics -> {topic: msgtype} / .summary_present
         .messages(topics=None) -> iter of (topic, msgtype, log_time_ns, cdr_bytes)
+        .chunk_messages(topics=None)   the same in file order, fast (complete files)
     read_messages(path, topics=None, *, recover=False)   same tuples, log-time order
     deserialize(msgtype, cdr_bytes) -> rosbags message object
     info(path) -> dict          check(path) -> CheckReport
@@ -517,10 +518,6 @@ class BagWriter:
         # Close even after an exception: what was written stays a complete, indexed file.
         self.close()
 
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
     def _check_open(self) -> None:
         if self._closed:
             raise _err(self.path, "bag is closed")
@@ -683,12 +680,6 @@ class BagWriter:
         """Messages written so far per topic (topics without messages included)."""
         with self._lock:
             return {name: entry.count for name, entry in self._topics.items()}
-
-    @property
-    def topics(self) -> Dict[str, str]:
-        """``{topic: msgtype}`` in the order the topics were added."""
-        with self._lock:
-            return {name: entry.msgtype for name, entry in self._topics.items()}
 
     def flush(self) -> None:
         """End the chunk being filled and hand it to the OS, so that a kill after this loses
@@ -1187,13 +1178,11 @@ class BagReader:
     log-time order; a missing summary (a writer that never closed) or a damaged chunk raises
     :class:`BagError`.  ``recover=True``: the file is read record by record, and the messages
     of every record before the first damaged one are returned, sorted by log time (so they are
-    held in memory); :attr:`recovery_error` says where reading stopped, :func:`check` says the
-    same without reading the messages into memory.
+    held in memory); :func:`check` says where reading stopped.
     """
 
     def __init__(self, path: PathLike, *, recover: bool = False):
         self.path, self._file, self._size = _open_checked(path)
-        self.recover = recover
         self._scan: Optional[_Scan] = None
         self._reader = None
         try:
@@ -1231,11 +1220,6 @@ class BagReader:
         return self._summary_present
 
     @property
-    def recovery_error(self) -> str:
-        """With ``recover=True``: why reading stopped before the end ("" if it did not)."""
-        return self._scan.error if self._scan is not None else ""
-
-    @property
     def topics(self) -> Dict[str, str]:
         """``{topic: msgtype}``."""
         out = {}
@@ -1249,7 +1233,8 @@ class BagReader:
         """Messages chunk by chunk in file order (not sorted by log time): a fast path for
         a complete file. mcap's reader parses every record of a chunk into objects and
         orders messages through a heap; this walks the decompressed chunk bytes and slices
-        out only the wanted channels' messages, about ten times faster on our bags."""
+        out only the wanted channels' messages, about ten times faster on our bags. Each
+        chunk's CRC is checked, as messages() checks it."""
         if self._reader is None:
             yield from self.messages(topics)
             return
@@ -1263,25 +1248,31 @@ class BagReader:
         f = self._file
         u64, u32 = struct.Struct("<Q"), struct.Struct("<I")
         msg_head = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+        unzstd = None
         for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             f.seek(ci.chunk_start_offset)
             raw = f.read(ci.chunk_length)
             try:
                 # opcode(1) length(8) start(8) end(8) uncompressed size(8) crc(4)
                 size = u64.unpack_from(raw, 25)[0]
+                crc = u32.unpack_from(raw, 33)[0]
                 n = u32.unpack_from(raw, 37)[0]
                 compression = raw[41:41 + n].decode()
                 off = 41 + n
                 rec_len = u64.unpack_from(raw, off)[0]
                 body = raw[off + 8:off + 8 + rec_len]
                 if compression == "zstd":
-                    import zstandard
-                    body = zstandard.ZstdDecompressor().decompress(body, max_output_size=size)
+                    if unzstd is None:
+                        import zstandard
+                        unzstd = zstandard.ZstdDecompressor()
+                    body = unzstd.decompress(body, max_output_size=size)
                 elif compression == "lz4":
                     import lz4.frame
                     body = lz4.frame.decompress(body)
                 elif compression:
                     raise ValueError(f"unknown compression {compression!r}")
+                if crc and zlib.crc32(body) != crc:  # 0: the writer did not compute one
+                    raise ValueError("CRC mismatch")
             except Exception as exc:
                 raise _err(self.path, f"corrupt chunk at byte {ci.chunk_start_offset}: "
                                       f"{_exc_text(exc)}") from None

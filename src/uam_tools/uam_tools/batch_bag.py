@@ -49,7 +49,7 @@ class BatchRecorder:
         ns = self.k * self.period_ns
         self.k += 1
         pl = sim.plant
-        p_ee, R_ee = sim.kin.ee_pose(sim.trace._cols['q'][sim.trace.n - 1])
+        p_ee, R_ee = sim.trace.last('ee_pos'), sim.trace.last('ee_rot')  # this tick's
         m, write = self.wire, self.writer.write
         base, arm = m.refs(ref, ns)
         for topic, data in (('/clock', m.clock(ns)), ('/uam/odom', m.odom(odom, ns)),

@@ -90,6 +90,8 @@ class Template:
                        for off, n in out.slots]
 
     def encode(self, ns: int, *blocks) -> bytes:
+        if len(blocks) != len(self._slots):  # a missing block would resend old values
+            raise ValueError(f'{len(blocks)} value blocks for {len(self._slots)} slots')
         b = self._buf
         _STAMP.pack_into(b, 4, *divmod(int(ns), 1_000_000_000))
         for (st, off), values in zip(self._slots, blocks):

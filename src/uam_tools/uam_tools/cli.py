@@ -249,11 +249,19 @@ def cmd_replay(args) -> int:
     return 0
 
 
+_LEASES = []  # domain ids this process holds until it exits
+
+
 def _ros_env() -> None:
-    """Loopback-only discovery for anything this process starts (DESIGN.md section 4)."""
+    """Loopback-only discovery for anything this process starts (DESIGN.md section 4), and a
+    domain id: the caller's ROS_DOMAIN_ID, else a fresh one no other run holds (said)."""
     import os
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+    if not os.environ.get('ROS_DOMAIN_ID', '').strip():
+        from .graph import allocate_domain_id
+        _LEASES.append(allocate_domain_id())
+        os.environ['ROS_DOMAIN_ID'] = str(_LEASES[-1].domain_id)
+        print(f'uam: ROS_DOMAIN_ID not set: using {_LEASES[-1].domain_id}', file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -253,24 +253,10 @@ def _param_arg(key: str, value) -> list[str]:
     return ['-p', f'{key}:={text}']
 
 
-def _write_extra(params: dict, directory: Path) -> Path:
-    """{key: value} overrides as a params file for every node (and for batch mode)."""
-    import yaml
-
-    path = directory / 'extra_params.yaml'
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': dict(params)}}))
-    return path
-
-
-def _files(config_dir, scenario, controller, extra_params, run_dir: Path) -> list[Path]:
-    files = list(params_mod.config_files(config_dir, scenario, controller))
-    if extra_params is None:
-        return files
-    if isinstance(extra_params, dict):
-        return files + [_write_extra(extra_params, run_dir)]
-    if isinstance(extra_params, (str, os.PathLike)):
-        extra_params = [extra_params]
-    return files + [Path(f) for f in extra_params]
+def _files(config_dir, scenario, controller, extra_params) -> list[Path]:
+    """The run's params files: the config's, then the extra ones (a list of paths) last."""
+    return [*params_mod.config_files(config_dir, scenario, controller),
+            *(Path(f) for f in extra_params or ())]
 
 
 # ---------------------------------------------------------------------------------------
@@ -441,7 +427,7 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     procs: dict[str, NodeProcess] = {}
     ok = False
     try:
-        files = _files(config_dir, scenario, controller, extra_params, run_dir)
+        files = _files(config_dir, scenario, controller, extra_params)
         env_domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
         if domain_id is None and env_domain:
             domain_id = int(env_domain)
@@ -560,16 +546,17 @@ RECORDER = 'recorder'
 
 def recorder_gate(nodes) -> list[str]:
     """Publishers the recorder must have matched before it lets the sim start."""
-    from .ros_io import TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_EE_DESIRED, \
-        TOPIC_REF_ARM, TOPIC_REF_BASE
-    gate = {TOPIC_CLOCK: 1, '/uam/ee_pose': 1, '/uam/rotor_speeds': 1, '/uam/disturbance': 1}
+    from .topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_DIAGNOSTICS,
+                         TOPIC_DISTURBANCE, TOPIC_EE_DESIRED, TOPIC_EE_POSE, TOPIC_REF_ARM,
+                         TOPIC_REF_BASE, TOPIC_ROTORS)
+    gate = {TOPIC_CLOCK: 1, TOPIC_EE_POSE: 1, TOPIC_ROTORS: 1, TOPIC_DISTURBANCE: 1}
     if CLIK in nodes:
         gate.update({TOPIC_REF_BASE: 1, TOPIC_REF_ARM: 1, TOPIC_EE_DESIRED: 1})
     if QUAD in nodes:
         gate[TOPIC_CMD_WRENCH] = 1
     if ARM in nodes:
         gate[TOPIC_CMD_EFFORT] = 1
-    gate['/uam/diagnostics'] = 1 + (QUAD in nodes) + (ARM in nodes)
+    gate[TOPIC_DIAGNOSTICS] = 1 + (QUAD in nodes) + (ARM in nodes)
     return [f'{t}={n}' for t, n in gate.items()]
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import signal
-import struct
 import sys
 import time
 
@@ -25,16 +24,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .bag import BagError, BagWriter
+from .cdr import stamp_ns
 from .topics import TOPICS
-
-_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time after the 4-byte CDR header
-
-
-def stamp_of(cdr: bytes) -> int:
-    """Sim time of a message of the graph, read from its CDR bytes without deserialising."""
-    sec, nsec = _STAMP.unpack_from(cdr, 4)
-    return sec * 1_000_000_000 + nsec
-
 
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
@@ -65,6 +56,7 @@ class Recorder(Node):
             self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
         self.subs = {}
         self.received = 0
+        self.unreadable: dict[str, int] = {}
         # gate: ["topic=n", ...]. The state topics are subscribed only once every gated topic
         # has n publishers matched: the sim waits for the recorder's state subscriptions
         # before tick 0, so no publisher's first messages can go out before the recorder
@@ -106,7 +98,14 @@ class Recorder(Node):
         write = self.writer.write
 
         def on_message(data: bytes) -> None:
-            t = stamp_of(data)
+            try:
+                t = stamp_ns(data)  # sim time, read from the CDR bytes without deserialising
+            except ValueError as exc:  # no stamp to file it under: skipped, said once
+                if topic not in self.unreadable:
+                    print(f'recorder: {topic}: skipping a message: {exc}', file=sys.stderr,
+                          flush=True)
+                self.unreadable[topic] = self.unreadable.get(topic, 0) + 1
+                return
             write(topic, data, t, t)
             self.received += 1
         return on_message

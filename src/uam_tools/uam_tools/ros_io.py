@@ -31,7 +31,7 @@ from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, Paramet
                                 SetParametersResult)
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry as OdometryMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -41,22 +41,13 @@ from uam_core import params as P
 from uam_core.signals import Joints
 
 from . import cdr, wire
+from . import topics as T
+from .topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,  # noqa: F401 (nodes')
+                     TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_DESIRED, TOPIC_EE_POSE,
+                     TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE, TOPIC_ROTORS)
 
 # ---------------------------------------------------------------------------------------
-# Topics (DESIGN.md section 7) and node names
-
-TOPIC_CLOCK = '/clock'
-TOPIC_ODOM = '/uam/odom'
-TOPIC_JOINTS = '/uam/joint_states'
-TOPIC_EE_POSE = '/uam/ee_pose'
-TOPIC_EE_DESIRED = '/uam/ee_desired'
-TOPIC_REF_BASE = '/uam/reference/base'
-TOPIC_REF_ARM = '/uam/reference/arm'
-TOPIC_CMD_WRENCH = '/uam/cmd/wrench'
-TOPIC_CMD_EFFORT = '/uam/cmd/arm_effort'
-TOPIC_ROTORS = '/uam/rotor_speeds'
-TOPIC_DISTURBANCE = '/uam/disturbance'
-TOPIC_DIAGNOSTICS = '/uam/diagnostics'
+# Node names (the topics, DESIGN.md section 7, are named in uam_tools.topics)
 
 SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
 NODES = (SIM, CLIK, QUAD, ARM)
@@ -88,8 +79,6 @@ QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
 QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
-                       reliability=ReliabilityPolicy.RELIABLE)
 
 
 # ---------------------------------------------------------------------------------------
@@ -98,19 +87,6 @@ QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
 def period_ns(rate: float) -> int:
     """Nanoseconds per tick: tick k is stamped k * period_ns(rate)."""
     return int(round(1e9 / rate))
-
-
-def set_stamp(header, ns: int) -> None:
-    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
-
-
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def tick_of(stamp, per_ns: int) -> int | None:
-    """Tick index of a stamp (a message's header.stamp), or None if off the tick grid."""
-    return tick_of_ns(stamp_ns(stamp), per_ns)
 
 
 def tick_of_ns(ns: int, per_ns: int) -> int | None:
@@ -136,31 +112,15 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def diagnostics_msg(ns: int, node: str, groups: dict[str, dict], level=DiagnosticStatus.OK,
-                    message='') -> DiagnosticArray:
-    """One DiagnosticStatus per group, named '<node>/<group>', values as KeyValue strings."""
-    arr = DiagnosticArray()
-    set_stamp(arr.header, ns)
-    for name, values in groups.items():
-        st = DiagnosticStatus(level=level, name=f'{node}/{name}', message=message,
-                              hardware_id=node)
-        st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
-        arr.status.append(st)
-    return arr
-
-
-def controller_diagnostics(ns: int, node: str, diag: dict) -> DiagnosticArray:
-    """A controller's diagnostics() as uam_tools.topics.diagnostics_msg lays it out: one
-    status '<node>/<loop>' per loop (STWCA: sigma, k1, k2 = K1, K2; PID: error_rate,
-    integral), 'value' for plain numbers (phi_d, theta_d), values as repr(float)."""
-    arr = DiagnosticArray()
-    set_stamp(arr.header, ns)
-    for name, values in diag.items():
-        items = values.items() if isinstance(values, dict) else (('value', values),)
-        arr.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=f'{node}/{name}', message='', hardware_id='uam',
-            values=[KeyValue(key=str(k), value=repr(float(v))) for k, v in items]))
-    return arr
+def diagnostics_bytes(ns: int, node: str, groups: dict[str, dict], level=DiagnosticStatus.OK,
+                      message='') -> bytes:
+    """A DiagnosticArray (serialized): one status per group, named '<node>/<group>', values
+    as KeyValue strings. (A controller's come from uam_tools.topics.diagnostics_msg, as in
+    batch mode.)"""
+    return cdr.diagnostic_array(ns, '', [
+        (int(level[0]) if isinstance(level, bytes) else int(level), f'{node}/{name}', message,
+         node, [(str(k), _fmt(v)) for k, v in values.items()])
+        for name, values in groups.items()])
 
 
 # ---------------------------------------------------------------------------------------
@@ -176,8 +136,8 @@ class TickSync:
     A tick is ready when all named inputs stamped t_k have arrived and the node's clock
     (ROS time) has reached t_k. The node's timer calls :meth:`poll` at each firing; each
     input callback calls :meth:`put`. If a newer tick is complete, older incomplete ticks
-    are dropped (real-time mode; in lockstep they never occur). A repeated input for the
-    last computed tick (the plant re-sends a tick it is still waiting on) calls
+    are dropped (real-time mode; in lockstep they never occur). A repeated first input
+    for the last computed tick (the plant re-sends a tick it is still waiting on) calls
     ``resend(k)`` so the node re-publishes its outputs instead of computing twice.
     """
 
@@ -204,11 +164,15 @@ class TickSync:
             self.off_grid += 1
             return
         if k <= self.done:
-            if k == self.done and self.resend is not None:
+            # The plant re-sent a tick already computed: answer once, on its first input
+            # (every input of the tick comes again, and would each trigger an answer).
+            if k == self.done and name == self.inputs[0] and self.resend is not None:
                 self.resend(k)
             return
-        self.buf.setdefault(k, {})[name] = data
-        self.poll()
+        d = self.buf.setdefault(k, {})
+        d[name] = data
+        if len(d) == len(self.inputs):  # (otherwise nothing can be ready; the timer polls too)
+            self.poll()
 
     def poll(self) -> None:
         if not self.buf:
@@ -276,7 +240,16 @@ class NodeParam:
 
 
 # Node-specific settings, by node. Passed with -p on the command line (or a node-scoped
-# section of a params file); not part of batch mode.
+# section of a params file); not part of batch mode. The two controller nodes have the
+# same ones.
+_CONTROLLER_PARAMS = {
+    'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
+    'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
+                            'of every tick to this .npz at the end (empty: off)'),
+    'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
+                                    'messages (0: every tick; only published while '
+                                    'someone subscribes)', 0.0, 3600.0, read_only=False),
+}
 NODE_PARAMS: dict[str, dict[str, NodeParam]] = {
     SIM: {
         'lockstep': NodeParam('bool', True, 'wait for every command stamped t_k before stepping '
@@ -310,22 +283,8 @@ NODE_PARAMS: dict[str, dict[str, NodeParam]] = {
         'trace_file': NodeParam('string', '', 'write kappa_d and zeta_r of every tick to this '
                                 '.npz at the end (empty: off)'),
     },
-    QUAD: {
-        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
-        'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
-                                'of every tick to this .npz at the end (empty: off)'),
-        'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
-                                        'messages (0: every tick; only published while '
-                                        'someone subscribes)', 0.0, 3600.0, read_only=False),
-    },
-    ARM: {
-        'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
-        'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
-                                'of every tick to this .npz at the end (empty: off)'),
-        'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
-                                        'messages (0: every tick; only published while '
-                                        'someone subscribes)', 0.0, 3600.0, read_only=False),
-    },
+    QUAD: _CONTROLLER_PARAMS,
+    ARM: _CONTROLLER_PARAMS,
 }
 _ALL_NODE_PARAMS = {k for d in NODE_PARAMS.values() for k in d}
 _ROS_BUILTIN = ('use_sim_time', 'start_type_description_service')
@@ -742,8 +701,8 @@ class ControllerBase:
         period = self.cfg.p['diagnostics_period']
         if t + 1e-12 >= self._next_diag and self.pub_diag.get_subscription_count():
             self._next_diag = t + period
-            self.pub_diag.publish(controller_diagnostics(ns, self.node_label,
-                                                         self.core.diagnostics()))
+            self.pub_diag.publish(wire.diagnostics_bytes(
+                T.diagnostics_msg(ns, self.node_label, self.core.diagnostics())))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

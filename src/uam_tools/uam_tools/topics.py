@@ -12,20 +12,33 @@ import math
 
 from uam_core.signals import quat_from_euler, yaw_quat
 
+TOPIC_CLOCK = '/clock'
+TOPIC_ODOM = '/uam/odom'
+TOPIC_JOINTS = '/uam/joint_states'
+TOPIC_EE_POSE = '/uam/ee_pose'
+TOPIC_EE_DESIRED = '/uam/ee_desired'
+TOPIC_REF_BASE = '/uam/reference/base'
+TOPIC_REF_ARM = '/uam/reference/arm'
+TOPIC_CMD_WRENCH = '/uam/cmd/wrench'
+TOPIC_CMD_EFFORT = '/uam/cmd/arm_effort'
+TOPIC_ROTORS = '/uam/rotor_speeds'
+TOPIC_DISTURBANCE = '/uam/disturbance'
+TOPIC_DIAGNOSTICS = '/uam/diagnostics'
+
 # topic -> message type
 TOPICS = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/uam/odom': 'nav_msgs/msg/Odometry',
-    '/uam/joint_states': 'sensor_msgs/msg/JointState',
-    '/uam/ee_pose': 'geometry_msgs/msg/PoseStamped',
-    '/uam/ee_desired': 'geometry_msgs/msg/PoseStamped',
-    '/uam/reference/base': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-    '/uam/reference/arm': 'trajectory_msgs/msg/JointTrajectory',
-    '/uam/cmd/wrench': 'geometry_msgs/msg/WrenchStamped',
-    '/uam/cmd/arm_effort': 'sensor_msgs/msg/JointState',
-    '/uam/rotor_speeds': 'sensor_msgs/msg/JointState',
-    '/uam/disturbance': 'geometry_msgs/msg/WrenchStamped',
-    '/uam/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
+    TOPIC_ODOM: 'nav_msgs/msg/Odometry',
+    TOPIC_JOINTS: 'sensor_msgs/msg/JointState',
+    TOPIC_EE_POSE: 'geometry_msgs/msg/PoseStamped',
+    TOPIC_EE_DESIRED: 'geometry_msgs/msg/PoseStamped',
+    TOPIC_REF_BASE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    TOPIC_REF_ARM: 'trajectory_msgs/msg/JointTrajectory',
+    TOPIC_CMD_WRENCH: 'geometry_msgs/msg/WrenchStamped',
+    TOPIC_CMD_EFFORT: 'sensor_msgs/msg/JointState',
+    TOPIC_ROTORS: 'sensor_msgs/msg/JointState',
+    TOPIC_DISTURBANCE: 'geometry_msgs/msg/WrenchStamped',
+    TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 WORLD, BASE = 'world', 'base_link'
 JOINTS = ['q1', 'q2']
