@@ -27,8 +27,8 @@ class Clik:
         self.period = period
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
         self.helix = Helix(p)
-        self.set_params(p)
         self._dd = FilteredDerivative(p['clik.acceleration_filter'], period)
+        self.set_params(p)
         self.zeta_r = None
         self.error = np.zeros(6)
 
@@ -36,8 +36,7 @@ class Clik:
         self.K = np.array(p['clik.gain'])
         self.mu2 = p['clik.damping'] ** 2
         self._damp = self.mu2 * np.eye(6)
-        if hasattr(self, '_dd'):
-            self._dd.set_tau(p['clik.acceleration_filter'])
+        self._dd.set_tau(p['clik.acceleration_filter'])
 
     def reset(self, meas: Measurement) -> None:
         """Start from the measured configuration; the helix starts at its end effector."""

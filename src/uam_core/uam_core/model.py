@@ -104,7 +104,6 @@ class UamModel:
         # the paper plant's RNE coupling (eqs. 8-12) needs it.
         self.phys = phys
         self.payload_mass = float(payload_mass)
-        self.lock_arm = lock_arm
         uav, arm = phys.uav, phys.arm
         m = pin.Model()
         m.gravity = pin.Motion(np.array([0.0, 0.0, -phys.gravity]), np.zeros(3))

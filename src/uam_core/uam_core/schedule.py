@@ -165,7 +165,7 @@ class Simulation:
 
     def result(self, wall: float) -> dict:
         a = self.trace.arrays()
-        out, self.e_pos, self.e_rot = run_result(
+        out, _, _ = run_result(
             self.p, a['kappa_d'], a['ee_pos'], a['ee_rot'], a['wrench_cmd'], a['effort'],
             self.k * self.tc, self.k * self.substeps, wall)
         return out

@@ -144,11 +144,3 @@ def yaw_quat(psi: float) -> tuple[float, float]:
 
 def yaw_from_quat(z: float, w: float) -> float:
     return 2.0 * math.atan2(z, w) if w >= 0.0 else 2.0 * math.atan2(-z, -w)
-
-
-@dataclass
-class Commands:
-    """Controller outputs: body wrench U1..U4 and joint torques Gamma."""
-
-    wrench: np.ndarray
-    effort: np.ndarray

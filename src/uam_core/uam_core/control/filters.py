@@ -16,7 +16,6 @@ class FilteredDerivative:
         self._z = None
 
     def set_tau(self, tau: float) -> None:
-        self.tau = tau
         self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
 
     def reset(self) -> None:

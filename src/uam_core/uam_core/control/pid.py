@@ -16,9 +16,6 @@ class Pid:
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
         self.kp, self.ki, self.kd = kp, ki, kd
 
-    def reset(self) -> None:
-        self.integral = 0.0
-
     def __call__(self, e: float, e_rate: float) -> float:
         u = self.kp * e + self.ki * self.integral + self.kd * e_rate
         self.integral += e * self.period

@@ -77,13 +77,11 @@ class AdaptiveSuperTwisting:
         self.k1 = self.gains.k1_0
         self.k2 = self.gains.k2_0
         self.v = 0.0
-        self.sigma = 0.0
         self.sigma_dot = 0.0
         self._diff.reset()
 
     def __call__(self, sigma: float) -> float:
         h, g = self.period, self.gains
-        self.sigma = sigma
         self.sigma_dot = self._diff(sigma)
         s = _sign(sigma)
         if self.implicit:
