@@ -93,17 +93,48 @@ def test_mixer_round_trip_and_limits(load):
     # yaw is given up first: roll survives a yaw demand beyond what the rotors can give
     out = mix.wrench(mix.rotor_speeds(np.array([21.6, 0.5, 0.0, -5.0])))
     assert out[1] == pytest.approx(0.5) and out[0] == pytest.approx(21.6) and -5.0 < out[3] < 0
+    # a roll/pitch demand beyond reach is scaled, keeping its direction and the thrust
+    U = np.array([21.6, 40.0, -30.0, 0.1])
+    out = mix.wrench(mix.rotor_speeds(U))
+    assert out[0] == pytest.approx(21.6, rel=1e-12)
+    assert 0.0 < out[1] < 40.0 and out[2] / out[1] == pytest.approx(-0.75, rel=1e-9)
+    assert out[3] == pytest.approx(0.1, rel=1e-9)  # rotors 1 and 3 still have room for it
+    assert np.all(mix.rotor_speeds(U) <= uav.rotor_speed_max)
+    # no thrust asked with a large roll torque: no thrust given (clipping single rotors
+    # would have made it half the maximum)
+    out = mix.wrench(mix.rotor_speeds(np.array([-3.0, 50.0, 0.0, 0.0])))
+    np.testing.assert_allclose(out, 0.0, atol=1e-12)
+
+
+def _hovering(load, controller):
+    """A simulation asked to hold the initial hover (helix of zero size), and that pose."""
+    p = load(controller=controller, **{'helix.radius': 0.0, 'helix.climb_rate': 0.0,
+                                        'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
+                                        'helix.yaw_amplitude': 0.0})
+    hover = np.array([*p['initial.position'], p['initial.yaw'], 0.0, 0.0, 0.0, 0.0])
+    return Simulation(p), hover
 
 
 @pytest.mark.parametrize('controller', ['stwca', 'pid'])
 def test_hover_holds(load, controller):
-    p = load(controller=controller, **{'helix.radius': 0.0, 'helix.climb_rate': 0.0,
-                                        'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
-                                        'helix.yaw_amplitude': 0.0})
-    sim = Simulation(p)
-    hover = np.array([*p['initial.position'], p['initial.yaw'], 0.0, 0.0, 0.0, 0.0])
+    sim, hover = _hovering(load, controller)
     sim.plant.x[8 + 2] = sim.plant.x[8 + 5] = sim.plant.x[8 + 6] = 0.1  # kick: vz, roll, q1 rates
     sim.run(0.5)
     assert np.abs(sim.plant.x[:8] - hover).max() > 5e-4  # the kick did move it
     sim.run(4.5)
     assert np.abs(sim.plant.x[:8] - hover).max() < 1e-3  # and it came back
+
+
+@pytest.mark.parametrize('controller', ['stwca', 'pid'])
+def test_hover_recovers_from_a_kick_that_saturates_the_rotors(load, controller):
+    # Roll rate, climb rate and joint rate at once: the roll demand is beyond what the
+    # rotors give while the altitude loop cuts the thrust. (A mixer that clipped single
+    # rotors turned that into half the maximum thrust and STWCA flew away.)
+    sim, hover = _hovering(load, controller)
+    sim.plant.x[8 + 2], sim.plant.x[8 + 5], sim.plant.x[8 + 6] = 0.3, 0.3, 0.5
+    sim.run(0.1)
+    a = sim.trace.arrays()
+    assert np.abs(a['wrench'] - a['wrench_cmd']).max() > 1.0  # it did saturate
+    sim.run(4.9)
+    # back inside the STWCA band |sigma_z| <= epsilon_z, i.e. |e_z| <= 0.1 / 10 m
+    assert np.abs(sim.plant.x[:8] - hover).max() < 0.02

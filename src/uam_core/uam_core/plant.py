@@ -49,29 +49,47 @@ class Mixer:
     def rotor_speeds(self, wrench) -> np.ndarray:
         """Rotor speeds [rad/s] for a wrench (U1..U4) within the speed limits.
 
-        Yaw is given up first, as flight-controller mixers do: with a drag coefficient this
-        small the yaw torque available is a fraction of a newton metre, and clipping
-        single rotors for it would throw away roll and pitch authority. U4 is scaled down
-        until every rotor is in range; what is still out of range is then clipped.
+        When the rotors cannot give the whole wrench, it is given up in the order flight
+        controller mixers use: yaw first, then roll and pitch, thrust last. With a drag
+        coefficient this small the yaw torque available is a fraction of a newton metre,
+        and clipping single rotors for it would throw away roll and pitch authority;
+        clipping single rotors for a roll or pitch demand beyond reach would change the
+        collective thrust (a demand of no thrust at all with a large roll torque would
+        come out as half the maximum thrust). So: U1 is clamped to what four rotors give;
+        at full or at zero thrust no torque is left, a trade-off a thrust-first mixer makes;
+        (U2, U3) are scaled by one factor, keeping the torque's direction, until every
+        rotor is in range; U4 is scaled into what is left. U1 is then exact (the torque
+        columns of A^-1 sum to zero over the rotors).
         """
         U1, U2, U3, U4 = wrench.tolist() if isinstance(wrench, np.ndarray) else map(float, wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
+        rows = self._A_inv_rows
         # Scalar math: this runs at every control tick.
-        w2 = []
-        scale = 1.0
-        for row in self._A_inv_rows:
-            b = row[0] * U1 + row[1] * U2 + row[2] * U3
-            c = row[3] * U4
-            w2.append((b, c))
-            if lo <= b <= hi and c != 0.0:
-                limit = (hi - b) / c if c > 0.0 else (lo - b) / c
-                scale = min(scale, max(0.0, limit))
-        return np.array([math.sqrt(min(max(b + scale * c, lo), hi)) for b, c in w2])
+        base = min(max(rows[0][0] * U1, lo), hi)  # the collective: U1 / 4b on every rotor
+        base = [base] * 4
+        tilt = [r[1] * U2 + r[2] * U3 for r in rows]
+        s_tilt = _fit(base, tilt, lo, hi)
+        base = [b + s_tilt * c for b, c in zip(base, tilt)]
+        s_yaw = _fit(base, [r[3] * U4 for r in rows], lo, hi)
+        # min/max only against rounding at the limits
+        return np.array([math.sqrt(min(max(b + s_yaw * r[3] * U4, lo), hi))
+                         for b, r in zip(base, rows)])
 
     def wrench(self, speeds) -> np.ndarray:
         """Body wrench (U1..U4) produced by rotor speeds."""
         s = np.asarray(speeds, dtype=float)
         return self.A @ (s * s)
+
+
+def _fit(base: list, part: list, lo: float, hi: float) -> float:
+    """Largest s in [0, 1] with lo <= base_i + s part_i <= hi for every rotor (base in range)."""
+    s = 1.0
+    for b, c in zip(base, part):
+        if c > 0.0 and b + c > hi:
+            s = min(s, (hi - b) / c)
+        elif c < 0.0 and b + c < lo:
+            s = min(s, (lo - b) / c)
+    return max(s, 0.0)
 
 
 class Plant:
