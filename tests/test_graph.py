@@ -88,6 +88,7 @@ def test_graph_equals_batch_5s(graph_5s):
         assert key in r
     assert r['steps'] == 5000 and r['sim_time'] == pytest.approx(5.0)
     assert r['rejected_commands'] == {'wrench': 0, 'effort': 0}
+    assert 'skipped_inputs' not in r  # lockstep: every node computed every tick
 
 
 def test_two_lockstep_runs_identical_cli(graph_5s, tmp_path, domain):
@@ -365,6 +366,9 @@ def test_documented_topics_reach_a_plain_subscriber(live_run):
     assert z, [s.name for s in diag]
     keys = {kv.key for kv in z[-1].values}
     assert {'sigma', 'k1', 'k2'} <= keys  # K1, K2 of the loop
+    inputs = [s for s in diag if s.name == 'quad_controller/inputs']
+    assert inputs and {kv.key: float(kv.value) for kv in inputs[-1].values} == {
+        'dropped_ticks': 0.0, 'off_grid': 0.0, 'malformed': 0.0}
     # stamps are on the tick grid and the state a subscriber decodes is the plant's
     assert odom.header.stamp.nanosec % 1_000_000 == 0
 

@@ -17,6 +17,8 @@ With ``trace_file`` set it writes kappa_d and zeta_r of every tick (exact float6
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -96,7 +98,8 @@ class ClikNode(Node):
             n = len(self.trace)
             np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
                      kappa_d=np.array([r[1] for r in self.trace]).reshape(n, 6),
-                     zeta_r=np.array([r[2] for r in self.trace]).reshape(n, 6))
+                     zeta_r=np.array([r[2] for r in self.trace]).reshape(n, 6),
+                     inputs=json.dumps(self.sync.counts(self.bad_inputs)))
 
 
 def main(args=None) -> int:

@@ -266,8 +266,9 @@ def load_trace(path) -> dict:
     """An .npz the sim node (or the CLIK node) wrote, as a dict of arrays (+ meta)."""
     with np.load(path) as d:
         out = {k: d[k] for k in d.files}
-    if 'meta' in out:
-        out['meta'] = json.loads(str(out['meta']))
+    for key in ('meta', 'inputs'):
+        if key in out:
+            out[key] = json.loads(str(out[key]))
     return out
 
 
@@ -508,6 +509,10 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
                            'zeta_r': np.zeros((0, 6))}
         run = run_data(p, sim_trace, parts[CLIK], parts.get(QUAD), parts.get(ARM))
         result = trace_metrics(sim_trace, p, parts[CLIK], run)
+        skipped = {n: part['inputs'] for n, part in parts.items()
+                   if any(part.get('inputs', {}).values())}
+        if skipped:  # ticks a node did not compute (real-time mode drops overtaken ones)
+            result['skipped_inputs'] = skipped
         if keep_run is not None:
             keep_run['run'] = run
         if csv_out:
@@ -684,6 +689,9 @@ def _print_result(result: dict, json_out: bool | None) -> None:
     rej = r['rejected_commands']
     if rej['wrench'] or rej['effort']:
         lines.append(f'  rejected commands: wrench {rej["wrench"]}, effort {rej["effort"]}')
+    for node, c in r.get('skipped_inputs', {}).items():
+        lines.append(f'  {node} skipped inputs: {c["dropped_ticks"]} ticks overtaken, '
+                     f'{c["off_grid"]} messages off the tick grid, {c["malformed"]} malformed')
     lat = r.get('command_latency_ms')
     if lat and lat.get('samples'):
         lines.append(f'  command latency {lat["mean"]:.3f} ms mean, {lat["p95"]:.3f} ms p95, '

@@ -174,6 +174,14 @@ class TickSync:
         if len(d) == len(self.inputs):  # (otherwise nothing can be ready; the timer polls too)
             self.poll()
 
+    def counts(self, malformed: int) -> dict[str, int]:
+        """Inputs that were not computed: the node's diagnostics and its trace report them.
+        dropped: ticks overtaken by a newer complete one (real-time mode only); off_grid:
+        messages whose stamp is not a tick of this rate; malformed: ticks whose messages
+        did not decode."""
+        return {'dropped_ticks': self.dropped, 'off_grid': self.off_grid,
+                'malformed': malformed}
+
     def poll(self) -> None:
         if not self.buf:
             return
@@ -701,8 +709,10 @@ class ControllerBase:
         period = self.cfg.p['diagnostics_period']
         if t + 1e-12 >= self._next_diag and self.pub_diag.get_subscription_count():
             self._next_diag = t + period
+            diag = self.core.diagnostics()
+            diag['inputs'] = self.sync.counts(self.bad_inputs)
             self.pub_diag.publish(wire.diagnostics_bytes(
-                T.diagnostics_msg(ns, self.node_label, self.core.diagnostics())))
+                T.diagnostics_msg(ns, self.node_label, diag)))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again
@@ -719,4 +729,5 @@ class ControllerBase:
             n = len(self.trace)
             np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
                      command=np.array([r[1] for r in self.trace]).reshape(n, -1),
-                     gains=np.array([r[2] for r in self.trace], dtype=float).reshape(n, -1))
+                     gains=np.array([r[2] for r in self.trace], dtype=float).reshape(n, -1),
+                     inputs=json.dumps(self.sync.counts(self.bad_inputs)))
