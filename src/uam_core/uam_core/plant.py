@@ -20,7 +20,6 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import euler_rate_matrix, rot_zyx
 from .model import NQ, PhysicalParams, UamModel, UavParams
 
 
@@ -220,45 +219,53 @@ class PaperPlant(Plant):
         # The arm alone (massless UAV body) on the six base coordinates.
         self.arm_model = UamModel(phys, payload_mass, lock_arm, uav_body=False)
         self._data = self.arm_model.data()
-        self._I = np.array(phys.uav.inertia)
+        self._I = tuple(float(i) for i in phys.uav.inertia)
+        self._upper = np.triu(np.ones((self.n, self.n), dtype=bool))
+        self._eye6 = np.eye(6)
 
     def f(self, x: np.ndarray) -> np.ndarray:
         n, uav = self.n, self.phys.uav
         q, v = x[:n], x[n:]
-        _, _, _, psi, theta, phi = q[:6]
-        _, _, _, dpsi, dtheta, dphi = v[:6]
+        _, _, _, psi, theta, phi = q[:6].tolist()
+        _, _, _, dpsi, dtheta, dphi = v[:6].tolist()
         m_arm, d = self.arm_model.pin, self._data
         M = pin.crba(m_arm, d, q)
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        M = np.where(self._upper, M, M.T)  # crba fills the upper triangle
         hq = pin.nonLinearEffects(m_arm, d, q, v)
-        R = rot_zyx(phi, theta, psi)
-        T = euler_rate_matrix(phi, theta, psi)
-        U = self.wrench
+        U1, U2, U3, U4 = self.wrench.tolist()
         Ixx, Iyy, Izz = self._I
-        # c0: UAV accelerations of eqs. 13-18 without the arm, order [x y z psi theta phi].
-        c0 = np.empty(6)
-        c0[0:3] = (U[0] * R[:, 2] + self.force_world) / uav.mass
-        c0[2] -= self.phys.gravity
-        c0[3] = U[3] / Izz + (Ixx - Iyy) / Izz * dphi * dtheta  # eq. 18
-        c0[4] = U[2] / Iyy + (Izz - Ixx) / Iyy * dphi * dpsi  # eq. 17
-        c0[5] = U[1] / Ixx + (Iyy - Izz) / Ixx * dtheta * dpsi  # eq. 16
+        m = uav.mass
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        tt = st / ct
+        # c0: UAV accelerations of eqs. 13-18 without the arm, order [x y z psi theta phi];
+        # U1 acts along the body z axis, the third column of R = Rz(psi) Ry(theta) Rx(phi).
+        fw = self.force_world
+        c0 = np.array([(U1 * (cp * st * cf + sp * sf) + fw[0]) / m,
+                       (U1 * (sp * st * cf - cp * sf) + fw[1]) / m,
+                       (U1 * ct * cf + fw[2]) / m - self.phys.gravity,
+                       U4 / Izz + (Ixx - Iyy) / Izz * dphi * dtheta,  # eq. 18
+                       U3 / Iyy + (Izz - Ixx) / Iyy * dphi * dpsi,  # eq. 17
+                       U2 / Ixx + (Iyy - Izz) / Ixx * dtheta * dpsi])  # eq. 16
         # The base must supply tau_b = M_bb a_b + M_bq qdd + h_b to the arm; the arm pushes
         # back with f_W = -tau_b[0:3] (eq. 11) and a world moment m_W with T^T m_W =
-        # -tau_b[3:6], i.e. tau_B = R^T m_W in the body frame (eq. 12). G maps tau_b to
-        # the UAV's acceleration change: a_b = c0 - G tau_b.
-        G = np.zeros((6, 6))
-        G[0:3, 0:3] = np.eye(3) / uav.mass
-        body = R.T @ np.linalg.inv(T).T  # tau_B = -body @ tau_b[3:6]
-        G[3, 3:6] = body[2] / Izz  # psi_ddot from tau_B,z (eq. 18)
-        G[4, 3:6] = body[1] / Iyy  # theta_ddot from tau_B,y (eq. 17)
-        G[5, 3:6] = body[0] / Ixx  # phi_ddot from tau_B,x (eq. 16)
-        A = np.zeros((n, n))
-        rhs = np.zeros(n)
-        A[:6, :] = G @ M[:6, :]
-        A[:6, :6] += np.eye(6)
-        rhs[:6] = c0 - G @ hq[:6]
+        # -tau_b[3:6], i.e. tau_B = R^T m_W = -E^-T tau_b[3:6] in the body frame (eq. 12),
+        # E = R^T T the body-frame Euler rate matrix. G = blockdiag(I / m, Gr) maps tau_b
+        # to the UAV's acceleration change: a_b = c0 - G tau_b. Gr's rows are those of
+        # E^-T for tau_B,z, tau_B,y and tau_B,x over Izz, Iyy, Ixx (eqs. 18, 17, 16).
+        Gr = np.array([[cf / ct / Izz, -sf / Izz, cf * tt / Izz],
+                       [sf / ct / Iyy, cf / Iyy, sf * tt / Iyy],
+                       [0.0, 0.0, 1.0 / Ixx]])
+        A = np.empty((n, n))
+        rhs = np.empty(n)
+        A[:3] = M[:3] / m
+        A[3:6] = Gr @ M[3:6]
+        A[:6, :6] += self._eye6
+        rhs[:3] = c0[:3] - hq[:3] / m
+        rhs[3:6] = c0[3:6] - Gr @ hq[3:6]
         if n == NQ:
-            A[6:, :] = M[6:, :]
+            A[6:] = M[6:]
             rhs[6:] = self.effort - hq[6:]
         a = np.linalg.solve(A, rhs)
         return np.concatenate((v, a))
