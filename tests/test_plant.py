@@ -106,6 +106,14 @@ def test_mixer_round_trip_and_limits(load):
     np.testing.assert_allclose(out, 0.0, atol=1e-12)
 
 
+def test_failsafe_hover_thrust_does_not_know_the_payload(load):
+    p = load(scenario='tip_mass')
+    plant = make_plant('multibody', _phys(p), 1000.0, payload_mass=0.5)
+    links = p['uav.mass'] + 2.0 * p['arm.link_mass']
+    assert plant.nominal_hover_wrench()[0] == pytest.approx(links * p['gravity'], rel=1e-12)
+    assert plant.hover_wrench()[0] == pytest.approx((links + 0.5) * p['gravity'], rel=1e-12)
+
+
 def _hovering(load, controller):
     """A simulation asked to hold the initial hover (helix of zero size), and that pose."""
     p = load(controller=controller, **{'helix.radius': 0.0, 'helix.climb_rate': 0.0,

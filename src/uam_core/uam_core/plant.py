@@ -128,7 +128,14 @@ class Plant:
         self.speeds = np.zeros(4)
 
     def hover_wrench(self) -> np.ndarray:
+        """The wrench that holds this plant (payload included) at rest: the initial state."""
         return np.array([self.model.total_mass * self.phys.gravity, 0.0, 0.0, 0.0])
+
+    def nominal_hover_wrench(self) -> np.ndarray:
+        """Hover thrust of the vehicle as built (UAV and links), without the payload the
+        controllers do not know of: what a failsafe on board can command."""
+        m = self.model.total_mass - self.model.payload_mass
+        return np.array([m * self.phys.gravity, 0.0, 0.0, 0.0])
 
     def set_commands(self, wrench_cmd, effort_cmd, force_world=None) -> None:
         """Hold these commands until the next call (zero-order hold)."""

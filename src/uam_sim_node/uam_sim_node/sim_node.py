@@ -16,8 +16,8 @@ disturbance ``uam_core.disturbance.Disturbance(p)``, and each tick does what
 
 Real-time mode (``lockstep: false``): ticks paced on the wall clock at ``real_time_factor``;
 the latest valid commands are held; a command older than ``stale_command_age`` (sim
-seconds) switches that channel to the failsafe (hover thrust / zero arm effort). Command
-latency (state published -> command received) and its jitter are in /uam/diagnostics.
+seconds) switches that channel to the failsafe (hover thrust of the UAV and links, not of
+an unknown payload / zero arm effort). Command latency (state published -> command received) and its jitter are in /uam/diagnostics.
 
 A non-finite or malformed command is rejected (the last valid one is kept), counted and
 reported in /uam/diagnostics; the plant never integrates NaN. The run stops after
@@ -96,7 +96,7 @@ class SimNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, io.TOPIC_DIAGNOSTICS, io.QOS)
         self.wire = io.wire.Wire()
 
-        self.wrench = _Command(io.TOPIC_CMD_WRENCH, io.QUAD, self.plant.hover_wrench())
+        self.wrench = _Command(io.TOPIC_CMD_WRENCH, io.QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(io.TOPIC_CMD_EFFORT, io.ARM, np.zeros(2))
         self.sub_wrench = self.create_subscription(WrenchStamped, io.TOPIC_CMD_WRENCH,
                                                    self._on_wrench, io.QOS, raw=True)
@@ -380,7 +380,7 @@ class SimNode(Node):
     def _run_realtime(self) -> None:
         start = time.monotonic()
         w, e = self.wrench, self.effort
-        hover, zero = self.plant.hover_wrench(), np.zeros(2)
+        hover, zero = self.plant.nominal_hover_wrench(), np.zeros(2)
         for k in range(self.ticks):
             self.k = k
             deadline = start + k * self.tc / self.cfg.p['real_time_factor']
