@@ -624,15 +624,17 @@ def test_footer_removed_keeps_everything(long_bag, tmp_path):
 def test_damaged_files(long_bag, tmp_path):
     path, written, chunks, _, _ = long_bag
     data = bytearray(path.read_bytes())
-    # A flipped byte inside the third chunk: its CRC fails, two chunks survive.
+    # A flipped byte inside the third chunk: its CRC fails; it is skipped, and every other
+    # chunk, those after it too, survives.
     flipped = tmp_path / "flipped.mcap"
     mid = (chunks[1][0] + chunks[2][0]) // 2
     data_flipped = bytearray(data)
     data_flipped[mid] ^= 0xFF
     flipped.write_bytes(data_flipped)
     report = bag.check(flipped)
-    assert not report.readable and "corrupt" in report.error
-    assert recovered(report) == expected_counts(chunks, chunks[1][0])
+    assert not report.readable and "corrupt" in report.error and "skipped" in report.error
+    assert len(chunks) > 4
+    assert recovered(report) == {t: len(v) - chunks[2][1].get(t, 0) for t, v in written.items()}
     with pytest.raises(bag.BagError, match="flipped.mcap"):
         list(bag.read_messages(flipped))
     assert len(list(bag.read_messages(flipped, recover=True))) == report.message_count

@@ -206,7 +206,7 @@ def test_bad_messages_raise_value_error_with_the_reason():
 
     w = wire.Wire()
     good = w.odom(wire.Odometry((0.0,) * 3, (0.0, 0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3), 0)
-    for bad, what in ((good[:60], 'malformed'), (b'\x00\x00\x00\x00' + good[4:], 'little-endian'),
+    for bad, what in ((good[:60], 'truncated'), (b'\x00\x00\x00\x00' + good[4:], 'little-endian'),
                       (b'', 'little-endian')):
         with pytest.raises(ValueError, match=what):
             wire.odom_from_bytes(bad)

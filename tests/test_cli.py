@@ -2,8 +2,10 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -12,7 +14,8 @@ from conftest import ROOT
 
 def uam(*args, cwd=ROOT):
     env = {**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
-    return subprocess.run([sys.executable, '-m', 'uam_tools.cli', *args], capture_output=True,
+    # uam_tools.entry:main is what the `uam` console script calls
+    return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
                           text=True, cwd=cwd, env=env, timeout=300)
 
 
@@ -53,3 +56,70 @@ def test_plant_choice_and_unknown_controller(tmp_path):
     r = uam('batch', '--controller', 'lqr', '--duration', '0.2')
     assert r.returncode == 2 and 'no such controller "lqr"' in r.stderr
     assert r.stderr.count('\n') == 1
+
+
+def test_bad_numbers_are_one_line_usage_errors(tmp_path):
+    for value in ('nan', 'inf', '0', '-1'):
+        r = uam('batch', '--duration', value, '--out', str(tmp_path / 'o.csv'))
+        assert r.returncode == 2 and '--duration' in r.stderr, (value, r.stderr)
+        assert 'Traceback' not in r.stderr and not (tmp_path / 'o.csv').exists()
+    r = uam('batch', '--duration', '1e-9', '--out', str(tmp_path / 'o.csv'))
+    assert r.returncode == 2 and 'shorter than one control period' in r.stderr
+    assert r.stderr.count('\n') == 1
+    r = uam('replay', str(tmp_path / 'x.mcap'), '--rate', 'nan')
+    assert r.returncode == 2 and '--rate' in r.stderr
+
+
+def test_outputs_never_replace_a_recorded_run(tmp_path):
+    from uam_tools import bag
+    rec = tmp_path / 'run.mcap'
+    r = uam('batch', '--duration', '0.2', '--record', str(rec), '--out', str(tmp_path / 'a.csv'))
+    assert r.returncode == 0, r.stderr
+    before = rec.read_bytes()
+    r = uam('batch', '--duration', '0.2', '--out', str(rec))
+    assert r.returncode == 2 and 'refusing to overwrite it with a time series' in r.stderr
+    same = tmp_path / 'same'
+    r = uam('batch', '--duration', '0.2', '--out', str(same), '--record', str(same))
+    assert r.returncode == 2 and 'same file' in r.stderr and not same.exists()
+    r = uam('batch', '--duration', '0.2', '--record', str(tmp_path))
+    assert r.returncode == 2 and 'a folder' in r.stderr
+    assert rec.read_bytes() == before and bag.check(rec).readable
+
+
+def _start(args, tmp_path):
+    env = {**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
+    # SIGINT as a terminal's Ctrl-C delivers it (a background job would ignore it)
+    return subprocess.Popen([sys.executable, '-m', 'uam_tools.entry', *args], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def test_signal_during_batch_keeps_the_bag_and_the_series(tmp_path):
+    from uam_tools import bag
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        rec, out = tmp_path / f'{sig.name}.mcap', tmp_path / f'{sig.name}.csv'
+        p = _start(['batch', '--duration', '60', '--record', str(rec), '--out', str(out)],
+                   tmp_path)
+        try:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and (not rec.exists() or rec.stat().st_size < 300_000):
+                time.sleep(0.05)  # until a few chunks are written
+            p.send_signal(sig)
+            _, err = p.communicate(timeout=60)
+        finally:
+            if p.poll() is None:
+                p.kill()
+        assert p.returncode == 130, err
+        assert 'Traceback' not in err and 'interrupted at t=' in err.strip().splitlines()[-1]
+        report = bag.check(rec)
+        assert report.readable, report.error  # closed whole, summary and all
+        rows = sum(1 for _ in open(out)) - 1
+        assert rows > 100 and report.messages['/uam/odom'] == rows  # the same ticks
+
+
+def test_signal_while_loading_is_one_line(tmp_path):
+    p = _start(['batch', '--duration', '60', '--out', str(tmp_path / 'o.csv')], tmp_path)
+    time.sleep(0.1)  # still importing
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and err.strip() == 'uam: interrupted', err

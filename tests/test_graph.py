@@ -177,7 +177,23 @@ def test_bad_yaml_value_fails_the_run_naming_the_node(tmp_path, domain):
     msg = str(info.value)
     assert info.value.node == 'clik_node'  # the only node that reads the helix
     assert 'clik_node' in msg and 'helix.period' in msg and '-10.0' in msg
+    assert f'(from {bad})' in msg  # and the file it came from
     assert '\n' not in msg
+
+
+@pytest.mark.parametrize('content,words', [
+    (bytes(range(128, 256)), 'not UTF-8 text'),
+    (b'/**:\n  ros__parameters:\n    gravity: 9.81\n    gravity: 9.0\n', 'duplicate key'),
+    (b'sim_nod:\n  ros__parameters:\n    gravity: 9.81\n', 'sim_nod: unknown node')])
+def test_a_bad_file_stops_uam_run_before_any_node_starts(tmp_path, domain, content, words):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_bytes(content)
+    logs = tmp_path / 'logs'
+    with pytest.raises(graph.GraphError) as info:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=1.0, extra_params=[bad],
+                        progress=False, domain_id=domain, log_dir=logs, json_out=None)
+    assert info.value.code == 2 and str(bad) in str(info.value) and words in str(info.value)
+    assert not list(logs.glob('*.log'))  # no node was started
 
 
 # ---------------------------------------------------------------------------------------

@@ -101,3 +101,17 @@ def test_cross_key_checks(tmp_path):
     _edit(cfg / 'uam.yaml', 'link_inertia_joint: 0.0021', 'link_inertia_joint: 0.001')
     with pytest.raises(params.ParamError, match='arm.link_inertia_joint: 0.001 must exceed'):
         _load(cfg)
+
+
+def test_file_level_errors_name_the_file(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    files = params.config_files(CONFIG, 'nominal', 'stwca')
+    bad.write_bytes(bytes(range(128, 256)))
+    with pytest.raises(params.ParamError, match=r'bad.yaml: not UTF-8 text'):
+        params.load([*files, bad])
+    bad.write_text('/**:\n  ros__parameters:\n    gravity: 9.81\n    gravity: 9.0\n')
+    with pytest.raises(params.ParamError, match=r"bad.yaml: line 4 not valid YAML \(duplicate key 'gravity'\)"):
+        params.load([*files, bad])
+    bad.write_text('quad_controler:\n  ros__parameters:\n    gravity: 9.0\n')  # sic
+    with pytest.raises(params.ParamError, match=r'bad.yaml: quad_controler: unknown node'):
+        params.load([*files, bad])

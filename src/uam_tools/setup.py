@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'uam = uam_tools.cli:main',
+            'uam = uam_tools.entry:main',
             'recorder = uam_tools.recorder_node:main',
         ],
     },

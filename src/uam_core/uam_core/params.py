@@ -157,7 +157,18 @@ def active_specs(specs: dict[str, Spec], law: str | None) -> dict[str, Spec]:
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double."""
+    """YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double.
+    A key given twice in one mapping is an error (PyYAML would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r}', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(
@@ -180,6 +191,10 @@ def _flatten(tree: dict, prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+# The nodes a parameter file may address by name (besides /** for all of them).
+NODE_NAMES = ('sim_node', 'clik_node', 'quad_controller', 'arm_controller', 'recorder')
+
+
 def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str, tuple[Any, str]]:
     """Flat {key: (value, file)} of the parameters a node would get from one file.
 
@@ -194,6 +209,8 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
         raise ParamError(f'{where}: file not found') from None
     except OSError as exc:
         raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise ParamError(f'{where}: not UTF-8 text (byte {exc.start}), not a YAML file') from None
     try:
         doc = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
@@ -205,6 +222,9 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
     out: dict[str, tuple[Any, str]] = {}
     for node, body in doc.items():
         node_key = str(node).lstrip('/')
+        if node != '/**' and node_key not in NODE_NAMES:
+            raise ParamError(f'{where}: {node}: unknown node (expected /** or one of '
+                             f'{", ".join(NODE_NAMES)})')
         if node != '/**' and node_name is not None and node_key != node_name:
             continue
         if not isinstance(body, dict) or 'ros__parameters' not in body:
@@ -332,6 +352,8 @@ def substeps(physics_rate: float, control_rate: float) -> int | None:
 def config_files(config_dir: str | Path, scenario: str, controller: str) -> list[Path]:
     """The files of one run, in override order (the nodes get the same list)."""
     root = Path(config_dir)
+    if not (root / 'uam.yaml').is_file():
+        raise ParamError(f'{root}: not a config folder (no uam.yaml in it)')
     files = [root / 'uam.yaml', root / 'mission.yaml',
              root / 'controllers' / f'{controller}.yaml',
              root / 'scenarios' / f'{scenario}.yaml']

@@ -116,6 +116,7 @@ class Simulation:
         self._loops = (*self.quad.inner.values(), *self.arm.loops)
         self._no_gains = [0.0] * 12
         self.listeners = []  # callables (sim, t, odom, joints, ref, wrench, effort)
+        self.stop_requested = False
 
     def tick(self) -> None:
         """One control period: steps 1-4 of the schedule."""
@@ -150,13 +151,19 @@ class Simulation:
         return [k for loop in self._loops for k in (loop.stw.k1, loop.stw.k2)]
 
     def run(self, duration: float | None = None, progress=None) -> dict:
-        """Run to `duration` (default scenario.duration); returns metrics and timing."""
+        """Run to `duration` (default scenario.duration); returns metrics and timing.
+        Setting ``stop_requested`` (a signal handler may) ends the run after the tick."""
         duration = self.p['scenario.duration'] if duration is None else duration
+        if not duration >= self.tc:  # (also NaN)
+            raise params_mod.ParamError(f'duration {duration} s: shorter than one control '
+                                        f'period ({self.tc} s)')
         ticks = int(round(duration / self.tc))
         self.trace.reserve(self.trace.n + ticks)
         start = time.perf_counter()
         every = max(1, ticks // 50)
         for _ in range(ticks):
+            if self.stop_requested:
+                break
             self.tick()
             if progress is not None and self.k % every == 0:
                 progress(self.k * self.tc, duration, time.perf_counter() - start)

@@ -55,15 +55,27 @@ def read_run(path, warn=None) -> RunData:
     else:
         info_meta = summary['metadata'].get('uam_run', {})
     series: dict[str, dict[int, tuple]] = {t: {} for t in NEEDED}
-    with bag.BagReader(path, recover=recover) as reader:
-        messages = list(reader.chunk_messages(NEEDED) if not recover else reader.messages(NEEDED))
+    try:
+        with bag.BagReader(path, recover=recover) as reader:
+            messages = list(reader.chunk_messages(NEEDED) if not recover
+                            else reader.messages(NEEDED))
+    except bag.BagError as exc:
+        if recover:
+            raise
+        # a corrupt chunk in a complete file: what the other chunks hold is still analysed
+        report = bag.check(path)
+        if warn is not None:
+            warn(f'{exc}; analysing the {report.message_count} messages recovered')
+        recover = True
+        with bag.BagReader(path, recover=True) as reader:
+            messages = list(reader.messages(NEEDED))
     for topic, msgtype, _, data in messages:
         if msgtype != T.TOPICS[topic]:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
         try:
             stamp, values = _DECODE[topic](data)
         except ValueError as exc:
-            raise AnalysisError(f'{path}: {topic}: malformed message ({exc})') from None
+            raise AnalysisError(f'{path}: {topic}: malformed message: {exc}') from None
         series[topic][stamp] = values
     missing = [t for t in NEEDED if not series[t]]
     if missing:

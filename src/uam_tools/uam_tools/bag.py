@@ -481,8 +481,8 @@ class BagWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb" if overwrite else "xb", buffering=0)
         except FileExistsError:
-            raise _err(self.path, "file exists; refusing to overwrite it "
-                                  "(pass overwrite=True)") from None
+            what = "a folder" if self.path.is_dir() else "file exists"
+            raise _err(self.path, f"{what}; refusing to overwrite it") from None
         except OSError as exc:
             raise _err(self.path, f"cannot create: {_exc_text(exc)}") from None
         try:
@@ -824,6 +824,7 @@ class _Scan:
     last_time: Optional[int] = None
     good_bytes: int = 0
     error: str = ""
+    skipped: List[str] = field(default_factory=list)  # corrupt chunks read past
 
 
 def _parse_body(opcode: int, body: bytes):
@@ -843,7 +844,11 @@ def _parse_body(opcode: int, body: bytes):
 
 
 def _scan(f: io.BufferedReader, size: int, collect: bool = False) -> _Scan:
-    """Read every record from the start; stop at the first damaged one (noted in .error)."""
+    """Read every record from the start; stop at the first damaged one (noted in .error).
+
+    A chunk whose own length is intact but whose content is corrupt (CRC, compression) is
+    skipped and reading goes on with the next record: one bad chunk costs its messages
+    only. The skipped chunks are named first in .error."""
     scan = _Scan(messages=[] if collect else None)
     order = 0
     pos = len(MAGIC)
@@ -882,7 +887,11 @@ def _scan(f: io.BufferedReader, size: int, collect: bool = False) -> _Scan:
                 try:
                     inner = breakup_chunk(record, validate_crc=True)
                 except Exception as exc:
-                    raise _Damage(f"chunk at byte {pos} is corrupt: {_exc_text(exc)}")
+                    scan.skipped.append(f"chunk at byte {pos} is corrupt ({_exc_text(exc)}) "
+                                        f"and was skipped")
+                    pos += 9 + length
+                    scan.good_bytes = pos
+                    continue
                 for item in inner:
                     if isinstance(item, Schema):
                         scan.schemas[item.id] = item
@@ -940,6 +949,7 @@ def _scan(f: io.BufferedReader, size: int, collect: bool = False) -> _Scan:
                 break
     except _Damage as exc:
         scan.error = str(exc)
+    scan.error = "; ".join(scan.skipped + ([scan.error] if scan.error else []))
     return scan
 
 

@@ -278,7 +278,7 @@ def _reader(fn):
         try:
             return fn(_In(data))
         except struct.error as exc:
-            raise ValueError(f'malformed message ({exc})') from None
+            raise ValueError(f'truncated ({exc})') from None
     read.__name__, read.__doc__ = fn.__name__, fn.__doc__
     return read
 

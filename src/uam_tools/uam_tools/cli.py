@@ -14,6 +14,8 @@ from pathlib import Path
 
 from uam_core import params as params_mod
 
+from .argtypes import positive
+
 SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
 CONTROLLERS = ('stwca', 'pid')
 
@@ -69,25 +71,73 @@ class Progress:
             sys.stderr.write('\n')
 
 
+class _StopOnSignal:
+    """SIGINT and SIGTERM ask the simulation to stop at the end of its tick, so that a bag
+    being recorded is closed whole and what ran is still reported; a second one stops
+    at once."""
+
+    def __init__(self):
+        self.sim = None  # set once it is built; a signal before that is kept for it
+        self.signum = None
+
+    def __enter__(self):
+        import signal
+        self.previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        for s in self.previous:
+            signal.signal(s, self._stop)
+        return self
+
+    def _stop(self, signum, frame):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+        if self.sim is not None:
+            self.sim.stop_requested = True
+
+    def watch(self, sim):
+        self.sim = sim
+        sim.stop_requested = self.signum is not None
+
+    def __exit__(self, *exc):
+        import signal
+        for s, handler in self.previous.items():
+            signal.signal(s, handler)
+
+
+class Interrupted(Exception):
+    """A batch run stopped by a signal; holds what ran."""
+
+    def __init__(self, sim, result):
+        super().__init__(f'interrupted at t={result["sim_time"]:.3f} s')
+        self.sim, self.result = sim, result
+
+
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None):
-    """Run in-process; with `record`, every topic also goes to that MCAP file."""
-    from uam_core.schedule import Simulation
-    sim = Simulation(p)
+    """Run in-process; with `record`, every topic also goes to that MCAP file. Raises
+    Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag."""
     rec = None
-    if record:
-        from .bag import BagError
-        from .batch_bag import record_batch
-        try:
-            rec = record_batch(sim, record)
-        except BagError as exc:
-            raise UserError(str(exc)) from None
     prog = Progress(label, progress)
-    try:
-        result = sim.run(duration, progress=prog)
-    finally:
-        prog.done()
-        if rec is not None:
-            rec.close()  # a failed run keeps what was recorded
+    with _StopOnSignal() as stopper:  # from before the bag is opened to after it is closed
+        from uam_core.schedule import Simulation
+        sim = Simulation(p)
+        stopper.watch(sim)
+        try:
+            if record:
+                from .bag import BagError
+                from .batch_bag import record_batch
+                try:
+                    rec = record_batch(sim, record)
+                except BagError as exc:
+                    raise UserError(str(exc)) from None
+            result = sim.run(duration, progress=prog)
+        finally:
+            prog.done()
+            if rec is not None:
+                rec.close()  # a failed run keeps what was recorded
+    if sim.stop_requested:
+        if sim.k == 0:
+            raise KeyboardInterrupt  # nothing ran
+        raise Interrupted(sim, result)
     return sim, result
 
 
@@ -104,21 +154,34 @@ def format_metrics(m: dict) -> str:
 
 
 def cmd_batch(args) -> int:
-    from .runs import from_simulation, write_csv
+    from .runs import from_simulation, refuse_to_replace_a_bag, write_csv
     p, _ = load_params(args)
-    sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
-                            not args.json, args.record)
-    run = from_simulation(sim)
     out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
+    if args.record and Path(args.record).resolve() == out.resolve():
+        raise UserError(f'--out and --record are the same file ({out})')
+    refuse_to_replace_a_bag(out)  # before the run, not after it
+    interrupted = None
+    try:
+        sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
+                                not args.json, args.record)
+    except Interrupted as exc:  # report and keep what ran
+        interrupted, sim, result = exc, exc.sim, exc.result
+    run = from_simulation(sim)
     write_csv(run, out)
     result['time_series'] = str(out)
     if args.record:
         result['bag'] = str(args.record)
+    if interrupted is not None:
+        result['interrupted'] = True
     if args.json:
         print(json.dumps(result))
     else:
         print(format_metrics(result))
         print(f'  time series: {out}')
+    if interrupted is not None:
+        print(f'uam batch: {interrupted}; the time series and the bag hold what ran',
+              file=sys.stderr)
+        return 130
     return 0
 
 
@@ -239,10 +302,12 @@ def cmd_bag_check(args) -> int:
 def cmd_replay(args) -> int:
     from .bag import BagError
     from .replay import replay
+    from .graph import _Signals
     _ros_env()
     try:
-        counts = replay(args.file, args.rate, args.topics, args.wait,
-                        log=lambda m: print(m, file=sys.stderr))
+        with _Signals():  # SIGINT and SIGTERM: KeyboardInterrupt, even mid-sleep
+            counts = replay(args.file, args.rate, args.topics, args.wait,
+                            log=lambda m: print(m, file=sys.stderr))
     except BagError as exc:
         raise UserError(str(exc)) from None
     print(f'replayed {sum(counts.values())} messages on {len(counts)} topics from {args.file}')
@@ -270,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def common(sp, scenario=True):
         sp.add_argument('--config', help='config folder (default: ./config of the checkout)')
-        sp.add_argument('--duration', type=float, help='simulated seconds (default: scenario)')
+        sp.add_argument('--duration', type=positive, help='simulated seconds (default: scenario)')
         sp.add_argument('--plant', choices=('multibody', 'paper'), help='override the plant')
         sp.add_argument('--params-file', action='append', metavar='YAML',
                         help='extra parameter file applied last (repeatable)')

@@ -35,6 +35,8 @@ import numpy as np
 
 from uam_core import params as params_mod
 
+from .argtypes import positive
+
 ROOT = Path(__file__).resolve().parents[3]
 DEFAULT_CONFIG = ROOT / 'config'
 DEFAULT_INSTALL = ROOT / 'ros_ws' / 'install'
@@ -253,6 +255,38 @@ def _param_arg(key: str, value) -> list[str]:
     return ['-p', f'{key}:={text}']
 
 
+def _check_inputs(files, nodes, duration, outputs: dict) -> None:
+    """What can be checked before a node starts: each file as a whole (unreadable, not
+    UTF-8, not YAML, a key twice, a section for a node that does not exist: rcl's parser
+    would say less), the duration against one control period, and that the output files
+    can be written (rather than fail after the run). Bad values are left to the nodes,
+    which name node, key, value and file."""
+    for f in files:
+        params_mod.read_yaml_params(f)
+    try:
+        p = params_mod.load(files, node_name=SIM, strict_unknown=False)
+    except params_mod.ParamError:
+        p = None  # the nodes say what
+    tc = 1.0 / p['rates.control'] if p else 0.0
+    if duration is not None and duration < tc:
+        raise params_mod.ParamError(f'--duration {duration}: shorter than one control period '
+                                    f'({tc} s)')
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            existed = path.exists()
+            with open(path, 'ab'):
+                pass
+            if not existed:
+                path.unlink()
+        except OSError as exc:
+            raise params_mod.ParamError(f'{option} {path}: cannot write '
+                                        f'({exc.strerror or exc})') from None
+
+
 def _files(config_dir, scenario, controller, extra_params) -> list[Path]:
     """The run's params files: the config's, then the extra ones (a list of paths) last."""
     return [*params_mod.config_files(config_dir, scenario, controller),
@@ -400,7 +434,7 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               record: str | os.PathLike | None = None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
-    extra_params: params files (or a {key: value} dict) after the standard four, for every
+    extra_params: params files after the standard four, for every
     node. node_params: {node: {key: value}} given to one node with -p (e.g. the sim node's
     ``command_timeout``, ``real_time_factor``). json_out: print the metrics as one JSON
     object on stdout (False: a short table; None: print nothing). Progress goes to stderr.
@@ -429,6 +463,7 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     ok = False
     try:
         files = _files(config_dir, scenario, controller, extra_params)
+        _check_inputs(files, nodes, duration, {'--out': csv_out, '--trace': trace_file})
         env_domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
         if domain_id is None and env_domain:
             domain_id = int(env_domain)
@@ -747,7 +782,7 @@ def default_bag(scenario: str, controller: str) -> Path:
 def _common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', default=None, metavar='DIR',
                         help='config folder (default: the checkout\'s config/)')
-    parser.add_argument('--duration', type=float, default=None,
+    parser.add_argument('--duration', type=positive, default=None,
                         help='simulated seconds (default: scenario.duration)')
     parser.add_argument('--plant', choices=('multibody', 'paper'), default=None,
                         help='override the plant')
@@ -756,9 +791,9 @@ def _common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--realtime', action='store_true',
                         help='real-time mode: the plant paced on the wall clock, latest '
                              'commands held (default: lockstep, deterministic)')
-    parser.add_argument('--rtf', type=float, default=None, metavar='X',
+    parser.add_argument('--rtf', type=positive, default=None, metavar='X',
                         help='real-time mode: target real-time factor (default 1.0)')
-    parser.add_argument('--command-timeout', type=float, default=None, metavar='S',
+    parser.add_argument('--command-timeout', type=positive, default=None, metavar='S',
                         help="lockstep: wall seconds to wait for a tick's commands (default 10)")
     parser.add_argument('--trace', default=None, metavar='FILE.npz',
                         help='keep the trajectory the plant integrated in this file')
@@ -821,6 +856,14 @@ def main_run(args: argparse.Namespace) -> int:
     """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
     out = getattr(args, 'out', None) or (Path('runs') /
                                          f'graph-{args.scenario}-{args.controller}.csv')
+    a = {k: getattr(args, k, None) for k in ('record', 'no_record', 'rtf', 'realtime')}
+    for given, why in ((a['record'] and a['no_record'], '--record and --no-record '
+                        'contradict each other'),
+                       (a['rtf'] is not None and not a['realtime'],
+                        '--rtf applies to --realtime runs only')):
+        if given:
+            print(f'uam run: {why}', file=sys.stderr)
+            return 2
     record = None
     if not getattr(args, 'no_record', False):
         record = Path(args.record) if getattr(args, 'record', None) else default_bag(

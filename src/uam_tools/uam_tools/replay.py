@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 
 from . import bag
+from .argtypes import non_negative, positive
 from .recorder_node import _msg_class
 
 
@@ -18,11 +19,15 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
     """Publish the messages of `path`; returns {topic: messages published}."""
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    if rate <= 0.0:
+    if not rate > 0.0:
         raise bag.BagError(f'{path}: --rate must be > 0, got {rate}')
     report = bag.check(path)
+    if report.message_count == 0:
+        raise bag.BagError(f'{path}: no messages to replay'
+                           + (f' ({report.error})' if report.error else ''))
     recover = not report.readable
     available = report.topics
     chosen = list(available) if not topics else list(topics)
@@ -42,7 +47,10 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
             f'{report.message_count} messages recovered')
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
-    rclpy.init()
+    # rclpy's own handlers would shut the context down under us on Ctrl-C (and make the
+    # shutdown below fail); KeyboardInterrupt from the caller's handler ends the replay,
+    # also in the middle of a long wait for the next message.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = rclpy.create_node('uam_replay')
@@ -74,12 +82,12 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.shutdown()
+        rclpy.try_shutdown()
 
 
 def add_arguments(sp) -> None:
     sp.add_argument('file')
-    sp.add_argument('--rate', type=float, default=1.0, help='playback speed (1 = real time)')
+    sp.add_argument('--rate', type=positive, default=1.0, help='playback speed (1 = real time)')
     sp.add_argument('--topics', nargs='+', help='only these topics')
-    sp.add_argument('--wait', type=float, default=2.0,
+    sp.add_argument('--wait', type=non_negative, default=2.0,
                     help='seconds to wait for subscribers before starting')

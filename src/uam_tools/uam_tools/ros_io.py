@@ -412,7 +412,8 @@ class NodeConfig:
         for key, value in overrides.items():
             if (key not in P.ALL_SPECS and key not in _ALL_NODE_PARAMS
                     and key not in _ROS_BUILTIN and not key.startswith('qos_overrides.')):
-                raise StartupError(f'{name}: unknown parameter {key} = {_short(value)}')
+                raise StartupError(f'{name}: unknown parameter {key} = {_short(value)}'
+                                   f'{_from_file(name, key)}')
         law = None
         if _uses(name, 'control.law'):
             if 'control.law' not in overrides:
@@ -455,12 +456,12 @@ class NodeConfig:
             check(_py(value))
         except P.ParamError as exc:
             raise StartupError(f'{self.name}: bad parameter {key} = {_short(value)}: '
-                               f'{_reason(exc, key)}') from None
+                               f'{_reason(exc, key)}{_from_file(self.name, key)}') from None
         try:
             self.node.declare_parameter(key, _py(value), desc, ignore_override=not has_override)
         except Exception as exc:  # rclpy's own rejection (range, type)
             raise StartupError(f'{self.name}: bad parameter {key} = {_short(value)}: '
-                               f'{_one_line(exc)}') from None
+                               f'{_one_line(exc)}{_from_file(self.name, key)}') from None
         return check(_py(self.node.get_parameter(key).value))
 
     # -- runtime set requests ---------------------------------------------------------
@@ -500,6 +501,20 @@ class NodeConfig:
             self.on_change(self.p, changed)
             self.node.get_logger().info('parameters changed: ' + ', '.join(
                 f'{k} = {_short(self.p[k])}' for k in sorted(changed)))
+
+
+def _from_file(node: str, key: str) -> str:
+    """' (from FILE)': the last of this process's --params-file files that sets `key` for
+    `node` (rclpy keeps no record of where an override came from); '' if none does."""
+    argv, found = sys.argv, ''
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            try:
+                if key in P.read_yaml_params(argv[i + 1], node):
+                    found = argv[i + 1]
+            except P.ParamError:
+                pass
+    return f' (from {found})' if found else ''
 
 
 def _consistency(p: dict) -> None:

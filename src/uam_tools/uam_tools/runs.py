@@ -6,6 +6,7 @@ simulation trace, the bag reader from recorded topics.
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,6 +65,19 @@ CSV_COLUMNS = (['t'] + [f'q_{n}' for n in ('x', 'y', 'z', 'psi', 'theta', 'phi',
                + ['e_pos', 'e_rot'])
 
 
+def refuse_to_replace_a_bag(path: Path) -> None:
+    """A time series is rewritten at every run, a recorded run never: raise
+    FileExistsError if `path` is an MCAP file."""
+    try:
+        with open(path, 'rb') as f:
+            head = f.read(8)
+    except OSError:
+        return  # not there (or not readable): writing will say what is wrong
+    if head.startswith(b'\x89MCAP'):
+        raise FileExistsError(errno.EEXIST, 'an MCAP file; refusing to overwrite it with a '
+                              'time series', str(path))
+
+
 def write_csv(run: RunData, path: str | Path) -> Path:
     """All time series of a batch run as one CSV (one row per control tick)."""
     e_pos, e_rot = run.errors()
@@ -73,6 +87,7 @@ def write_csv(run: RunData, path: str | Path) -> Path:
                             run.wrench, x['wrench_applied'], run.effort, x['rotor_speeds'],
                             x['gains'], e_pos, e_rot))
     path = Path(path)
+    refuse_to_replace_a_bag(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(path, cols, delimiter=',', header=','.join(CSV_COLUMNS), comments='',
                fmt='%.10g')

@@ -1,0 +1,30 @@
+"""The `uam` console script. A signal that comes while the command line is still loading
+(numpy, Pinocchio, rclpy take a while, and some imports swallow KeyboardInterrupt) is
+held until loading is done and then ends the command with one line, like Ctrl-C later."""
+
+import signal
+import sys
+
+
+def main(argv=None) -> int:
+    held = []
+    previous = {s: signal.signal(s, lambda signum, frame: held.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        from . import cli
+        cli.build_parser()  # imports what every command's options need
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if held:
+        print('uam: interrupted', file=sys.stderr)
+        return 130
+    try:
+        return cli.main(argv)
+    except KeyboardInterrupt:
+        print('uam: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
