@@ -123,3 +123,15 @@ def test_signal_while_loading_is_one_line(tmp_path):
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130 and err.strip() == 'uam: interrupted', err
+
+
+def test_replay_of_a_file_without_messages_is_an_error(tmp_path, domain):
+    from uam_tools import bag
+    empty = tmp_path / 'empty.mcap'
+    with bag.BagWriter(empty) as w:
+        w.add_topic('/uam/odom', 'nav_msgs/msg/Odometry')
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': str(domain),
+           'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
+    r = subprocess.run([sys.executable, '-m', 'uam_tools.entry', 'replay', str(empty), '--wait', '0'],
+                       capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert r.returncode == 2 and 'no messages to replay' in r.stderr, r.stderr
