@@ -118,11 +118,26 @@ def test_signal_during_batch_keeps_the_bag_and_the_series(tmp_path):
 
 
 def test_signal_while_loading_is_one_line(tmp_path):
-    p = _start(['batch', '--duration', '60', '--out', str(tmp_path / 'o.csv')], tmp_path)
-    time.sleep(0.1)  # still importing
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and err.strip() == 'uam: interrupted', err
+    # The signal is sent from inside the import of the command line, so it surely comes
+    # while loading, whatever the machine's speed.
+    code = (
+        "import builtins, os, signal, sys\n"
+        "real = builtins.__import__\n"
+        "def hook(name, globals=None, locals=None, fromlist=(), level=0):\n"
+        "    if 'cli' in (fromlist or ()) and not os.environ.get('SENT'):\n"
+        "        os.environ['SENT'] = '1'\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return real(name, globals, locals, fromlist, level)\n"
+        "builtins.__import__ = hook\n"
+        "from uam_tools import entry\n"
+        "sys.exit(entry.main(['batch', '--duration', '60', '--out', sys.argv[1]]))\n")
+    env = {**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
+    out = tmp_path / 'o.csv'
+    r = subprocess.run([sys.executable, '-c', code, str(out)], capture_output=True, text=True,
+                       cwd=ROOT, env=env, timeout=120,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert r.returncode == 130 and r.stderr.strip() == 'uam: interrupted', r.stderr
+    assert not out.exists()  # it stopped before running
 
 
 def test_replay_of_a_file_without_messages_is_an_error(tmp_path, domain):

@@ -115,3 +115,15 @@ def test_file_level_errors_name_the_file(tmp_path):
     bad.write_text('quad_controler:\n  ros__parameters:\n    gravity: 9.0\n')  # sic
     with pytest.raises(params.ParamError, match=r'bad.yaml: quad_controler: unknown node'):
         params.load([*files, bad])
+
+
+def test_yaml_merge_keys_and_ros_section_names_are_accepted(tmp_path):
+    f = tmp_path / 'ok.yaml'
+    f.write_text('/**/clik_node:\n  ros__parameters:\n    helix:\n      <<: {period: 9.0, radius: 0.3}\n'
+                 '      radius: 0.4\n/ns/quad_controller:\n  ros__parameters: {}\n')
+    assert params.read_yaml_params(f, 'clik_node') == {'helix.period': (9.0, str(f)),
+                                                       'helix.radius': (0.4, str(f))}
+    assert params.read_yaml_params(f, 'sim_node') == {}
+    f.write_text('/**:\n  ros__parameters:\n    helix.period: 9.0\n    helix: {period: 8.0}\n')
+    with pytest.raises(params.ParamError, match=r'ok.yaml: /\*\*: helix.period: given twice'):
+        params.read_yaml_params(f)

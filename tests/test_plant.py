@@ -104,6 +104,14 @@ def test_mixer_round_trip_and_limits(load):
     # would have made it half the maximum)
     out = mix.wrench(mix.rotor_speeds(np.array([-3.0, 50.0, 0.0, 0.0])))
     np.testing.assert_allclose(out, 0.0, atol=1e-12)
+    # anything the rotors can give is given exactly, also when yaw is what brings a rotor
+    # into range (the review's example)
+    rng = np.random.default_rng(7)
+    lo, hi = uav.rotor_speed_min ** 2, uav.rotor_speed_max ** 2
+    wrenches = [np.array([29.13, -0.548, 6.378, -0.596])]
+    wrenches += [mix.A @ rng.uniform(lo, hi, 4) for _ in range(2000)]
+    for U in wrenches:
+        np.testing.assert_allclose(mix.wrench(mix.rotor_speeds(U)), U, rtol=1e-9, atol=1e-9)
 
 
 def test_failsafe_hover_thrust_does_not_know_the_payload(load):

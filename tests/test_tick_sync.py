@@ -55,9 +55,10 @@ def test_overtaken_and_off_grid_inputs_are_counted():
     sync.put('joints', _stamped(5))  # ...tick 5 does: 4 is dropped
     assert done == [(5, ['joints', 'odom'])]
     sync.put('joints', _stamped(6, offset_ns=1))  # not a tick of this rate
-    sync.put('joints', b'\x00\x01')  # unreadable
+    sync.put('joints', b'\x00\x01')  # unreadable: malformed
     sync.put('joints', _stamped(4))  # older than what was computed: ignored
-    assert sync.counts(2) == {'dropped_ticks': 1, 'off_grid': 2, 'malformed': 2}
+    assert sync.counts(0) == {'dropped_ticks': 1, 'off_grid': 1, 'malformed': 1}
+    assert sync.counts(2)['malformed'] == 3  # with the node's own decoding failures
 
 
 def test_a_resent_tick_is_answered_once():

@@ -163,11 +163,17 @@ class _Loader(yaml.SafeLoader):
     def construct_mapping(self, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            if key in seen:
+            if key_node.tag == 'tag:yaml.org,2002:merge':
+                continue  # '<<: *anchor' merges; its keys may be overridden, as YAML says
+            try:
+                key = self.construct_object(key_node, deep=True)
+                repeated = key in seen
+                seen.add(key)
+            except TypeError:  # an unhashable key: the base class says so
+                continue
+            if repeated:
                 raise yaml.constructor.ConstructorError(
                     None, None, f'duplicate key {key!r}', key_node.start_mark)
-            seen.add(key)
         return super().construct_mapping(node, deep)
 
 
@@ -181,14 +187,24 @@ _Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 def _flatten(tree: dict, prefix: str = '') -> dict[str, Any]:
+    """{'a': {'b': 1}} -> {'a.b': 1}; a key given both nested and dotted is an error."""
     flat = {}
     for key, value in tree.items():
         name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + '.'))
-        else:
-            flat[name] = value
+        items = _flatten(value, name + '.').items() if isinstance(value, dict) else (
+            (name, value),)
+        for k, v in items:
+            if k in flat:
+                raise ParamError(f'{k}: given twice (nested and dotted)')
+            flat[k] = v
     return flat
+
+
+def _section(node) -> str | None:
+    """The node a section addresses: its last name ('/ns/sim_node', '/**/sim_node' ->
+    'sim_node'), None for every node ('/**', '**', '/*')."""
+    last = str(node).rstrip('/').rsplit('/', 1)[-1]
+    return None if last in ('**', '*', '') else last
 
 
 # The nodes a parameter file may address by name (besides /** for all of them).
@@ -221,18 +237,22 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
         raise ParamError(f'{where}: expected a mapping of node names to ros__parameters')
     out: dict[str, tuple[Any, str]] = {}
     for node, body in doc.items():
-        node_key = str(node).lstrip('/')
-        if node != '/**' and node_key not in NODE_NAMES:
+        node_key = _section(node)
+        if node_key is not None and node_key not in NODE_NAMES:
             raise ParamError(f'{where}: {node}: unknown node (expected /** or one of '
                              f'{", ".join(NODE_NAMES)})')
-        if node != '/**' and node_name is not None and node_key != node_name:
+        if node_key is not None and node_name is not None and node_key != node_name:
             continue
         if not isinstance(body, dict) or 'ros__parameters' not in body:
             raise ParamError(f'{where}: {node}: expected a "ros__parameters" mapping')
         params = body['ros__parameters']
         if not isinstance(params, dict):
             raise ParamError(f'{where}: {node}.ros__parameters: expected a mapping')
-        for key, value in _flatten(params).items():
+        try:
+            flat = _flatten(params)
+        except ParamError as exc:
+            raise ParamError(f'{where}: {node}: {exc}') from None
+        for key, value in flat.items():
             out[key] = (value, where)
     return out
 

@@ -64,6 +64,9 @@ class Mixer:
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
         rows = self._A_inv_rows
         # Scalar math: this runs at every control tick.
+        exact = [r[0] * U1 + r[1] * U2 + r[2] * U3 + r[3] * U4 for r in rows]
+        if all(lo <= w2 <= hi for w2 in exact):  # within reach: the wrench as asked
+            return np.array([math.sqrt(w2) for w2 in exact])
         base = min(max(rows[0][0] * U1, lo), hi)  # the collective: U1 / 4b on every rotor
         base = [base] * 4
         tilt = [r[1] * U2 + r[2] * U3 for r in rows]

@@ -157,6 +157,9 @@ class Simulation:
         if not duration >= self.tc:  # (also NaN)
             raise params_mod.ParamError(f'duration {duration} s: shorter than one control '
                                         f'period ({self.tc} s)')
+        if duration / self.tc > 1e10:
+            raise params_mod.ParamError(f'duration {duration} s: more than 1e10 control '
+                                        f'periods')
         ticks = int(round(duration / self.tc))
         self.trace.reserve(self.trace.n + ticks)
         start = time.perf_counter()

@@ -889,8 +889,7 @@ def _scan(f: io.BufferedReader, size: int, collect: bool = False) -> _Scan:
                 except Exception as exc:
                     scan.skipped.append(f"chunk at byte {pos} is corrupt ({_exc_text(exc)}) "
                                         f"and was skipped")
-                    pos += 9 + length
-                    scan.good_bytes = pos
+                    pos += 9 + length  # good_bytes stays at the first damaged record
                     continue
                 for item in inner:
                     if isinstance(item, Schema):

@@ -216,7 +216,10 @@ def cmd_paper(args) -> int:
         for ctrl in CONTROLLERS:
             args.scenario, args.controller = scen, ctrl
             p, _ = load_params(args)
-            sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}', not args.no_progress)
+            try:
+                sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}', not args.no_progress)
+            except Interrupted:
+                raise KeyboardInterrupt from None  # the table needs all six runs
             run = from_simulation(sim)
             write_csv(run, out / f'{scen}-{ctrl}.csv')
             runs.append(run)

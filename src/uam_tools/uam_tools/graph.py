@@ -871,6 +871,15 @@ def main_run(args: argparse.Namespace) -> int:
     if record is not None and record.exists():
         print(f'uam run: {record}: file exists; refusing to overwrite it', file=sys.stderr)
         return 2
+    from .runs import refuse_to_replace_a_bag
+    if record is not None and Path(out).resolve() == record.resolve():
+        print(f'uam run: --out and --record are the same file ({out})', file=sys.stderr)
+        return 2
+    try:
+        refuse_to_replace_a_bag(Path(out))  # before the run, not after it
+    except FileExistsError as exc:
+        print(f'uam run: {exc.filename}: {exc.strerror}', file=sys.stderr)
+        return 2
     try:
         with _Signals():
             run_graph(_config_dir(args), args.scenario, args.controller,

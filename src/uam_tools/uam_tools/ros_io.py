@@ -153,13 +153,15 @@ class TickSync:
         self.done = -1
         self.dropped = 0
         self.off_grid = 0
+        self.unreadable = 0
         self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
 
     def put(self, name: str, data: bytes) -> None:
         try:
             k = tick_of_bytes(data, self.per_ns)
-        except ValueError:
-            k = None  # unreadable: counted with the off-grid ones
+        except ValueError:  # no readable stamp: malformed
+            self.unreadable += 1
+            return
         if k is None:
             self.off_grid += 1
             return
@@ -177,10 +179,10 @@ class TickSync:
     def counts(self, malformed: int) -> dict[str, int]:
         """Inputs that were not computed: the node's diagnostics and its trace report them.
         dropped: ticks overtaken by a newer complete one (real-time mode only); off_grid:
-        messages whose stamp is not a tick of this rate; malformed: ticks whose messages
-        did not decode."""
+        messages whose stamp is not a tick of this rate; malformed: messages without a
+        readable stamp, and the node's `malformed` ticks whose messages did not decode."""
         return {'dropped_ticks': self.dropped, 'off_grid': self.off_grid,
-                'malformed': malformed}
+                'malformed': self.unreadable + malformed}
 
     def poll(self) -> None:
         if not self.buf:
