@@ -172,3 +172,22 @@ print(repr(got), flush=True)
     assert len(got) == ticks
     assert stamps == sorted(stamps) and stamps[0] == 0
     np.testing.assert_array_equal([u for _, u in got], sim.trace.arrays()['wrench_cmd'][:, 0])
+
+
+def test_analysis_warns_when_the_summary_counts_more_than_the_file_holds(batch_bag,
+                                                                        monkeypatch):
+    path = batch_bag[0]
+    real_info = bag.info
+
+    def info(p):  # the statistics of a writer that lost a chunk
+        out = real_info(p)
+        out['topics']['/uam/ee_pose']['count'] += 1000
+        return out
+    monkeypatch.setattr(bag, 'info', info)
+    warnings = []
+    read_run(path, warnings.append)
+    assert len(warnings) == 1 and 'summary counts' in warnings[0] and '/uam/ee_pose' in warnings[0]
+    monkeypatch.setattr(bag, 'info', real_info)
+    warnings.clear()
+    read_run(path, warnings.append)
+    assert warnings == []

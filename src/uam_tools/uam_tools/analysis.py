@@ -69,6 +69,18 @@ def read_run(path, warn=None) -> RunData:
         recover = True
         with bag.BagReader(path, recover=True) as reader:
             messages = list(reader.messages(NEEDED))
+    if not recover and warn is not None:
+        # the statistics are written at close: a file whose chunks hold fewer messages
+        # than they say was damaged afterwards, or closed by a writer that lost some
+        read = {t: 0 for t in NEEDED}
+        for topic, *_ in messages:
+            read[topic] += 1
+        short = {t: (summary['topics'][t]['count'], n) for t, n in read.items()
+                 if t in summary['topics'] and summary['topics'][t]['count'] != n}
+        if short:
+            t, (said, n) = next(iter(short.items()))
+            warn(f'{path}: the summary counts {said} messages on {t} but the file holds {n}'
+                 f'{f" (and {len(short) - 1} more topics differ)" if len(short) > 1 else ""}')
     for topic, msgtype, _, data in messages:
         if msgtype != T.TOPICS[topic]:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
