@@ -17,7 +17,8 @@ disturbance ``uam_core.disturbance.Disturbance(p)``, and each tick does what
 Real-time mode (``lockstep: false``): ticks paced on the wall clock at ``real_time_factor``;
 the latest valid commands are held; a command older than ``stale_command_age`` (sim
 seconds) switches that channel to the failsafe (hover thrust of the UAV and links, not of
-an unknown payload / zero arm effort). Command latency (state published -> command received) and its jitter are in /uam/diagnostics.
+an unknown payload / zero arm effort). Command latency (state published -> command
+received) and its jitter are in /uam/diagnostics.
 
 A non-finite or malformed command is rejected (the last valid one is kept), counted and
 reported in /uam/diagnostics; the plant never integrates NaN. The run stops after

@@ -71,23 +71,16 @@ class Progress:
             sys.stderr.write('\n')
 
 
-class _StopOnSignal:
-    """SIGINT and SIGTERM ask the simulation to stop at the end of its tick, so that a bag
-    being recorded is closed whole and what ran is still reported; a second one stops
-    at once."""
+class _StopRequest:
+    """Signal handler for a batch run: SIGINT and SIGTERM ask the simulation to stop at the
+    end of its tick, so that a bag being recorded is closed whole and what ran is still
+    reported; a second one stops at once."""
 
     def __init__(self):
         self.sim = None  # set once it is built; a signal before that is kept for it
         self.signum = None
 
-    def __enter__(self):
-        import signal
-        self.previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-        for s in self.previous:
-            signal.signal(s, self._stop)
-        return self
-
-    def _stop(self, signum, frame):
+    def __call__(self, signum, frame):
         if self.signum is not None:
             raise KeyboardInterrupt
         self.signum = signum
@@ -97,11 +90,6 @@ class _StopOnSignal:
     def watch(self, sim):
         self.sim = sim
         sim.stop_requested = self.signum is not None
-
-    def __exit__(self, *exc):
-        import signal
-        for s, handler in self.previous.items():
-            signal.signal(s, handler)
 
 
 class Interrupted(Exception):
@@ -115,9 +103,11 @@ class Interrupted(Exception):
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None):
     """Run in-process; with `record`, every topic also goes to that MCAP file. Raises
     Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag."""
+    from .graph import _Signals
     rec = None
     prog = Progress(label, progress)
-    with _StopOnSignal() as stopper:  # from before the bag is opened to after it is closed
+    stopper = _StopRequest()
+    with _Signals(stopper):  # from before the bag is opened to after it is closed
         from uam_core.schedule import Simulation
         sim = Simulation(p)
         stopper.watch(sim)
@@ -154,12 +144,13 @@ def format_metrics(m: dict) -> str:
 
 
 def cmd_batch(args) -> int:
-    from .runs import from_simulation, refuse_to_replace_a_bag, write_csv
+    from .runs import check_output_paths, from_simulation, write_csv
     p, _ = load_params(args)
     out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
-    if args.record and Path(args.record).resolve() == out.resolve():
-        raise UserError(f'--out and --record are the same file ({out})')
-    refuse_to_replace_a_bag(out)  # before the run, not after it
+    try:
+        check_output_paths({'--out': out}, args.record)  # before the run, not after it
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     interrupted = None
     try:
         sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
@@ -400,8 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
+    args = (parser or build_parser()).parse_args(argv)
     try:
         return args.func(args)
     except (UserError, params_mod.ParamError) as exc:

@@ -12,7 +12,7 @@ def main(argv=None) -> int:
                 for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         from . import cli
-        cli.build_parser()  # imports what every command's options need
+        parser = cli.build_parser()  # imports what every command's options need
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -20,7 +20,7 @@ def main(argv=None) -> int:
         print('uam: interrupted', file=sys.stderr)
         return 130
     try:
-        return cli.main(argv)
+        return cli.main(argv, parser)
     except KeyboardInterrupt:
         print('uam: interrupted', file=sys.stderr)
         return 130

@@ -42,7 +42,7 @@ DEFAULT_CONFIG = ROOT / 'config'
 DEFAULT_INSTALL = ROOT / 'ros_ws' / 'install'
 VENV = ROOT / '.venv'
 
-SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
+SIM, CLIK, QUAD, ARM, RECORDER = params_mod.NODE_NAMES
 NODES = (SIM, CLIK, QUAD, ARM)
 EXECUTABLES = {SIM: ('uam_sim_node', 'sim_node'), CLIK: ('uam_clik_node', 'clik_node'),
                QUAD: ('uam_control_node', 'quad_controller'),
@@ -255,7 +255,7 @@ def _param_arg(key: str, value) -> list[str]:
     return ['-p', f'{key}:={text}']
 
 
-def _check_inputs(files, nodes, duration, outputs: dict) -> None:
+def _check_inputs(files, duration, outputs: dict, record) -> None:
     """What can be checked before a node starts: each file as a whole (unreadable, not
     UTF-8, not YAML, a key twice, a section for a node that does not exist: rcl's parser
     would say less), the duration against one control period, and that the output files
@@ -271,20 +271,11 @@ def _check_inputs(files, nodes, duration, outputs: dict) -> None:
     if duration is not None and duration < tc:
         raise params_mod.ParamError(f'--duration {duration}: shorter than one control period '
                                     f'({tc} s)')
-    for option, path in outputs.items():
-        if path is None:
-            continue
-        path = Path(path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            existed = path.exists()
-            with open(path, 'ab'):
-                pass
-            if not existed:
-                path.unlink()
-        except OSError as exc:
-            raise params_mod.ParamError(f'{option} {path}: cannot write '
-                                        f'({exc.strerror or exc})') from None
+    from .runs import check_output_paths
+    try:
+        check_output_paths(outputs, record)
+    except ValueError as exc:
+        raise params_mod.ParamError(str(exc)) from None
 
 
 def _files(config_dir, scenario, controller, extra_params) -> list[Path]:
@@ -463,7 +454,7 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     ok = False
     try:
         files = _files(config_dir, scenario, controller, extra_params)
-        _check_inputs(files, nodes, duration, {'--out': csv_out, '--trace': trace_file})
+        _check_inputs(files, duration, {'--out': csv_out, '--trace': trace_file}, record)
         env_domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
         if domain_id is None and env_domain:
             domain_id = int(env_domain)
@@ -581,7 +572,6 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     return result
 
 
-RECORDER = 'recorder'
 
 
 def recorder_gate(nodes) -> list[str]:
@@ -826,14 +816,18 @@ def _config_dir(args) -> Path:
 
 class _Signals:
     """Ctrl-C and SIGTERM raise KeyboardInterrupt while a command runs (also when started
-    where SIGINT was ignored, as for a background job of a script); restored afterwards."""
+    where SIGINT was ignored, as for a background job of a script), or call `handler`
+    (signum, frame) instead; restored afterwards."""
+
+    def __init__(self, handler=None):
+        self.handler = handler or self._stop
 
     def __enter__(self):
         self.main = threading.current_thread() is threading.main_thread()
         if self.main:
             self.previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
             for s in self.previous:
-                signal.signal(s, self._stop)
+                signal.signal(s, self.handler)
         return self
 
     @staticmethod
@@ -856,29 +850,18 @@ def main_run(args: argparse.Namespace) -> int:
     """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
     out = getattr(args, 'out', None) or (Path('runs') /
                                          f'graph-{args.scenario}-{args.controller}.csv')
-    a = {k: getattr(args, k, None) for k in ('record', 'no_record', 'rtf', 'realtime')}
-    for given, why in ((a['record'] and a['no_record'], '--record and --no-record '
-                        'contradict each other'),
-                       (a['rtf'] is not None and not a['realtime'],
-                        '--rtf applies to --realtime runs only')):
-        if given:
-            print(f'uam run: {why}', file=sys.stderr)
-            return 2
+    if getattr(args, 'record', None) and getattr(args, 'no_record', False):
+        print('uam run: --record and --no-record contradict each other', file=sys.stderr)
+        return 2
+    if getattr(args, 'rtf', None) is not None and not getattr(args, 'realtime', False):
+        print('uam run: --rtf applies to --realtime runs only', file=sys.stderr)
+        return 2
     record = None
     if not getattr(args, 'no_record', False):
         record = Path(args.record) if getattr(args, 'record', None) else default_bag(
             args.scenario, args.controller)
     if record is not None and record.exists():
         print(f'uam run: {record}: file exists; refusing to overwrite it', file=sys.stderr)
-        return 2
-    from .runs import refuse_to_replace_a_bag
-    if record is not None and Path(out).resolve() == record.resolve():
-        print(f'uam run: --out and --record are the same file ({out})', file=sys.stderr)
-        return 2
-    try:
-        refuse_to_replace_a_bag(Path(out))  # before the run, not after it
-    except FileExistsError as exc:
-        print(f'uam run: {exc.filename}: {exc.strerror}', file=sys.stderr)
         return 2
     try:
         with _Signals():

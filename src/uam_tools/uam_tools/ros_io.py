@@ -49,7 +49,7 @@ from .topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,  # noqa: F
 # ---------------------------------------------------------------------------------------
 # Node names (the topics, DESIGN.md section 7, are named in uam_tools.topics)
 
-SIM, CLIK, QUAD, ARM = 'sim_node', 'clik_node', 'quad_controller', 'arm_controller'
+SIM, CLIK, QUAD, ARM, _ = P.NODE_NAMES
 NODES = (SIM, CLIK, QUAD, ARM)
 
 NO_JOINTS = Joints((math.nan, math.nan), (math.nan, math.nan), (0.0, 0.0))

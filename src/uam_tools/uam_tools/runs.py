@@ -78,6 +78,28 @@ def refuse_to_replace_a_bag(path: Path) -> None:
                               'time series', str(path))
 
 
+def check_output_paths(outputs: dict, record=None) -> None:
+    """Before a run, so that a bad path does not cost the run: every {option: path} (None:
+    not given) can be written, is not an MCAP file, and is not the `record` bag itself.
+    Raises ValueError with one line naming the option."""
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        path = Path(path)
+        if record is not None and path.resolve() == Path(record).resolve():
+            raise ValueError(f'{option} and --record are the same file ({path})')
+        try:
+            refuse_to_replace_a_bag(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            existed = path.exists()
+            with open(path, 'ab'):
+                pass
+            if not existed:
+                path.unlink()
+        except OSError as exc:
+            raise ValueError(f'{option} {path}: {exc.strerror or exc}') from None
+
+
 def write_csv(run: RunData, path: str | Path) -> Path:
     """All time series of a batch run as one CSV (one row per control tick)."""
     e_pos, e_rot = run.errors()
