@@ -47,11 +47,12 @@ if [ -z "${MUTATION_CODECS+x}" ]; then
   done
 fi
 
-# The fast unit tests: no node processes, no CLI subprocesses.
+# The fast unit tests: no node processes, no CLI subprocesses, none longer than a second
+# (test_reproduction's 12 s flights and the 5 s hover flights of test_plant run in
+# scripts/test.sh; here each surviving mutant would pay for them).
 tests=
 for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
-         tests/test_plant.py tests/test_reproduction.py tests/test_params.py \
-         tests/test_promises_core.py tests/test_cdr.py; do
+         tests/test_plant.py tests/test_params.py tests/test_cdr.py; do
   [ -f "$t" ] && tests="$tests $t"
 done
 case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; esac
@@ -63,7 +64,7 @@ case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; e
   echo "    src/uam_core/*"
   for f in $MUTATION_CODECS; do echo "    $f"; done
   echo "also_copy = config"
-  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n'
+  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -k\n    not test_hover_holds and not test_hover_recovers\n'
   echo "pytest_add_cli_args_test_selection ="
   for t in $tests; do echo "    $t"; done
 } > "$work/setup.cfg"

@@ -698,26 +698,31 @@ def test_writer_errors(tmp_path):
     w = bag.BagWriter(tmp_path / "e.mcap")
     w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
     clock = make("rosgraph_msgs/msg/Clock", 0, 5)
-    bad = [
-        lambda: w.add_topic("relative", "rosgraph_msgs/msg/Clock"),
-        lambda: w.add_topic("/x", "no_such_msgs/msg/Thing"),
-        lambda: w.add_topic("/x", "Odometry"),
-        lambda: w.add_topic("/clock", "std_msgs/msg/String"),
-        lambda: w.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos={"depth": 3}),
-        lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"reliability": "sometimes"}),
-        lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"colour": "red"}),
-        lambda: w.write("/unknown", b"\x00\x01\x00\x00", 1),
-        lambda: w.write("/clock", b"not cdr", 1),
-        lambda: w.write("/clock", 12, 1),
-        lambda: w.write("/clock", bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), -1),
-        lambda: w.write_msg("/clock", T["std_msgs/msg/String"](data="x"), 1),
-        lambda: w.add_metadata("rosbag2", {"a": "b"}),
-        lambda: w.add_metadata("run", {"n": 3}),
+    bad = [  # (call, what the one-line reason must say)
+        (lambda: w.add_topic("relative", "rosgraph_msgs/msg/Clock"), "'relative' must be an absolute name"),
+        (lambda: w.add_topic("/x", "no_such_msgs/msg/Thing"), "'no_such_msgs/msg/Thing' is not in the rosbags Jazzy typestore"),
+        (lambda: w.add_topic("/x", "Odometry"), "'Odometry' is not of the form 'pkg/msg/Type'"),
+        (lambda: w.add_topic("/clock", "std_msgs/msg/String"), "/clock was already added as rosgraph_msgs/msg/Clock"),
+        (lambda: w.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos={"depth": 3}), "/clock was already added with another QoS"),
+        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"reliability": "sometimes"}), "QoS reliability 'sometimes' is not one of"),
+        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"colour": "red"}), "unknown QoS key(s) ['colour']"),
+        (lambda: w.write("/unknown", b"\x00\x01\x00\x00", 1), "'/unknown' was not added (call add_topic first)"),
+        (lambda: w.write("/clock", b"not cdr", 1), "/clock: data is not CDR"),
+        (lambda: w.write("/clock", 12, 1), "/clock: data must be bytes, not int"),
+        (lambda: w.write("/clock", bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), -1),
+         "log_time_ns must be an int of nanoseconds in [0, 2**64), not -1"),
+        (lambda: w.write_msg("/clock", T["std_msgs/msg/String"](data="x"), 1),
+         "/clock is rosgraph_msgs/msg/Clock, the message is std_msgs/msg/String"),
+        (lambda: w.add_metadata("rosbag2", {"a": "b"}), "metadata name 'rosbag2' is reserved"),
+        (lambda: w.add_metadata("run", {"n": 3}), "metadata 'run': keys and values must be str"),
     ]
-    for call in bad:
+    for call, reason in bad:
         with pytest.raises(bag.BagError) as err:
             call()
-        assert "\n" not in str(err.value)
+        msg = str(err.value)
+        assert "\n" not in msg
+        assert msg.startswith(f"{tmp_path / 'e.mcap'}: "), msg  # names the file
+        assert reason in msg, (reason, msg)
     w.write_msg("/clock", clock, 5)
     w.close()
     w.close()  # idempotent

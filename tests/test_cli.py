@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from conftest import ROOT
 
@@ -36,23 +37,70 @@ def test_batch_json_has_metrics_and_timing(tmp_path):
 
 
 def test_paper_batch_writes_table_and_figures(tmp_path):
+    import matplotlib.image as mpimg
+    from uam_core import params
+    from uam_core.schedule import Simulation
+    from conftest import CONFIG
+
     r = uam('paper', '--batch', '--duration', '0.3', '--out', str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert 'paper' in r.stdout and 'tip_mass' in r.stdout
+    runs = json.loads((tmp_path / 'metrics.json').read_text())
+    assert [(m['scenario'], m['controller']) for m in runs] == [
+        (s, c) for s in ('nominal', 'uav_force_x', 'tip_mass') for c in ('stwca', 'pid')]
+    # the metrics are those of the in-process runs of the same configs
+    for m in runs:
+        p = params.load(params.config_files(CONFIG, m['scenario'], m['controller']))
+        ref = Simulation(p).run(0.3)
+        assert m['sim_time'] == pytest.approx(0.3) and m['plant'] == 'multibody'
+        for key in ('pos_rmse', 'rot_rmse', 'pos_max', 'rot_max'):
+            assert m[key] == pytest.approx(ref[key], rel=1e-12), (m['scenario'], key)
+        assert m['variation'] == pytest.approx(ref['variation'], rel=1e-12)
+    # the table: one row per run, ours beside the paper's (section IV's figures)
+    paper = {('nominal', 'stwca'): (0.1187, 6.8767e-4), ('nominal', 'pid'): (0.1261, 0.0246),
+             ('uav_force_x', 'stwca'): (0.1226, 0.0011), ('uav_force_x', 'pid'): (0.1279, 0.0256),
+             ('tip_mass', 'stwca'): (0.1187, 7.1349e-4), ('tip_mass', 'pid'): (0.1519, 3.5637)}
+    rows = [ln.split() for ln in (tmp_path / 'rmse_table.txt').read_text().splitlines()
+            if len(ln.split()) == 6 and ln.split()[0] in ('nominal', 'uav_force_x', 'tip_mass')]
+    assert len(rows) == 6
+    for (scen, ctrl, pos, pos_paper, rot, rot_paper), m in zip(rows, runs):
+        assert (scen, ctrl) == (m['scenario'], m['controller'])
+        assert float(pos) == pytest.approx(m['pos_rmse'], abs=5e-5)
+        assert float(rot) == pytest.approx(m['rot_rmse'], rel=1e-3)
+        assert float(pos_paper) == pytest.approx(paper[scen, ctrl][0], rel=1e-3)
+        assert float(rot_paper) == pytest.approx(paper[scen, ctrl][1], rel=1e-3)
     for name in ('fig5_trajectory_nominal.png', 'fig6_errors_nominal.png',
                  'fig7_inputs_nominal.png', 'fig8_errors_uav_force_x.png',
                  'fig9_errors_tip_mass.png', 'fig10_normalised_rmse.png',
-                 'fig11_normalised_variation.png', 'rmse_table.txt', 'metrics.json'):
-        f = tmp_path / name
-        assert f.is_file(), name
-        assert name.endswith(('.txt', '.json')) or f.stat().st_size > 1000, name
-    assert len(json.loads((tmp_path / 'metrics.json').read_text())) == 6
+                 'fig11_normalised_variation.png'):
+        img = mpimg.imread(tmp_path / name)  # a PNG that decodes
+        assert img.shape[0] > 200 and img.shape[1] > 200, name
+        assert img[..., :3].std() > 0.01, name  # something is drawn on it
+    for scen in ('nominal', 'uav_force_x', 'tip_mass'):
+        for ctrl in ('stwca', 'pid'):
+            data = np.genfromtxt(tmp_path / f'{scen}-{ctrl}.csv', delimiter=',', names=True)
+            assert len(data) == 300 and data['t'][-1] == pytest.approx(0.299)
 
 
 def test_plant_choice_and_unknown_controller(tmp_path):
-    r = uam('batch', '--plant', 'paper', '--duration', '0.2', '--json', '--out',
-            str(tmp_path / 'a.csv'))
-    assert r.returncode == 0 and json.loads(r.stdout)['plant'] == 'paper'
+    from uam_core import params
+    from uam_core.schedule import Simulation
+    from conftest import CONFIG
+
+    got = {}
+    for plant in ('paper', 'multibody'):
+        r = uam('batch', '--plant', plant, '--duration', '0.2', '--json', '--out',
+                str(tmp_path / f'{plant}.csv'))
+        assert r.returncode == 0, r.stderr
+        got[plant] = json.loads(r.stdout)
+        assert got[plant]['plant'] == plant
+        # the run is the in-process run on that plant, not a label on another
+        p = params.load(params.config_files(CONFIG, 'nominal', 'stwca'))
+        p['scenario.plant'] = plant
+        ref = Simulation(p).run(0.2)
+        assert got[plant]['pos_rmse'] == pytest.approx(ref['pos_rmse'], rel=1e-12)
+        assert got[plant]['rot_rmse'] == pytest.approx(ref['rot_rmse'], rel=1e-12)
+    assert got['paper']['rot_rmse'] != got['multibody']['rot_rmse']
     r = uam('batch', '--controller', 'lqr', '--duration', '0.2')
     assert r.returncode == 2 and 'no such controller "lqr"' in r.stderr
     assert r.stderr.count('\n') == 1

@@ -32,7 +32,11 @@ def test_super_twisting_drives_sigma_to_a_band_despite_unknown_bounded_d(discret
     sig = _run_stw(stw, h, d)
     tail = np.abs(sig[-2000:])
     assert tail.max() < 0.05  # reached and kept a band around zero
-    assert abs(sig[0]) > 0.5  # it started far away
+    # it did so by adapting: the initial gains 0.1 alone do not reject |d| up to 1.1
+    assert stw.k2 > 1.1
+    fixed = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 0.0, 0.01, 0.01), h, 0.1, 0.1,
+                                  discretisation=discretisation)
+    assert np.abs(_run_stw(fixed, h, d)[-2000:]).max() > 0.5
 
 
 def test_fixed_gain_super_twisting_converges_in_finite_time_to_order_h2():
@@ -100,8 +104,30 @@ def test_clik_converges_to_a_fixed_desired_pose(load):
 
 @pytest.mark.parametrize('tau', [0.0, 0.005, 0.02])
 def test_filtered_derivative_returns_a_ramps_slope(tau):
+    """s / (tau s + 1) on a ramp 2 t: 2 (1 - exp(-t / tau)), the slope after a lag tau."""
     from uam_core.control.filters import FilteredDerivative
     h = 1e-3
     d = FilteredDerivative(tau, h)
     y = [d(2.0 * k * h) for k in range(2000)]
     assert y[0] == 0.0 and y[-1] == pytest.approx(2.0, rel=1e-12)
+    for k in (1, 3, 5, 20, 100):
+        expected = 2.0 if tau == 0.0 else 2.0 * (1.0 - math.exp(-k * h / tau))
+        assert y[k] == pytest.approx(expected, rel=1e-9), k
+
+
+def test_K1_adapts_on_sigma_dot_not_on_sigma():
+    """Eq. 38 with psi = |sigma_dot| (eq. 40): two sigma histories with the same |sigma|
+    at every tick, one still and one flipping sign each tick, give the same K2 (eq. 39
+    reads |sigma| only) and very different K1."""
+    h = 1e-3
+    still = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 50.0, 0.01, 0.01), h)
+    flip = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 50.0, 0.01, 0.01), h)
+    for k in range(200):
+        still(0.5)
+        flip(0.5 if k % 2 == 0 else -0.5)
+    assert still.k2 == pytest.approx(flip.k2, rel=1e-12) and still.k2 > 1.0
+    # still: sigma_dot = 0, K1 grows by h alpha / epsilon a tick; flip: |sigma_dot| > 40
+    assert still.k1 == pytest.approx(0.1 + 199 * h * 50.0 / 0.01 + h * 50.0 / 0.01, rel=1e-9)
+    # (the first tick has sigma_dot = 0 for both: 5.0 of flip's K1 comes from it)
+    assert flip.k1 < 0.1 + h * 50.0 / 0.01 + 200 * h * 50.0 / 40.0
+    assert still.k1 > 100.0 * flip.k1

@@ -89,6 +89,18 @@ def test_quaternion_and_state_encoding_round_trip():
     q = np.array([0.1, 0.2, 1.3, 2.5, -0.3, 0.2, 0.4, -0.5])
     v = np.array([0.3, -0.1, 0.2, 0.05, -0.2, 0.3, 1.0, -2.0])
     odom, joints = encode_state(q, v)
+    # the encoding itself, independently of the decoder: body-frame twist (R^T v, and the
+    # body rates as R^T of the world angular velocity T(eta) [psi_dot theta_dot phi_dot])
+    R = K.rot_zyx(q[5], q[4], q[3])
+    np.testing.assert_allclose(odom.linear, R.T @ v[:3], atol=1e-12)
+    w_world = K.euler_rate_matrix(q[5], q[4], q[3]) @ v[3:6]
+    np.testing.assert_allclose(odom.angular, R.T @ w_world, atol=1e-12)
+    x, y, z, w = odom.orientation
+    assert w > 0 and math.hypot(x, y, z, w) == pytest.approx(1.0)
+    Rq = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                   [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                   [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    np.testing.assert_allclose(Rq, R, atol=1e-12)
     m = decode_state(0.0, odom, joints)
     np.testing.assert_allclose(m.q8(), q, atol=1e-12)
     np.testing.assert_allclose(m.v8(), v, atol=1e-12)

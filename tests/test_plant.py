@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from uam_core.model import PhysicalParams
-from uam_core.plant import Mixer, make_plant
+from uam_core.plant import Mixer, MultibodyPlant, PaperPlant, make_plant
 from uam_core.schedule import Simulation
 
 
@@ -59,11 +59,15 @@ def test_multibody_conserves_energy_without_inputs(load):
 @pytest.mark.parametrize('lock', [True, False])
 def test_paper_plant_matches_multibody_plant(load, lock):
     """Arm locked: both are one rigid body (the paper's UAV equations use Euler rates for
-    body rates, so they agree to second order in the angles). Arm free and slow: close."""
+    body rates, so they agree to second order in the angles). Arm free and slow: close.
+    The gyroscopic terms, which vanish here to first order, are pinned where the two models
+    differ by them: test_equations_plant (eqs. 4-6, 16-18 at random rates with unequal
+    inertias, and the exact coupling where the models coincide)."""
     p = load()
     out = {}
-    for kind in ('multibody', 'paper'):
+    for kind, cls in (('multibody', MultibodyPlant), ('paper', PaperPlant)):
         plant = make_plant(kind, _phys(p), 1000.0, lock_arm=lock)
+        assert type(plant) is cls and plant.kind == kind  # not one plant compared with itself
         q0 = np.zeros(plant.n)
         q0[2] = 1.0
         plant.reset(q0)
@@ -81,6 +85,7 @@ def test_paper_plant_matches_multibody_plant(load, lock):
     if not lock:
         assert moved[6:8].max() > 10 * tol
     np.testing.assert_allclose(out['paper'], out['multibody'], atol=tol)
+    assert np.abs(out['paper'] - out['multibody']).max() > 0.0  # two models, not one
 
 
 def test_mixer_round_trip_and_limits(load):

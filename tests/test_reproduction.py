@@ -1,16 +1,23 @@
-"""The paper's comparison (section IV) on shortened runs of all three scenarios.
+"""The paper's comparison (section IV) on the README's 30 s runs of all three scenarios.
 
-STWCA's end-effector rotation RMSE is below PID's in every scenario, as in the paper.
-Position RMSE is printed beside it but not asserted: with the paper's gains our PID wins
-on position in the disturbed scenarios (see README, "Reproduction"), and a test must not
-pretend otherwise.
+The claims asserted are the README's ("Reproduction (measured)"), with margins from the
+measured numbers (30 s, multibody plant, 1 kHz; 2026-12-15):
+  * STWCA's end-effector rotation RMSE is below PID's by 10 to 120 times (measured 16.0,
+    10.4, 122.5) and close to the paper's own STWCA figures (within a factor of 2; ours
+    4.92e-4, 8.46e-4, 6.13e-4 against 6.88e-4, 0.0011, 7.13e-4);
+  * mass loading multiplies PID's rotation RMSE by about 10 (measured 9.6) and STWCA's by
+    about 1.2 (measured 1.25);
+  * STWCA's input variation is several times PID's (Fig. 11).
+Position RMSE is printed but not asserted: with the paper's gains our PID wins on position
+in the disturbed scenarios (see README), and a test must not pretend otherwise.
 """
 
 import pytest
 
 from uam_core.schedule import Simulation
 
-DURATION = 12.0  # s: past the 3 s ramp and one full turn of the helix
+DURATION = 30.0  # s: the README's runs
+PAPER_STWCA_ROT = {'nominal': 6.8767e-4, 'uav_force_x': 0.0011, 'tip_mass': 7.1349e-4}
 
 
 @pytest.fixture(scope='module')
@@ -26,18 +33,33 @@ def results():
 
 
 @pytest.mark.parametrize('scenario', ['nominal', 'uav_force_x', 'tip_mass'])
-def test_stwca_rotation_rmse_below_pid(results, scenario):
+def test_stwca_rotation_rmse_10_to_120_times_below_pid(results, scenario):
     s, p = results[scenario, 'stwca'], results[scenario, 'pid']
+    ratio = p['rot_rmse'] / s['rot_rmse']
     print(f"{scenario}: pos STWCA {s['pos_rmse']:.4f} PID {p['pos_rmse']:.4f}; "
-          f"rot STWCA {s['rot_rmse']:.5f} PID {p['rot_rmse']:.5f}")
-    assert s['rot_rmse'] < p['rot_rmse']
+          f"rot STWCA {s['rot_rmse']:.3g} PID {p['rot_rmse']:.3g} (x{ratio:.1f})")
+    assert 10.0 <= ratio <= 130.0, ratio
+    assert 0.5 <= s['rot_rmse'] / PAPER_STWCA_ROT[scenario] <= 2.0, s['rot_rmse']
 
 
-def test_tip_mass_hurts_pid_rotation_much_more_than_stwca(results):
+def test_tip_mass_multiplies_pid_rotation_error_by_about_10_and_stwca_by_1_2(results):
     """Paper IV-B2: with mass loading, STWCA is far less affected than PID."""
     pid_ratio = results['tip_mass', 'pid']['rot_rmse'] / results['nominal', 'pid']['rot_rmse']
     stw_ratio = results['tip_mass', 'stwca']['rot_rmse'] / results['nominal', 'stwca']['rot_rmse']
-    assert pid_ratio > 3.0 and pid_ratio > 2.0 * stw_ratio
+    print(f'tip_mass / nominal rotation RMSE: PID x{pid_ratio:.2f}, STWCA x{stw_ratio:.3f}')
+    assert 8.0 <= pid_ratio <= 12.0, pid_ratio
+    assert 1.1 <= stw_ratio <= 1.4, stw_ratio
+
+
+@pytest.mark.parametrize('scenario', ['nominal', 'uav_force_x', 'tip_mass'])
+def test_stwca_input_variation_is_several_times_pids(results, scenario):
+    """Fig. 11: the torques STWCA commands vary several times more than PID's (measured
+    3.1x to 80x on U2, U3, tau1, tau2; U1 and U4 only 1.6x to 13x, not asserted)."""
+    s = results[scenario, 'stwca']['variation']
+    p = results[scenario, 'pid']['variation']
+    print(scenario, {k: round(s[k] / p[k], 1) for k in s})
+    for name in ('U2', 'U3', 'tau1', 'tau2'):
+        assert s[name] > 2.5 * p[name], (name, s[name], p[name])
 
 
 def test_runs_are_deterministic(load):
