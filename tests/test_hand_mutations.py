@@ -1,0 +1,115 @@
+"""The plausible bugs of issue 14 that once passed every test: each is put into a scratch
+copy of uam_core and the unit tests named for it must fail there.
+
+Each mutation is a text replacement that must match the source exactly once, so a change
+of the code shows here as a failure to apply (update the mutation, do not drop it).
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from conftest import ROOT
+
+CORE = 'src/uam_core/uam_core'
+
+# name: (file under uam_core, original text, mutated text, tests that must catch it)
+MUTATIONS = {
+    'eq22 with -psi': (
+        'control/quad.py', 'sp, cp = math.sin(psi), math.cos(psi)',
+        'sp, cp = math.sin(-psi), math.cos(-psi)',
+        ['tests/test_equations_control.py::test_eq22_attitude_reference_turns_with_the_yaw',
+         'tests/test_equations_control.py::test_quad_controller_is_eqs_22_to_33_over_several_ticks']),
+    'eq31 gyroscopic sign': (
+        'control/quad.py', 'U2 -= (Iyy - Izz) * dtheta * dpsi', 'U2 += (Iyy - Izz) * dtheta * dpsi',
+        ['tests/test_equations_control.py::test_quad_controller_is_eqs_22_to_33_over_several_ticks']),
+    'eq39 K2 with 1/|sigma|': (
+        'control/super_twisting.py', 'h * g.alpha / (2.0 * math.sqrt(abs(sigma)))',
+        'h * g.alpha / abs(sigma)',
+        ['tests/test_equations_control.py::test_eq39_K2_grows_as_alpha_over_twice_the_root_of_sigma']),
+    'eq16 gyroscopic sign in the paper plant': (
+        'plant.py', 'U2 / Ixx + (Iyy - Izz) / Ixx * dtheta * dpsi',
+        'U2 / Ixx - (Iyy - Izz) / Ixx * dtheta * dpsi',
+        ['tests/test_equations_plant.py::test_paper_plant_uav_equations']),
+    'force from t = 0': (
+        'disturbance.py', 'return self.force if t >= self.start else np.zeros(3)',
+        'return self.force',
+        ['tests/test_equations_plant.py::test_uav_force_x_scenario_is_1_5_N_along_world_x_from_5_s',
+         'tests/test_equations_plant.py::test_the_schedule_applies_the_force_from_its_tick_on']),
+    'helix y velocity sign': (
+        'trajectory.py', 'kdot = np.array([-R * ss * ds, R * cs * ds,',
+        'kdot = np.array([-R * ss * ds, -R * cs * ds,',
+        ['tests/test_equations_control.py::test_helix_velocity_and_acceleration_match_its_position']),
+    'attitude filter tau halved': (
+        'control/quad.py', "tau = p['control.attitude_reference_filter']",
+        "tau = 0.5 * p['control.attitude_reference_filter']",
+        ['tests/test_equations_control.py::test_quad_controller_is_eqs_22_to_33_over_several_ticks']),
+    'odometry twist in the world frame': (
+        'signals.py', 'odom = Odometry((x, y, z), quat_from_euler(phi, theta, psi), vb, wb)',
+        'odom = Odometry((x, y, z), quat_from_euler(phi, theta, psi), (vx, vy, vz), wb)',
+        ['tests/test_equations_kinematics.py::test_odometry_twist_is_in_the_body_frame',
+         'tests/test_kinematics.py::test_quaternion_and_state_encoding_round_trip']),
+    "make_plant('paper') gives the multibody plant": (
+        'plant.py', "{'multibody': MultibodyPlant, 'paper': PaperPlant}",
+        "{'multibody': MultibodyPlant, 'paper': MultibodyPlant}",
+        ['tests/test_equations_plant.py::test_make_plant_paper_gives_the_paper_plant',
+         'tests/test_plant.py::test_paper_plant_matches_multibody_plant']),
+    'K1 adapting on |sigma|': (
+        'control/super_twisting.py', 'h * g.alpha / (abs(self.sigma_dot) + g.epsilon)',
+        'h * g.alpha / (abs(sigma) + g.epsilon)',
+        ['tests/test_control.py::test_K1_adapts_on_sigma_dot_not_on_sigma',
+         'tests/test_equations_control.py::test_eq38_K1_grows_as_alpha_over_sigma_dot_plus_epsilon']),
+}
+
+
+def _tree(tmp, name, mutation):
+    """A scratch repository: uam_core mutated, the tests and config as they are."""
+    file, old, new, _ = mutation
+    root = tmp / name.replace(' ', '_').replace("'", '').replace('/', '_').replace('|', '')
+    shutil.copytree(ROOT / CORE, root / CORE, ignore=shutil.ignore_patterns('__pycache__'))
+    for part in ('tests', 'config'):
+        shutil.copytree(ROOT / part, root / part, ignore=shutil.ignore_patterns('__pycache__'))
+    (root / 'src' / 'uam_tools').symlink_to(ROOT / 'src' / 'uam_tools')
+    path = root / CORE / file
+    text = path.read_text()
+    assert text.count(old) == 1, f'{name}: {old!r} is not once in {file}'
+    path.write_text(text.replace(old, new))
+    return root
+
+
+def _run(root, tests):
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    env['PYTHONPATH'] = f'{root}/src/uam_core'  # the copy, never the original
+    return subprocess.run([sys.executable, '-m', 'pytest', '-q', '-x', '-p', 'no:cacheprovider',
+                           *tests], cwd=root, env=env, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_every_hand_mutation_is_caught(tmp_path):
+    roots = {name: _tree(tmp_path, name, m) for name, m in MUTATIONS.items()}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = dict(zip(MUTATIONS, pool.map(lambda n: _run(roots[n], MUTATIONS[n][3]), MUTATIONS)))
+    survived = [n for n, r in runs.items() if r.returncode != 1]
+    assert not survived, {n: runs[n].stdout[-600:] + runs[n].stderr[-600:] for n in survived}
+    # and the scratch copy is what ran: unmutated, the same tests pass there
+    clean = tmp_path / 'clean'
+    shutil.copytree(ROOT / CORE, clean / CORE, ignore=shutil.ignore_patterns('__pycache__'))
+    for part in ('tests', 'config'):
+        shutil.copytree(ROOT / part, clean / part, ignore=shutil.ignore_patterns('__pycache__'))
+    (clean / 'src' / 'uam_tools').symlink_to(ROOT / 'src' / 'uam_tools')
+    tests = sorted({t for m in MUTATIONS.values() for t in m[3]})
+    r = _run(clean, tests)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+@pytest.mark.parametrize('name', list(MUTATIONS))
+def test_hand_mutation_still_applies(name):
+    file, old, _, tests = MUTATIONS[name]
+    assert (ROOT / CORE / file).read_text().count(old) == 1, name
+    for t in tests:
+        path, _, func = t.partition('::')
+        assert f'def {func}(' in (ROOT / path).read_text(), t
