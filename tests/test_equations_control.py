@@ -636,3 +636,18 @@ def test_schedule_measures_controls_holds_and_integrates_in_that_order(load):
     np.testing.assert_array_equal(sim.plant.x, plant.x)
     assert res['sim_time'] == pytest.approx(0.02) and res['steps'] == 20
     assert tr['gains'][-1][0] != p['control.stwca.z.k1_0']  # the STWCA gains are recorded
+
+
+def test_eq21_clik_starts_from_the_measured_configuration(load):
+    """zeta_r(0) = [x y z psi q1 q2] of the measurement; the helix starts at its kappa."""
+    p = load()
+    clik = Clik(p, 1.0 / p['rates.control'])
+    meas = _meas()
+    clik.reset(meas)
+    q8 = meas.q8()
+    np.testing.assert_array_equal(clik.zeta_r, q8[[0, 1, 2, 3, 6, 7]])
+    pos, R = fk(p, q8)
+    np.testing.assert_allclose(clik.helix.origin, [*pos, *euler_of(R)], atol=1e-10)
+    fresh = Clik(p, 1.0 / p['rates.control'])
+    ref = fresh.step(meas)  # the first step resets from its measurement
+    np.testing.assert_array_equal(ref.zeta, q8[[0, 1, 2, 3, 6, 7]])
