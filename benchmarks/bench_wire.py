@@ -5,7 +5,7 @@
 A nav_msgs/Odometry (the plant's state message) goes back and forth between this process
 and an echo process, both with rclpy's EventsExecutor, first as message objects
 (``publish(msg)``, plain subscriptions), then as bytes (``publish(bytes)``, ``raw=True``),
-which is how the nodes exchange their per-tick messages (uam_tools.cdr). Prints the median
+which is how the nodes exchange their per-tick messages (uam_runtime.cdr). Prints the median
 and 95th percentile round trip and the CPU time per round trip on this side, and the cost
 of each conversion alone.
 """
@@ -105,7 +105,7 @@ def conversions() -> dict:
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message, serialize_message
     from uam_core.signals import Odometry as Odom
-    from uam_tools import wire
+    from uam_runtime import wire
 
     w = wire.Wire()
     od = Odom((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), (0.1, 0.2, 0.3), (0.4, 0.5, 0.6))

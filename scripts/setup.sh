@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Set up the project on a fresh clone, idempotently: .venv, the pinned requirements, uam_core
-# and uam_tools editable in the venv (.venv/bin/uam), and the colcon workspace ros_ws.
+# Set up the project on a fresh clone, idempotently: .venv, the pinned requirements, uam_core,
+# uam_runtime and uam_tools editable in the venv (.venv/bin/uam), and the colcon workspace ros_ws.
 # Each step runs only when its inputs changed since its last success (sha256 stamps), so a
 # second run takes well under a second. Tool output goes to a log shown only on failure.
 set -euo pipefail
@@ -56,16 +56,16 @@ else
   echo "setup: requirements up to date"
 fi
 
-# 3. uam_core + uam_tools editable in the venv, so that .venv/bin/uam works with nothing
+# 3. uam_core + uam_runtime + uam_tools editable in the venv, so that .venv/bin/uam works with nothing
 # sourced. --use-pep517 forces the PEP 660 path also on the older pip that `python -m venv`
 # bundles: its legacy fallback (`setup.py develop`) would honour setup.cfg's
 # [develop] script_dir (meant for colcon) and put `uam` in .venv/lib/uam_tools instead of
 # .venv/bin. The PEP 660 path ignores those setup.cfg options.
-edit_hash=$( (echo "$req_hash"; cat src/uam_{core,tools}/setup.{py,cfg}) | sha)
+edit_hash=$( (echo "$req_hash"; cat src/uam_{core,runtime,tools}/setup.{py,cfg}) | sha)
 if stale "$venv/.editable-stamp" "$edit_hash" || [ ! -x "$venv/bin/uam" ]; then
-  echo "setup: pip install -e src/uam_core -e src/uam_tools (log: .venv/pip-editable.log)"
+  echo "setup: pip install -e src/uam_core -e src/uam_runtime -e src/uam_tools (log: .venv/pip-editable.log)"
   run "$venv/pip-editable.log" editable "$venv/bin/python" -m pip install \
-    --no-deps --no-build-isolation --use-pep517 -e src/uam_core -e src/uam_tools
+    --no-deps --no-build-isolation --use-pep517 -e src/uam_core -e src/uam_runtime -e src/uam_tools
   [ -x "$venv/bin/uam" ] || { echo "setup.sh: step 'editable' did not create .venv/bin/uam" >&2; exit 1; }
   echo "$edit_hash" >"$venv/.editable-stamp"
 else

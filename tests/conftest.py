@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-for pkg in ('uam_core', 'uam_tools'):
+for pkg in ('uam_core', 'uam_runtime', 'uam_tools'):
     path = str(ROOT / 'src' / pkg)
     if path not in sys.path:
         sys.path.insert(0, path)

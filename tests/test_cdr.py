@@ -1,7 +1,7 @@
-"""The serialized messages the nodes publish and take (uam_tools.cdr, uam_tools.wire).
+"""The serialized messages the nodes publish and take (uam_runtime.cdr, uam_runtime.wire).
 
 Written bytes are compared with rosbags' CDR serializer on the field descriptions of
-uam_tools.topics (what batch mode records) and read back by rclpy's deserializer; the
+uam_runtime.topics (what batch mode records) and read back by rclpy's deserializer; the
 readers are fed what rclpy serializes from ordinary messages, with other frame ids and
 names than ours, as a foreign publisher would send them.
 """
@@ -22,7 +22,7 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from uam_core import params as params_mod  # noqa: E402
 from uam_core.schedule import Simulation, measure  # noqa: E402
 from uam_core.signals import encode_state  # noqa: E402
-from uam_tools import cdr, topics as T, wire  # noqa: E402
+from uam_runtime import cdr, topics as T, wire  # noqa: E402
 from uam_tools.bag import typestore  # noqa: E402
 
 from test_graph import CONFIG  # noqa: E402
@@ -237,15 +237,15 @@ def test_bad_messages_raise_value_error_with_the_reason():
 
 
 def test_stamps_off_the_grid_before_zero_or_unreadable():
-    from uam_tools import ros_io as io
+    from uam_runtime import ticks
 
     w = wire.Wire()
     per = 2_000_000
-    assert io.tick_of_bytes(w.clock(6_000_000), per) == 3
-    assert io.tick_of_bytes(w.clock(5_000_000), per) is None  # between ticks
+    assert ticks.tick_of_bytes(w.clock(6_000_000), per) == 3
+    assert ticks.tick_of_bytes(w.clock(5_000_000), per) is None  # between ticks
     neg = bytearray(w.clock(0))
     neg[4:12] = (-1).to_bytes(4, 'little', signed=True) + (10**9 - per).to_bytes(4, 'little')
-    assert io.tick_of_bytes(bytes(neg), per) is None  # t = -2 ms is no tick
+    assert ticks.tick_of_bytes(bytes(neg), per) is None  # t = -2 ms is no tick
     for bad in (b'', b'\x00\x01\x00\x00\x01', b'\x00\x00\x00\x00' + bytes(8)):
         with pytest.raises(ValueError):
-            io.tick_of_bytes(bad, per)
+            ticks.tick_of_bytes(bad, per)

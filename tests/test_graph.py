@@ -92,12 +92,13 @@ def test_graph_equals_batch_5s(graph_5s):
 
 
 def test_two_lockstep_runs_identical_cli(graph_5s, tmp_path, domain):
-    """`uam run --json` (graph.main) once more: the same trajectory, bit for bit."""
+    """`uam run --json` (python -m uam_tools.run_commands) again: the same trajectory, bit for
+    bit."""
     _, first, _ = graph_5s
     trace = tmp_path / 'again.npz'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     csv = tmp_path / 'run.csv'
-    out = subprocess.run([sys.executable, '-m', 'uam_tools.graph', '--duration', '1.0',
+    out = subprocess.run([sys.executable, '-m', 'uam_tools.run_commands', '--duration', '1.0',
                           '--json', '--trace', str(trace), '--no-progress', '--out', str(csv)],
                          env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
@@ -421,7 +422,7 @@ def test_killed_controller_ends_the_run_naming_it(tmp_path, domain):
     with pytest.raises(graph.GraphError) as info:
         graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
                         domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
-                        on_started=_after(2.0, kill))
+                        isolated=True, on_started=_after(2.0, kill))
     assert info.value.node == 'quad_controller'
     assert 'quad_controller' in str(info.value) and 'SIGKILL' in str(info.value)
     assert time.monotonic() - started < 60
@@ -437,6 +438,7 @@ def test_silent_node_times_out_naming_it(tmp_path, domain, silent):
         graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
                         domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
                         node_params={'sim_node': {'command_timeout': 2.0}},
+                        isolated=True,
                         on_started=_after(1.0, lambda procs: os.killpg(procs[silent].pid,
                                                                        signal.SIGSTOP)))
     msg = str(info.value)
@@ -527,7 +529,7 @@ def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
                         log_dir=tmp_path / 'logs', timeout=90, json_out=None,
                         node_params={'sim_node': {'real_time_factor': 0.5,
                                                   'stale_command_age': 0.05}},
-                        on_started=_after(3.0, lambda procs: os.killpg(
+                        isolated=True, on_started=_after(3.0, lambda procs: os.killpg(
                             procs['quad_controller'].pid, signal.SIGSTOP)))
     assert r['mode'] == 'graph-realtime'
     assert r['real_time_factor'] == pytest.approx(0.5, rel=0.1)
@@ -555,8 +557,12 @@ def test_realtime_report_warns_when_commands_lag_a_tick(capsys):
             'steps_per_second': 1000.0, 'mode': 'graph-realtime', 'startup_time': 0.1,
             'rejected_commands': {'wrench': 0, 'effort': 0}, 'failsafe_ticks': 0,
             'control_period_ms': 1.0}
-    lat = {'mean': 1.3, 'p95': 1.9, 'jitter': 0.4, 'samples': 3000}
-    graph._print_result({**base, 'real_time_factor': 1.0, 'command_latency_ms': lat}, False)
-    assert 'warning: commands arrive 1.3 control periods' in capsys.readouterr().out
-    graph._print_result({**base, 'real_time_factor': 0.3, 'command_latency_ms': lat}, False)
+    lat = {'mean': 1.3, 'p50': 1.2, 'p95': 1.9, 'p99': 2.1, 'max': 2.6, 'jitter': 0.4,
+           'samples': 3000}
+    from uam_tools.results import print_result
+    print_result({**base, 'real_time_factor': 1.0, 'command_latency_ms': lat}, False)
+    out = capsys.readouterr().out
+    assert 'warning: commands arrive 1.3 control periods' in out
+    assert '1.200 ms p50, 2.100 ms p99, 2.600 ms max' in out
+    print_result({**base, 'real_time_factor': 0.3, 'command_latency_ms': lat}, False)
     assert 'warning' not in capsys.readouterr().out  # a tick lasts 3.3 ms of wall time

@@ -16,7 +16,8 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loa
 
 from uam_core import params as params_mod  # noqa: E402
 from uam_core.schedule import Simulation  # noqa: E402
-from uam_tools import bag, graph, topics  # noqa: E402
+from uam_runtime import topics  # noqa: E402
+from uam_tools import bag, graph  # noqa: E402
 from uam_tools.analysis import metrics_of  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,7 +12,8 @@ import pytest
 from conftest import CONFIG, ROOT
 from uam_core import params
 from uam_core.schedule import Simulation
-from uam_tools import bag, topics
+from uam_runtime import topics
+from uam_tools import bag
 from uam_tools.analysis import AnalysisError, metrics_of, read_run
 from uam_tools.batch_bag import record_batch
 

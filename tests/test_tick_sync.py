@@ -1,4 +1,4 @@
-"""TickSync (uam_tools.ros_io): a tick is computed once, in order, when its inputs and the
+"""TickSync (uam_runtime.ticks): a tick is computed once, in order, when its inputs and the
 clock are in; what it does not compute is counted. No DDS: a clock object stands in."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
 
-from uam_tools import ros_io, wire  # noqa: E402
+from uam_runtime import ticks, wire  # noqa: E402
 
-PER_NS = ros_io.period_ns(500.0)
+PER_NS = ticks.period_ns(500.0)
 
 
 class _Clock:
@@ -28,7 +28,7 @@ def _stamped(k: int, offset_ns: int = 0) -> bytes:
 
 def _sync(resend=None):
     clock, done = _Clock(), []
-    sync = ros_io.TickSync(clock, PER_NS, ('odom', 'joints'),
+    sync = ticks.TickSync(clock, PER_NS, ('odom', 'joints'),
                            lambda k, msgs: done.append((k, sorted(msgs))), resend)
     return sync, clock, done
 

@@ -11,6 +11,8 @@ setup(
         # ament index marker: lets ament_index_python find the package
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # the nodes uam_container can host (uam_runtime.container.registered_nodes)
+        ('share/ament_index/resource_index/uam_nodes', ['resource/uam_nodes/' + package_name]),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -1,17 +1,18 @@
 """CLIK node: desired end-effector trajectory and the references of eq. 21.
 
 Thin wrapper over ``uam_core.clik.Clik``. Runs on sim time with a timer at rates.control;
-tick k is computed once the clock reached t_k and /uam/odom and /uam/joint_states stamped
-t_k are in (if the state is late the tick is pending and computed on its arrival; no
-callback ever blocks). Inputs and outputs travel as serialized messages (uam_tools.wire).
-Publishes, stamped t_k:
+tick k is computed once the clock reached t_k and /uam/odom (nav_msgs/Odometry) and
+/uam/joint_states (sensor_msgs/JointState) stamped t_k, its subscriptions, are in (if the
+state is late the tick is pending and computed on its arrival; no callback ever blocks).
+Inputs and outputs travel as serialized messages (uam_runtime.wire). Publishes, stamped t_k:
 
 * /uam/reference/base  trajectory_msgs/MultiDOFJointTrajectory: x y z, yaw as a quaternion,
   their rates (linear, angular.z) and accelerations;
 * /uam/reference/arm   trajectory_msgs/JointTrajectory: q_r, qdot_r, qddot_r;
 * /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d (while someone subscribes).
 
-With ``trace_file`` set it writes kappa_d and zeta_r of every tick (exact float64) to an
+With ``trace_file`` set it writes kappa_d and zeta_r (as published) of every tick, exact
+float64, to an
 .npz when it stops; `uam run` computes the tracking metrics from it.
 """
 
@@ -20,36 +21,39 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-
 from geometry_msgs.msg import PoseStamped
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from uam_core.clik import Clik
 from uam_core.signals import decode_state
-from uam_tools import ros_io as io
+from uam_runtime import wire
+from uam_runtime.interfaces import CLIK, QOS, QOS_LATCHED
+from uam_runtime.node import UamNode
+from uam_runtime.parameters import NodeConfig
+from uam_runtime.process import main as run_node
+from uam_runtime.ticks import period_ns, save_timing
+from uam_runtime.topics import TOPIC_EE_DESIRED, TOPIC_REF_ARM, TOPIC_REF_BASE
 
 
-class ClikNode(Node):
-    node_name = io.CLIK
+class ClikNode(UamNode):
+    node_name = CLIK
 
     def __init__(self):
-        super().__init__(io.CLIK, parameter_overrides=[Parameter('use_sim_time', value=True)])
-        self.cfg = io.NodeConfig(self, io.CLIK, self._on_change)
+        super().__init__(CLIK, use_sim_time=True)
+        self.cfg = NodeConfig(self, CLIK, self._on_change)
         p = self.cfg.p
         rate = p['rates.control']
         self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
-        self.per_ns = io.period_ns(rate)
+        self.per_ns = period_ns(rate)
         self.clik = Clik(p, self.tc)
-        self.pub_base = self.create_publisher(MultiDOFJointTrajectory, io.TOPIC_REF_BASE,
-                                              io.QOS_LATCHED)
-        self.pub_arm = self.create_publisher(JointTrajectory, io.TOPIC_REF_ARM, io.QOS)
-        self.pub_des = self.create_publisher(PoseStamped, io.TOPIC_EE_DESIRED, io.QOS)
-        self.wire = io.wire.Wire()
+        self.pub_base = self.create_publisher(MultiDOFJointTrajectory, TOPIC_REF_BASE,
+                                              QOS_LATCHED)
+        self.pub_arm = self.create_publisher(JointTrajectory, TOPIC_REF_ARM, QOS)
+        self.pub_des = self.create_publisher(PoseStamped, TOPIC_EE_DESIRED, QOS)
+        self.wire = wire.Wire()
         self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
-        self.sync = io.subscribe_inputs(self, io.CLIK, self._compute, self._resend,
-                                        bool(p['timing_file']))
+        self.sync = self.subscribe_ticks(CLIK, self.per_ns, self.tc, self._compute,
+                                         self._resend, bool(p['timing_file']))
         self.bad_inputs = 0
         self.last_k = -1
         self.trace: list[tuple] | None = [] if p['trace_file'] else None
@@ -59,8 +63,8 @@ class ClikNode(Node):
 
     def _compute(self, k: int, msgs: dict) -> None:
         try:
-            _, odom = io.wire.odom_from_bytes(msgs['odom'])
-            _, joints = io.wire.joints_from_bytes(msgs['joints'])
+            _, odom = wire.odom_from_bytes(msgs['odom'])
+            _, joints = wire.joints_from_bytes(msgs['joints'])
         except ValueError as exc:
             self.bad_inputs += 1
             self.get_logger().error(f'tick {k}: malformed state: {exc}')
@@ -73,7 +77,9 @@ class ClikNode(Node):
         self._publish()
         self.last_k = k
         if self.trace is not None:
-            self.trace.append((k, ref.kappa_d.copy(), ref.zeta.copy()))
+            # zeta_r as published and computed with (psi_r after its quaternion), as batch
+            # mode records it
+            self.trace.append((k, ref.kappa_d.copy(), ref.wire().zeta))
 
     def _publish(self) -> None:
         base, arm, desired = self.out
@@ -86,13 +92,11 @@ class ClikNode(Node):
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again
             self._publish()
 
-    def run(self) -> None:
-        io.spin(self)
-
     def finish(self) -> None:
+        """Write the timing and trace files the parameters ask for."""
         p = self.cfg.p
         if p['timing_file'] and self.sync.timing is not None:
-            io.save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
+            save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
         if self.trace is not None:
             # kappa_d exactly as computed (the PoseStamped carries it as a quaternion)
             n = len(self.trace)
@@ -103,7 +107,7 @@ class ClikNode(Node):
 
 
 def main(args=None) -> int:
-    return io.main(ClikNode, args)
+    return run_node(ClikNode, args)
 
 
 if __name__ == '__main__':

@@ -25,7 +25,7 @@ reported in /uam/diagnostics; the plant never integrates NaN. The run stops afte
 scenario.duration; with ``trace_file`` set the trajectory is written to an .npz (the CLIK
 node writes kappa_d to its own ``trace_file``). /uam/ee_pose, /uam/rotor_speeds,
 /uam/disturbance and /uam/diagnostics are published only while someone subscribes. The
-per-tick messages are published and taken as serialized bytes (uam_tools.wire).
+per-tick messages are published and taken as serialized bytes (uam_runtime.wire).
 """
 
 from __future__ import annotations
@@ -36,25 +36,36 @@ import sys
 import time
 
 import numpy as np
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from uam_core import params as P
+from uam_core import params as uam_params
 from uam_core.disturbance import Disturbance
 from uam_core.kinematics import Kinematics
 from uam_core.model import PhysicalParams, UamModel
 from uam_core.plant import PlantDiverged
 from uam_core.schedule import build_plant
 from uam_core.signals import decode_state, encode_state
-from uam_tools import ros_io as io
+from uam_runtime import interfaces as graph, wire
+from uam_runtime.diagnostics import diagnostics_bytes
+from uam_runtime.errors import NodeFailure
+from uam_runtime.interfaces import ARM, CLIK, QOS, QOS_LATCHED, QUAD, SIM
+from uam_runtime.node import UamNode
+from uam_runtime.parameters import NodeConfig
+from uam_runtime.process import main as run_node
+from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
+from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
+                                TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
+                                TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_BASE, TOPIC_ROTORS)
 
 _WAIT_STEP = 0.05  # s, longest single spin while waiting (deadlines are checked between)
+# s between two looks at the executor while the commands come without it (nodes composed in
+# this process answer inside the state's publish): parameter services, shutdown. An idle
+# spin_once costs tens of microseconds, a tick's work a few hundred.
+_SERVICE_PERIOD = 0.02
 
 
 class _Command:
@@ -70,17 +81,17 @@ class _Command:
         self.last_error = ''
 
 
-class SimNode(Node):
-    node_name = io.SIM
+class SimNode(UamNode):
+    node_name = SIM
 
     def __init__(self):
-        super().__init__(io.SIM, parameter_overrides=[Parameter('use_sim_time', value=False)])
-        self.cfg = io.NodeConfig(self, io.SIM, self._on_change)
+        super().__init__(SIM, use_sim_time=False)
+        self.cfg = NodeConfig(self, SIM, self._on_change)
         p = self.cfg.p
         rate = p['rates.control']
         self.tc = 1.0 / rate  # t_k = k * tc, exactly as Simulation.tick
-        self.per_ns = io.period_ns(rate)
-        self.substeps = P.substeps(p['rates.physics'], rate)
+        self.per_ns = period_ns(rate)
+        self.substeps = uam_params.substeps(p['rates.physics'], rate)
         self.plant = build_plant(p)
         self.disturbance = Disturbance(p)
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
@@ -88,28 +99,26 @@ class SimNode(Node):
         self.ticks = int(round(self.duration / self.tc))  # as Simulation.run
         self.lockstep = p['lockstep']
 
-        self.pub_clock = self.create_publisher(Clock, io.TOPIC_CLOCK, io.QOS)
-        self.pub_odom = self.create_publisher(Odometry, io.TOPIC_ODOM, io.QOS)
-        self.pub_joints = self.create_publisher(JointState, io.TOPIC_JOINTS, io.QOS)
-        self.pub_ee = self.create_publisher(PoseStamped, io.TOPIC_EE_POSE, io.QOS)
-        self.pub_rotors = self.create_publisher(JointState, io.TOPIC_ROTORS, io.QOS)
-        self.pub_dist = self.create_publisher(WrenchStamped, io.TOPIC_DISTURBANCE, io.QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, io.TOPIC_DIAGNOSTICS, io.QOS)
-        self.wire = io.wire.Wire()
+        self.pub_clock = self.create_publisher(Clock, TOPIC_CLOCK, QOS)
+        self.pub_odom = self.create_publisher(Odometry, TOPIC_ODOM, QOS)
+        self.pub_joints = self.create_publisher(JointState, TOPIC_JOINTS, QOS)
+        self.pub_ee = self.create_publisher(PoseStamped, TOPIC_EE_POSE, QOS)
+        self.pub_rotors = self.create_publisher(JointState, TOPIC_ROTORS, QOS)
+        self.pub_dist = self.create_publisher(WrenchStamped, TOPIC_DISTURBANCE, QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
+        self.wire = wire.Wire()
 
-        self.wrench = _Command(io.TOPIC_CMD_WRENCH, io.QUAD, self.plant.nominal_hover_wrench())
-        self.effort = _Command(io.TOPIC_CMD_EFFORT, io.ARM, np.zeros(2))
-        self.sub_wrench = self.create_subscription(WrenchStamped, io.TOPIC_CMD_WRENCH,
-                                                   self._on_wrench, io.QOS, raw=True)
-        self.sub_effort = self.create_subscription(JointState, io.TOPIC_CMD_EFFORT,
-                                                   self._on_effort, io.QOS, raw=True)
-        self.executor_ = io.make_executor()
-        self.executor_.add_node(self)
+        self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
+        self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
+        self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench)
+        self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort)
+        self.executor_ = None  # the process's, given to drive()
 
         self.k = 0
         self.pub_wall: dict[int, float] = {}  # tick -> wall time its state went out
         self.latency: list[float] = []  # s, state published -> command in (both channels)
         self.failsafe_ticks = 0
+        self.missed_ticks = 0  # real-time mode: ticks stepped on an older command
         self._failsafe = {'wrench': False, 'effort': False}
         self.trace = {n: [] for n in ('t', 'x', 'wrench_cmd', 'wrench', 'effort',
                                       'rotor_speeds', 'force')}
@@ -120,6 +129,7 @@ class SimNode(Node):
         self._next_progress = 0.0
         self.status = 'running'
         self._ok_checked = 0.0
+        self._serviced = 0.0
         self.resends = 0
 
     # -- parameters ---------------------------------------------------------------------
@@ -130,7 +140,7 @@ class SimNode(Node):
     # -- command callbacks ----------------------------------------------------------------
     def _take(self, cmd: _Command, data: bytes, decode) -> None:
         try:
-            k = io.tick_of_bytes(data, self.per_ns)
+            k = tick_of_bytes(data, self.per_ns)
         except ValueError as exc:  # no readable stamp: rejected, as a malformed command is
             cmd.rejected += 1
             cmd.last_error = str(exc)
@@ -160,10 +170,10 @@ class SimNode(Node):
             self.latency.append(time.monotonic() - sent)
 
     def _on_wrench(self, data: bytes) -> None:
-        self._take(self.wrench, data, io.wire.wrench_cmd_from_bytes)
+        self._take(self.wrench, data, wire.wrench_cmd_from_bytes)
 
     def _on_effort(self, data: bytes) -> None:
-        self._take(self.effort, data, io.wire.effort_cmd_from_bytes)
+        self._take(self.effort, data, wire.effort_cmd_from_bytes)
 
     # -- publishing -------------------------------------------------------------------------
     def _publish_state(self, k: int) -> None:
@@ -171,10 +181,11 @@ class SimNode(Node):
         pl = self.plant
         odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
         w = self.wire
+        # (before publishing: nodes composed in this process answer inside the publish)
+        self.pub_wall[k] = time.monotonic()
         self.pub_clock.publish(w.clock(ns))
         self.pub_odom.publish(w.odom(odom, ns))
         self.pub_joints.publish(w.joints(joints, ns))
-        self.pub_wall[k] = time.monotonic()
         # The other state topics only when someone listens (a message nobody takes still
         # costs its serialisation, on the tick's critical path).
         if self.pub_ee.get_subscription_count():
@@ -202,7 +213,7 @@ class SimNode(Node):
         groups['timing'] = {**self.latency_stats(), 'real_time_factor': self.rtf()}
         bad = self.wrench.rejected or self.effort.rejected or any(self._failsafe.values())
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        self.pub_diag.publish(io.diagnostics_bytes(k * self.per_ns, io.SIM, groups, level))
+        self.pub_diag.publish(diagnostics_bytes(k * self.per_ns, SIM, groups, level))
 
     def latency_stats(self) -> dict:
         if not self.latency:
@@ -211,6 +222,7 @@ class SimNode(Node):
         return {'latency_samples': len(self.latency), 'latency_mean_ms': float(a.mean()),
                 'latency_p50_ms': float(np.percentile(a, 50)),
                 'latency_p95_ms': float(np.percentile(a, 95)),
+                'latency_p99_ms': float(np.percentile(a, 99)),
                 'latency_max_ms': float(a.max()), 'latency_jitter_ms': float(a.std())}
 
     def rtf(self) -> float:
@@ -242,30 +254,36 @@ class SimNode(Node):
             for _ in range(self.substeps):
                 pl.step()
         except PlantDiverged as exc:
-            raise io.NodeFailure(f'{io.SIM}: t={t:.4f} s: {exc}') from None
+            raise NodeFailure(f'{SIM}: t={t:.4f} s: {exc}') from None
 
     def _spin(self, timeout: float) -> None:
         self.executor_.spin_once(timeout_sec=max(0.0, timeout))
-        now = time.monotonic()
+        self._serviced = now = time.monotonic()
         if now - self._ok_checked > 0.05:  # context.ok() costs ~15 us: not every event
             self._ok_checked = now
             if not self.context.ok():
                 raise KeyboardInterrupt
 
+    def _service(self) -> None:
+        """Between ticks whose commands came without the executor (in-process): look at it
+        now and then, for parameter services and shutdown."""
+        if time.monotonic() - self._serviced > _SERVICE_PERIOD:
+            self._spin(0.0)
+
     def _wait_for_peers(self) -> None:
         """Before tick 0: every expected node is up with its endpoints matched to ours."""
         expected = list(self.cfg.p['expected_nodes'])
         # our state topics -> the expected nodes that subscribe to them: the graph's nodes
-        # as io.INPUTS lists, any other expected node (the recorder) to both
-        need = {io.TOPIC_ODOM: [], io.TOPIC_JOINTS: []}
+        # as graph.INPUTS lists, any other expected node (the recorder) to both
+        need = {TOPIC_ODOM: [], TOPIC_JOINTS: []}
         for node in expected:
-            topics = [i[1] for i in io.INPUTS[node]] if node in io.INPUTS else list(need)
+            topics = [i[1] for i in graph.INPUTS[node]] if node in graph.INPUTS else list(need)
             for topic in topics:
                 if topic in need:
                     need[topic].append(node)
-        pubs = {io.TOPIC_CMD_WRENCH: [n for n in expected if n == io.QUAD],
-                io.TOPIC_CMD_EFFORT: [n for n in expected if n == io.ARM],
-                io.TOPIC_REF_BASE: [n for n in expected if n == io.CLIK]}
+        pubs = {TOPIC_CMD_WRENCH: [n for n in expected if n == QUAD],
+                TOPIC_CMD_EFFORT: [n for n in expected if n == ARM],
+                TOPIC_REF_BASE: [n for n in expected if n == CLIK]}
         deadline = time.monotonic() + self.cfg.p['startup_timeout']
         while True:
             missing: dict[str, list[str]] = {}
@@ -280,11 +298,11 @@ class SimNode(Node):
                     if n not in have:
                         missing.setdefault(n, []).append(f'publisher of {topic}')
             n = len(expected)
-            matched = (self.pub_odom.get_subscription_count() >= len(need[io.TOPIC_ODOM])
-                       and self.pub_joints.get_subscription_count() >= len(need[io.TOPIC_JOINTS])
+            matched = (self.pub_odom.get_subscription_count() >= len(need[TOPIC_ODOM])
+                       and self.pub_joints.get_subscription_count() >= len(need[TOPIC_JOINTS])
                        and self.pub_clock.get_subscription_count() >= n
-                       and self.sub_wrench.get_publisher_count() >= (io.QUAD in expected)
-                       and self.sub_effort.get_publisher_count() >= (io.ARM in expected))
+                       and self.sub_wrench.get_publisher_count() >= (QUAD in expected)
+                       and self.sub_effort.get_publisher_count() >= (ARM in expected))
             if not missing and matched:
                 return
             if time.monotonic() > deadline:
@@ -292,11 +310,19 @@ class SimNode(Node):
                 what = '; '.join(
                     f'{node} ({"not running" if node not in alive else ", ".join(parts)})'
                     for node, parts in missing.items()) or 'endpoints not matched yet'
-                raise io.NodeFailure(f'{io.SIM}: startup timeout after '
+                raise NodeFailure(f'{SIM}: startup timeout after '
                                      f'{self.cfg.p["startup_timeout"]:g} s: missing {what}')
             self._spin(0.02)
 
-    def run(self) -> None:
+    def drive(self, executor) -> None:
+        """Run the whole simulation on `executor` (the process's; it hosts this node and
+        maybe others): wait for the peers, then every tick. Returns when done.
+
+        :raises NodeFailure: a lockstep timeout (naming the silent node), a start-up
+            timeout, a diverged plant, or a failing node composed in this process.
+        :raises KeyboardInterrupt: on shutdown (SIGINT/SIGTERM).
+        """
+        self.executor_ = executor
         t0 = time.monotonic()
         self._wait_for_peers()
         self.startup_time = time.monotonic() - t0
@@ -323,7 +349,7 @@ class SimNode(Node):
                 now = time.monotonic()
                 if now - sent > p['command_timeout']:
                     self.wall_time = now - start
-                    raise io.NodeFailure(self._timeout_message(k))
+                    raise NodeFailure(self._timeout_message(k))
                 if now - last_send > p['resend_period']:
                     self._publish_state(k)  # lost at discovery? answered ticks are re-sent
                     self.pub_wall[k] = sent
@@ -331,6 +357,7 @@ class SimNode(Node):
                     self.resends += 1
                 self._spin(_WAIT_STEP)
             got = time.monotonic()
+            self._service()
             self._step(k, w.value, e.value)
             self.timing.append((k, sent, got, time.monotonic()))
             self.pub_wall.pop(k - 2, None)
@@ -347,11 +374,11 @@ class SimNode(Node):
         def who(node, topic):
             gone = '' if node in alive else ', not running'
             return f'{node} ({topic}{gone})'
-        if io.CLIK in self.cfg.p['expected_nodes'] and self._last_reference() < k:
-            culprits = [who(io.CLIK, io.TOPIC_REF_BASE)]
+        if CLIK in self.cfg.p['expected_nodes'] and self._last_reference() < k:
+            culprits = [who(CLIK, TOPIC_REF_BASE)]
         else:
             culprits = [who(c.node, c.topic) for c in (self.wrench, self.effort) if c.k < k]
-        return (f'{io.SIM}: lockstep timeout at t={t:.4f} s: no answer within {limit:g} s '
+        return (f'{SIM}: lockstep timeout at t={t:.4f} s: no answer within {limit:g} s '
                 f'from {" and ".join(culprits)}')
 
     def _last_reference(self) -> int:
@@ -363,13 +390,13 @@ class SimNode(Node):
 
         def take(data: bytes):
             try:
-                k = io.tick_of_bytes(data, self.per_ns)
+                k = tick_of_bytes(data, self.per_ns)
             except ValueError:
                 return
             if k is not None:
                 seen[0] = max(seen[0], k)
-        sub = self.create_subscription(MultiDOFJointTrajectory, io.TOPIC_REF_BASE, take,
-                                       io.QOS_LATCHED, raw=True)
+        sub = self.create_subscription(MultiDOFJointTrajectory, TOPIC_REF_BASE, take,
+                                       QOS_LATCHED, raw=True)
         deadline = time.monotonic() + 1.0
         try:
             while time.monotonic() < deadline and seen[0] < self.k:
@@ -396,6 +423,8 @@ class SimNode(Node):
             effort = self._fresh('effort', e, k, age, zero)
             if self._failsafe['wrench'] or self._failsafe['effort']:
                 self.failsafe_ticks += 1
+            if w.k_valid < k or e.k_valid < k:  # stepped without this tick's own commands
+                self.missed_ticks += 1
             self._step(k, wrench, effort)
             self.timing.append((k, self.pub_wall[k], math.nan, time.monotonic()))
             self.pub_wall.pop(k - 1000, None)
@@ -424,7 +453,7 @@ class SimNode(Node):
         if p['trace_file']:
             self._write_trace(p['trace_file'])
         if p['timing_file']:
-            io.save_timing(p['timing_file'], self.timing, ('k', 'published', 'commands',
+            save_timing(p['timing_file'], self.timing, ('k', 'published', 'commands',
                                                            'stepped'))
 
     def _write_trace(self, path: str) -> None:
@@ -440,13 +469,14 @@ class SimNode(Node):
         for i in range(n):
             m = decode_state(tr['t'][i], *encode_state(q_true[i], v_true[i]))
             q[i], v[i] = m.q8(), m.v8()
-        meta = {'node': io.SIM, 'status': self.status, 'lockstep': self.lockstep,
+        meta = {'node': SIM, 'status': self.status, 'lockstep': self.lockstep,
                 'ticks': self.ticks, 'ticks_done': n, 'tc': self.tc, 'substeps': self.substeps,
                 'steps': n * self.substeps, 'sim_time': n * self.tc,
                 'wall_time': self.wall_time, 'startup_time': self.startup_time,
                 'real_time_factor': self.rtf(), 'plant': self.plant.kind,
                 'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
-                'failsafe_ticks': self.failsafe_ticks, 'resends': self.resends,
+                'failsafe_ticks': self.failsafe_ticks, 'missed_ticks': self.missed_ticks,
+                'resends': self.resends,
                 **self.latency_stats()}
         arr = lambda key, w: np.array(tr[key], dtype=float).reshape(n, w)  # noqa: E731
         np.savez(path, t=np.array(tr['t'], dtype=float), q=q, v=v, q_true=q_true, v_true=v_true,
@@ -456,7 +486,7 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    return io.main(SimNode, args)
+    return run_node(SimNode, args)
 
 
 if __name__ == '__main__':

@@ -14,8 +14,10 @@ import numpy as np
 
 from uam_core.kinematics import euler_zyx
 
-from . import bag, cdr
-from . import topics as T
+from uam_runtime import cdr
+from uam_runtime import topics as T
+
+from . import bag
 from .runs import RunData
 
 NEEDED = ('/uam/ee_pose', '/uam/ee_desired', '/uam/cmd/wrench', '/uam/cmd/arm_effort')
@@ -31,7 +33,7 @@ def _effort(data: bytes):
 
 
 # The four message types analysis reads, decoded straight from their CDR bytes by
-# uam_tools.cdr (reading only the fields needed): deserialising the 120,000 messages of a
+# uam_runtime.cdr (reading only the fields needed): deserialising the 120,000 messages of a
 # 30 s run with rosbags takes seconds.
 _DECODE = {'/uam/ee_pose': cdr.read_pose_stamped, '/uam/ee_desired': cdr.read_pose_stamped,
            '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort}

@@ -1,6 +1,6 @@
 """Record a batch run to MCAP with the graph's topics and types (`uam batch --record`).
 
-The messages are the bytes the nodes publish (uam_tools.wire, equal to rosbags'
+The messages are the bytes the nodes publish (uam_runtime.wire, equal to rosbags'
 serialization of the topics.py field descriptions: tests/test_cdr.py), so analysis reads a
 batch bag and a graph bag alike. Log times are sim time, as in the graph recorder.
 """
@@ -11,8 +11,9 @@ import json
 import subprocess
 from pathlib import Path
 
-from . import topics as T
-from .wire import Wire, diagnostics_bytes
+from uam_runtime import topics as T
+from uam_runtime.wire import Wire, diagnostics_bytes
+
 from .bag import BagWriter
 
 

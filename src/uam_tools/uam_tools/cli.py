@@ -15,16 +15,8 @@ from pathlib import Path
 from uam_core import params as params_mod
 
 from .argtypes import positive
-
-SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
-CONTROLLERS = ('stwca', 'pid')
-
-# Section IV of the paper: end-effector position [m] and rotation RMSE.
-PAPER_RMSE = {
-    ('nominal', 'stwca'): (0.1187, 6.8767e-4), ('nominal', 'pid'): (0.1261, 0.0246),
-    ('uav_force_x', 'stwca'): (0.1226, 0.0011), ('uav_force_x', 'pid'): (0.1279, 0.0256),
-    ('tip_mass', 'stwca'): (0.1187, 7.1349e-4), ('tip_mass', 'pid'): (0.1519, 3.5637),
-}
+from .paper import CONTROLLERS, SCENARIOS, write_paper_outputs
+from .results import format_metrics
 
 
 class UserError(Exception):
@@ -103,11 +95,11 @@ class Interrupted(Exception):
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None):
     """Run in-process; with `record`, every topic also goes to that MCAP file. Raises
     Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag."""
-    from .graph import _Signals
+    from .processes import Signals
     rec = None
     prog = Progress(label, progress)
     stopper = _StopRequest()
-    with _Signals(stopper):  # from before the bag is opened to after it is closed
+    with Signals(stopper):  # from before the bag is opened to after it is closed
         from uam_core.schedule import Simulation
         sim = Simulation(p)
         stopper.watch(sim)
@@ -129,18 +121,6 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None)
             raise KeyboardInterrupt  # nothing ran
         raise Interrupted(sim, result)
     return sim, result
-
-
-def format_metrics(m: dict) -> str:
-    lines = [f"scenario {m['scenario']}, controller {m['controller']}, plant {m.get('plant', '?')}",
-             f"  end-effector position RMSE  {m['pos_rmse']:.6g} m   (max {m['pos_max']:.4g})",
-             f"  end-effector rotation RMSE  {m['rot_rmse']:.6g} rad (max {m['rot_max']:.4g})",
-             '  input total variation       ' + ', '.join(
-                 f'{k} {v:.4g}' for k, v in m['variation'].items())]
-    if 'wall_time' in m:
-        lines.append(f"  {m['sim_time']:.3f} s simulated in {m['wall_time']:.3f} s wall: "
-                     f"{m['steps_per_second']:.0f} steps/s, {m['real_time_factor']:.1f}x real time")
-    return '\n'.join(lines)
 
 
 def cmd_batch(args) -> int:
@@ -176,31 +156,13 @@ def cmd_batch(args) -> int:
     return 0
 
 
-def paper_table(metrics: list[dict]) -> str:
-    """Our RMSE beside the paper's (section IV)."""
-    rows = ['scenario      controller   pos RMSE [m]          rot RMSE [rad]',
-            '                           ours      paper       ours        paper']
-    for m in metrics:
-        pp = PAPER_RMSE.get((m['scenario'], m['controller']), (float('nan'),) * 2)
-        rows.append(f"{m['scenario']:<13} {m['controller']:<10} {m['pos_rmse']:<9.4f} "
-                    f"{pp[0]:<11.4f} {m['rot_rmse']:<11.4g} {pp[1]:.4g}")
-    wins = []
-    for scen in dict.fromkeys(m['scenario'] for m in metrics):
-        by = {m['controller']: m for m in metrics if m['scenario'] == scen}
-        if 'stwca' in by and 'pid' in by:
-            for key in ('pos_rmse', 'rot_rmse'):
-                ok = by['stwca'][key] < by['pid'][key]
-                wins.append(f"{scen} {key[:3]}: STWCA {'<' if ok else '>='} PID")
-    return '\n'.join(rows + ([''] + wins if wins else []))
-
-
 def cmd_paper(args) -> int:
     from .runs import from_simulation, write_csv
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.batch:
-        from . import graph
-        return graph.main_paper(args)
+        from .run_commands import main_paper
+        return main_paper(args)
     runs, metrics = [], []
     start = time.perf_counter()
     for scen in SCENARIOS:
@@ -218,17 +180,6 @@ def cmd_paper(args) -> int:
     write_paper_outputs(runs, metrics, out, f'table and time series in {out}/ '
                         f'({time.perf_counter() - start:.1f} s)')
     return 0
-
-
-def write_paper_outputs(runs, metrics, out: Path, what: str) -> None:
-    """The RMSE table, metrics.json and the figures of a `uam paper` run, and a summary."""
-    from .plots import paper_figures
-    table = paper_table(metrics)
-    (out / 'rmse_table.txt').write_text(table + '\n')
-    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
-    figs = paper_figures(runs, out)
-    print(table)
-    print(f'\n{len(figs)} figures, {what}')
 
 
 def _warn(msg: str) -> None:
@@ -296,10 +247,10 @@ def cmd_bag_check(args) -> int:
 def cmd_replay(args) -> int:
     from .bag import BagError
     from .replay import replay
-    from .graph import _Signals
+    from .processes import Signals
     _ros_env()
     try:
-        with _Signals():  # SIGINT and SIGTERM: KeyboardInterrupt, even mid-sleep
+        with Signals():  # SIGINT and SIGTERM: KeyboardInterrupt, even mid-sleep
             counts = replay(args.file, args.rate, args.topics, args.wait,
                             log=lambda m: print(m, file=sys.stderr))
     except BagError as exc:
@@ -317,7 +268,7 @@ def _ros_env() -> None:
     import os
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     if not os.environ.get('ROS_DOMAIN_ID', '').strip():
-        from .graph import allocate_domain_id
+        from .domains import allocate_domain_id
         _LEASES.append(allocate_domain_id())
         os.environ['ROS_DOMAIN_ID'] = str(_LEASES[-1].domain_id)
         print(f'uam: ROS_DOMAIN_ID not set: using {_LEASES[-1].domain_id}', file=sys.stderr)
@@ -350,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
     pp.add_argument('--out', default='out/paper', help='output folder (default out/paper)')
     pp.add_argument('--no-progress', action='store_true', help='no progress on stderr')
+    pp.add_argument('--isolated', action='store_true',
+                    help='on the node graph, one process per node (default: composed)')
     pp.set_defaults(func=cmd_paper)
 
     an = sub.add_parser('analyze', help='metrics of a recorded run (MCAP)')
@@ -381,13 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
     replay_arguments(rp)
     rp.set_defaults(func=cmd_replay)
 
-    try:
-        from . import graph
-        r = sub.add_parser('run', help='run the ROS 2 node graph (separate processes)')
-        graph.add_run_arguments(r)
-        r.set_defaults(func=graph.main_run)
-    except ImportError:  # pragma: no cover - graph module not built
-        pass
+    from .run_commands import add_run_arguments, main_run
+    r = sub.add_parser('run', help='run the ROS 2 node graph (composed, or --isolated)')
+    add_run_arguments(r)
+    r.set_defaults(func=main_run)
     return ap
 
 

@@ -23,9 +23,10 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from uam_runtime.cdr import stamp_ns
+from uam_runtime.topics import TOPICS
+
 from .bag import BagError, BagWriter
-from .cdr import stamp_ns
-from .topics import TOPICS
 
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
@@ -35,6 +36,7 @@ def _msg_class(msgtype: str):
 
 GATED_LAST = ('/uam/odom', '/uam/joint_states')
 GATE_SETTLE = 0.5  # s
+POLL_REST = 0.0005  # s between two passes that found nothing
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, depth=0)
 
@@ -55,6 +57,7 @@ class Recorder(Node):
         self.writer = BagWriter(path, overwrite=True, chunk_size=int(
             self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
         self.subs = {}
+        self._handlers = {}
         self.received = 0
         self.unreadable: dict[str, int] = {}
         # gate: ["topic=n", ...]. The state topics are subscribed only once every gated topic
@@ -73,8 +76,9 @@ class Recorder(Node):
                 self._subscribe(topic)
 
     def _subscribe(self, topic):
+        self._handlers[topic] = self._callback(topic)
         self.subs[topic] = self.create_subscription(
-            _msg_class(TOPICS[topic]), topic, self._callback(topic), RECORD_QOS, raw=True)
+            _msg_class(TOPICS[topic]), topic, self._handlers[topic], RECORD_QOS, raw=True)
 
     def open_gate(self) -> bool:
         """True once every topic is subscribed (after the gate's publishers matched)."""
@@ -110,6 +114,22 @@ class Recorder(Node):
             self.received += 1
         return on_message
 
+    def drain(self) -> int:
+        """Take every message waiting on every subscription (no executor: a take and a write
+        per message, about a third of an executor event's cost); returns how many."""
+        taken = 0
+        for topic, sub in self.subs.items():
+            on_message = self._handlers[topic]
+            take = sub.handle.take_message
+            with sub.handle:
+                while True:
+                    got = take(sub.msg_type, True)
+                    if got is None:
+                        break
+                    on_message(got[0])
+                    taken += 1
+        return taken
+
     def close(self) -> dict:
         self.writer.close()
         return self.writer.counts()
@@ -118,9 +138,13 @@ class Recorder(Node):
 def _background() -> None:
     """SCHED_IDLE: the recorder runs only on a core the graph leaves idle. In lockstep the
     graph is a serial chain, so a core is idle most of the time; the writers' deep reliable
-    histories (ros_io.DEPTH) hold what the recorder has not taken yet. UAM_RECORDER_SCHED=normal
-    turns this off."""
+    histories (uam_runtime.interfaces.DEPTH) hold what the recorder has not taken yet.
+    UAM_RECORDER_SCHED=normal turns this off (`uam run` does when the recorder has a core of
+    its own, UAM_CPUS)."""
     import os
+
+    from uam_runtime.executor import pin_cpus
+    pin_cpus()
     if os.environ.get('UAM_RECORDER_SCHED', 'idle').strip().lower() == 'idle':
         try:
             os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
@@ -143,21 +167,29 @@ def main(argv=None) -> int:
         node = Recorder()
         # The nodes' executor (rclpy's EventsExecutor): a fraction of the default
         # executor's cost per message, which matters at ~13 messages per tick.
-        from .ros_io import make_executor
+        from uam_runtime.executor import make_executor
         executor = make_executor()
         executor.add_node(node)
         print('recorder: ready', flush=True)
-        gate_open = False
+        # Until every publisher is matched, on the executor (the gate's state topics are
+        # subscribed late); then without it: a loop of takes, resting 0.5 ms when nothing
+        # waits. The writers' deep histories hold what comes meanwhile.
+        while not stop['now'] and rclpy.ok() and not node.open_gate():
+            executor.spin_once(timeout_sec=0.01)
+        executor.remove_node(node)
+        executor = None
         while not stop['now'] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.01 if not gate_open else 0.1)
-            gate_open = gate_open or node.open_gate()
+            if not node.drain():
+                time.sleep(POLL_REST)
         # Drain what is already queued: until 0.2 s pass with no message, at most 1 s (a
         # graph still running would otherwise keep it going).
-        idle, until = 0, time.monotonic() + 1.0
-        while idle < 4 and time.monotonic() < until:
-            before = node.received
-            executor.spin_once(timeout_sec=0.05)
-            idle = idle + 1 if node.received == before else 0
+        idle, until = 0.0, time.monotonic() + 1.0
+        while idle < 0.2 and time.monotonic() < until:
+            if node.drain():
+                idle = 0.0
+            else:
+                time.sleep(0.01)
+                idle += 0.01
         counts = node.close()
         print('recorder: counts ' + json.dumps(counts), flush=True)
         return 0

@@ -1,6 +1,6 @@
 """uam_core signals <-> the serialized messages of the graph's per-tick topics.
 
-The field conventions are those of uam_tools.topics (what batch mode records), so a graph
+The field conventions are those of uam_runtime.topics (what batch mode records), so a graph
 bag and a batch bag carry the same bytes (tests/test_cdr.py). Every conversion copies
 float64 to float64: a signal survives the trip bit for bit; the base reference's yaw
 travels as a quaternion (z, w) exactly as ``References.wire()`` models it.
@@ -77,7 +77,7 @@ class Wire:
 
     def pose_matrix(self, p, R, ns: int) -> bytes:
         """PoseStamped of a position and rotation matrix (the quaternion of its ZYX angles,
-        as uam_tools.topics.ee_pose_msg writes it)."""
+        as uam_runtime.topics.ee_pose_msg writes it)."""
         return self.pose_euler((*p[:3], *euler_zyx(R)), ns)
 
     def wrench_cmd(self, U, ns: int) -> bytes:
@@ -99,7 +99,7 @@ class Wire:
 
 
 def diagnostics_bytes(tree: dict) -> bytes:
-    """A DiagnosticArray from its field tree (uam_tools.topics.diagnostics_msg)."""
+    """A DiagnosticArray from its field tree (uam_runtime.topics.diagnostics_msg)."""
     h = tree['header']
     ns = h['stamp']['sec'] * 1_000_000_000 + h['stamp']['nanosec']
     return cdr.diagnostic_array(ns, h['frame_id'], [
@@ -107,11 +107,31 @@ def diagnostics_bytes(tree: dict) -> bytes:
          [(kv['key'], kv['value']) for kv in s['values']]) for s in tree['status']])
 
 
+def _decoded_once(decode):
+    """`decode` with a one-entry cache on the bytes object itself: in a process hosting
+    several nodes one message object reaches each of them (uam_runtime.composition) and is
+    decoded once. The results are immutable; holding the last object keeps its id unique."""
+    last: list = [None, None]
+
+    def decode_once(data: bytes):
+        if data is last[0]:
+            return last[1]
+        out = decode(data)
+        last[0], last[1] = data, out
+        return out
+    decode_once.__name__, decode_once.__doc__ = decode.__name__, decode.__doc__
+    return decode_once
+
+
+@_decoded_once
 def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
+    """(stamp ns, the base's Odometry signal) of a nav_msgs/Odometry; ValueError if
+    malformed."""
     ns, pose, twist = cdr.read_odometry(data)
     return ns, Odometry(pose[0:3], pose[3:7], twist[0:3], twist[3:6])
 
 
+@_decoded_once
 def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
     """A state must carry q1, q2 completely (the effort is optional)."""
     ns, _, pos, vel, eff = cdr.read_joint_state(data)

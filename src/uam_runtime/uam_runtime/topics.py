@@ -1,7 +1,7 @@
 """The graph's topics (DESIGN.md section 7) and their message contents, without rclpy.
 
 Each ``*_msg`` function returns a message as a plain nested dict of its fields, built from
-uam_core signals: the documented contents of every message. uam_tools.wire writes the same
+uam_core signals: the documented contents of every message. uam_runtime.wire writes the same
 messages as bytes for the nodes and batch mode; tests/test_cdr.py checks those bytes
 against rosbags' serialization of these dicts.
 """

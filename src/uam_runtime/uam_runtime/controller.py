@@ -1,0 +1,98 @@
+"""What the two controller nodes share: state + references stamped t_k -> command t_k."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from diagnostic_msgs.msg import DiagnosticArray
+
+from uam_core.signals import decode_state
+
+from . import topics, wire
+from .interfaces import NO_JOINTS, QOS
+from .node import UamNode
+from .parameters import NodeConfig
+from .ticks import period_ns, save_timing
+from .topics import TOPIC_DIAGNOSTICS
+
+
+class ControllerNode(UamNode):
+    """A controller node: computes its uam_core block once per tick from the inputs
+    stamped t_k (uam_runtime.interfaces.INPUTS) and publishes the command stamped t_k.
+
+    A subclass provides ``make_core(p, tc)`` (the uam_core block: ``step(meas, ref)``,
+    ``set_params(p)``, ``diagnostics()``), ``encode_command(cmd, ns) -> bytes`` and
+    ``loops()`` (its InnerLoop objects, for the K1, K2 trace).
+
+    :param name: the node name (uam_runtime.interfaces.QUAD or ARM).
+    :param command_type: the message class of the command; ``command_topic`` its topic.
+    """
+
+    def __init__(self, name: str, command_type, command_topic: str):
+        super().__init__(name, use_sim_time=True)
+        self.pub_cmd = self.create_publisher(command_type, command_topic, QOS)
+        self.wire = wire.Wire()
+        self.last_cmd = b''
+        self.cfg = NodeConfig(self, name, self._on_change)
+        p = self.cfg.p
+        rate = p['rates.control']
+        self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
+        self.per_ns = period_ns(rate)
+        self.core = self.make_core(p, self.tc)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
+        self.sync = self.subscribe_ticks(name, self.per_ns, self.tc, self._compute,
+                                         self._resend, bool(p['timing_file']))
+        self.trace: list[tuple] | None = [] if p['trace_file'] else None
+        self.last_k = -1
+        self.bad_inputs = 0
+        self._next_diag = 0.0
+
+    def _on_change(self, p, keys) -> None:
+        self.core.set_params(p)  # takes effect at the next tick
+
+    def _compute(self, k: int, msgs: dict) -> None:
+        t = k * self.tc
+        try:
+            _, odom = wire.odom_from_bytes(msgs['odom'])
+            joints = wire.joints_from_bytes(msgs['joints'])[1] if 'joints' in msgs else NO_JOINTS
+            ref = wire.refs_from_bytes(t, msgs.get('base'), msgs.get('arm'))
+            meas = decode_state(t, odom, joints)
+        except ValueError as exc:
+            self.bad_inputs += 1
+            self.get_logger().error(f'tick {k}: malformed input: {exc}')
+            return
+        cmd = self.core.step(meas, ref)
+        ns = k * self.per_ns
+        self.last_cmd = self.encode_command(cmd, ns)
+        self.pub_cmd.publish(self.last_cmd)
+        self.last_k = k
+        if self.trace is not None:
+            gains = []
+            for loop in self.loops():
+                gains += [loop.stw.k1, loop.stw.k2] if loop.law == 'stwca' else [0.0, 0.0]
+            self.trace.append((k, np.array(cmd, dtype=float), gains))
+        period = self.cfg.p['diagnostics_period']
+        if t + 1e-12 >= self._next_diag and self.pub_diag.get_subscription_count():
+            self._next_diag = t + period
+            diag = self.core.diagnostics()
+            diag['inputs'] = self.sync.counts(self.bad_inputs)
+            self.pub_diag.publish(wire.diagnostics_bytes(
+                topics.diagnostics_msg(ns, self.get_name(), diag)))
+
+    def _resend(self, k: int) -> None:
+        if k == self.last_k:  # the plant re-sent a tick we answered: answer again
+            self.pub_cmd.publish(self.last_cmd)
+
+    def finish(self) -> None:
+        """Write the timing and trace files the parameters ask for."""
+        p = self.cfg.p
+        if p['timing_file'] and self.sync.timing is not None:
+            save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
+        if self.trace is not None:
+            n = len(self.trace)
+            np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
+                     command=np.array([r[1] for r in self.trace]).reshape(n, -1),
+                     gains=np.array([r[2] for r in self.trace], dtype=float).reshape(n, -1),
+                     inputs=json.dumps(self.sync.counts(self.bad_inputs)))

@@ -1,0 +1,124 @@
+"""The base class of the graph's nodes: an rclpy Node with per-tick raw inputs.
+
+A node's per-tick inputs are raw subscriptions (CDR bytes, decoded by uam_runtime.wire for
+the one tick that is computed). They are created with :meth:`UamNode.create_raw_input`, so
+that :mod:`uam_runtime.composition` can feed them by direct call when their publisher runs
+in the same process: the DDS reader then stays (the graph looks the same from outside:
+same subscriptions, QoS, matching) but the executor no longer takes from it, as rclcpp's
+intra-process communication does with ``ignore_local_publications``.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile
+
+from .errors import NodeFailure, one_line
+from .interfaces import INPUTS, QOS
+from .ticks import TickSync
+
+
+# Topics whose publisher runs in this process (set by uam_runtime.process before it creates
+# the nodes of a composed process): their raw inputs are fed in-process from the start.
+_in_process_topics: dict[str, str] = {}
+
+
+def set_in_process_topics(topics: dict[str, str]) -> None:
+    """{topic: publishing node} of the nodes this process is about to create."""
+    _in_process_topics.clear()
+    _in_process_topics.update(topics)
+
+
+def _depth_one(qos: QoSProfile) -> QoSProfile:
+    # The DDS reader of an input fed in-process is never taken from: with the inputs' deep
+    # history every message would cost its writer a copy into it (a publish to three such
+    # readers: 31 us at depth 1000, 6 us at depth 1). History depth is not announced in
+    # discovery, so from outside the endpoint is the same.
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability,
+                      durability=qos.durability, deadline=qos.deadline,
+                      lifespan=qos.lifespan, liveliness=qos.liveliness,
+                      liveliness_lease_duration=qos.liveliness_lease_duration)
+
+
+class UamNode(Node):
+    """An rclpy Node whose raw inputs can be fed in-process.
+
+    :param name: the node name (uam_runtime.interfaces: SIM, CLIK, QUAD, ARM).
+    :param use_sim_time: run on /clock (every node but the plant, which publishes it).
+    """
+
+    def __init__(self, name: str, use_sim_time: bool):
+        super().__init__(name, parameter_overrides=[Parameter('use_sim_time',
+                                                              value=use_sim_time)])
+        # (topic, callback, subscription) of every raw input, for uam_runtime.composition
+        self.raw_inputs: list[tuple[str, Callable[[bytes], None], object]] = []
+        self.tick_timer = None  # the sim-time timer of subscribe_ticks, if any
+        self._fed_in_process: set[int] = set()  # ids of subscriptions fed by direct call
+
+    def create_raw_input(self, msg_type, topic: str, callback: Callable[[bytes], None],
+                         qos=QOS):
+        """A raw subscription (the callback gets the serialized message as bytes).
+
+        :param msg_type: the message class (what the topic carries).
+        :param topic: the topic name.
+        :param callback: called with the CDR bytes of each message.
+        :param qos: the subscription's QoS profile.
+        :return: the rclpy Subscription.
+        """
+        publisher = _in_process_topics.get(topic)
+        in_process = publisher is not None and publisher != self.get_name()
+        sub = self.create_subscription(msg_type, topic, callback,
+                                       _depth_one(qos) if in_process else qos, raw=True)
+        if in_process:
+            self.feed_in_process(sub)
+        self.raw_inputs.append((topic, callback, sub))
+        return sub
+
+    def feed_in_process(self, subscription) -> None:
+        """Stop taking `subscription` from DDS: the process delivers its messages itself.
+        Call before the node is added to an executor."""
+        self._fed_in_process.add(id(subscription))
+
+    def all_subscriptions(self) -> list:
+        """Every subscription of the node, those fed in-process included."""
+        return list(super().subscriptions)
+
+    @property
+    def subscriptions(self):
+        """The subscriptions an executor takes messages from: all but those fed in-process."""
+        return [s for s in super().subscriptions if id(s) not in self._fed_in_process]
+
+    def subscribe_ticks(self, name: str, per_ns: int, tc: float,
+                        compute: Callable[[int, dict], None],
+                        resend: Callable[[int], None] | None, record_timing: bool) -> TickSync:
+        """Raw inputs of ``INPUTS[name]`` feeding a TickSync, and its sim-time timer at the
+        control rate (a tick whose inputs came before the clock is computed then).
+
+        :param name: the node's entry in uam_runtime.interfaces.INPUTS.
+        :param per_ns: nanoseconds per tick; ``tc``: seconds per tick (t_k = k tc).
+        :param compute: ``compute(k, msgs)`` computes tick k from its inputs {name: bytes}.
+            An exception from it ends the run as a NodeFailure naming this node and t_k.
+        :param resend: ``resend(k)`` re-publishes the outputs of tick k (the plant re-sent).
+        :param record_timing: keep the wall time of each computed tick (``sync.timing``).
+        :return: the TickSync.
+        """
+        node = self.get_name()
+
+        def guarded(k: int, msgs: dict) -> None:
+            try:
+                compute(k, msgs)
+            except NodeFailure:
+                raise
+            except Exception as exc:  # noqa: BLE001 - one line naming the node and the tick
+                raise NodeFailure(f'{node}: t={k * tc:.4f} s: {type(exc).__name__}: '
+                                  f'{one_line(exc)}') from exc
+
+        sync = TickSync(self.get_clock(), per_ns, [i[0] for i in INPUTS[name]], guarded,
+                        resend, record_timing=record_timing)
+        for key, topic, msg_type in INPUTS[name]:
+            self.create_raw_input(msg_type, topic, lambda data, _k=key: sync.put(_k, data))
+        self.tick_timer = self.create_timer(per_ns * 1e-9, sync.poll)
+        return sync

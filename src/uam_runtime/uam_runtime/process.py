@@ -1,0 +1,154 @@
+"""The entry point of every node executable and of the container: start, run, clean up.
+
+:func:`run_nodes` hosts one or more nodes in this process on one executor: a single node
+(``sim_node``, ``clik_node``, ...: one process per node) or several (``uam_container``, with
+:func:`uam_runtime.composition.compose` between them). The node that drives time (the
+plant: it has ``drive(executor)``) runs the loop; without it the process spins until
+shutdown. Every error a user can cause is one line on stderr: exit 2 at start-up, 1 when a
+node fails during the run (the line names the node). UAM_TRACEBACK=1 adds the traceback.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import sys
+import time
+import traceback
+from typing import Callable, Sequence
+
+from .composition import compose, in_process_topics
+from .errors import NodeFailure, StartupError, one_line
+from .executor import make_executor, set_scheduling, spin_until_shutdown
+from .node import set_in_process_topics
+
+
+def _traceback(exc: BaseException) -> None:
+    if os.environ.get('UAM_TRACEBACK', '').strip() not in ('', '0'):
+        traceback.print_exception(exc, file=sys.stderr)
+
+
+def main(node_factory: Callable[[], object], args=None) -> int:
+    """One node in this process (what ``ros2 run <package> <node>`` starts).
+
+    :param node_factory: the node class (it reads its parameters from the context's args).
+    :param args: command-line arguments for ``rclpy.init`` (None: sys.argv).
+    :return: the process exit code (0 done, 1 the node failed, 2 it could not start).
+    """
+    return run_nodes([node_factory], args, label=getattr(node_factory, 'node_name', 'node'))
+
+
+def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str = 'node') -> int:
+    """Create the nodes, compose them, run until done or shutdown, write their files.
+
+    :param factories: the node classes to host, in order.
+    :param args: command-line arguments for ``rclpy.init``.
+    :param label: the process's name in messages that belong to no node.
+    :return: the process exit code (0 done, 1 a node failed, 2 a node could not start).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    set_scheduling()
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # bad --ros-args, unreadable params file
+        print(one_line(exc), file=sys.stderr)
+        return 2
+    nodes: list = []
+    if len(factories) > 1:
+        set_in_process_topics(in_process_topics(getattr(f, 'node_name', None)
+                                                for f in factories))
+    try:
+        for factory in factories:
+            nodes.append(factory())
+        executor = make_executor()
+    except Exception as exc:  # noqa: BLE001 - one line, no traceback, at start-up
+        if isinstance(exc, StartupError):
+            print(str(exc), file=sys.stderr, flush=True)
+        else:
+            _traceback(exc)
+            name = getattr(factories[len(nodes)], 'node_name', label) \
+                if len(nodes) < len(factories) else label
+            print(f'{name}: cannot start: {one_line(exc)}', file=sys.stderr, flush=True)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    if len(nodes) > 1:
+        compose(nodes)
+    for node in nodes:
+        executor.add_node(node)
+    # Objects made at start-up (models, messages, modules) never become garbage: keep the
+    # cyclic collector off them, and let it run less often during the loop.
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(20000, 50, 50)
+    published = {node.get_name(): count_publishes(node) for node in nodes}
+    drivers = [node for node in nodes if hasattr(node, 'drive')]
+    rc = 0
+    try:
+        if drivers:
+            drivers[0].drive(executor)
+        else:
+            spin_until_shutdown(executor, nodes[0].context)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except NodeFailure as exc:
+        _traceback(exc)
+        print(str(exc), file=sys.stderr, flush=True)
+        rc = 1
+    except Exception as exc:  # noqa: BLE001 - a bug: still one line, and the files written
+        _traceback(exc)
+        print(f'{label}: {type(exc).__name__}: {one_line(exc)}', file=sys.stderr, flush=True)
+        rc = 1
+    finally:
+        for node in nodes:
+            name = node.get_name()
+            try:
+                if hasattr(node, 'finish'):
+                    node.finish()
+            except Exception as exc:  # noqa: BLE001 - the other nodes still write theirs
+                print(f'{name}: cannot write its files: {one_line(exc)}', file=sys.stderr,
+                      flush=True)
+                rc = rc or 1
+            # What this node sent, for the recorder's nothing-lost check (`uam run --record`).
+            print(f'{name}: published {json.dumps(published[name])}', file=sys.stderr,
+                  flush=True)
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return rc
+
+
+def count_publishes(node, settle: float = 2.0) -> dict[str, int]:
+    """Count every publish of the node's publishers, per topic (a dict updated in place).
+
+    Before a publisher's first message it waits (at most `settle` s for the whole node,
+    however many publishers it has) until every subscriber
+    that discovery has shown this node is matched to it: discovery is not symmetric, and a
+    reader known here but not yet matched by the writer would miss the first messages of a
+    volatile topic (the recorder did, by 1-4 ticks, before this wait).
+    """
+    counts: dict[str, int] = {}
+    deadline = []  # one settle budget for the whole node, set at its first publish
+    for pub in list(node.publishers):
+        topic = pub.topic_name
+        if topic in ('/rosout', '/parameter_events'):
+            continue
+        counts.setdefault(topic, 0)
+
+        def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):
+            if counts[_topic] == 0:
+                if not deadline:
+                    deadline.append(time.monotonic() + settle)
+                while (_pub.get_subscription_count() < node.count_subscribers(_topic)
+                       and time.monotonic() < deadline[0]):
+                    time.sleep(0.002)
+            _publish(msg)
+            counts[_topic] += 1
+        pub.publish = counted
+    return counts
+

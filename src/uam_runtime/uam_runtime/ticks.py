@@ -1,0 +1,124 @@
+"""The tick grid and the synchronisation of a node's inputs on it (no rclpy).
+
+Time: tick k is stamped ``k * round(1e9 / rates.control)`` nanoseconds; the time a node
+computes with is ``k * (1.0 / rates.control)`` (the batch loop's ``t = k * tc``), the tick
+index being recovered from the stamp, so no float time is ever accumulated or rounded.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Iterable
+
+import numpy as np
+
+from . import cdr
+
+
+def period_ns(rate: float) -> int:
+    """Nanoseconds per tick: tick k is stamped k * period_ns(rate)."""
+    return int(round(1e9 / rate))
+
+
+def tick_of_ns(ns: int, per_ns: int) -> int | None:
+    """None for a stamp off the grid or before t = 0."""
+    k, rem = divmod(ns, per_ns)
+    return k if rem == 0 and k >= 0 else None
+
+
+def tick_of_bytes(data: bytes, per_ns: int) -> int | None:
+    """Tick index of a serialized stamped message, None if off the grid; raises ValueError
+    if the bytes are not a little-endian CDR message with a stamp."""
+    return tick_of_ns(cdr.stamp_ns(data), per_ns)
+
+
+# Tick synchronisation: compute tick k once the ROS clock reached t_k and every input
+# stamped t_k is here. Never blocks: a callback only files its message and checks.
+
+class TickSync:
+    """Inputs by tick; ``compute(k, msgs)`` runs once per tick, in order, never blocking.
+
+    Inputs are serialized messages (raw subscriptions); only the stamp is read here, the
+    rest is decoded by ``compute`` for the one tick that is computed.
+
+    A tick is ready when all named inputs stamped t_k have arrived and the node's clock
+    (ROS time) has reached t_k. The node's timer calls :meth:`poll` at each firing; each
+    input callback calls :meth:`put`. If a newer tick is complete, older incomplete ticks
+    are dropped (real-time mode; in lockstep they never occur). A repeated first input
+    for the last computed tick (the plant re-sends a tick it is still waiting on) calls
+    ``resend(k)`` so the node re-publishes its outputs instead of computing twice.
+    """
+
+    def __init__(self, clock, per_ns: int, inputs: Iterable[str],
+                 compute: Callable[[int, dict], None], resend: Callable[[int], None] | None,
+                 record_timing: bool = False):
+        self.clock = clock
+        self.per_ns = per_ns
+        self.inputs = tuple(inputs)
+        self.compute = compute
+        self.resend = resend
+        self.buf: dict[int, dict] = {}
+        self.done = -1
+        self.dropped = 0
+        self.off_grid = 0
+        self.unreadable = 0
+        self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
+
+    def put(self, name: str, data: bytes) -> None:
+        try:
+            k = tick_of_bytes(data, self.per_ns)
+        except ValueError:  # no readable stamp: malformed
+            self.unreadable += 1
+            return
+        if k is None:
+            self.off_grid += 1
+            return
+        if k <= self.done:
+            # The plant re-sent a tick already computed: answer once, on its first input
+            # (every input of the tick comes again, and would each trigger an answer).
+            if k == self.done and name == self.inputs[0] and self.resend is not None:
+                self.resend(k)
+            return
+        d = self.buf.setdefault(k, {})
+        d[name] = data
+        if len(d) == len(self.inputs):  # (otherwise nothing can be ready; the timer polls too)
+            self.poll()
+
+    def counts(self, malformed: int) -> dict[str, int]:
+        """Inputs that were not computed: the node's diagnostics and its trace report them.
+        dropped: ticks overtaken by a newer complete one (real-time mode only); off_grid:
+        messages whose stamp is not a tick of this rate; malformed: messages without a
+        readable stamp, and the node's `malformed` ticks whose messages did not decode."""
+        return {'dropped_ticks': self.dropped, 'off_grid': self.off_grid,
+                'malformed': self.unreadable + malformed}
+
+    def poll(self) -> None:
+        if not self.buf:
+            return
+        now_k = self.clock.now().nanoseconds // self.per_ns
+        n = len(self.inputs)
+        best = -1
+        for k, d in self.buf.items():
+            if k <= now_k and len(d) == n and k > best:
+                best = k
+        if best < 0:
+            return
+        msgs = self.buf.pop(best)
+        for k in [k for k in self.buf if k < best]:
+            del self.buf[k]
+            self.dropped += 1
+        self.done = best
+        t0 = time.monotonic()
+        self.compute(best, msgs)
+        if self.timing is not None:
+            self.timing.append((best, t0, time.monotonic()))
+
+
+def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
+    """Per-tick wall times (CLOCK_MONOTONIC, comparable across processes) to an .npz."""
+    if not path:
+        return
+    a = np.array(rows, dtype=float).reshape(-1, len(names))
+    np.savez(path, **{n: a[:, i] for i, n in enumerate(names)})
+
+
