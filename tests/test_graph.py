@@ -111,7 +111,15 @@ def test_two_lockstep_runs_identical_cli(graph_5s, tmp_path, domain):
     rows = np.loadtxt(csv, delimiter=',', skiprows=1)
     assert rows.shape == (1000, len(header))
     assert np.isfinite(rows).all()  # every column, the gains of both controllers included
-    assert rows[-1, header.index('K1_z')] != 0.1  # K1 adapted from its initial value
+    # the series is the run's: t, the adapted gains of every STWCA loop and the applied
+    # wrench equal those of the batch run of the same config (written with 10 digits)
+    a = _batch(_params(), 1.0).trace.arrays()
+    np.testing.assert_allclose(rows[:, header.index('t')], a['t'], rtol=1e-9, atol=1e-12)
+    gains = [c for c in header if c.startswith(('K1_', 'K2_'))]
+    assert len(gains) == 12 and gains[:2] == ['K1_z', 'K2_z']
+    np.testing.assert_allclose(rows[:, [header.index(c) for c in gains]], a['gains'], rtol=1e-9)
+    k1_z = rows[:, header.index('K1_z')]
+    assert k1_z.max() - k1_z.min() > 0.05  # it adapted (grew, then decayed in the band)
     again = graph.load_trace(trace)
     n = len(again['q'])
     assert n == 1000
@@ -312,6 +320,8 @@ def live_run(tmp_path_factory):
     out['got'] = got
     out.update(box)
     out['trace'] = graph.load_trace(d / 'trace.npz') if (d / 'trace.npz').exists() else None
+    clik = d / 'trace_clik.npz'
+    out['clik_trace'] = graph.load_trace(clik) if clik.exists() else None
     return out
 
 
@@ -386,8 +396,84 @@ def test_documented_topics_reach_a_plain_subscriber(live_run):
     inputs = [s for s in diag if s.name == 'quad_controller/inputs']
     assert inputs and {kv.key: float(kv.value) for kv in inputs[-1].values} == {
         'dropped_ticks': 0.0, 'off_grid': 0.0, 'malformed': 0.0}
-    # stamps are on the tick grid and the state a subscriber decodes is the plant's
-    assert odom.header.stamp.nanosec % 1_000_000 == 0
+    # stamps are on the tick grid, and the values are the run's (the sim and CLIK traces),
+    # checked with conversions written here: the twist in the body frame, quaternions
+    for topic in ('/uam/odom', '/uam/joint_states', '/uam/cmd/wrench', '/uam/reference/base'):
+        assert all(_stamp_ns(m) % 1_000_000 == 0 for m in got[topic]), topic
+    _check_topic_values(got, live_run['trace'], live_run['clik_trace'])
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+def _rot_of_quat(o):
+    x, y, z, w = o.x, o.y, o.z, o.w
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _check_topic_values(got, tr, clik):
+    from test_equations_kinematics import fk, rx, ry, rz
+
+    p = _params()
+    k_of = {int(round(t * 1000)): i for i, t in enumerate(tr['t'])}
+    ck_of = {int(k): i for i, k in enumerate(clik['k'])}
+    checked = 0
+    for m in got['/uam/odom'][-50:]:
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        q, v = tr['q_true'][i], tr['v_true'][i]
+        R = rz(q[3]) @ ry(q[4]) @ rx(q[5])
+        pose, tw = m.pose.pose, m.twist.twist
+        np.testing.assert_allclose([pose.position.x, pose.position.y, pose.position.z], q[:3], atol=1e-12)
+        np.testing.assert_allclose(_rot_of_quat(pose.orientation), R, atol=1e-12)
+        np.testing.assert_allclose([tw.linear.x, tw.linear.y, tw.linear.z], R.T @ v[:3], atol=1e-12)
+        # body rates: R^T of the world angular velocity psi_dot z + theta_dot Rz y + phi_dot Rz Ry x
+        w_world = v[3] * np.array([0, 0, 1.0]) + v[4] * rz(q[3])[:, 1] + v[5] * (rz(q[3]) @ ry(q[4]))[:, 0]
+        np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], R.T @ w_world, atol=1e-12)
+        checked += 1
+    for m in got['/uam/joint_states'][-50:]:
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        np.testing.assert_allclose(m.position, tr['q_true'][i][6:8], atol=0)
+        np.testing.assert_allclose(m.velocity, tr['v_true'][i][6:8], atol=0)
+        checked += 1
+    for m in got['/uam/cmd/wrench'][-50:]:
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        f, t = m.wrench.force, m.wrench.torque
+        np.testing.assert_allclose([f.x, f.y, f.z, t.x, t.y, t.z],
+                                   [0.0, 0.0, *tr['wrench_cmd'][i]], atol=0)
+        checked += 1
+    for m in got['/uam/cmd/arm_effort'][-50:]:
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        np.testing.assert_allclose(m.effort, tr['effort'][i], atol=0)
+    for m in got['/uam/rotor_speeds'][-50:]:
+        # the speeds at t_k, published with the state: those set by the commands of t_k-1
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        np.testing.assert_allclose(m.velocity, tr['rotor_speeds'][i - 1], atol=0)
+    for m in got['/uam/disturbance']:
+        f = m.wrench.force
+        assert (f.x, f.y, f.z) == (0.0, 0.0, 0.0)  # nominal: no force
+    for m in got['/uam/ee_pose'][-50:]:
+        i = k_of[_stamp_ns(m) // 1_000_000]
+        pos, R = fk(p, tr['q_true'][i])
+        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z], pos, atol=1e-12)
+        np.testing.assert_allclose(_rot_of_quat(m.pose.orientation), R, atol=1e-12)
+    for m in got['/uam/ee_desired'][-50:]:
+        kd = clik['kappa_d'][ck_of[_stamp_ns(m) // 1_000_000]]
+        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z], kd[:3], atol=1e-12)
+        np.testing.assert_allclose(_rot_of_quat(m.pose.orientation), rz(kd[5]) @ ry(kd[4]) @ rx(kd[3]),
+                                   atol=1e-12)
+    for m in got['/uam/reference/base'][-50:]:
+        zr = clik['zeta_r'][ck_of[_stamp_ns(m) // 1_000_000]]
+        tf = m.points[0].transforms[0]
+        np.testing.assert_allclose([tf.translation.x, tf.translation.y, tf.translation.z], zr[:3], atol=0)
+        np.testing.assert_allclose(_rot_of_quat(tf.rotation), rz(zr[3]), atol=1e-12)
+        checked += 1
+    for m in got['/uam/reference/arm'][-50:]:
+        zr = clik['zeta_r'][ck_of[_stamp_ns(m) // 1_000_000]]
+        np.testing.assert_allclose(m.points[0].positions, zr[4:6], atol=0)
+    assert checked >= 100
 
 
 # ---------------------------------------------------------------------------------------
@@ -520,32 +606,155 @@ def test_plant_rejects_bad_commands(tmp_path, domain):
 
 def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
     """Real time at 0.5x with control at 200 Hz; the quad controller is stopped 3 s after
-    the start (start-up takes about 2 s, the run 4 s):
-    its wrench goes stale and the plant holds hover thrust (failsafe), reported."""
+    the run starts ticking (the run lasts 4 s of wall time): its wrench goes stale and the
+    plant holds the failsafe, hover thrust of the UAV and links (README), until the end."""
     rates = tmp_path / 'rates.yaml'
     rates.write_text('/**:\n  ros__parameters:\n    rates:\n      control: 200.0\n')
+    trace = tmp_path / 'trace.npz'
     r = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=2.0, lockstep=False,
                         extra_params=[rates], progress=False, domain_id=domain,
                         log_dir=tmp_path / 'logs', timeout=90, json_out=None,
+                        trace_file=trace,
                         node_params={'sim_node': {'real_time_factor': 0.5,
                                                   'stale_command_age': 0.05}},
                         isolated=True, on_started=_after(3.0, lambda procs: os.killpg(
                             procs['quad_controller'].pid, signal.SIGSTOP)))
     assert r['mode'] == 'graph-realtime'
     assert r['real_time_factor'] == pytest.approx(0.5, rel=0.1)
+    tick_ms = 5.0 / 0.5  # a 5 ms control period at half real time: 10 ms of wall time
     lat = r['command_latency_ms']
-    assert lat['samples'] > 100 and 0.0 < lat['p50'] < 20.0 and lat['jitter'] >= 0.0
-    assert r['failsafe_ticks'] > 10
+    # a sample per command received: the arm controller's 400, the quad controller's until
+    # it was stopped
+    assert 500 < lat['samples'] < 800
+    assert 0.0 < lat['p50'] <= lat['p95'] <= lat['max']
+    assert lat['p50'] < tick_ms  # commands come within a tick of their state
+    assert 0.0 < lat['jitter'] < tick_ms  # the spread is measured, and below a tick
+    tr = graph.load_trace(trace)
+    p = _params(rates)
+    hover = np.array([(p['uav.mass'] + 2 * p['arm.link_mass']) * p['gravity'], 0, 0, 0])
+    failsafe = np.all(tr['wrench_cmd'] == hover, axis=1)
+    n = len(failsafe)
+    assert n == 400
+    # the last run of failsafe ticks reaches the end (the controller never came back)
+    first = n - int(np.argmin(failsafe[::-1]))
+    assert failsafe[first:].all() and 100 < first < n - 50, first
+    # before it, the controller's own commands (never exactly hover thrust once the helix
+    # moves; at t = 0 from rest STWCA's command is exactly hover thrust)
+    start = int(np.argmin(failsafe))
+    assert start < 5 and not failsafe[start:first].any(), (start, first)
+    assert n - first <= r['failsafe_ticks'] <= n - first + start
+    # the failsafe is within the rotors' reach: applied as held
+    np.testing.assert_allclose(tr['wrench'][first:], np.tile(hover, (n - first, 1)),
+                               rtol=1e-12, atol=1e-12)
     log = (tmp_path / 'logs' / 'sim_node.log').read_text()
     assert 'stale' in log and 'failsafe hover thrust' in log
 
 
-def test_launch_file_is_valid_python_naming_the_four_nodes():
+def _console_scripts():
+    """{(package, executable): 'module:function'} from every package's setup.py, by ast."""
+    import ast
+    out = {}
+    for setup in (ROOT / 'src').glob('*/setup.py'):
+        tree = ast.parse(setup.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Dict):
+                for k, v in zip(node.keys, node.values):
+                    if isinstance(k, ast.Constant) and k.value == 'console_scripts':
+                        for item in v.elts:
+                            name, _, target = item.value.partition('=')
+                            out[setup.parent.name, name.strip()] = target.strip()
+    return out
+
+
+def _stub_launch(monkeypatch):
+    """Minimal stand-ins for launch and launch_ros (not on PyPI): they record what the
+    launch file builds, so that its structure can be checked without a ROS install."""
+    import types
+
+    class Action:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    class LaunchConfiguration:
+        def __init__(self, name):
+            self.name = name
+
+        def perform(self, context):
+            return context[self.name]
+
+    mods = {name: types.ModuleType(name) for name in (
+        'launch', 'launch.actions', 'launch.event_handlers', 'launch.events',
+        'launch.substitutions', 'launch_ros', 'launch_ros.actions')}
+    mods['launch'].LaunchDescription = type('LaunchDescription', (Action,), {})
+    for name in ('DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction', 'RegisterEventHandler'):
+        setattr(mods['launch.actions'], name, type(name, (Action,), {}))
+    mods['launch.event_handlers'].OnProcessExit = type('OnProcessExit', (Action,), {})
+    mods['launch.events'].Shutdown = type('Shutdown', (Action,), {})
+    mods['launch.substitutions'].LaunchConfiguration = LaunchConfiguration
+    mods['launch_ros.actions'].Node = type('Node', (Action,), {})
+    for name, mod in mods.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+
+
+@pytest.mark.parametrize('composed', ['true', 'false'])
+def test_launch_file_starts_the_four_nodes_with_the_run_parameters(monkeypatch, composed):
+    import ast
+    import runpy
+
+    import yaml
+
     launch = ROOT / 'src' / 'uam_sim_node' / 'launch' / 'uam_sil.launch.py'
-    text = launch.read_text()
-    compile(text, str(launch), 'exec')
-    for exe in ('sim_node', 'clik_node', 'quad_controller', 'arm_controller'):
-        assert f"executable='{exe}'" in text
+    ast.parse(launch.read_text(), str(launch))  # valid Python
+    _stub_launch(monkeypatch)
+    ns = runpy.run_path(str(launch))
+    desc = ns['generate_launch_description']()
+    actions = desc.args[0]
+    declared = {a.args[0]: a.kwargs['default_value'] for a in actions
+                if type(a).__name__ == 'DeclareLaunchArgument'}
+    assert set(declared) == {'scenario', 'controller', 'config_dir', 'lockstep', 'duration',
+                             'composed'}
+    assert declared['scenario'] == 'nominal' and declared['controller'] == 'stwca'
+    assert declared['lockstep'] == 'true' and declared['composed'] == 'true'
+    assert Path(declared['config_dir'], 'uam.yaml').is_file()  # the repository's config
+    [opaque] = [a for a in actions if type(a).__name__ == 'OpaqueFunction']
+    context = dict(declared, scenario='tip_mass', controller='pid', duration='4.5',
+                   lockstep='false', composed=composed, config_dir=str(CONFIG))
+    made = opaque.kwargs['function'](context)
+    nodes = [a for a in made if type(a).__name__ == 'Node']
+    [stop] = [a for a in made if type(a).__name__ == 'RegisterEventHandler']
+    files = [str(f) for f in params_mod.config_files(CONFIG, 'tip_mass', 'pid')]
+    scripts = _console_scripts()
+    for node in nodes:  # each runs a console script its package installs
+        assert (node.kwargs['package'], node.kwargs['executable']) in scripts, node.kwargs
+        assert node.kwargs['parameters'][:4] == files
+    if composed == 'true':
+        [container] = nodes
+        assert (container.kwargs['package'], container.kwargs['executable']) == (
+            'uam_runtime', 'uam_container')
+        assert container.kwargs['arguments'] == [
+            '--nodes', 'sim_node,clik_node,quad_controller,arm_controller']
+        settings = container.kwargs['parameters'][4]
+        target = container
+    else:
+        got = {n.kwargs['name']: (n.kwargs['package'], n.kwargs['executable']) for n in nodes}
+        assert got == {'sim_node': ('uam_sim_node', 'sim_node'),
+                       'clik_node': ('uam_clik_node', 'clik_node'),
+                       'quad_controller': ('uam_control_node', 'quad_controller'),
+                       'arm_controller': ('uam_control_node', 'arm_controller')}
+        sim = next(n for n in nodes if n.kwargs['name'] == 'sim_node')
+        assert all(len(n.kwargs['parameters']) == 4 for n in nodes if n is not sim)
+        settings = sim.kwargs['parameters'][4]
+        target = sim
+    # the sim node's own settings: a section named after it, so no other node gets them
+    doc = yaml.safe_load(Path(settings).read_text())
+    assert doc == {'sim_node': {'ros__parameters': {'lockstep': False,
+                                                    'scenario.duration': 4.5}}}
+    Path(settings).unlink()
+    # the launch ends when the process hosting the sim node exits
+    handler = stop.args[0]
+    assert handler.kwargs['target_action'] is target
+    [emit] = handler.kwargs['on_exit']
+    assert type(emit.kwargs['event']).__name__ == 'Shutdown'
 
 
 def test_realtime_report_warns_when_commands_lag_a_tick(capsys):
