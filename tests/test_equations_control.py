@@ -584,6 +584,8 @@ def test_rmse_and_variation_definitions():
     np.testing.assert_allclose(metrics.total_variation(u), tv, rtol=1e-13)
     np.testing.assert_array_equal(metrics.total_variation(u[:1]), np.zeros(6))
     assert metrics.normalise({'stwca': 2.0, 'pid': 8.0}) == {'stwca': 0.25, 'pid': 1.0}
+    assert metrics.normalise({'stwca': 0.2, 'pid': 0.5}) == {'stwca': 0.4, 'pid': 1.0}
+    np.testing.assert_array_equal(metrics.total_variation([[1.0, 2.0], [4.0, 0.0]]), [3.0, 2.0])
     assert metrics.normalise({'a': 0.0, 'b': 0.0}) == {'a': 0.0, 'b': 0.0}
     assert metrics.normalise({}) == {}
 

@@ -205,3 +205,16 @@ def test_blocks_built_alone_start_from_their_parameters(load):
     assert not pid.model_based and quad.model_based
     clik = Clik(p, h)
     assert clik.zeta_r is None and np.array_equal(clik.error, np.zeros(6))
+
+
+def test_initial_state_and_plant_from_the_scenario(load):
+    from uam_core.schedule import build_plant, initial_state
+    p = load(scenario='tip_mass', **{'initial.yaw': 0.7, 'initial.position': (1.0, -2.0, 3.0)})
+    np.testing.assert_array_equal(initial_state(p), [1.0, -2.0, 3.0, 0.7, 0, 0, 0, 0])
+    plant = build_plant(p)
+    np.testing.assert_array_equal(plant.q_full(), initial_state(p))
+    assert plant.model.payload_mass == pytest.approx(1.3 / p['gravity'], rel=1e-12)
+    np.testing.assert_array_equal(plant.force_world, np.zeros(3))
+    np.testing.assert_array_equal(plant.effort, np.zeros(2))
+    np.testing.assert_allclose(plant.wrench, plant.hover_wrench(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(plant.f(plant.x), 0.0, atol=1e-12)  # at rest, payload and all

@@ -127,3 +127,191 @@ def test_yaml_merge_keys_and_ros_section_names_are_accepted(tmp_path):
     f.write_text('/**:\n  ros__parameters:\n    helix.period: 9.0\n    helix: {period: 8.0}\n')
     with pytest.raises(params.ParamError, match=r'ok.yaml: /\*\*: helix.period: given twice'):
         params.read_yaml_params(f)
+
+
+# --- the schema itself: what every node declares (ranges refuse values; issue 14) ---------
+
+def test_spec_helpers_build_the_declared_kinds():
+    assert params._d('d') == params.Spec('double', 'd', None, None, home='', positive=False)
+    assert params._d('d', 1.0, 2.0, 'h', True) == params.Spec('double', 'd', 1.0, 2.0, home='h',
+                                                              positive=True)
+    assert params._a('a', 3) == params.Spec('double_array', 'a', None, None, size=3, home='')
+    assert params._a('a', 2, -1.0, 1.0, 'h') == params.Spec('double_array', 'a', -1.0, 1.0,
+                                                           size=2, home='h')
+
+
+def test_control_schema_ranges_and_homes():
+    specs = params._control_specs()
+    assert specs == params.CONTROL_SPECS
+    home = 'config/controllers/<law>.yaml'
+    assert all(s.home == home for s in specs.values())
+    assert specs['control.law'].choices == ('stwca', 'pid')
+    assert specs['control.stwca.discretisation'].choices == ('explicit', 'implicit')
+    arf = specs['control.attitude_reference_filter']
+    assert (arf.kind, arf.low, arf.high) == ('double', 0.0, 10.0)
+    loops = params.QUAD_LOOPS + params.ARM_LOOPS
+    expected = {'control.law', 'control.attitude_reference_filter', 'control.stwca.gain_floor',
+                'control.stwca.gain_ceiling', 'control.stwca.discretisation'}
+    expected |= {f'control.outer.{a}.{g}' for a in 'xy' for g in ('kp', 'ki', 'kd')}
+    expected |= {f'control.pid.{lp}.{g}' for lp in loops for g in ('kp', 'ki', 'kd')}
+    expected |= {f'control.stwca.{lp}.{g}' for lp in loops
+                 for g in ('lambda', 'k1_0', 'k2_0', 'alpha', 'epsilon', 'tau')}
+    assert set(specs) == expected
+    ranges = {'kp': (0.0, 1e5), 'ki': (0.0, 1e5), 'kd': (0.0, 1e5), 'lambda': (0.0, 1e5),
+              'k1_0': (0.0, 1e6), 'k2_0': (0.0, 1e6), 'alpha': (0.0, 1e7),
+              'epsilon': (0.0, 1e3), 'tau': (0.0, 10.0), 'gain_floor': (0.0, 1e6),
+              'gain_ceiling': (0.0, 1e7)}
+    for key, s in specs.items():
+        leaf = key.rsplit('.', 1)[-1]
+        if leaf in ranges:
+            assert s.kind == 'double' and (s.low, s.high) == ranges[leaf], key
+            assert s.positive == (leaf in ('lambda', 'epsilon')), key
+            parts = key.split('.')
+            assert parts[-2] in s.description or leaf in ('gain_floor', 'gain_ceiling'), key
+    for lp in loops:
+        assert '(eq. 25)' in specs[f'control.stwca.{lp}.lambda'].description
+        assert '(eqs. 38-39)' in specs[f'control.stwca.{lp}.alpha'].description
+        assert '(eq. 40)' in specs[f'control.stwca.{lp}.tau'].description
+        assert 'Table I' in specs[f'control.pid.{lp}.kp'].description
+    assert '(eqs. 23-24)' in specs['control.outer.x.kd'].description
+
+
+def test_active_specs_keep_only_the_selected_law():
+    a = params.active_specs(params.ALL_SPECS, 'pid')
+    assert 'control.pid.z.kp' in a and not any(k.startswith('control.stwca.') for k in a)
+    a = params.active_specs(params.ALL_SPECS, 'stwca')
+    assert 'control.stwca.z.alpha' in a and not any(k.startswith('control.pid.') for k in a)
+    for law in (None, 'lqr'):
+        a = params.active_specs(params.ALL_SPECS, law)
+        assert not any(k.startswith(('control.pid.', 'control.stwca.')) for k in a)
+        assert 'control.law' in a and 'gravity' in a
+
+
+@pytest.mark.parametrize('name,node', [('/**', None), ('**', None), ('/*', None), ('/', None),
+                                       ('sim_node', 'sim_node'), ('/sim_node', 'sim_node'),
+                                       ('/**/clik_node', 'clik_node'), ('/ns/a/recorder/', 'recorder')])
+def test_section_names(name, node):
+    assert params._section(name) == node
+
+
+def test_file_errors_say_what(tmp_path):
+    with pytest.raises(params.ParamError, match=r'nope.yaml: file not found$'):
+        params.read_yaml_params(tmp_path / 'nope.yaml')
+    with pytest.raises(params.ParamError, match=r': cannot read \('):
+        params.read_yaml_params(tmp_path)  # a folder
+    f = tmp_path / 'f.yaml'
+    for text, words in (('- 1\n- 2\n', 'expected a mapping of node names to ros__parameters'),
+                        ('/**:\n  params: {}\n', '/**: expected a "ros__parameters" mapping'),
+                        ('/**: 3\n', '/**: expected a "ros__parameters" mapping'),
+                        ('/**:\n  ros__parameters: 3\n', '/**.ros__parameters: expected a mapping'),
+                        ('a: [1, 2\n', 'line 2 not valid YAML'),
+                        ('foo:\n  ros__parameters: {}\n',
+                         'foo: unknown node (expected /** or one of sim_node, clik_node, '
+                         'quad_controller, arm_controller, recorder)')):
+        f.write_text(text)
+        with pytest.raises(params.ParamError) as err:
+            params.read_yaml_params(f)
+        assert str(err.value).startswith(f'{f}:') and words in str(err.value), str(err.value)
+
+
+def test_node_sections_apply_to_their_node_only(tmp_path):
+    f = tmp_path / 'f.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    gravity: 9.0\n'
+                 'sim_node:\n  ros__parameters:\n    gravity: 1.0\n'
+                 'clik_node:\n  ros__parameters:\n    gravity: 2.0\n')
+    assert params.read_yaml_params(f, 'sim_node')['gravity'] == (1.0, str(f))
+    assert params.read_yaml_params(f, 'clik_node')['gravity'] == (2.0, str(f))
+    assert params.read_yaml_params(f, 'quad_controller')['gravity'] == (9.0, str(f))
+    files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    assert params.load(files, node_name='sim_node')['gravity'] == 1.0
+    assert params.load(files, node_name='arm_controller')['gravity'] == 9.0
+
+
+def test_merge_keys_do_not_stop_the_duplicate_check(tmp_path):
+    f = tmp_path / 'f.yaml'
+    f.write_text('base: &b {x: 1.0}\n/**:\n  ros__parameters:\n    helix:\n      <<: *b\n'
+                 '      radius: 0.5\n      radius: 0.6\n')
+    with pytest.raises(params.ParamError, match="duplicate key 'radius'"):
+        params.read_yaml_params(f)
+    f.write_text('/**:\n  ros__parameters:\n    helix:\n      ? [1, 2]\n      : 3\n')
+    with pytest.raises(params.ParamError, match='not valid YAML'):
+        params.read_yaml_params(f)
+
+
+def test_value_checks_say_what(tmp_path):
+    s = params.ALL_SPECS
+    cases = [('scenario.name', 3, 'scenario.name: expected a string, got 3'),
+             ('control.law', 'lqr', "control.law: 'lqr' is not one of stwca, pid"),
+             ('uav.inertia', 1.0, 'uav.inertia: expected a list of 3 doubles, got 1.0'),
+             ('uav.inertia', [1.0, 2.0], 'uav.inertia: expected 3 values, got 2'),
+             ('uav.inertia', [1.0, 2.0, -1.0], 'uav.inertia[2]: value -1.0 is out of range'),
+             ('uav.mass', 0.0, 'uav.mass: value 0.0 must be > 0'),
+             ('uav.mass', True, 'uav.mass: expected a double, got True'),
+             ('gravity', 100.5, 'gravity: value 100.5 is out of range [0.0, 100.0]'),
+             ('gravity', -0.5, 'gravity: value -0.5 is out of range [0.0, 100.0]')]
+    for key, value, words in cases:
+        with pytest.raises(params.ParamError) as err:
+            params.check_value(key, value, s[key])
+        assert str(err.value).startswith(words), (key, str(err.value))
+    assert params.check_value('uav.inertia', [1.0, 2.0, 3.0], s['uav.inertia']) == (1.0, 2.0, 3.0)
+    assert params.check_value('gravity', 0.0, s['gravity']) == 0.0  # bounds are inclusive
+    assert params.check_value('gravity', 100.0, s['gravity']) == 100.0
+    free = params.Spec('double', 'no bounds')
+    assert params.check_value('x', -1e300, free) == -1e300
+    with pytest.raises(AssertionError, match='blob'):
+        params.check_value('x', 1.0, params.Spec('blob', ''))
+
+
+def test_load_checks_the_law_and_names_its_file(tmp_path):
+    f = tmp_path / 'law.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    control:\n      law: lqr\n')
+    files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    with pytest.raises(params.ParamError) as err:
+        params.load(files)
+    assert str(err.value) == f"{f}: control.law: 'lqr' is not one of stwca, pid"
+    # a schema without control.law (a node's own) does not check it
+    p = params.load(files, specs=params.MODEL_SPECS, strict_unknown=False)
+    assert set(p) == set(params.MODEL_SPECS)
+    with pytest.raises(params.ParamError, match='missing key gravity'):
+        params.load([params.config_files(CONFIG, 'nominal', 'stwca')[1]], specs=params.MODEL_SPECS,
+                    strict_unknown=False)
+    with pytest.raises(params.ParamError, match=r'^\(no files\): missing key'):
+        params.load([], specs=params.MODEL_SPECS)
+
+
+def test_consistency_and_rates_messages():
+    with pytest.raises(params.ParamError) as err:
+        params.check_consistency({'uav.rotor_speed_min': 900.0, 'uav.rotor_speed_max': 800.0})
+    assert str(err.value) == 'uav.rotor_speed_min: 900.0 is above uav.rotor_speed_max 800.0'
+    with pytest.raises(params.ParamError) as err:
+        params.check_consistency({'arm.link_inertia_joint': 0.0015, 'arm.link_mass': 0.1,
+                                  'arm.link_length': 0.25},
+                                 {'arm.link_inertia_joint': (0.0015, 'u.yaml')})
+    assert str(err.value).startswith('u.yaml: arm.link_inertia_joint: 0.0015 must exceed m (L/2)^2 = 0.0015625')
+    params.check_consistency({'uav.rotor_speed_min': 800.0, 'uav.rotor_speed_max': 800.0,
+                              'arm.link_inertia_joint': 0.0021, 'arm.link_mass': 0.1,
+                              'arm.link_length': 0.25})
+    params.check_consistency({})
+    with pytest.raises(params.ParamError) as err:
+        params.check_rates({'rates.physics': 1000.0, 'rates.control': 300.0},
+                           {'rates.control': (300.0, 'm.yaml')})
+    assert str(err.value) == ('m.yaml: rates.control: 300.0 Hz does not divide rates.physics '
+                              '1000.0 Hz into whole steps')
+    params.check_rates({'rates.physics': 1000.0})
+    assert params.substeps(1000.0, 250.0) == 4 and params.substeps(1000.0, 1000.0) == 1
+    assert params.substeps(1000.0, 2000.0) is None and params.substeps(1000.0, 300.0) is None
+    assert params.substeps(3.0, 1.0000000001) == 3  # within rounding of a whole number
+
+
+def test_config_files_order_and_errors(tmp_path):
+    files = params.config_files(CONFIG, 'tip_mass', 'pid')
+    assert [f.relative_to(CONFIG).as_posix() for f in files] == [
+        'uam.yaml', 'mission.yaml', 'controllers/pid.yaml', 'scenarios/tip_mass.yaml']
+    with pytest.raises(params.ParamError, match=r'not a config folder \(no uam.yaml in it\)'):
+        params.config_files(tmp_path, 'nominal', 'pid')
+    with pytest.raises(params.ParamError) as err:
+        params.config_files(CONFIG, 'nominal', 'lqr')
+    assert str(err.value).endswith('no such controller "lqr" (choices: pid, stwca)')
+    with pytest.raises(params.ParamError) as err:
+        params.config_files(CONFIG, 'storm', 'pid')
+    assert str(err.value).endswith('no such scenario "storm" (choices: nominal, tip_mass, uav_force_x)')
