@@ -366,3 +366,44 @@ def test_the_schedule_applies_the_force_from_its_tick_on(load):
         expected = [1.5, 0, 0] if t >= 0.005 - 1e-12 else [0, 0, 0]
         np.testing.assert_array_equal(f, expected)
     assert len(seen) == 10
+
+
+@pytest.mark.parametrize('trial', range(4))
+def test_paper_plant_satisfies_eqs_7_to_18_at_any_attitude(load, trial):
+    """The accelerations the paper plant returns, put back into the equations: the arm's
+    eq. 7 on the moving base (RNE of the arm alone), the base wrench it needs gives the
+    reaction on the UAV, f_W in the world frame (eq. 11) and tau_B in the body frame
+    (eq. 12: a world moment m_W does generalized work T^T m_W on the Euler coordinates,
+    tau_B = R^T m_W), and eqs. 13-18 with that reaction hold."""
+    import pinocchio as pin
+    phys = _phys(load(), inertia=INERTIA)
+    plant = make_plant('paper', phys, 1000.0)
+    q, v = _random_state(rate=1.5)
+    U = np.array([RNG.uniform(10, 40), *RNG.normal(0, 0.5, 3)])
+    tau = RNG.normal(0, 0.2, 2)
+    fw = RNG.normal(0, 2.0, 3)
+    plant.set_commands(U, tau, fw)
+    a = plant.f(np.concatenate((q, v)))[8:]
+    U = plant.wrench  # as applied: the mixer may have given up part of the yaw torque
+    arm = plant.arm_model
+    need = pin.rnea(arm.pin, arm.data(), q, v, a)  # what the base and joints must supply
+    np.testing.assert_allclose(need[6:8], tau, atol=1e-9)  # eq. 7: the joints' torques
+    psi, th, ph = q[3:6]
+    R = K.rot_zyx(ph, th, psi)
+    T = K.euler_rate_matrix(ph, th, psi)  # world angular velocity per [psi theta phi] rates
+    f_W = -need[:3]
+    m_W = -np.linalg.solve(T.T, need[3:6])
+    tau_B = R.T @ m_W
+    Ixx, Iyy, Izz = INERTIA
+    m, g = phys.uav.mass, phys.gravity
+    dpsi, dth, dph = v[3:6]
+    S, C = math.sin, math.cos
+    expected = [
+        U[0] / m * (C(psi) * S(th) * C(ph) + S(psi) * S(ph)) + (f_W[0] + fw[0]) / m,  # (13)
+        U[0] / m * (S(psi) * S(th) * C(ph) - C(psi) * S(ph)) + (f_W[1] + fw[1]) / m,  # (14)
+        U[0] / m * C(th) * C(ph) - g + (f_W[2] + fw[2]) / m,  # (15)
+        (U[3] + tau_B[2]) / Izz + (Ixx - Iyy) / Izz * dph * dth,  # (18)
+        (U[2] + tau_B[1]) / Iyy + (Izz - Ixx) / Iyy * dph * dpsi,  # (17)
+        (U[1] + tau_B[0]) / Ixx + (Iyy - Izz) / Ixx * dth * dpsi]  # (16)
+    np.testing.assert_allclose(a[:6], expected, rtol=1e-9, atol=1e-9)
+    assert np.abs(tau_B).max() > 1e-3 and np.abs(f_W).max() > 1e-2  # the arm does push
