@@ -261,6 +261,8 @@ def test_pid_baseline_is_plain_feedback_at_the_acceleration_level(load):
         assert U[2] == pytest.approx(-Iyy * pid('pitch', th - th_d, dth - rates[1]), rel=1e-10, abs=1e-12)
         assert U[3] == pytest.approx(-Izz * pid('yaw', wrap_angle(psi - zr[3]), dpsi - dzr[3]), rel=1e-10, abs=1e-12)
         d = quad.diagnostics()
+        assert d['z']['error_rate'] == meas.velocity[2] - dzr[2]
+        assert d['roll']['error_rate'] == pytest.approx(dphi - rates[0], rel=1e-12, abs=1e-15)
         for loop in QUAD_LOOPS:
             assert d[loop]['integral'] == pytest.approx(integral[loop], rel=1e-12, abs=1e-15)
 
@@ -653,3 +655,60 @@ def test_eq21_clik_starts_from_the_measured_configuration(load):
     fresh = Clik(p, 1.0 / p['rates.control'])
     ref = fresh.step(meas)  # the first step resets from its measurement
     np.testing.assert_array_equal(ref.zeta, q8[[0, 1, 2, 3, 6, 7]])
+
+
+def test_super_twisting_at_sigma_zero_and_inside_the_implicit_band():
+    """sign(0) = 0: on the surface u = v and v does not move (eq. 30); implicit inside
+    its band |sigma + h v| <= h^2 K2: s = 0 and sign(s) the set value (sigma + h v)/(h^2 K2)."""
+    h = 1e-3
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 2.0, 3.0, 0.0, 0.01, 0.01), h, 0.0, 0.0)
+    for _ in range(5):
+        assert stw(0.0) == 0.0 and stw.v == 0.0
+    stw.v = 0.4
+    assert stw(0.0) == 0.4 and stw.v == 0.4
+    h = 2e-3
+    imp = AdaptiveSuperTwisting(StwGains(1.0, 50.0, 200.0, 0.0, 1e3, 0.01), h,
+                                discretisation='implicit')
+    imp.v = 0.1
+    sigma = -h * 0.1 + 0.3 * h * h * 200.0  # target = 0.3 of the band
+    u = imp(sigma)
+    assert sigma + h * u == pytest.approx(0.0, abs=1e-15)
+    assert imp.v == pytest.approx(0.1 - h * 200.0 * 0.3, rel=1e-9)
+
+
+def test_gain_ceiling_below_one_and_the_discretisation_option(load):
+    h = 1e-3
+    stw = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 500.0, 0.01, 0.01), h, gain_ceiling=0.5)
+    for _ in range(50):
+        stw(1.0)
+    assert stw.k1 == 0.5 and stw.k2 == 0.5
+    p = load(**{'control.stwca.discretisation': 'implicit'})
+    quad = QuadController(p, h)
+    assert all(loop.stw.implicit for loop in quad.inner.values())
+    assert not any(loop.stw.implicit for loop in QuadController(load(), h).inner.values())
+
+
+def test_eq22_guard_against_no_thrust(load):
+    """Eq. 22 needs U1 != 0: with no thrust asked (far above the reference) the guard
+    m / max(U1, 1e-6 m g) keeps phi_d and theta_d finite."""
+    p = _params(load, law='pid')  # z error 49 m: kp e far above g
+    quad = QuadController(p, 1.0 / p['rates.control'])
+    m = Measurement(0.0, (0.3, 0.0, 50.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                    (0.0, 0.0), (0.0, 0.0))
+    ref = References(0.0, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0,) * 6, (0.0,) * 6, None)
+    U1 = quad.step(m, ref)[0]
+    assert U1 < 0.0
+    g = p['gravity']
+    v_theta = p['control.outer.y.kp'] * 0.0
+    v_phi = p['control.outer.x.kp'] * (0.0 - 0.3)
+    assert quad.phi_d == pytest.approx(1.0 / (1e-6 * g) * (0.0 * v_phi - 1.0 * v_theta), abs=1e-9)
+    assert quad.theta_d == pytest.approx(1.0 / (1e-6 * g) * v_phi, rel=1e-12)
+
+
+def test_helix_short_ramp_and_scenario_payload(load):
+    p = load(**{'helix.ramp_time': 0.5})
+    hx = Helix(p)
+    hx.start(np.zeros(6))
+    assert hx(0.25)[1][2] == pytest.approx(p['helix.climb_rate'] * 0.5, rel=1e-12)  # r(u=1/2)
+    from uam_core.disturbance import Disturbance
+    assert Disturbance(load(scenario='tip_mass', gravity=0.5)).payload_mass == pytest.approx(2.6)

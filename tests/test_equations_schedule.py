@@ -48,6 +48,8 @@ def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
         np.testing.assert_array_equal(ref.zeta, a['zeta_r'][k])
         np.testing.assert_array_equal(ref.kappa_d, a['kappa_d'][k])
         assert odom.position == tuple(a['q'][k][:3]) and joints.position == tuple(a['q'][k][6:])
+        # the joint efforts in the message: those applied since the previous tick
+        assert joints.effort == (tuple(a['effort'][k - 1]) if k else (0.0, 0.0))
         np.testing.assert_allclose(a['v'][k][:3], rot_zyx(*a['q'][k][[5, 4, 3]]) @ odom.linear,
                                    atol=1e-15)
         p_ee, R_ee = kin.ee_pose(a['q'][k])
@@ -85,6 +87,11 @@ def test_run_limits_progress_stop_and_result(load):
     t, duration, wall = calls[-1]
     assert t == pytest.approx(0.1) and duration == 0.1 and 0.0 < wall < 60.0
     assert [c[0] for c in calls] == pytest.approx([0.002 * (i + 1) for i in range(50)])  # k even
+    few = []
+    Simulation(p).run(0.01, progress=lambda *a: few.append(a))
+    assert [c[0] for c in few] == pytest.approx([0.001 * (i + 1) for i in range(10)])
+    whole = Simulation(dict(p, **{'scenario.duration': 0.003}))
+    assert whole.run()['steps'] == 3  # no duration: the scenario's
     stopper = Simulation(p)
     stopper.listeners.append(lambda s, *a: setattr(s, 'stop_requested', s.k >= 2))
     res = stopper.run(1.0)

@@ -272,6 +272,12 @@ def test_load_checks_the_law_and_names_its_file(tmp_path):
     # a schema without control.law (a node's own) does not check it
     p = params.load(files, specs=params.MODEL_SPECS, strict_unknown=False)
     assert set(p) == set(params.MODEL_SPECS)
+    # the other law's gains in a file are skipped, not unknown, and do not stop the others
+    other = tmp_path / 'other.yaml'
+    other.write_text('/**:\n  ros__parameters:\n    control:\n      pid:\n'
+                     '        z: {kp: 1.0}\n    gravity: 9.0\n')
+    p = params.load(list(params.config_files(CONFIG, 'nominal', 'stwca')) + [other])
+    assert 'control.pid.z.kp' not in p and p['gravity'] == 9.0
     with pytest.raises(params.ParamError, match='missing key gravity'):
         params.load([params.config_files(CONFIG, 'nominal', 'stwca')[1]], specs=params.MODEL_SPECS,
                     strict_unknown=False)
@@ -297,7 +303,11 @@ def test_consistency_and_rates_messages():
                            {'rates.control': (300.0, 'm.yaml')})
     assert str(err.value) == ('m.yaml: rates.control: 300.0 Hz does not divide rates.physics '
                               '1000.0 Hz into whole steps')
+    with pytest.raises(params.ParamError) as err:
+        params.check_rates({'rates.physics': 1000.0, 'rates.control': 300.0})
+    assert str(err.value).startswith('rates.control: 300.0 Hz')  # no file known
     params.check_rates({'rates.physics': 1000.0})
+    assert params.substeps(10.0, 1.0000000005) == 10  # 5e-9 off: within 1e-9 of the ratio
     assert params.substeps(1000.0, 250.0) == 4 and params.substeps(1000.0, 1000.0) == 1
     assert params.substeps(1000.0, 2000.0) is None and params.substeps(1000.0, 300.0) is None
     assert params.substeps(3.0, 1.0000000001) == 3  # within rounding of a whole number
