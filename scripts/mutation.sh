@@ -84,8 +84,9 @@ import json, re, sys
 from pathlib import Path
 s = json.loads(Path('mutants/mutmut-cicd-stats.json').read_text())
 listed = Path(sys.argv[1]).read_text() if Path(sys.argv[1]).exists() else ''
-lines = [ln.split(':')[0].strip() for ln in Path('mutmut-results.txt').read_text().splitlines() if ln.strip()]
-survivors = [ln for ln in lines if ln]
+undetected = ('survived', 'no tests', 'suspicious')
+survivors = [ln.split(':')[0].strip() for ln in Path('mutmut-results.txt').read_text().splitlines()
+             if ln.strip() and ln.rsplit(':', 1)[-1].strip() in undetected]
 def status(name):
     m = re.search(rf'`{re.escape(name)}`[^\n]*?\*\*(\w+)\*\*', listed)
     return m.group(1) if m else None
@@ -98,10 +99,15 @@ print(f"killed {s['killed']}, survived {s['survived']}, timed out {s['timeout']}
       f"no tests {s['no_tests']}, suspicious {s['suspicious']}, segfault {s['segfault']} "
       f"(of {s['total']} mutants; wall {int(sys.argv[2]) // 60} min {int(sys.argv[2]) % 60} s)")
 print(f"score: {detected}/{tested} = {100.0 * detected / max(tested, 1):.1f}% of all mutants detected")
-print(f"not detected and not killed: {len(survivors)} ({len(core)} in uam_core); listed as equivalent in "
+print(f"not detected: {len(survivors)} ({len(core)} in uam_core); listed as equivalent in "
       f"tests/MUTATION_SURVIVORS.md: {len(equivalent)}")
 non_eq = tested - len(equivalent)
 print(f"score without the equivalent mutants: {detected}/{non_eq} = {100.0 * detected / max(non_eq, 1):.1f}%")
+n_core = sum(len(__import__('json').loads(p.read_text())['exit_code_by_key'])
+             for p in Path('mutants/src/uam_core').rglob('*.meta'))
+core_eq = [n for n in equivalent if n.startswith('uam_core.')]
+print(f"uam_core: {n_core - len(core)}/{n_core - len(core_eq)} = "
+      f"{100.0 * (n_core - len(core)) / max(n_core - len(core_eq), 1):.1f}% of its non-equivalent mutants killed")
 if unlisted:
     print(f"{len(unlisted)} not detected and not in tests/MUTATION_SURVIVORS.md "
           f"(see {Path.cwd()}/mutmut-results.txt; `cd {Path.cwd()} && mutmut show NAME`):")

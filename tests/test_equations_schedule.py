@@ -90,6 +90,9 @@ def test_run_limits_progress_stop_and_result(load):
     few = []
     Simulation(p).run(0.01, progress=lambda *a: few.append(a))
     assert [c[0] for c in few] == pytest.approx([0.001 * (i + 1) for i in range(10)])
+    odd = []
+    Simulation(p).run(0.125, progress=lambda *a: odd.append(a))
+    assert len(odd) == 62  # every 125 // 50 = 2 ticks
     whole = Simulation(dict(p, **{'scenario.duration': 0.003}))
     assert whole.run()['steps'] == 3  # no duration: the scenario's
     stopper = Simulation(p)

@@ -278,6 +278,10 @@ def test_load_checks_the_law_and_names_its_file(tmp_path):
                      '        z: {kp: 1.0}\n    gravity: 9.0\n')
     p = params.load(list(params.config_files(CONFIG, 'nominal', 'stwca')) + [other])
     assert 'control.pid.z.kp' not in p and p['gravity'] == 9.0
+    first = tmp_path / 'first.yaml'  # the inactive key before all the others
+    first.write_text('/**:\n  ros__parameters:\n    control:\n      pid:\n        z: {kp: 1.0}\n')
+    p = params.load([first, *params.config_files(CONFIG, 'nominal', 'stwca')])
+    assert p['gravity'] == 9.81 and 'control.pid.z.kp' not in p
     with pytest.raises(params.ParamError, match='missing key gravity'):
         params.load([params.config_files(CONFIG, 'nominal', 'stwca')[1]], specs=params.MODEL_SPECS,
                     strict_unknown=False)
