@@ -79,7 +79,7 @@ def _stop_time(tmp: Path, sig, isolated: bool) -> float:
         try:
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and not (
-                    driver.exists() and 'lockstep run: ' in driver.read_text(errors='replace')):
+                    driver.exists() and 'tick 0 answered' in driver.read_text(errors='replace')):
                 time.sleep(0.1)
             time.sleep(1.0)
             t0 = time.monotonic()

@@ -227,7 +227,7 @@ def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(tmp_path, 
         while time.monotonic() < deadline:
             seen |= _descendants(uam.pid)
             if len(seen) >= expected and driver_log.exists() and \
-                    'lockstep run: ' in driver_log.read_text(errors='replace'):
+                    'tick 0 answered' in driver_log.read_text(errors='replace'):
                 break
             time.sleep(0.2)
         time.sleep(1.5)  # ticking

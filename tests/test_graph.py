@@ -223,11 +223,14 @@ TOPICS = {
     '/uam/diagnostics': ('diagnostic_msgs.msg', 'DiagnosticArray'),
 }
 NEW_LAMBDA = 14.0
+# Long enough for the parameter calls to land while it runs (composed, a 3 s run was over
+# in about a second).
+LIVE_DURATION = 12.0
 
 
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
-    """A 3 s lockstep run; meanwhile a plain rclpy node (default QoS, standard types)
+    """A 12 s lockstep run; meanwhile a plain rclpy node (default QoS, standard types)
     listens to every documented topic and sends parameter set requests."""
     import importlib
 
@@ -252,7 +255,7 @@ def live_run(tmp_path_factory):
     def run():
         try:
             box['result'] = graph.run_graph(
-                CONFIG, 'nominal', 'stwca', duration=3.0, progress=False,
+                CONFIG, 'nominal', 'stwca', duration=LIVE_DURATION, progress=False,
                 trace_file=d / 'trace.npz', domain_id=lease.domain_id, log_dir=d / 'logs',
                 timeout=120, json_out=None,
                 node_params={'quad_controller': {'diagnostics_period': 0.0}})
@@ -355,7 +358,7 @@ def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
     assert live_run['get']['good'] == NEW_LAMBDA
     tr = live_run['trace']
     p = _params()
-    plain = _batch(p, 3.0).trace.arrays()
+    plain = _batch(p, LIVE_DURATION).trace.arrays()
     diff = np.abs(tr['q'] - plain['q']).max(axis=1)
     changed = np.nonzero(diff > 0.0)[0]
     assert len(changed), 'the new gain had no effect'
@@ -368,7 +371,7 @@ def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
     def switch(sim, k):
         if k == first - 1:
             sim.quad.set_params(p_new)
-    again = _batch(p, 3.0, switch).trace.arrays()
+    again = _batch(p, LIVE_DURATION, switch).trace.arrays()
     assert np.abs(tr['q'] - again['q']).max() <= 1e-9
     assert np.abs(tr['v'] - again['v']).max() <= 1e-9
 
@@ -488,7 +491,8 @@ def _after(seconds, action):
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline:
                 text = log.read_text(errors='replace') if log.exists() else ''
-                if ' run: ' in text:  # "lockstep run: ..." / "real-time run: ..."
+                # lockstep: once tick 0 is answered (discovery done); real time: at the start
+                if 'tick 0 answered' in text or 'real-time run: ' in text:
                     break
                 time.sleep(0.05)
             time.sleep(seconds)

@@ -27,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from uam_core.clik import Clik
 from uam_core.signals import decode_state
 from uam_runtime import wire
-from uam_runtime.interfaces import CLIK, QOS, QOS_LATCHED
+from uam_runtime.interfaces import CLIK, QOS_PUB
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import main as run_node
@@ -46,10 +46,9 @@ class ClikNode(UamNode):
         self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
         self.per_ns = period_ns(rate)
         self.clik = Clik(p, self.tc)
-        self.pub_base = self.create_publisher(MultiDOFJointTrajectory, TOPIC_REF_BASE,
-                                              QOS_LATCHED)
-        self.pub_arm = self.create_publisher(JointTrajectory, TOPIC_REF_ARM, QOS)
-        self.pub_des = self.create_publisher(PoseStamped, TOPIC_EE_DESIRED, QOS)
+        self.pub_base = self.create_publisher(MultiDOFJointTrajectory, TOPIC_REF_BASE, QOS_PUB)
+        self.pub_arm = self.create_publisher(JointTrajectory, TOPIC_REF_ARM, QOS_PUB)
+        self.pub_des = self.create_publisher(PoseStamped, TOPIC_EE_DESIRED, QOS_PUB)
         self.wire = wire.Wire()
         self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
         self.sync = self.subscribe_ticks(CLIK, self.per_ns, self.tc, self._compute,

@@ -4,8 +4,9 @@ rclpy has no intra-process communication: nodes in one process still pass every 
 through the RMW and one executor event per subscriber (about 15 events a tick for the
 graph, each dearer than the computation it carries). :func:`compose` routes each topic that
 one of the process's nodes publishes to the raw inputs of the others by direct call, right
-after the DDS publish (so a recorder or any outside subscriber sees the same messages in the
-same order), and makes the executor stop taking those inputs from DDS. The DDS readers stay:
+after handing it to DDS (sent from a thread, in publish order: a recorder or any outside
+subscriber sees the same messages in the same order), and makes the executor stop taking
+those inputs from DDS. The DDS readers stay:
 from outside, the graph has the same nodes, topics, QoS and matched endpoints. /clock is
 delivered the same way, by setting each sim-time node's ROS time.
 
@@ -16,6 +17,9 @@ node whose inputs and clock all come in-process needs no timer, so its timer is 
 """
 
 from __future__ import annotations
+
+import queue
+import threading
 
 from rclpy.clock import ClockType
 from rclpy.time import Time
@@ -57,13 +61,80 @@ def in_process_topics(names) -> dict[str, str]:
             if topic != TOPIC_DIAGNOSTICS}
 
 
-def compose(nodes) -> dict[str, list[str]]:
-    """Route the topics published by `nodes` to the raw inputs of the others in-process.
+class DdsSender:
+    """The DDS side of the process's publishes, from a thread of its own.
+
+    A publish to a reader in another process (the recorder) costs its caller about 30 us
+    in Fast DDS (shared-memory transport, reliable), more than the computation of a node's
+    tick; rclpy releases the GIL while it sends, so a thread sends while the nodes compute
+    (4 publishes and 116 us of Python work: 163 us inline, 122 us with the thread). FIFO:
+    the messages go out in publish order; bounded, so that a sender that falls behind holds
+    the publishing nodes back. Nothing is lost to a slow reader: the publishers keep all
+    (uam_runtime.interfaces.QOS_PUB) until every reliable reader has acknowledged.
+    """
+
+    def __init__(self, depth: int = 4000):
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name='uam-dds-sender', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        get = self._queue.get
+        while True:
+            item = get()
+            if item is None:
+                return
+            publish, msg = item
+            try:
+                publish(msg)
+            except Exception as exc:  # noqa: BLE001 - kept, reported by close()
+                if self.error is None:
+                    self.error = exc
+
+    def wrap(self, publish):
+        """A publish function that hands the message to the thread."""
+        put = self._queue.put
+
+        def publish_later(msg) -> None:
+            put((publish, msg))
+        return publish_later
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Send what is queued, then stop the thread.
+
+        :raises NodeFailure: a publish failed, or the queue did not drain within `timeout`.
+        """
+        self._queue.put(None)
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise NodeFailure(f'uam_container: {self._queue.qsize()} messages not sent '
+                              f'within {timeout:g} s')
+        if self.error is not None:
+            raise NodeFailure(f'uam_container: a DDS publish failed: '
+                              f'{type(self.error).__name__}: {one_line(self.error)}')
+
+
+class Composition:
+    """What :func:`compose` set up: the in-process routes and the DDS sender."""
+
+    def __init__(self, routes: dict[str, list[str]], sender: DdsSender):
+        self.routes = routes  # {topic: [names of the nodes it is delivered to in-process]}
+        self.sender = sender
+
+    def close(self) -> None:
+        """Send every message still queued for DDS (before the nodes are destroyed)."""
+        self.sender.close()
+
+
+def compose(nodes) -> Composition:
+    """Route the topics published by `nodes` to the raw inputs of the others in-process,
+    and send every publish of theirs on DDS from a thread (:class:`DdsSender`).
 
     :param nodes: the process's UamNode objects, not yet added to an executor (created
         after ``uam_runtime.node.set_in_process_topics(in_process_topics(names))``, so
         that their in-process inputs have a depth-1 DDS reader).
-    :return: {topic: [names of the nodes it is delivered to in-process]}.
+    :return: the Composition; call its ``close()`` before destroying the nodes.
     """
     published = {pub.topic_name: node for node in nodes for pub in node.publishers}
     routes: dict[str, list] = {}
@@ -81,17 +152,20 @@ def compose(nodes) -> dict[str, list[str]]:
                     node.feed_in_process(sub)
             routes.setdefault(TOPIC_CLOCK, []).append((name, _clock_setter(node)))
             fed.setdefault(name, set()).add(TOPIC_CLOCK)
+    sender = DdsSender()
     for node in nodes:
         for pub in node.publishers:
+            if pub.topic_name in ('/rosout', '/parameter_events'):
+                continue  # rclpy's own
             calls = tuple(cb for _, cb in routes.get(pub.topic_name, ()))
-            if calls:
-                pub.publish = _publish_and_call(pub.publish, calls)
+            pub.publish = _publish_and_call(sender.wrap(pub.publish), calls)
     for node in nodes:
         timer = getattr(node, 'tick_timer', None)
         inputs = {topic for topic, _, _ in getattr(node, 'raw_inputs', ())}
         if timer is not None and inputs | {TOPIC_CLOCK} <= fed.get(node.get_name(), set()):
             timer.cancel()  # its inputs come after the clock, in publish order
-    return {topic: [n for n, _ in calls] for topic, calls in routes.items()}
+    return Composition({topic: [n for n, _ in calls] for topic, calls in routes.items()},
+                       sender)
 
 
 def _publish_and_call(publish, calls):

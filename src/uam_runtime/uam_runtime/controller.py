@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from uam_core.signals import decode_state
 
 from . import topics, wire
-from .interfaces import NO_JOINTS, QOS
+from .interfaces import NO_JOINTS, QOS_PUB
 from .node import UamNode
 from .parameters import NodeConfig
 from .ticks import period_ns, save_timing
@@ -32,7 +32,7 @@ class ControllerNode(UamNode):
 
     def __init__(self, name: str, command_type, command_topic: str):
         super().__init__(name, use_sim_time=True)
-        self.pub_cmd = self.create_publisher(command_type, command_topic, QOS)
+        self.pub_cmd = self.create_publisher(command_type, command_topic, QOS_PUB)
         self.wire = wire.Wire()
         self.last_cmd = b''
         self.cfg = NodeConfig(self, name, self._on_change)
@@ -41,7 +41,7 @@ class ControllerNode(UamNode):
         self.tc = 1.0 / rate  # t_k = k * tc, as in the batch loop
         self.per_ns = period_ns(rate)
         self.core = self.make_core(p, self.tc)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
         self.sync = self.subscribe_ticks(name, self.per_ns, self.tc, self._compute,
                                          self._resend, bool(p['timing_file']))
         self.trace: list[tuple] | None = [] if p['trace_file'] else None

@@ -49,16 +49,19 @@ OUTPUTS = {
     ARM: (TOPIC_CMD_EFFORT, TOPIC_DIAGNOSTICS),
 }
 
-# Reliable, volatile, keep-last: every tick's message is delivered to a matched reader, and
-# a plain default-QoS subscriber (reliable, volatile, depth 10) is compatible. The history is
-# deep because a reliable writer drops what falls out of it even if a slow reader (the
-# recorder, on a busy machine) has not acknowledged it yet: 1000 ticks of slack.
+# Reliable and volatile: every tick's message is delivered to every matched reader, and a
+# plain default-QoS subscriber (reliable, volatile, depth 10) is compatible.
+# Publishers keep all: a keep-last writer drops its oldest message even when a slow reader
+# (the recorder, on a busy machine or behind the composed graph) has not acknowledged it
+# yet (a 30 s composed run lost up to 800 messages a topic with a keep-last 1000 history,
+# none with keep-all); a keep-all writer keeps each one until every reliable reader has it.
+# Subscriptions keep the last 1000 ticks: what a node has not taken yet.
 DEPTH = 1000
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                  reliability=ReliabilityPolicy.RELIABLE)
-# The base reference also stays with its publisher for a late subscriber (the plant asks
-# for the last ones when a tick times out, to tell a silent CLIK from silent controllers);
-# compatible with volatile subscribers.
-QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_PUB = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+# The plant watches the base reference (the last tick the CLIK answered), to tell a silent
+# CLIK from silent controllers when a tick times out: the newest one is enough.
+QOS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE)

@@ -76,8 +76,7 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
             node.destroy_node()
         rclpy.try_shutdown()
         return 2
-    if len(nodes) > 1:
-        compose(nodes)
+    composition = compose(nodes) if len(nodes) > 1 else None
     for node in nodes:
         executor.add_node(node)
     # Objects made at start-up (models, messages, modules) never become garbage: keep the
@@ -88,13 +87,14 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
     published = {node.get_name(): count_publishes(node) for node in nodes}
     drivers = [node for node in nodes if hasattr(node, 'drive')]
     rc = 0
+    interrupted = False
     try:
         if drivers:
             drivers[0].drive(executor)
         else:
             spin_until_shutdown(executor, nodes[0].context)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        interrupted = True
     except NodeFailure as exc:
         _traceback(exc)
         print(str(exc), file=sys.stderr, flush=True)
@@ -116,6 +116,15 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
             # What this node sent, for the recorder's nothing-lost check (`uam run --record`).
             print(f'{name}: published {json.dumps(published[name])}', file=sys.stderr,
                   flush=True)
+        if composition is not None:
+            try:
+                composition.close()  # what is still queued for DDS goes out first
+            except NodeFailure as exc:
+                if not interrupted:  # (after a shutdown the context refuses publishes)
+                    print(str(exc), file=sys.stderr, flush=True)
+                    rc = rc or 1
+        if not interrupted and rc == 0:  # (a failed run's readers may be the culprits)
+            _await_acknowledgements(nodes)
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
@@ -123,7 +132,33 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
     return rc
 
 
-def count_publishes(node, settle: float = 2.0) -> dict[str, int]:
+def _await_acknowledgements(nodes, budget: float = 5.0) -> None:
+    """Before the nodes go: until every reliable reader (the recorder) has acknowledged
+    every message they published, at most `budget` seconds in all. A writer that goes away
+    takes what it has not delivered yet with it (a composed run's recorder was 1-2 s behind
+    at the end). Says which topics were still unacknowledged."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + budget
+    late = []
+    for node in nodes:
+        for pub in node.publishers:
+            left = max(0.0, deadline - time.monotonic())
+            try:
+                if not pub.wait_for_all_acked(Duration(seconds=left)):
+                    late.append(pub.topic_name)
+            except Exception:  # noqa: BLE001 - a publisher already gone has nothing to wait for
+                continue
+    if late:
+        print(f'{nodes[0].get_name()}: not acknowledged by every reader within {budget:g} s: '
+              f'{", ".join(sorted(set(late)))}', file=sys.stderr, flush=True)
+
+
+# s a node's first publish on a topic may wait for its subscribers to be matched
+FIRST_PUBLISH_SETTLE = 2.0
+
+
+def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int]:
     """Count every publish of the node's publishers, per topic (a dict updated in place).
 
     Before a publisher's first message it waits (at most `settle` s for the whole node,

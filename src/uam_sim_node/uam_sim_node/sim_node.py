@@ -41,6 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from uam_core import params as uam_params
 from uam_core.disturbance import Disturbance
@@ -52,10 +53,10 @@ from uam_core.signals import decode_state, encode_state
 from uam_runtime import interfaces as graph, wire
 from uam_runtime.diagnostics import diagnostics_bytes
 from uam_runtime.errors import NodeFailure
-from uam_runtime.interfaces import ARM, CLIK, QOS, QOS_LATCHED, QUAD, SIM
+from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
-from uam_runtime.process import main as run_node
+from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
@@ -99,19 +100,22 @@ class SimNode(UamNode):
         self.ticks = int(round(self.duration / self.tc))  # as Simulation.run
         self.lockstep = p['lockstep']
 
-        self.pub_clock = self.create_publisher(Clock, TOPIC_CLOCK, QOS)
-        self.pub_odom = self.create_publisher(Odometry, TOPIC_ODOM, QOS)
-        self.pub_joints = self.create_publisher(JointState, TOPIC_JOINTS, QOS)
-        self.pub_ee = self.create_publisher(PoseStamped, TOPIC_EE_POSE, QOS)
-        self.pub_rotors = self.create_publisher(JointState, TOPIC_ROTORS, QOS)
-        self.pub_dist = self.create_publisher(WrenchStamped, TOPIC_DISTURBANCE, QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS)
+        self.pub_clock = self.create_publisher(Clock, TOPIC_CLOCK, QOS_PUB)
+        self.pub_odom = self.create_publisher(Odometry, TOPIC_ODOM, QOS_PUB)
+        self.pub_joints = self.create_publisher(JointState, TOPIC_JOINTS, QOS_PUB)
+        self.pub_ee = self.create_publisher(PoseStamped, TOPIC_EE_POSE, QOS_PUB)
+        self.pub_rotors = self.create_publisher(JointState, TOPIC_ROTORS, QOS_PUB)
+        self.pub_dist = self.create_publisher(WrenchStamped, TOPIC_DISTURBANCE, QOS_PUB)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
         self.wire = wire.Wire()
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
         self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench)
         self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort)
+        self.last_reference = -1  # the newest tick the CLIK answered (base reference)
+        self.create_raw_input(MultiDOFJointTrajectory, TOPIC_REF_BASE, self._on_reference,
+                              QOS_WATCH)
         self.executor_ = None  # the process's, given to drive()
 
         self.k = 0
@@ -174,6 +178,14 @@ class SimNode(UamNode):
 
     def _on_effort(self, data: bytes) -> None:
         self._take(self.effort, data, wire.effort_cmd_from_bytes)
+
+    def _on_reference(self, data: bytes) -> None:
+        try:
+            k = tick_of_bytes(data, self.per_ns)
+        except ValueError:
+            return
+        if k is not None and k > self.last_reference:
+            self.last_reference = k
 
     # -- publishing -------------------------------------------------------------------------
     def _publish_state(self, k: int) -> None:
@@ -345,9 +357,11 @@ class SimNode(UamNode):
             self.k = k
             self._publish_state(k)
             sent = last_send = self.pub_wall[k]
+            # (tick 0: the nodes' first publishes may each wait for discovery first)
+            limit = p['command_timeout'] + (2 * FIRST_PUBLISH_SETTLE if k == 0 else 0.0)
             while w.k < k or e.k < k:
                 now = time.monotonic()
-                if now - sent > p['command_timeout']:
+                if now - sent > limit:
                     self.wall_time = now - start
                     raise NodeFailure(self._timeout_message(k))
                 if now - last_send > p['resend_period']:
@@ -357,6 +371,8 @@ class SimNode(UamNode):
                     self.resends += 1
                 self._spin(_WAIT_STEP)
             got = time.monotonic()
+            if k == 0:
+                self.get_logger().info(f'tick 0 answered after {got - sent:.3f} s')
             self._service()
             self._step(k, w.value, e.value)
             self.timing.append((k, sent, got, time.monotonic()))
@@ -382,28 +398,12 @@ class SimNode(UamNode):
                 f'from {" and ".join(culprits)}')
 
     def _last_reference(self) -> int:
-        """Tick of the newest base reference the CLIK published (it keeps the last ones
-        for late subscribers), -1 if none within a second. Only asked after a timeout."""
-        from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-        seen = [-1]
-
-        def take(data: bytes):
-            try:
-                k = tick_of_bytes(data, self.per_ns)
-            except ValueError:
-                return
-            if k is not None:
-                seen[0] = max(seen[0], k)
-        sub = self.create_subscription(MultiDOFJointTrajectory, TOPIC_REF_BASE, take,
-                                       QOS_LATCHED, raw=True)
-        deadline = time.monotonic() + 1.0
-        try:
-            while time.monotonic() < deadline and seen[0] < self.k:
-                self.executor_.spin_once(timeout_sec=0.05)
-        finally:
-            self.destroy_subscription(sub)
-        return seen[0]
+        """Tick of the newest base reference the CLIK published, after a last look (0.2 s)
+        at what is still on its way. Only asked after a timeout."""
+        deadline = time.monotonic() + 0.2
+        while time.monotonic() < deadline and self.last_reference < self.k:
+            self.executor_.spin_once(timeout_sec=0.05)
+        return self.last_reference
 
     def _run_realtime(self) -> None:
         start = time.monotonic()

@@ -67,16 +67,19 @@ def _files(config_dir, scenario, controller, extra_params) -> list[Path]:
             *(Path(f) for f in extra_params or ())]
 
 def _placement(env: dict, isolated: bool) -> tuple[dict, dict]:
-    """The environments of the graph's process(es) and of the recorder. Composed, on two or
-    more cores: the container pinned to one core, the recorder to another at normal
-    priority (it needs a core at the composed graph's speed). Isolated: the four node
-    processes share the cores, the recorder runs SCHED_IDLE (only where they leave a core
-    idle). A UAM_CPUS the caller set is left alone."""
-    cores = sorted(os.sched_getaffinity(0))
-    if isolated or len(cores) < 2 or 'UAM_CPUS' in env:
+    """The environments of the graph's process(es) and of the recorder. Composed, the
+    recorder runs at normal priority: the container keeps one core busy and sends on DDS
+    from a second thread, and the recorder takes the rest of the other core (SCHED_IDLE
+    would starve it behind any other load). Isolated, the four node processes share the
+    cores and the recorder runs SCHED_IDLE, only where they leave a core idle.
+    UAM_PIN=1 pins the container to the first core and the recorder to the second."""
+    if isolated:
         return env, env
-    return (dict(env, UAM_CPUS=str(cores[0])),
-            dict(env, UAM_CPUS=str(cores[1]), UAM_RECORDER_SCHED='normal'))
+    recorder = dict(env, UAM_RECORDER_SCHED=env.get('UAM_RECORDER_SCHED', 'normal'))
+    cores = sorted(os.sched_getaffinity(0))
+    if env.get('UAM_PIN', '') == '1' and len(cores) >= 2 and 'UAM_CPUS' not in env:
+        return dict(env, UAM_CPUS=str(cores[0])), dict(recorder, UAM_CPUS=str(cores[1]))
+    return env, recorder
 
 
 def _write_node_params(run_dir: Path, per_node: dict, nodes) -> Path:
