@@ -120,8 +120,11 @@ def main(argv=None) -> int:
                   f'{w / batch_us:4.2f}x batch\'s tick   (runs: {rtfs})')
         over = statistics.median(r['wall_time'] for r in rec) / \
             statistics.median(r['wall_time'] for r in plain) - 1
-        print(f'recording overhead (composed): {over * 100:+.1f}%  (median wall, '
-              f'{args.pairs} pairs)')
+        total = statistics.median(r['total_wall_time'] for r in rec) / \
+            statistics.median(r['total_wall_time'] for r in plain) - 1
+        print(f'recording overhead (composed): {over * 100:+.1f}% on the ticks, '
+              f'{total * 100:+.1f}% on the whole `uam run` (start-up, the recorder\'s last '
+              f'messages; median of {args.pairs} pairs)')
         iso = _graph(tmp, d, isolated=True)
         print(f'{"isolated, unrecorded:":28s} {iso["real_time_factor"]:5.2f}x real time, '
               f'{us(iso):6.0f} us a tick, {us(iso) / batch_us:4.2f}x batch\'s tick')

@@ -104,12 +104,13 @@ def test_recorder_killed_mid_run(tmp_path, sig):
     """The run ends with an error naming the recorder; the file keeps what was written."""
     path = tmp_path / 'cut.mcap'
     with graph.allocate_domain_id() as lease, pytest.raises(graph.GraphError) as err:
-        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=3.0, json_out=None,
+        # (10 s: a composed graph runs several times faster than real time)
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=10.0, json_out=None,
                         progress=False, domain_id=lease.domain_id, record=path,
                         on_started=_kill_recorder_when(sig, path, 300_000))
     assert err.value.node == graph.RECORDER and 'recorder' in str(err.value)
     report = bag.check(path)
-    assert 0 < report.messages.get('/uam/odom', 0) < 3000, report.messages
+    assert 0 < report.messages.get('/uam/odom', 0) < 10000, report.messages
     if sig == signal.SIGTERM:
         assert report.readable and report.summary_present  # finalised on SIGTERM
     else:

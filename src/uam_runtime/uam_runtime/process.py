@@ -132,7 +132,7 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
     return rc
 
 
-def _await_acknowledgements(nodes, budget: float = 5.0) -> None:
+def _await_acknowledgements(nodes, budget: float = 30.0) -> None:
     """Before the nodes go: until every reliable reader (the recorder) has acknowledged
     every message they published, at most `budget` seconds in all. A writer that goes away
     takes what it has not delivered yet with it (a composed run's recorder was 1-2 s behind

@@ -58,7 +58,7 @@ from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
-from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
+from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
                                 TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_BASE, TOPIC_ROTORS)
 
@@ -293,6 +293,16 @@ class SimNode(UamNode):
             for topic in topics:
                 if topic in need:
                     need[topic].append(node)
+        # Any other expected node (the recorder) subscribes to every topic of the graph:
+        # this process must know its readers before anything publishes (a composed graph
+        # starts at once; its nodes' first publishes wait only for readers already known,
+        # and a recorder not yet known lost the first 0.3 s of some topics).
+        for node in expected:
+            if node not in graph.INPUTS:
+                for topic in TOPICS:
+                    need.setdefault(topic, [])
+                    if node not in need[topic]:
+                        need[topic].append(node)
         pubs = {TOPIC_CMD_WRENCH: [n for n in expected if n == QUAD],
                 TOPIC_CMD_EFFORT: [n for n in expected if n == ARM],
                 TOPIC_REF_BASE: [n for n in expected if n == CLIK]}

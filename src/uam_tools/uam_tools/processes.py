@@ -90,6 +90,11 @@ def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     env.setdefault('UAM_SCHED', 'batch')  # see uam_runtime.executor.set_scheduling
+    # Fast DDS transport and heartbeat settings for a recorder in another process (the file
+    # says why); a profiles file of the caller's own wins.
+    if (DEFAULT_CONFIG / 'dds' / 'fastdds.xml').is_file():
+        env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
+                       str(DEFAULT_CONFIG / 'dds' / 'fastdds.xml'))
     return env
 
 def executable(node, install: Path = DEFAULT_INSTALL) -> Path:
@@ -175,8 +180,9 @@ class NodeProcess:
             self.popen.stdout.close()
 
 
-def stop_all(procs: dict) -> None:
-    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running.
+def stop_all(procs: dict, timeout: float = STOP_TIMEOUT) -> None:
+    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running, `timeout`
+    seconds after each.
 
     A Ctrl-C meanwhile skips to the next signal instead of leaving processes behind; it is
     raised again once all are gone.
@@ -192,7 +198,7 @@ def stop_all(procs: dict) -> None:
             for p in live:
                 p.signal(sigs[level])
                 p.signal(signal.SIGCONT)  # a stopped process handles nothing until continued
-            deadline = time.monotonic() + STOP_TIMEOUT
+            deadline = time.monotonic() + timeout
             while time.monotonic() < deadline and any(p.poll() is None for p in live):
                 time.sleep(0.02)
         except KeyboardInterrupt:

@@ -37,6 +37,9 @@ def _msg_class(msgtype: str):
 GATED_LAST = ('/uam/odom', '/uam/joint_states')
 GATE_SETTLE = 0.5  # s
 POLL_REST = 0.0005  # s between two passes that found nothing
+# s at most, after a stop, to write what the readers still hold: `uam run` stops the graph
+# first, so this is the recorder's backlog; a signal during a run ends it within this
+FINAL_DRAIN_CAP = 2.0
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, depth=0)
 
@@ -181,9 +184,11 @@ def main(argv=None) -> int:
         while not stop['now'] and rclpy.ok():
             if not node.drain():
                 time.sleep(POLL_REST)
-        # Drain what is already queued: until 0.2 s pass with no message, at most 1 s (a
-        # graph still running would otherwise keep it going).
-        idle, until = 0.0, time.monotonic() + 1.0
+        # Drain what is already here: until 0.2 s pass with no message. `uam run` stops the
+        # graph first, so the readers hold what the recorder is behind by (messages already
+        # acknowledged to their writers); a graph still running would keep it going, hence
+        # the cap.
+        idle, until = 0.0, time.monotonic() + FINAL_DRAIN_CAP
         while idle < 0.2 and time.monotonic() < until:
             if node.drain():
                 idle = 0.0
