@@ -129,6 +129,13 @@ def test_container_starts_like_ros2_run_with_a_params_file(tmp_path, domain):
     assert counts['clik_node']['/uam/reference/base'] == 500
     assert counts['quad_controller']['/uam/cmd/wrench'] == 500
     assert counts['arm_controller']['/uam/cmd/arm_effort'] == 500
+    # published only while someone subscribes (nobody does here; the recorded runs of
+    # tests/test_graph_recording.py have them all, published == recorded)
+    for node, topic in (('sim_node', '/uam/ee_pose'), ('sim_node', '/uam/rotor_speeds'),
+                        ('sim_node', '/uam/disturbance'), ('sim_node', '/uam/diagnostics'),
+                        ('clik_node', '/uam/ee_desired'), ('quad_controller', '/uam/diagnostics'),
+                        ('arm_controller', '/uam/diagnostics')):
+        assert counts[node][topic] == 0, (node, topic)
     tr = graph.load_trace(trace)
     assert tr['meta']['ticks_done'] == 500 and tr['meta']['status'] == 'done'
 

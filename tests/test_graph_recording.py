@@ -45,6 +45,9 @@ def test_nothing_published_is_missing(recorded):
     assert published == recorded_counts
     assert bag.check(path).messages == recorded_counts
     assert recorded_counts['/uam/odom'] == int(DURATION * 1000)
+    # the topics published only while someone subscribes: the recorder does
+    for topic in ('/uam/ee_pose', '/uam/rotor_speeds', '/uam/disturbance', '/uam/ee_desired'):
+        assert recorded_counts[topic] == int(DURATION * 1000), topic
 
 
 def test_two_readers_get_every_message_with_the_run_values(recorded):
