@@ -1,4 +1,5 @@
-"""Lockstep real-time factor of the four-process graph, with the per-tick latency by hop.
+"""Lockstep real-time factor of the isolated graph (`uam run --isolated`, one process per
+node), with the per-tick latency by hop (benchmarks/bench_composed.py: the composed graph).
 
     .venv/bin/python benchmarks/bench_graph.py [--duration 10] [--physics 1000] [--control 500]
                                                [--scenario nominal] [--controller stwca]
@@ -90,7 +91,8 @@ def main(argv=None) -> int:
                          f'      physics: {args.physics!r}\n      control: {args.control!r}\n')
         r = graph.run_graph(graph.DEFAULT_CONFIG, args.scenario, args.controller,
                             duration=args.duration, extra_params=[extra], progress=False,
-                            timing=True, log_dir=Path(tmp) / 'run', json_out=None)
+                            timing=True, log_dir=Path(tmp) / 'run', json_out=None,
+                            isolated=True)  # hops between processes (composed: nested calls)
         h = hops(r['timing_files'])
         # the same blocks in one process, for reference (uam batch)
         from uam_core import params as params_mod

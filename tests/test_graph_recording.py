@@ -32,10 +32,12 @@ def _run(tmp_path, name, **kw):
                                record=tmp_path / name, **kw)
 
 
-@pytest.fixture(scope='module')
-def recorded(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('graph_bags')
-    return tmp / 'run.mcap', _run(tmp, 'run.mcap')
+@pytest.fixture(scope='module', params=['composed', 'isolated'])
+def recorded(request, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp(f'graph_bags_{request.param}')
+    result = _run(tmp, 'run.mcap', isolated=request.param == 'isolated')
+    assert result['process_mode'] == request.param
+    return tmp / 'run.mcap', result
 
 
 def test_nothing_published_is_missing(recorded):
