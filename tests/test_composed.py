@@ -275,3 +275,22 @@ def test_realtime_composed_run_at_1khz_reports_its_latencies(tmp_path, domain):
     assert 'missed_ticks' in r and 'failsafe_ticks' in r
     assert r['failsafe_ticks'] == 0
     assert r['pos_rmse'] < 0.2  # it flew the helix (the 10% comparison: the benchmark)
+
+
+@pytest.mark.parametrize('content, words', [
+    ('quad_controler:\n  ros__parameters:\n    x: 1.0\n', 'quad_controler: unknown node'),
+    ('/**:\n  ros__parameters:\n    a: 1.0\n    a: 2.0\n', "duplicate key 'a'"),
+    (None, 'file not found'),
+])
+def test_container_checks_each_params_file_whole_before_starting(tmp_path, domain, content,
+                                                                 words):
+    """What `uam run` refuses before starting, the container refuses too (exit 2, a line)."""
+    f = tmp_path / 'extra.yaml'
+    if content is not None:
+        f.write_text(content)
+    argv = [str(executable(CONTAINER_EXECUTABLE)), '--ros-args', '--params-file', str(f)]
+    out = subprocess.run(argv, env=node_environment(domain), capture_output=True, text=True,
+                         timeout=60, start_new_session=True)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and str(f) in lines[0], out.stderr

@@ -30,14 +30,19 @@ from .interfaces import OUTPUTS
 from .topics import TOPIC_CLOCK, TOPIC_DIAGNOSTICS
 
 
-def _deliver(name: str, callback):
-    """`callback` with any error but a NodeFailure turned into one naming `name`."""
+def _deliver(node, callback):
+    """`callback` with any error but a NodeFailure turned into one naming `node` (or into
+    KeyboardInterrupt when the context was shut down under it: SIGINT/SIGTERM)."""
+    name, context = node.get_name(), node.context
+
     def call(data: bytes) -> None:
         try:
             callback(data)
         except NodeFailure:
             raise
         except Exception as exc:  # noqa: BLE001 - one line naming the node
+            if not context.ok():
+                raise KeyboardInterrupt from None
             raise NodeFailure(f'{name}: {type(exc).__name__}: {one_line(exc)}') from exc
     return call
 
@@ -143,7 +148,7 @@ def compose(nodes) -> Composition:
         name = node.get_name()
         for topic, callback, sub in getattr(node, 'raw_inputs', ()):
             if published.get(topic) not in (None, node):
-                routes.setdefault(topic, []).append((name, _deliver(name, callback)))
+                routes.setdefault(topic, []).append((name, _deliver(node, callback)))
                 node.feed_in_process(sub)  # (done at its creation if announced)
                 fed.setdefault(name, set()).add(topic)
         if TOPIC_CLOCK in published and _uses_sim_time(node) and hasattr(node, 'feed_in_process'):

@@ -20,9 +20,9 @@ import argparse
 import importlib
 import sys
 
-from .errors import StartupError
+from .errors import StartupError, one_line
 from .interfaces import NODES
-from .process import run_nodes
+from .process import check_params_files, run_nodes
 
 RESOURCE_TYPE = 'uam_nodes'
 
@@ -61,8 +61,9 @@ def load_node_class(target: str):
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='uam_container', description='Host graph nodes in one process, on one executor.')
-    parser.add_argument('--nodes', default=','.join(NODES),
-                        help='comma-separated node names (default: all four: %(default)s)')
+    parser.add_argument('--nodes', default=None,
+                        help=f'comma-separated node names (default: all four: '
+                             f'{",".join(NODES)}); once')
     return parser
 
 
@@ -71,8 +72,22 @@ def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if argv is None else argv)
-    args = _parser().parse_args(remove_ros_args(argv)[1:])
-    names = [n.strip() for n in args.nodes.split(',') if n.strip()]
+    bad = check_params_files(argv)  # (rcl's parser would raise its own, longer error)
+    if bad:
+        print(bad, file=sys.stderr)
+        return 2
+    try:
+        plain = remove_ros_args(argv)
+    except Exception as exc:  # noqa: BLE001 - bad --ros-args: one line
+        print(f'uam_container: {one_line(exc)}', file=sys.stderr)
+        return 2
+    args = _parser().parse_args(plain[1:])
+    if sum(1 for a in plain if a == '--nodes' or a.startswith('--nodes=')) > 1:
+        print('uam_container: --nodes given more than once (name them all in one)',
+              file=sys.stderr)
+        return 2
+    names = [n.strip() for n in (args.nodes if args.nodes is not None
+                                 else ','.join(NODES)).split(',') if n.strip()]
     try:
         if not names:
             raise StartupError('uam_container: --nodes: no node named')

@@ -106,6 +106,7 @@ class UamNode(Node):
         :return: the TickSync.
         """
         node = self.get_name()
+        context = self.context
 
         def guarded(k: int, msgs: dict) -> None:
             try:
@@ -113,6 +114,8 @@ class UamNode(Node):
             except NodeFailure:
                 raise
             except Exception as exc:  # noqa: BLE001 - one line naming the node and the tick
+                if not context.ok():  # shut down under it (SIGINT/SIGTERM): not its fault
+                    raise KeyboardInterrupt from None
                 raise NodeFailure(f'{node}: t={k * tc:.4f} s: {type(exc).__name__}: '
                                   f'{one_line(exc)}') from exc
 

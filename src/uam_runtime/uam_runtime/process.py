@@ -51,6 +51,10 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
     from rclpy.executors import ExternalShutdownException
 
     set_scheduling()
+    bad = check_params_files(sys.argv if args is None else args)
+    if bad:
+        print(bad, file=sys.stderr, flush=True)
+        return 2
     try:
         rclpy.init(args=args)
     except Exception as exc:  # bad --ros-args, unreadable params file
@@ -130,6 +134,22 @@ def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str =
             node.destroy_node()
         rclpy.try_shutdown()
     return rc
+
+
+def check_params_files(argv) -> str:
+    """'' if every ``--params-file`` of `argv` is whole (readable, UTF-8, YAML, no key given
+    twice, sections `/**` or a node of the graph: uam_core.params.read_yaml_params), else
+    the one-line error. rcl would say less, or not notice at all."""
+    from uam_core import params as uam_params
+
+    argv = list(argv)
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            try:
+                uam_params.read_yaml_params(argv[i + 1])
+            except uam_params.ParamError as exc:
+                return str(exc)
+    return ''
 
 
 def _await_acknowledgements(nodes, budget: float = 30.0) -> None:

@@ -133,6 +133,17 @@ def last_line(path: Path) -> str:
         return ln
     return lines[-1] if lines else ''
 
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the process that started it dies (a `uam`
+    killed by SIGKILL would otherwise leave its nodes and recorder running; SIGTERM lets
+    the recorder close its bag). Linux's PR_SET_PDEATHSIG; elsewhere nothing."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 class NodeProcess:
     def __init__(self, name: str, argv: list[str], env: dict, log_dir: Path,
                  pipe_stdout: bool = False):
@@ -142,7 +153,8 @@ class NodeProcess:
         self.popen = subprocess.Popen(
             argv, env=env, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE if pipe_stdout else self._log_fd, stderr=self._log_fd,
-            start_new_session=True)  # its own process group: signals go to it alone
+            start_new_session=True,  # its own process group: signals go to it alone
+            preexec_fn=_die_with_parent)
 
     @property
     def pid(self) -> int:
@@ -216,7 +228,7 @@ def stop_all(procs: dict, timeout: float = STOP_TIMEOUT) -> None:
         raise KeyboardInterrupt
 
 class Signals:
-    """Ctrl-C and SIGTERM raise KeyboardInterrupt while a command runs (also when started
+    """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a command runs (also when started
     where SIGINT was ignored, as for a background job of a script), or call `handler`
     (signum, frame) instead; restored afterwards."""
 
@@ -226,7 +238,8 @@ class Signals:
     def __enter__(self):
         self.main = threading.current_thread() is threading.main_thread()
         if self.main:
-            self.previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+            self.previous = {s: signal.getsignal(s)
+                             for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
             for s in self.previous:
                 signal.signal(s, self.handler)
         return self
