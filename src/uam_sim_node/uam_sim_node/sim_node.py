@@ -307,6 +307,7 @@ class SimNode(UamNode):
                 TOPIC_CMD_EFFORT: [n for n in expected if n == ARM],
                 TOPIC_REF_BASE: [n for n in expected if n == CLIK]}
         deadline = time.monotonic() + self.cfg.p['startup_timeout']
+        say_at = time.monotonic() + 5.0  # then say once what it is waiting for
         while True:
             missing: dict[str, list[str]] = {}
             for topic, nodes in need.items():
@@ -327,6 +328,12 @@ class SimNode(UamNode):
                        and self.sub_effort.get_publisher_count() >= (ARM in expected))
             if not missing and matched:
                 return
+            if missing and say_at is not None and time.monotonic() > say_at:
+                say_at = None
+                self.get_logger().warning(
+                    'waiting for ' + '; '.join(f'{node} ({", ".join(parts)})'
+                                               for node, parts in missing.items())
+                    + f' (startup_timeout {self.cfg.p["startup_timeout"]:g} s)')
             if time.monotonic() > deadline:
                 alive = set(self.get_node_names())
                 what = '; '.join(
