@@ -18,9 +18,6 @@ float64, to an
 
 from __future__ import annotations
 
-import json
-
-import numpy as np
 from geometry_msgs.msg import PoseStamped
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
@@ -31,7 +28,7 @@ from uam_runtime.interfaces import CLIK, QOS_PUB
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import main as run_node
-from uam_runtime.ticks import period_ns, save_timing
+from uam_runtime.ticks import period_ns, save_timing, save_trace
 from uam_runtime.topics import TOPIC_EE_DESIRED, TOPIC_REF_ARM, TOPIC_REF_BASE
 
 
@@ -98,11 +95,8 @@ class ClikNode(UamNode):
             save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
         if self.trace is not None:
             # kappa_d exactly as computed (the PoseStamped carries it as a quaternion)
-            n = len(self.trace)
-            np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
-                     kappa_d=np.array([r[1] for r in self.trace]).reshape(n, 6),
-                     zeta_r=np.array([r[2] for r in self.trace]).reshape(n, 6),
-                     inputs=json.dumps(self.sync.counts(self.bad_inputs)))
+            save_trace(p['trace_file'], self.trace, (('kappa_d', 6), ('zeta_r', 6)),
+                       self.sync.counts(self.bad_inputs))
 
 
 def main(args=None) -> int:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 
@@ -14,7 +13,7 @@ from . import topics, wire
 from .interfaces import NO_JOINTS, QOS_PUB
 from .node import UamNode
 from .parameters import NodeConfig
-from .ticks import period_ns, save_timing
+from .ticks import period_ns, save_timing, save_trace
 from .topics import TOPIC_DIAGNOSTICS
 
 
@@ -91,8 +90,5 @@ class ControllerNode(UamNode):
         if p['timing_file'] and self.sync.timing is not None:
             save_timing(p['timing_file'], self.sync.timing, ('k', 'ready', 'done'))
         if self.trace is not None:
-            n = len(self.trace)
-            np.savez(p['trace_file'], k=np.array([r[0] for r in self.trace], dtype=np.int64),
-                     command=np.array([r[1] for r in self.trace]).reshape(n, -1),
-                     gains=np.array([r[2] for r in self.trace], dtype=float).reshape(n, -1),
-                     inputs=json.dumps(self.sync.counts(self.bad_inputs)))
+            save_trace(p['trace_file'], self.trace, (('command', -1), ('gains', -1)),
+                       self.sync.counts(self.bad_inputs))

@@ -7,6 +7,7 @@ index being recovered from the stamp, so no float time is ever accumulated or ro
 
 from __future__ import annotations
 
+import json
 import time
 from typing import Callable, Iterable
 
@@ -112,6 +113,21 @@ class TickSync:
         self.compute(best, msgs)
         if self.timing is not None:
             self.timing.append((best, t0, time.monotonic()))
+
+
+def save_trace(path: str, rows: list[tuple], columns: tuple[tuple[str, int], ...],
+               inputs: dict) -> None:
+    """A node's trace to an .npz: ``k`` (int64) and one float64 array per column.
+
+    :param rows: (k, value of each column) of every computed tick.
+    :param columns: (name, width) of each column; width -1: as many as a row gives.
+    :param inputs: what the node did not compute (TickSync.counts), stored as JSON.
+    """
+    n = len(rows)
+    arrays = {name: np.array([r[i] for r in rows], dtype=float).reshape(n, width)
+              for i, (name, width) in enumerate(columns, 1)}
+    np.savez(path, k=np.array([r[0] for r in rows], dtype=np.int64), **arrays,
+             inputs=json.dumps(inputs))
 
 
 def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
