@@ -41,7 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from uam_core import params as uam_params
 from uam_core.disturbance import Disturbance
@@ -60,7 +60,8 @@ from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
-                                TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_BASE, TOPIC_ROTORS)
+                                TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE,
+                                TOPIC_ROTORS)
 
 _WAIT_STEP = 0.05  # s, longest single spin while waiting (deadlines are checked between)
 # s between two looks at the executor while the commands come without it (nodes composed in
@@ -113,9 +114,13 @@ class SimNode(UamNode):
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
         self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench)
         self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort)
-        self.last_reference = -1  # the newest tick the CLIK answered (base reference)
-        self.create_raw_input(MultiDOFJointTrajectory, TOPIC_REF_BASE, self._on_reference,
-                              QOS_WATCH)
+        # the newest tick of each reference the CLIK published: it answered a tick when both
+        # are in (it may be stopped between its two publishes)
+        self._last_ref = {TOPIC_REF_BASE: -1, TOPIC_REF_ARM: -1}
+        self.create_raw_input(MultiDOFJointTrajectory, TOPIC_REF_BASE,
+                              lambda data: self._on_reference(TOPIC_REF_BASE, data), QOS_WATCH)
+        self.create_raw_input(JointTrajectory, TOPIC_REF_ARM,
+                              lambda data: self._on_reference(TOPIC_REF_ARM, data), QOS_WATCH)
         self.executor_ = None  # the process's, given to drive()
 
         self.k = 0
@@ -179,13 +184,18 @@ class SimNode(UamNode):
     def _on_effort(self, data: bytes) -> None:
         self._take(self.effort, data, wire.effort_cmd_from_bytes)
 
-    def _on_reference(self, data: bytes) -> None:
+    def _on_reference(self, topic: str, data: bytes) -> None:
         try:
             k = tick_of_bytes(data, self.per_ns)
         except ValueError:
             return
-        if k is not None and k > self.last_reference:
-            self.last_reference = k
+        if k is not None and k > self._last_ref[topic]:
+            self._last_ref[topic] = k
+
+    @property
+    def last_reference(self) -> int:
+        """The newest tick the CLIK answered with both references, -1 if none."""
+        return min(self._last_ref.values())
 
     # -- publishing -------------------------------------------------------------------------
     def _publish_state(self, k: int) -> None:
