@@ -338,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser('run', help='run the ROS 2 node graph (composed, or --isolated)')
     add_run_arguments(r)
     r.set_defaults(func=main_run)
+    from .sweep.command import add_sweep_parser
+    add_sweep_parser(sub, repo_config_dir)
     return ap
 
 
