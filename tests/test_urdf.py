@@ -1,0 +1,215 @@
+"""The robot description (uam_core.urdf): the URDF parses, says what config/uam.yaml says,
+and the Pinocchio model built from it is today's hand-built model."""
+
+import dataclasses
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import ROOT
+from uam_core import urdf
+from uam_core.model import PhysicalParams, UamModel
+
+
+@pytest.fixture
+def phys(load):
+    return PhysicalParams.from_params(load())
+
+
+def _floats(text):
+    return tuple(float(x) for x in text.split())
+
+
+def _by_name(root, tag):
+    return {e.get('name'): e for e in root.findall(tag)}
+
+
+def test_urdf_is_the_configured_vehicle(load):
+    p = load()
+    root = ET.fromstring(urdf.robot_description(PhysicalParams.from_params(p)))
+    links, joints = _by_name(root, 'link'), _by_name(root, 'joint')
+    assert set(links) == {'base_link', 'rotor1', 'rotor2', 'rotor3', 'rotor4', 'link1', 'link2',
+                          'end_effector'}
+    # the UAV body: mass and inertia at its centre of mass
+    body = links['base_link'].find('inertial')
+    assert float(body.find('mass').get('value')) == p['uav.mass']
+    I = body.find('inertia')
+    assert tuple(float(I.get(k)) for k in ('ixx', 'iyy', 'izz')) == tuple(p['uav.inertia'])
+    assert [float(I.get(k)) for k in ('ixy', 'ixz', 'iyz')] == [0.0, 0.0, 0.0]
+    # the links: rods of the configured mass with the configured inertia about their joint
+    m, L = p['arm.link_mass'], p['arm.link_length']
+    for name in ('link1', 'link2'):
+        inertial = links[name].find('inertial')
+        assert float(inertial.find('mass').get('value')) == m
+        com = _floats(inertial.find('origin').get('xyz'))
+        assert com == pytest.approx([0.0, 0.0, -L / 2], abs=1e-15)
+        I = inertial.find('inertia')
+        assert float(I.get('ixx')) + m * (L / 2) ** 2 == pytest.approx(p['arm.link_inertia_joint'],
+                                                                       rel=1e-12)
+        assert float(I.get('iyy')) == float(I.get('ixx'))
+        assert float(I.get('izz')) == pytest.approx(p['arm.link_inertia_axial'], abs=1e-15)
+    # joints: names as /uam/joint_states has them, axes, places, limits
+    from uam_runtime import topics
+    q1, q2 = joints['q1'], joints['q2']
+    assert [j for j in joints if joints[j].get('type') == 'revolute'] == list(topics.JOINTS)
+    assert (q1.find('parent').get('link'), q1.find('child').get('link')) == ('base_link', 'link1')
+    assert (q2.find('parent').get('link'), q2.find('child').get('link')) == ('link1', 'link2')
+    assert _floats(q1.find('axis').get('xyz')) == tuple(p['arm.joint1_axis'])
+    assert _floats(q2.find('axis').get('xyz')) == tuple(p['arm.joint2_axis'])
+    assert _floats(q1.find('origin').get('xyz')) == tuple(p['arm.base_offset'])
+    assert _floats(q2.find('origin').get('xyz')) == pytest.approx([0.0, 0.0, -L])
+    for j in (q1, q2):
+        lim = j.find('limit')
+        assert (float(lim.get('lower')), float(lim.get('upper'))) == (-math.pi, math.pi)
+        assert float(lim.get('effort')) > 0 and float(lim.get('velocity')) > 0
+    ee = joints['end_effector_mount']
+    assert ee.get('type') == 'fixed' and ee.find('parent').get('link') == 'link2'
+    assert _floats(ee.find('origin').get('xyz')) == pytest.approx([0.0, 0.0, -L])
+    # rotors where the mixer has them ('+': 1 on +x, 2 on +y, 3 on -x, 4 on -y)
+    assert [r for r in links if r.startswith('rotor')] == list(topics.ROTORS)
+    l = p['uav.rotor_arm_length']
+    for i, xy in enumerate(((l, 0), (0, l), (-l, 0), (0, -l))):
+        mount = joints[f'rotor_mount{i + 1}']
+        assert mount.get('type') == 'fixed' and mount.find('child').get('link') == f'rotor{i + 1}'
+        assert _floats(mount.find('origin').get('xyz')) == pytest.approx([*xy, 0.0], abs=1e-15)
+        # its arm: a cylinder from the centre of mass to the rotor
+        arm = next(v for v in links['base_link'].findall('visual')
+                   if v.get('name') == f'rotor_arm{i + 1}')
+        R = pin.rpy.rpyToMatrix(*_floats(arm.find('origin').get('rpy')))
+        np.testing.assert_allclose(R[:, 2] * l, [*xy, 0.0], atol=1e-12)
+        np.testing.assert_allclose(_floats(arm.find('origin').get('xyz')), [xy[0] / 2, xy[1] / 2, 0],
+                                   atol=1e-15)
+        assert float(arm.find('geometry/cylinder').get('length')) == l
+    # display geometry: simple shapes only, every visual's material defined
+    shapes = {g.tag for g in root.iter('geometry') for g in g}
+    assert shapes == {'box', 'cylinder', 'sphere'}
+    materials = {m.get('name') for m in root.findall('material')}
+    assert {m.get('name') for m in root.iter('material') if m.find('color') is None} <= materials
+    # only the UAV and the two links have mass
+    assert {n for n, e in links.items() if e.find('inertial') is not None} == {
+        'base_link', 'link1', 'link2'}
+
+
+def test_rod_visual_lies_along_the_link(phys):
+    tilted = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm,
+                                                               link_direction=(0.3, -0.2, -1.0)))
+    root = ET.fromstring(urdf.robot_description(tilted))
+    d = urdf.unit(tilted.arm.link_direction, 'd')
+    for name in ('link1', 'link2'):
+        vis = _by_name(root, 'link')[name].find('visual')
+        r, p_, y = _floats(vis.find('origin').get('rpy'))
+        R = pin.rpy.rpyToMatrix(r, p_, y)
+        np.testing.assert_allclose(R[:, 2], d, atol=1e-12)  # the cylinder's axis is z
+        np.testing.assert_allclose(_floats(vis.find('origin').get('xyz')),
+                                   d * tilted.arm.link_length / 2, atol=1e-15)
+
+
+def _models(phys, **kw):
+    return UamModel(phys, source='hand', **kw), UamModel(phys, source='urdf', **kw)
+
+
+def _compare(a, b, rng, tol, n=200):
+    """Largest difference of the mass matrix and of ABA (and of the end-effector pose)
+    between models a and b at n random states, relative to the values' size."""
+    A, B = a.pin, b.pin
+    da, db = a.data(), b.data()
+    worst = 0.0
+    for _ in range(n):
+        q, v, tau = rng.normal(size=A.nq), rng.normal(size=A.nv), rng.normal(size=A.nv) * 3
+        Ma, Mb = pin.crba(A, da, q), pin.crba(B, db, q)
+        Ma, Mb = np.triu(Ma), np.triu(Mb)  # crba fills the upper triangle
+        aa, ab = pin.aba(A, da, q, v, tau), pin.aba(B, db, q, v, tau)
+        pin.framesForwardKinematics(A, da, q)
+        pin.framesForwardKinematics(B, db, q)
+        fa, fb = da.oMf[a.ee_frame].homogeneous, db.oMf[b.ee_frame].homogeneous
+        for x, y in ((Ma, Mb), (aa, ab), (fa, fb)):
+            worst = max(worst, np.abs(x - y).max() / max(1.0, np.abs(x).max()))
+    assert worst <= tol
+    return worst
+
+
+@pytest.mark.parametrize('kw', [{}, {'payload_mass': 0.13}, {'lock_arm': True},
+                                {'uav_body': False}, {'lock_arm': True, 'payload_mass': 0.1}],
+                         ids=['nominal', 'payload', 'locked', 'arm_only', 'locked_payload'])
+def test_model_from_urdf_is_todays_model(phys, kw):
+    a, b = _models(phys, **kw)
+    A, B = a.pin, b.pin
+    assert (A.nq, A.nv, A.njoints) == (B.nq, B.nv, B.njoints)
+    assert [j.shortname() for j in A.joints] == [j.shortname() for j in B.joints]
+    assert list(A.parents) == list(B.parents)
+    assert a.body_joint == b.body_joint and a.total_mass == b.total_mass
+    assert np.array_equal(A.gravity.vector, B.gravity.vector)
+    # the same numbers, not only close ones: the plant's trajectories stay bit for bit
+    for x, y in zip(A.inertias, B.inertias):
+        assert np.array_equal(x.toDynamicParameters(), y.toDynamicParameters())
+    for x, y in zip(A.jointPlacements, B.jointPlacements):
+        assert np.array_equal(x.homogeneous, y.homogeneous)
+    assert _compare(a, b, np.random.default_rng(7), tol=0.0) == 0.0
+
+
+def test_model_from_urdf_with_other_geometry(phys):
+    """Unaligned joint axes, a tilted link and a base offset: Pinocchio renormalises the
+    axis it parses, so here the models agree to rounding (1e-12 relative)."""
+    other = dataclasses.replace(phys, arm=dataclasses.replace(
+        phys.arm, joint1_axis=(0.0, 2.0, 2.0), joint2_axis=(1.0, 0.1, 0.0),
+        link_direction=(0.3, 0.1, -1.0), base_offset=(0.01, 0.02, -0.05)))
+    for kw in ({}, {'payload_mass': 0.2}):
+        a, b = _models(other, **kw)
+        assert _arm_joint_types(b) == ['RevoluteUnaligned', 'RevoluteUnaligned']
+        _compare(a, b, np.random.default_rng(3), tol=1e-12)
+
+
+def _arm_joint_types(model):
+    return [model.pin.joints[model.pin.getJointId(j)].shortname().replace('JointModel', '')
+            for j in urdf.JOINTS]
+
+
+def test_plant_uses_the_urdf_model(load):
+    from uam_core.model import PhysicalParams
+    from uam_core.plant import make_plant
+    p = load()
+    plant = make_plant('multibody', PhysicalParams.from_params(p), p['rates.physics'])
+    assert plant.model.source == 'urdf'
+    assert [plant.model.pin.names[i] for i in range(1, 9)] == [
+        'x', 'y', 'z', 'psi', 'theta', 'phi', 'q1', 'q2']
+
+
+def test_bad_geometry_and_source_are_refused(phys):
+    with pytest.raises(ValueError, match='arm.joint2_axis'):
+        urdf.robot_description(dataclasses.replace(
+            phys, arm=dataclasses.replace(phys.arm, joint2_axis=(0.0, 0.0, 0.0))))
+    with pytest.raises(ValueError, match='model source'):
+        UamModel(phys, source='mesh')
+
+
+def _uam(*args):
+    env = {'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_runtime:{ROOT}/src/uam_tools',
+           'PATH': '/usr/bin:/bin'}
+    return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=120)
+
+
+def test_uam_urdf_prints_it_and_takes_params_files(tmp_path, phys):
+    r = _uam('urdf')
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == urdf.robot_description(phys)
+    pin.buildModelFromXML(r.stdout)  # parses
+    extra = tmp_path / 'longer.yaml'
+    extra.write_text('/**:\n  ros__parameters:\n    arm: {link_length: 0.3, '
+                     'link_inertia_joint: 0.004}\n    helix: {radius: 1.0}\n')
+    r = _uam('urdf', '--params-file', str(extra))
+    assert r.returncode == 0, r.stderr
+    joints = _by_name(ET.fromstring(r.stdout), 'joint')
+    assert _floats(joints['q2'].find('origin').get('xyz')) == pytest.approx([0.0, 0.0, -0.3])
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    arm: {link_length: -1.0}\n')
+    for args, msg in ((('--params-file', str(bad)), 'arm.link_length'),
+                      (('--params-file', str(tmp_path / 'none.yaml')), 'no such file')):
+        r = _uam('urdf', *args)
+        assert r.returncode == 2 and r.stdout == ''
+        assert len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr, r.stderr
