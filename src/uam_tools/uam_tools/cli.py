@@ -333,6 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser('replay', help='republish a recorded run with its timing and /clock')
     replay_arguments(rp)
     rp.set_defaults(func=cmd_replay)
+    from .view_commands import add_commands as add_view_commands
+    add_view_commands(sub, repo_config_dir)  # uam urdf, uam animate
 
     from .run_commands import add_run_arguments, main_run
     r = sub.add_parser('run', help='run the ROS 2 node graph (composed, or --isolated)')
