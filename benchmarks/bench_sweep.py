@@ -1,0 +1,106 @@
+"""Sweep engine figures (issue 9): throughput of the local pool with 2 workers against 1,
+and the per-run overhead of a sweep against a plain batch run of the same run.
+
+* throughput: the same N runs (nominal helix, --duration each) through LocalPool(1) and
+  LocalPool(2), wall time from the pool's start to the last result (pool start included);
+  target >= 1.8x on this 2-core machine.
+* overhead: one run in a sweep (LocalPool(1), submitted, run, result back in the parent)
+  against the same run in-process as `uam batch` does it (Simulation(p).run), alternated
+  and the median of each taken, since the machine is shared; target <= 5 %. The end-to-end
+  `uam batch --json` command (interpreter start, imports, CSV) is printed beside.
+
+    .venv/bin/python benchmarks/bench_sweep.py [--runs 8] [--duration 5] [--repeat 3]
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / 'src' / p) for p in ('uam_core', 'uam_tools')]
+
+from uam_core import params  # noqa: E402
+from uam_core.schedule import Simulation  # noqa: E402
+from uam_tools.sweep.engines import LocalPool  # noqa: E402
+
+TARGET_SPEEDUP = 1.8
+TARGET_OVERHEAD = 0.05
+
+
+def jobs(p: dict, n: int, duration: float) -> list[dict]:
+    return [{'sweep_id': 'bench', 'run_id': f'r{i:05d}', 'params': p, 'duration': duration,
+             'bound': 1.0} for i in range(n)]
+
+
+def pool_wall(workers: int, js: list[dict]) -> tuple[float, list[dict]]:
+    """Wall time [s] of the runs `js` on a new pool of `workers`, and their outcomes."""
+    t0 = time.perf_counter()
+    pool = LocalPool(workers)
+    outs = [out for _, out in pool.run(js)]
+    wall = time.perf_counter() - t0
+    bad = [o for o in outs if o['status'] != 'ok']
+    if bad:
+        raise SystemExit(f'bench_sweep: a run did not end ok: {bad[0]}')
+    return wall, outs
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--runs', type=int, default=8, help='runs of the throughput sweep')
+    ap.add_argument('--duration', type=float, default=5.0, help='simulated seconds a run')
+    ap.add_argument('--repeat', type=int, default=3, help='alternations of the overhead part')
+    args = ap.parse_args()
+    p = params.load(params.config_files(ROOT / 'config', 'nominal', 'stwca'))
+    print(f'bench_sweep: {os.cpu_count()} cores; nominal/stwca runs of {args.duration:g} s')
+
+    js = jobs(p, args.runs, args.duration)
+    w1, _ = pool_wall(1, js)
+    w2, _ = pool_wall(2, js)
+    speedup = w1 / w2
+    print(f'  throughput, {args.runs} runs: 1 worker {args.runs / w1:.3f} runs/s '
+          f'({w1:.1f} s), 2 workers {args.runs / w2:.3f} runs/s ({w2:.1f} s)')
+    print(f'  speed-up 2 workers / 1: {speedup:.2f}x (target >= {TARGET_SPEEDUP}x: '
+          f'{"met" if speedup >= TARGET_SPEEDUP else "NOT met"})')
+
+    # Overhead: the same run, in-process as `uam batch` runs it, then through a sweep worker
+    # (the pool started once, outside the timing, as in a sweep of many runs).
+    pool = LocalPool(1)
+    list(pool.run(jobs(p, 1, args.duration)))  # start the pool and warm the worker
+    plain, swept = [], []
+    for i in range(args.repeat):
+        t0 = time.perf_counter()
+        Simulation(p).run(args.duration)
+        plain.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        list(pool.run(jobs(p, 1, args.duration)))
+        swept.append(time.perf_counter() - t0)
+    pool.close()
+    a, b = statistics.median(plain), statistics.median(swept)
+    over = b / a - 1.0
+    print(f'  one run in-process (Simulation, as uam batch): median {a:.3f} s of {args.repeat}')
+    print(f'  the same run through a sweep worker:           median {b:.3f} s of {args.repeat} '
+          f'(pool start excluded; it is paid once a sweep)')
+    print(f'  per-run overhead: {100 * over:+.1f} % (target <= {100 * TARGET_OVERHEAD:.0f} %: '
+          f'{"met" if over <= TARGET_OVERHEAD else "NOT met"})')
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, '-m', 'uam_tools.entry', 'batch', '--duration',
+                            str(args.duration), '--json', '--out', str(Path(tmp) / 'b.csv')],
+                           cwd=ROOT, capture_output=True, text=True,
+                           env={**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path[:2])})
+        cmd = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f'bench_sweep: uam batch failed: {r.stderr.strip()}')
+    sim_wall = json.loads(r.stdout)['wall_time']
+    print(f'  `uam batch --json` end to end: {cmd:.3f} s ({sim_wall:.3f} s of it the run); '
+          f'a sweep row takes {100 * (b / cmd - 1.0):+.1f} % against it')
+
+
+if __name__ == '__main__':
+    main()
