@@ -2,22 +2,30 @@
 
 Reads the end-effector pose (/uam/ee_pose), the desired pose (/uam/ee_desired) and the
 commands (/uam/cmd/wrench, /uam/cmd/arm_effort), aligned on their header stamps (all are
-stamped with the tick time t_k). A damaged or cut-short file is read up to the first
+stamped with the tick time t_k). When the bag also holds the state (/uam/odom,
+/uam/joint_states) and the CLIK's references (/uam/reference/base, /uam/reference/arm),
+the position error is split by source (uam_core.error_split) with the model the run's
+parameters describe. A damaged or cut-short file is read up to the first
 damaged record and what was recovered is analysed, with a warning.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
-from uam_core.kinematics import euler_zyx
+from uam_core import error_split
+from uam_core.kinematics import Kinematics, euler_zyx
+from uam_core.model import PhysicalParams, UamModel
+from uam_core.signals import euler_from_quat, yaw_from_quat
 
 from uam_runtime import cdr
 from uam_runtime import topics as T
 
 from . import bag
+from .results import format_metrics
 from .runs import RunData
 
 NEEDED = ('/uam/ee_pose', '/uam/ee_desired', '/uam/cmd/wrench', '/uam/cmd/arm_effort')
@@ -32,11 +40,42 @@ def _effort(data: bytes):
     return stamp, effort
 
 
+def _base_pose(data: bytes):
+    stamp, pose, _ = cdr.read_odometry(data)
+    phi, theta, psi = euler_from_quat(*pose[3:7])
+    return stamp, (pose[0], pose[1], pose[2], psi, theta, phi)
+
+
+def _joint_positions(data: bytes):
+    stamp, _, pos, _, _ = cdr.read_joint_state(data)
+    if len(pos) != 2:
+        raise ValueError(f'expected 2 joint positions, got {len(pos)}')
+    return stamp, pos
+
+
+def _base_reference(data: bytes):
+    stamp, tr, _, _ = cdr.read_multi_dof_trajectory(data)
+    return stamp, (tr[0], tr[1], tr[2], yaw_from_quat(tr[5], tr[6]))
+
+
+def _arm_reference(data: bytes):
+    stamp, _, pos, _, _ = cdr.read_joint_trajectory(data)
+    if len(pos) != 2:
+        raise ValueError(f'expected 2 joint positions, got {len(pos)}')
+    return stamp, pos
+
+
 # The four message types analysis reads, decoded straight from their CDR bytes by
 # uam_runtime.cdr (reading only the fields needed): deserialising the 120,000 messages of a
 # 30 s run with rosbags takes seconds.
 _DECODE = {'/uam/ee_pose': cdr.read_pose_stamped, '/uam/ee_desired': cdr.read_pose_stamped,
-           '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort}
+           '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort,
+           '/uam/odom': _base_pose, '/uam/joint_states': _joint_positions,
+           '/uam/reference/base': _base_reference, '/uam/reference/arm': _arm_reference}
+# Read when present, for the split of the position error (a run recorded without them
+# is analysed without it).
+STATE = ('/uam/odom', '/uam/joint_states', '/uam/reference/base', '/uam/reference/arm')
+READ = NEEDED + STATE
 
 
 class AnalysisError(Exception):
@@ -56,11 +95,11 @@ def read_run(path, warn=None) -> RunData:
         info_meta = report.metadata.get('uam_run', {})
     else:
         info_meta = summary['metadata'].get('uam_run', {})
-    series: dict[str, dict[int, tuple]] = {t: {} for t in NEEDED}
+    series: dict[str, dict[int, tuple]] = {t: {} for t in READ}
     try:
         with bag.BagReader(path, recover=recover) as reader:
-            messages = list(reader.chunk_messages(NEEDED) if not recover
-                            else reader.messages(NEEDED))
+            messages = list(reader.chunk_messages(READ) if not recover
+                            else reader.messages(READ))
     except bag.BagError as exc:
         if recover:
             raise
@@ -70,11 +109,11 @@ def read_run(path, warn=None) -> RunData:
             warn(f'{exc}; analysing the {report.message_count} messages recovered')
         recover = True
         with bag.BagReader(path, recover=True) as reader:
-            messages = list(reader.messages(NEEDED))
+            messages = list(reader.messages(READ))
     if not recover and warn is not None:
         # the statistics are written at close: a file whose chunks hold fewer messages
         # than they say was damaged afterwards, or closed by a writer that lost some
-        read = {t: 0 for t in NEEDED}
+        read = {t: 0 for t in READ}
         for topic, *_ in messages:
             read[topic] += 1
         short = {t: (summary['topics'][t]['count'], n) for t, n in read.items()
@@ -122,9 +161,45 @@ def read_run(path, warn=None) -> RunData:
     kappa_d[:, 3:] = [euler_zyx(T.rotation_from_quat(*q)) for q in des[:, 3:7]]
     scenario = info_meta.get('scenario', path.stem)
     controller = info_meta.get('controller', '?')
-    return RunData(scenario, controller, t, ee_pos, ee_rot, kappa_d, wrench, effort,
-                   {'source': info_meta.get('source', '?'), 'path': str(path),
-                    'plant': info_meta.get('plant', '?'), 'recovered': recover})
+    extra = {'source': info_meta.get('source', '?'), 'path': str(path),
+             'plant': info_meta.get('plant', '?'), 'recovered': recover}
+    if all(ns in series[topic] for topic in STATE for ns in stamps):
+        base = np.array([series['/uam/odom'][ns] for ns in stamps], dtype=float).reshape(n, 6)
+        joints = np.array([series['/uam/joint_states'][ns] for ns in stamps], dtype=float)
+        ref_b = np.array([series['/uam/reference/base'][ns] for ns in stamps], dtype=float)
+        ref_a = np.array([series['/uam/reference/arm'][ns] for ns in stamps], dtype=float)
+        extra['q'] = np.hstack((base, joints.reshape(n, 2)))
+        extra['zeta_r'] = np.hstack((ref_b.reshape(n, 4), ref_a.reshape(n, 2)))
+    try:
+        extra['parameters'] = json.loads(info_meta['parameters'])
+    except (KeyError, TypeError, ValueError):
+        pass
+    return RunData(scenario, controller, t, ee_pos, ee_rot, kappa_d, wrench, effort, extra)
+
+
+def error_split_of(run: RunData, p: dict | None = None) -> dict | None:
+    """The split of a run's position error by source (uam_core.error_split), summarised.
+
+    Params: run, with extra 'q' (N x 8) and 'zeta_r' (N x 6) (batch runs and bags that hold
+    the state and reference topics have them); p, the run's parameters (default: the
+    ones the bag recorded), for the model's arm geometry.
+    Returns error_split.summarise's dict, or None when the run lacks the state, the
+    references or the parameters. Raises AnalysisError if the parameters do not describe
+    a model.
+    """
+    p = run.extra.get('parameters') if p is None else p
+    if p is None or 'q' not in run.extra or 'zeta_r' not in run.extra:
+        return None
+    try:
+        kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise AnalysisError(f'{run.extra.get("path", run.scenario)}: the recorded parameters '
+                            f'do not describe the model ({exc})') from None
+    q = run.extra['q']
+    parts = error_split.split_position_error(
+        kin, q, error_split.reference_configuration(q, run.extra['zeta_r']), run.kappa_d[:, :3])
+    run.extra['error_parts'] = parts
+    return error_split.summarise(parts)
 
 
 def metrics_of(path, warn=None) -> dict:
@@ -134,7 +209,18 @@ def metrics_of(path, warn=None) -> dict:
     m['source'] = run.extra.get('source', '?')
     m['plant'] = run.extra.get('plant', '?')
     m['complete'] = not run.extra.get('recovered', False)
+    m['error_split'] = error_split_of(run)
     return m
+
+
+def format_analysis(m: dict) -> str:
+    """`uam analyze`'s text: the metrics and the split of the position error.
+    Params: m, a dict of :func:`metrics_of`. Returns the lines as one string."""
+    text = format_metrics(m)
+    split = m.get('error_split')
+    return text + '\n' + (error_split.format_split(split) if split else
+                          '  position error by source: not available (the bag lacks the '
+                          'state, the references or the parameters)')
 
 
 def compare_table(metrics: list[dict]) -> str:

@@ -193,12 +193,12 @@ def _bag_errors():
 
 
 def cmd_analyze(args) -> int:
-    from .analysis import metrics_of
+    from .analysis import format_analysis, metrics_of
     try:
         m = metrics_of(args.file, _warn)
     except _bag_errors() as exc:
         raise UserError(str(exc)) from None
-    print(json.dumps(m) if args.json else format_metrics(m))
+    print(json.dumps(m) if args.json else format_analysis(m))
     return 0
 
 

@@ -108,6 +108,44 @@ def normalised_variation(metrics, path):
     return _bars(table, 'normalised variation', 'Normalised force and torque variation', path)
 
 
+SPLIT_LABELS = {'uav_position': 'UAV position', 'uav_attitude': 'UAV attitude',
+                'joints': 'joint angles', 'reference': 'CLIK reference',
+                'residual': 'residual (2nd order)'}
+
+
+def error_split_figure(runs, path):
+    """Where the position error comes from (uam_core.error_split): per run, the RMS of each
+    part (log scale, left) and its share of the mean squared error (right).
+
+    Params: runs, RunData with the split computed (extra 'error_split', from
+    uam_tools.analysis.error_split_of); path, the PNG to write. Returns the path, or None
+    when no run has a split.
+    """
+    runs = [r for r in runs if r.extra.get('error_split')]
+    if not runs:
+        return None
+    names = [f'{r.scenario}\n{LABELS.get(r.controller, r.controller)}' for r in runs]
+    parts = list(SPLIT_LABELS)
+    x = np.arange(len(runs))
+    w = 0.8 / len(parts)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, part in enumerate(parts):
+        rms = [r.extra['error_split']['rms'][part] for r in runs]
+        share = [100.0 * r.extra['error_split']['share'][part] for r in runs]
+        a1.bar(x + i * w, np.maximum(rms, 1e-9), w, label=SPLIT_LABELS[part])
+        a2.bar(x + i * w, share, w, label=SPLIT_LABELS[part])
+    a1.plot(x + w * (len(parts) - 1) / 2, [r.extra['error_split']['rms']['total'] for r in runs],
+            'k_', ms=30, mew=2, label='total')
+    a1.set_yscale('log')
+    a1.set_ylabel('RMS of the part [m]')
+    a2.set_ylabel('share of the mean squared error [%]')
+    for ax in (a1, a2):
+        ax.set_xticks(x + w * (len(parts) - 1) / 2, names, fontsize=8)
+    a1.legend(fontsize=8)
+    fig.suptitle('End-effector position error by source (first order, eq. 19)')
+    return _save(fig, path)
+
+
 def paper_figures(runs, out_dir) -> list[Path]:
     """All figures for a set of runs (any scenarios and controllers) into out_dir."""
     out = Path(out_dir)
@@ -127,6 +165,13 @@ def paper_figures(runs, out_dir) -> list[Path]:
     metrics = [r.metrics() for r in runs]
     files.append(normalised_rmse(metrics, out / 'fig10_normalised_rmse.png'))
     files.append(normalised_variation(metrics, out / 'fig11_normalised_variation.png'))
+    from .analysis import error_split_of
+    for r in runs:
+        if 'error_split' not in r.extra:
+            r.extra['error_split'] = error_split_of(r)
+    split = error_split_figure(runs, out / 'error_split.png')
+    if split is not None:
+        files.append(split)
     return files
 
 

@@ -49,7 +49,8 @@ def from_simulation(sim) -> RunData:
     run = RunData(sim.p['scenario.name'], sim.p['control.law'], a['t'], a['ee_pos'],
                   a['ee_rot'], a['kappa_d'], a['wrench_cmd'], a['effort'],
                   {'q': a['q'], 'v': a['v'], 'zeta_r': a['zeta_r'], 'wrench_applied': a['wrench'],
-                   'rotor_speeds': a['rotor_speeds'], 'gains': a['gains']})
+                   'rotor_speeds': a['rotor_speeds'], 'gains': a['gains'],
+                   'parameters': sim.p})
     return run
 
 

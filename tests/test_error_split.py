@@ -1,0 +1,109 @@
+"""The first-order split of the end-effector position error (uam_core.error_split)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uam_core import error_split as S
+from uam_core.kinematics import Kinematics
+from uam_core.model import PhysicalParams, UamModel
+from uam_core.schedule import Simulation
+
+
+@pytest.fixture
+def kin(load):
+    return Kinematics(UamModel(PhysicalParams.from_params(load())))
+
+
+def _configs(rng, n):
+    q = rng.uniform(-0.6, 0.6, (n, 8))
+    q[:, 0:3] += (0.3, -0.2, 1.0)
+    return q
+
+
+def test_each_part_is_the_finite_difference_of_its_coordinates(kin):
+    """J dq of each group equals the central difference of p along that group's dq alone:
+    the Jacobian columns are matched to the right coordinates (x y z | psi theta phi | q)."""
+    rng = np.random.default_rng(3)
+    q = _configs(rng, 6)
+    step = rng.normal(size=(6, 8))
+    h = 1e-6
+    parts = S.split_position_error(kin, q, q + h * step, np.zeros((6, 3)))
+    groups = {'uav_position': range(0, 3), 'uav_attitude': range(3, 6), 'joints': range(6, 8)}
+    for name, cols in groups.items():
+        for i in range(len(q)):
+            d = np.zeros(8)
+            d[list(cols)] = step[i, list(cols)]
+            fd = (kin.ee_pose(q[i] + h * d)[0] - kin.ee_pose(q[i] - h * d)[0]) / 2.0
+            np.testing.assert_allclose(parts[name][i], fd, rtol=1e-6, atol=1e-13,
+                                       err_msg=f'{name}, sample {i}')
+    # the UAV position enters p linearly: its part is the position difference itself
+    np.testing.assert_allclose(parts['uav_position'], h * step[:, 0:3], rtol=0, atol=1e-15)
+
+
+def test_parts_add_up_to_the_error_and_the_residual_is_second_order(kin):
+    rng = np.random.default_rng(4)
+    q = _configs(rng, 8)
+    direction = rng.normal(size=(8, 8))
+    p_des = rng.normal(scale=0.1, size=(8, 3)) + np.array([kin.ee_pose(x)[0] for x in q])
+    residuals = []
+    for h in (1e-2, 1e-3):
+        q_ref = q + h * direction
+        parts = S.split_position_error(kin, q, q_ref, p_des)
+        total = p_des - np.array([kin.ee_pose(x)[0] for x in q])
+        np.testing.assert_allclose(parts['total'], total, atol=1e-15)
+        np.testing.assert_allclose(
+            parts['reference'], p_des - np.array([kin.ee_pose(x)[0] for x in q_ref]), atol=1e-15)
+        np.testing.assert_allclose(sum(parts[k] for k in (*S.PARTS, 'residual')), total,
+                                   atol=1e-15)
+        residuals.append(np.abs(parts['residual']).max())
+    # ten times closer: a hundred times smaller residual (second order), not ten
+    assert 50.0 < residuals[0] / residuals[1] < 200.0
+
+
+def test_angles_are_wrapped(kin):
+    """A yaw reference a full turn away is no error."""
+    q = _configs(np.random.default_rng(5), 1)
+    q_ref = q.copy()
+    q_ref[0, 3] += 2.0 * math.pi
+    parts = S.split_position_error(kin, q, q_ref, kin.ee_pose(q[0])[0][None, :])
+    assert np.abs(parts['uav_attitude']).max() < 1e-12
+
+
+def test_reference_configuration_takes_the_measured_roll_and_pitch():
+    q = np.arange(8.0)[None, :]
+    zeta_r = 10.0 + np.arange(6.0)[None, :]
+    np.testing.assert_array_equal(S.reference_configuration(q, zeta_r),
+                                  [[10.0, 11.0, 12.0, 13.0, 4.0, 5.0, 14.0, 15.0]])
+    with pytest.raises(ValueError, match='zeta_r'):
+        S.reference_configuration(q, zeta_r[:, :5])
+
+
+def test_summary_shares_add_up_to_one():
+    rng = np.random.default_rng(6)
+    parts = {k: rng.normal(size=(50, 3)) for k in (*S.PARTS, 'residual')}
+    parts['total'] = sum(parts.values())
+    s = S.summarise(parts)
+    assert math.isclose(sum(s['share'][k] for k in (*S.PARTS, 'residual')), 1.0, rel_tol=1e-12)
+    assert math.isclose(s['share']['total'], 1.0, rel_tol=1e-12)
+    e = parts['total']
+    assert math.isclose(s['rms']['total'], math.sqrt(np.mean(np.sum(e * e, axis=1))))
+    assert math.isclose(s['relative_residual'], s['rms']['residual'] / s['rms']['total'])
+    assert 'relative residual' in S.format_split(s)
+
+
+def test_nominal_run_parts_add_up_within_five_percent(load):
+    """Acceptance of issue 11: relative residual under 5% on the nominal run (5 s here)."""
+    for controller in ('stwca', 'pid'):
+        p = load(controller=controller)
+        sim = Simulation(p)
+        sim.run(5.0)
+        a = sim.trace.arrays()
+        parts = S.split_position_error(sim.kin, a['q'], S.reference_configuration(
+            a['q'], a['zeta_r']), a['kappa_d'][:, :3])
+        e = a['kappa_d'][:, :3] - a['ee_pos']
+        np.testing.assert_allclose(parts['total'], e, atol=1e-12)
+        s = S.summarise(parts)
+        assert s['relative_residual'] < 0.05, (controller, s)
+        assert s['rms']['total'] > 1e-3  # a real error to split, not a trivial one
