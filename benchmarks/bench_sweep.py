@@ -2,8 +2,9 @@
 and the per-run overhead of a sweep against a plain batch run of the same run.
 
 * throughput: the same N runs (nominal helix, --duration each) through LocalPool(1) and
-  LocalPool(2), wall time from the pool's start to the last result (pool start included);
-  target >= 1.8x on this 2-core machine.
+  LocalPool(2), wall time from the pool's start to the last result (the workers' start
+  included, the forkserver's, paid once a command, not); target >= 1.8x on this 2-core
+  machine.
 * overhead: one run in a sweep (LocalPool(1), submitted, run, result back in the parent)
   against the same run in-process as `uam batch` does it (Simulation(p).run), alternated
   and the median of each taken, since the machine is shared; target <= 5 %. The end-to-end
@@ -60,6 +61,7 @@ def main() -> None:
     print(f'bench_sweep: {os.cpu_count()} cores; nominal/stwca runs of {args.duration:g} s')
 
     js = jobs(p, args.runs, args.duration)
+    pool_wall(1, jobs(p, 1, 0.01))  # the forkserver (batch mode imported once) starts here
     w1, _ = pool_wall(1, js)
     w2, _ = pool_wall(2, js)
     speedup = w1 / w2

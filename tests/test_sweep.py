@@ -282,6 +282,9 @@ BAD = [
     ('metric: speed\n', "metric: 'speed' is not one of"),
     ('grid:\n  rates.control: [300.0]\n', 'rates.control: 300.0 Hz does not divide'),
     ('grid: [1, 2\n', 'not valid YAML'),
+    ('params_files: [nowhere.yaml]\n', 'params_files: '),
+    ('params_files: [w.yaml]\ngrid:\n  scenario.dryden.intensity: [[1.0, 1.0, 0.5]]\n',
+     'scenario.wind.speed: must be > 0 with Dryden turbulence'),
     ('- a list\n', 'expected a mapping'),
 ]
 
@@ -290,6 +293,8 @@ BAD = [
 def test_bad_specs_are_one_line_naming_file_axis_and_value(tmp_path, capsys, text, message):
     from uam_tools import cli
     spec = write(tmp_path, 'bad.yaml', text)
+    write(tmp_path, 'w.yaml', '/**:\n  ros__parameters:\n    scenario:\n      wind:\n'
+                              '        drag_coefficient: 0.1\n')
     rc = cli.main(['sweep', str(spec), '--out', str(tmp_path / 'o')])
     err = capsys.readouterr().err
     assert rc == 2
@@ -338,6 +343,17 @@ def test_resume_drops_failed_and_torn_rows(tmp_path):
     assert kept[0]['pos_rmse'] == '0.25'
 
 
+def test_params_files_apply_after_the_scenario(tmp_path):
+    from uam_tools.sweep.spec import load_spec
+    spec = CONFIG / 'sweeps' / 'gust.yaml'
+    sweep = load_spec(spec, CONFIG)
+    assert len(sweep.runs) == 2 * 4 * 3
+    r = sweep.runs[-1]
+    assert r.params['scenario.wind.speed'] == 4.0 and r.params['scenario.wind.start'] == 5.0
+    assert r.params['scenario.dryden.intensity'] == (4.0, 4.0, 2.0)
+    assert r.params['scenario.dryden.seed'] == 2.0
+
+
 def test_repeats_seeds_and_array_elements(tmp_path):
     from uam_tools.sweep.spec import load_spec
     spec = write(tmp_path, 's.yaml', 'controllers: [stwca, pid]\nrepeats: 3\nseed: 40\n'
@@ -348,6 +364,8 @@ def test_repeats_seeds_and_array_elements(tmp_path):
     assert sorted({r.values['scenario.uav_force[0]'] for r in sweep.runs}) == [0.0, 2.5, 5.0]
     r = next(r for r in sweep.runs if r.values['scenario.uav_force[0]'] == 2.5)
     assert r.params['scenario.uav_force'] == (2.5, 0.0, 0.0)
+    # each run's seed seeds the turbulence
+    assert [r.params['scenario.dryden.seed'] for r in sweep.runs[:3]] == [40.0, 41.0, 42.0]
     assert load_spec(spec, CONFIG).sweep_id == sweep.sweep_id
     spec.write_text(spec.read_text().replace('seed: 40', 'seed: 41'))
     assert load_spec(spec, CONFIG).sweep_id != sweep.sweep_id

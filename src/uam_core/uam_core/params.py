@@ -100,6 +100,29 @@ SCENARIO_SPECS: dict[str, Spec] = {
     'scenario.uav_force': _a('external force on the UAV, world frame [N]', 3, -1e3, 1e3, _SCEN),
     'scenario.uav_force_start': _d('time the UAV force starts [s]', 0.0, 1e6, _SCEN),
     'scenario.tip_weight': _d('payload weight at the end effector [N]', 0.0, 1e3, _SCEN),
+    # further disturbances (uam_core/disturbance.py); zero amplitudes and intensities = off
+    'scenario.sine_force.amplitude': _a('sinusoidal force on the UAV, world frame [N]', 3,
+                                        -1e3, 1e3, _SCEN),
+    'scenario.sine_force.frequency': _d('frequency of the sinusoidal force [Hz]', 0.0, 1e3,
+                                        _SCEN),
+    'scenario.sine_force.start': _d('time the sinusoidal force starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.wind.speed': _d('mean wind along world x [m/s]; carries the Dryden turbulence',
+                              0.0, 100.0, _SCEN),
+    'scenario.wind.drag_coefficient': _d('wind force on the UAV F = k |w| w: k [N s^2/m^2], '
+                                         '0 = none', 0.0, 100.0, _SCEN),
+    'scenario.wind.start': _d('time the wind (mean, turbulence, gust) starts [s]', 0.0, 1e6,
+                              _SCEN),
+    'scenario.dryden.intensity': _a('Dryden intensities sigma_u, sigma_v, sigma_w [m/s], '
+                                    '0 = off', 3, 0.0, 100.0, _SCEN),
+    'scenario.dryden.scale_length': _a('Dryden scale lengths L_u, L_v, L_w [m]', 3, 1e-3, 1e5,
+                                       _SCEN),
+    'scenario.dryden.seed': _d('seed of the turbulence, a whole number', 0.0, 2.0 ** 53,
+                               _SCEN),
+    'scenario.gust.amplitude': _a('peak wind of the 1-cosine gust, world frame [m/s]', 3,
+                                  -100.0, 100.0, _SCEN),
+    'scenario.gust.start': _d('time the 1-cosine gust starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.gust.length': _d('duration of the 1-cosine gust [s]', 0.0, 1e4, _SCEN,
+                               positive=True),
 }
 
 QUAD_LOOPS = ('z', 'roll', 'pitch', 'yaw')

@@ -32,7 +32,13 @@ def _num(text) -> float:
 
 def _positions(values: list[str]) -> tuple[dict, list | None]:
     """x of each distinct value: the number itself, else its rank (with tick labels)."""
-    uniq = sorted(set(values), key=lambda v: (math.isnan(_num(v)), _num(v), v))
+    def order(v):
+        try:
+            arr = [float(x) for x in json.loads(v)]  # an array value: by its elements
+        except (TypeError, ValueError):
+            arr = []
+        return (math.isnan(_num(v)), _num(v), arr, v)
+    uniq = sorted(set(values), key=order)
     if all(not math.isnan(_num(v)) for v in uniq):
         return {v: _num(v) for v in uniq}, None
     return {v: float(i) for i, v in enumerate(uniq)}, uniq

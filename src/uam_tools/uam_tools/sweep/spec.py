@@ -5,6 +5,7 @@ A spec is a YAML mapping::
 
     scenarios: [nominal, tip_mass]      # files of config/scenarios (default [nominal])
     controllers: [stwca, pid]           # files of config/controllers (default [stwca])
+    params_files: [wind.params.yaml]    # applied after the scenario's (relative to the spec)
     duration: 10.0                      # simulated seconds per run (default: the scenario's)
     grid:                               # the product of the listed values
       scenario.tip_weight: [0.0, 1.0, 2.0, 3.0]
@@ -42,11 +43,11 @@ from uam_core import params as params_mod
 
 from .worker import METRICS
 
-TOP_KEYS = ('scenarios', 'controllers', 'duration', 'grid', 'random', 'repeats', 'seed',
-            'divergence_bound', 'metric')
+TOP_KEYS = ('scenarios', 'controllers', 'params_files', 'duration', 'grid', 'random',
+            'repeats', 'seed', 'divergence_bound', 'metric')
 RANDOM_KEYS = ('samples', 'seed', 'uniform', 'normal')
 NOT_AXES = {'scenario.name': 'scenarios', 'control.law': 'controllers'}
-SEED_KEY = 'scenario.seed'  # set from each run's seed when the schema has it
+SEED_KEY = 'scenario.dryden.seed'  # set from each run's seed unless swept
 DEFAULT_BOUND = 1.0  # m
 
 
@@ -249,19 +250,35 @@ def load_spec(path: str | Path, config_dir: str | Path) -> Sweep:
     keys = [a.name for a in axes]
     if len(set(keys)) != len(keys) or len({(a.key, a.index) for a in axes}) != len(axes):
         _fail(path, 'axes', 'a parameter is swept twice')
-    runs = _expand(path, config_dir, scenarios, controllers, axes, grid_values, draws,
+    extra = _params_files(path, doc.get('params_files', []))
+    runs = _expand(path, config_dir, extra, scenarios, controllers, axes, grid_values, draws,
                    samples, repeats, seed)
-    sweep_id = _sweep_id(doc, scenarios, controllers, runs, duration, bound)
+    sweep_id = _sweep_id(extra, scenarios, controllers, runs, duration, bound)
     return Sweep(path, sweep_id, scenarios, controllers, duration, axes, bound, metric, runs)
 
 
-def _expand(path, config_dir, scenarios, controllers, axes, grid_values, draws, samples,
-            repeats, seed) -> list[Run]:
+def _params_files(path: Path, files) -> list[Path]:
+    if isinstance(files, str):
+        files = [files]
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        _fail(path, 'params_files', f'expected a list of parameter files, got {files!r}')
+    out = [path.parent / f for f in files]
+    for f in out:
+        if not f.is_file():
+            _fail(path, 'params_files', f'{f}: file not found')
+    return out
+
+
+def _expand(path, config_dir, extra, scenarios, controllers, axes, grid_values, draws,
+            samples, repeats, seed) -> list[Run]:
     grid_axes = [a for a in axes if a.kind == 'grid']
     random_axes = [a for a in axes if a.kind != 'grid']
     runs = []
     for scen, ctrl in itertools.product(scenarios, controllers):
-        base = params_mod.load(params_mod.config_files(config_dir, scen, ctrl))
+        try:
+            base = params_mod.load(params_mod.config_files(config_dir, scen, ctrl) + extra)
+        except params_mod.ParamError as exc:
+            raise SpecError(f'{path}: {scen}/{ctrl}: {exc}') from None
         for point in itertools.product(*grid_values):
             for sample in (range(samples) if samples else [None]):
                 values = dict(zip((a.name for a in grid_axes), point))
@@ -274,7 +291,7 @@ def _expand(path, config_dir, scenarios, controllers, axes, grid_values, draws, 
                 for r in range(repeats):
                     run = Run(f'r{len(runs):05d}', scen, ctrl, seed + r, r, sample, values,
                               dict(p))
-                    if SEED_KEY in params_mod.ALL_SPECS and SEED_KEY not in values:
+                    if SEED_KEY not in values:
                         run.params[SEED_KEY] = float(run.seed)
                     runs.append(run)
     return runs
@@ -309,18 +326,23 @@ def apply_value(path: Path, p: dict, axis: Axis, value: Any, sample: int | None 
 
 
 def _check_run(path: Path, p: dict, values: dict) -> None:
-    """Checks across keys (rates that divide, a physical arm) for one set of values."""
+    """Checks across keys (rates that divide, a physical arm, a disturbance that can be
+    built) for one set of values."""
+    from uam_core.disturbance import Disturbance
     try:
         params_mod.check_rates(p)
         params_mod.check_consistency(p)
+        Disturbance(p)  # the disturbance's own checks (turbulence needs a mean wind)
     except params_mod.ParamError as exc:
         point = ', '.join(f'{k}={v}' for k, v in values.items())
         raise SpecError(f'{path}: run with {point}: {exc}') from None
 
 
-def _sweep_id(doc, scenarios, controllers, runs, duration, bound) -> str:
-    """12 hex digits naming the set of runs (the same spec gives the same id)."""
+def _sweep_id(extra, scenarios, controllers, runs, duration, bound) -> str:
+    """12 hex digits naming the set of runs (the same spec and parameter files give the
+    same id)."""
     body = json.dumps({'scenarios': scenarios, 'controllers': controllers,
+                       'params_files': [f.read_text() for f in extra],
                        'duration': duration, 'bound': bound,
                        'runs': [(r.run_id, r.scenario, r.controller, r.seed, r.values)
                                 for r in runs]}, sort_keys=True, default=str)
