@@ -22,3 +22,4 @@
       gain: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]   # K of eq. 21 (diagonal), 1/s
       damping: 0.01                     # damped-least-squares factor of J_zeta^dagger
       acceleration_filter: 0.005        # s, time constant of the filter on d(zeta_r_dot)/dt
+      rate_filter: 0.0                  # s, low-pass on theta_dot, phi_dot of the J_beta term; 0 = off

@@ -151,7 +151,8 @@ def test_control_schema_ranges_and_homes():
     assert (arf.kind, arf.low, arf.high) == ('double', 0.0, 10.0)
     loops = params.QUAD_LOOPS + params.ARM_LOOPS
     expected = {'control.law', 'control.attitude_reference_filter', 'control.stwca.gain_floor',
-                'control.stwca.gain_ceiling', 'control.stwca.discretisation'}
+                'control.stwca.gain_ceiling', 'control.stwca.discretisation',
+                'control.mass_model', 'control.thrust_filter', 'control.pid.feedforward'}
     expected |= {f'control.outer.{a}.{g}' for a in 'xy' for g in ('kp', 'ki', 'kd')}
     expected |= {f'control.pid.{lp}.{g}' for lp in loops for g in ('kp', 'ki', 'kd')}
     expected |= {f'control.stwca.{lp}.{g}' for lp in loops

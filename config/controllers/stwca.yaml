@@ -4,6 +4,10 @@
     control:
       law: stwca
       attitude_reference_filter: 0.02   # s, derivative filter giving phi_d_dot, theta_d_dot
+      # Switches of issue 11's candidate causes (docs/stwca-analysis.md); the defaults keep
+      # the reproduction's numbers.
+      mass_model: uav_and_links         # mass of eqs. 22, 28: uav_and_links (2.2 kg) | uav (2 kg)
+      thrust_filter: 0.0                # s, low-pass on the U1 of eq. 22; 0 = off
       outer:                            # eqs. 23-24
         x: {kp: 5.0, ki: 4.44, kd: 1.34}
         y: {kp: 5.0, ki: 4.44, kd: 1.34}

@@ -8,6 +8,10 @@ measured theta, phi, and J^+ = J^T (J J^T + mu^2 I)^-1 the damped least-squares 
 T(eta_T,r) is block diag(I, T of eq. 20): it turns the Euler-rate part into an angular
 velocity. zeta_r is integrated by forward Euler over the control period; zeta_r_ddot is
 the filtered derivative of zeta_r_dot.
+
+``clik.rate_filter`` [s] (0 = off, the default) low-passes the measured [theta_dot
+phi_dot] of the J_beta term before use (issue 11, cause b: the measured rates carry the
+attitude loops' chattering into zeta_r_dot and, differentiated, into zeta_r_ddot).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from .control.filters import FilteredDerivative
+from .control.filters import FilteredDerivative, LowPass
 from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
 from .model import PhysicalParams, UamModel
 from .signals import Measurement, References
@@ -28,6 +32,7 @@ class Clik:
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
         self.helix = Helix(p)
         self._dd = FilteredDerivative(p['clik.acceleration_filter'], period)
+        self._rates = LowPass(p['clik.rate_filter'], period)  # [theta_dot, phi_dot]
         self.set_params(p)
         self.zeta_r = None
         self.error = np.zeros(6)
@@ -37,6 +42,7 @@ class Clik:
         self.mu2 = p['clik.damping'] ** 2
         self._damp = self.mu2 * np.eye(6)
         self._dd.set_tau(p['clik.acceleration_filter'])
+        self._rates.set_tau(p['clik.rate_filter'])
 
     def reset(self, meas: Measurement) -> None:
         """Start from the measured configuration; the helix starts at its end effector."""
@@ -44,6 +50,7 @@ class Clik:
         self.zeta_r = q8[[0, 1, 2, 3, 6, 7]].copy()
         self.helix.start(self.kin.kappa(q8))
         self._dd.reset()
+        self._rates.reset()
 
     def step(self, meas: Measurement) -> References:
         if self.zeta_r is None:
@@ -61,7 +68,7 @@ class Clik:
         # T multiplies the rates in the order psi, theta, phi; kappa holds phi, theta, psi.
         T = euler_rate_matrix(kappa_r[3], kappa_r[4], kappa_r[5])
         twist = np.concatenate((w[:3], T @ w[5:2:-1]))
-        b = twist - Jb @ np.array((dtheta, dphi))
+        b = twist - Jb @ self._rates(np.array((dtheta, dphi)))
         # J^+ b = J^T (J J^T + mu^2 I)^-1 b; the matrix is symmetric positive definite.
         _, y, info = dposv(Jz @ Jz.T + self._damp, b)
         if info != 0:

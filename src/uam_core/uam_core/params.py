@@ -91,6 +91,8 @@ MISSION_SPECS: dict[str, Spec] = {
                        positive=True),
     'clik.acceleration_filter': _d('filter time constant on zeta_r_ddot [s]', 0.0, 10.0,
                                    _MISSION),
+    'clik.rate_filter': _d('low-pass time constant on the measured theta_dot, phi_dot of '
+                           'the J_beta term of eq. 21 [s], 0 = off', 0.0, 10.0, _MISSION),
 }
 
 SCENARIO_SPECS: dict[str, Spec] = {
@@ -135,6 +137,14 @@ def _control_specs() -> dict[str, Spec]:
                             choices=('stwca', 'pid'), home=_CTRL),
         'control.attitude_reference_filter': _d(
             'time constant of the filtered derivative of phi_d, theta_d [s]', 0.0, 10.0, _CTRL),
+        'control.mass_model': Spec('string', 'mass of eqs. 22 and 28: UAV and arm links, or '
+                                   'the UAV alone', choices=('uav_and_links', 'uav'), home=_CTRL),
+        'control.thrust_filter': _d('low-pass time constant on the U1 that eq. 22 divides by '
+                                    '[s], 0 = off', 0.0, 10.0, _CTRL),
+        'control.pid.feedforward': Spec(
+            'string', 'PID baseline: none (plain feedback) or full (reference accelerations '
+            'and the gyroscopic terms of eqs. 31-33, as STWCA has)', choices=('none', 'full'),
+            home=_CTRL),
     }
     for ax in ('x', 'y'):
         for g in ('kp', 'ki', 'kd'):

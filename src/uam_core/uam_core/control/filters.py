@@ -31,3 +31,35 @@ class FilteredDerivative:
         step = self._a * (x - self._z)
         self._z = self._z + step
         return step / self.period
+
+
+class LowPass:
+    """First-order low-pass y_dot = (x - y) / tau, discretised exactly for x held over the
+    period: y_k = y_k-1 + (1 - exp(-h/tau)) (x_k - y_k-1); the first sample sets y.
+
+    tau = 0 is no filter: x is returned as it is (the very same value, bit for bit), which
+    is how the switches that use this filter are off.
+    Params: tau [s] >= 0, period h [s] > 0. Works on floats and numpy arrays.
+    """
+
+    def __init__(self, tau: float, period: float):
+        self.period = period
+        self.set_tau(tau)
+        self._y = None
+
+    def set_tau(self, tau: float) -> None:
+        """New time constant [s]; the filter's state is kept."""
+        self.tau = tau
+        self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
+
+    def reset(self) -> None:
+        self._y = None
+
+    def __call__(self, x):
+        if self.tau <= 0.0:
+            return x
+        if self._y is None:
+            self._y = x * 1.0  # a copy, for numpy arrays too
+        else:
+            self._y = self._y + self._a * (x - self._y)
+        return self._y

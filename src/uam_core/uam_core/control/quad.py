@@ -7,6 +7,16 @@ PID baseline is plain feedback at the acceleration level, kp e + ki int(e) + kd 
 scaled by the mass or inertia, with gravity and tilt compensation on z only (a PID
 baseline in the usual sense; the paper does not write its PID law out). The controller's
 model is the nominal one: UAV plus arm links, no payload.
+
+Switches (issue 11's candidate causes; the defaults are the behaviour above, bit for bit):
+  * ``control.mass_model``: the mass of eqs. 22 and 28, ``uav_and_links`` (default) or
+    ``uav`` (the UAV alone, as the paper's text says);
+  * ``control.thrust_filter`` [s]: eq. 22 divides by a low-passed U1 instead of this
+    tick's (0 = off), so that phi_d, theta_d do not carry U1's chattering into the filter
+    that differentiates them twice for eqs. 31-32;
+  * ``control.pid.feedforward``: ``none`` (default, plain feedback) or ``full``: the PID
+    baseline gets the model terms STWCA has, the reference accelerations and the
+    gyroscopic terms of eqs. 31-33.
 """
 
 from __future__ import annotations
@@ -18,7 +28,7 @@ import numpy as np
 from ..kinematics import wrap_angle
 from ..params import QUAD_LOOPS
 from ..signals import Measurement, References
-from .filters import FilteredDerivative
+from .filters import FilteredDerivative, LowPass
 from .pid import Pid
 from .super_twisting import AdaptiveSuperTwisting, StwGains
 
@@ -31,6 +41,24 @@ def stw_gains(p: dict, loop: str) -> StwGains:
 
 def pid_gains(p: dict, prefix: str) -> tuple[float, float, float]:
     return p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd']
+
+
+def model_mass(p: dict) -> float:
+    """The mass [kg] the quadrotor controller's eqs. 22 and 28 use (``control.mass_model``):
+    UAV plus both links (default, the nominal vehicle without payload) or the UAV alone.
+    Raises ValueError for another choice."""
+    choice = p['control.mass_model']
+    if choice == 'uav_and_links':
+        return p['uav.mass'] + 2.0 * p['arm.link_mass']
+    if choice == 'uav':
+        return p['uav.mass']
+    raise ValueError(f'control.mass_model: {choice!r} is not uav_and_links or uav')
+
+
+def model_based(p: dict) -> bool:
+    """Whether the inner loops carry the model terms (reference accelerations, eqs. 31-33):
+    STWCA always, the PID baseline with ``control.pid.feedforward: full``."""
+    return p['control.law'] == 'stwca' or p['control.pid.feedforward'] == 'full'
 
 
 class InnerLoop:
@@ -82,14 +110,16 @@ class QuadController:
         self.law = p['control.law']
         inertia = p['uav.inertia']
         self.Ixx, self.Iyy, self.Izz = inertia
-        self.mass = p['uav.mass'] + 2.0 * p['arm.link_mass']  # nominal: no payload
+        self.mass = model_mass(p)  # nominal: no payload
         self.g = p['gravity']
         self.outer = {ax: Pid(*pid_gains(p, f'control.outer.{ax}'), period) for ax in 'xy'}
         # The PID baseline is plain feedback (no reference feed-forward, no gyroscopic
-        # compensation; gravity and tilt compensation on z only); STWCA is eqs. 28, 31-33.
-        self.model_based = self.law == 'stwca'
+        # compensation; gravity and tilt compensation on z only) unless its feed-forward
+        # switch is on; STWCA is eqs. 28, 31-33.
+        self.model_based = model_based(p)
         self.inner = {loop: InnerLoop(self.law, p, loop, period, self.model_based)
                       for loop in QUAD_LOOPS}
+        self._u1 = LowPass(p['control.thrust_filter'], period)  # the U1 of eq. 22
         tau = p['control.attitude_reference_filter']
         # phi_d, theta_d come from eq. 22 each tick; their rates and accelerations, which
         # eqs. 31-32 need, by filtered differentiation.
@@ -101,8 +131,12 @@ class QuadController:
         """Live gain change: takes effect at the next tick; integrators are kept."""
         for ax in 'xy':
             self.outer[ax].set_gains(*pid_gains(p, f'control.outer.{ax}'))
+        self.mass = model_mass(p)
+        self.model_based = model_based(p)
         for loop in self.inner.values():
             loop.set_params(p)
+            loop.feedforward = self.model_based
+        self._u1.set_tau(p['control.thrust_filter'])
         for d in (*self._d1.values(), *self._d2.values()):
             d.set_tau(p['control.attitude_reference_filter'])
 
@@ -120,7 +154,7 @@ class QuadController:
         v_phi = self.outer["x"](zr[0] - x, -vx)
         v_theta = self.outer["y"](zr[1] - y, -vy)
         # Desired roll and pitch, eq. 22 (U1 > 0 in flight; guarded against a zero).
-        k = m / max(U1, 1e-6 * m * g)
+        k = m / max(self._u1(U1), 1e-6 * m * g)
         sp, cp = math.sin(psi), math.cos(psi)
         phi_d = k * (sp * v_phi - cp * v_theta)
         theta_d = k * (cp * v_phi + sp * v_theta)
