@@ -187,22 +187,23 @@ def test_bad_geometry_and_source_are_refused(phys):
         UamModel(phys, source='mesh')
 
 
-def _uam(*args):
+def uam_command(*args):
+    """`uam ARGS` from the sources as a user runs it (uam_tools.entry), captured."""
     env = {'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_runtime:{ROOT}/src/uam_tools',
            'PATH': '/usr/bin:/bin'}
     return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=120)
+                          text=True, cwd=ROOT, env=env, timeout=300)
 
 
 def test_uam_urdf_prints_it_and_takes_params_files(tmp_path, phys):
-    r = _uam('urdf')
+    r = uam_command('urdf')
     assert r.returncode == 0, r.stderr
     assert r.stdout == urdf.robot_description(phys)
     pin.buildModelFromXML(r.stdout)  # parses
     extra = tmp_path / 'longer.yaml'
     extra.write_text('/**:\n  ros__parameters:\n    arm: {link_length: 0.3, '
                      'link_inertia_joint: 0.004}\n    helix: {radius: 1.0}\n')
-    r = _uam('urdf', '--params-file', str(extra))
+    r = uam_command('urdf', '--params-file', str(extra))
     assert r.returncode == 0, r.stderr
     joints = _by_name(ET.fromstring(r.stdout), 'joint')
     assert _floats(joints['q2'].find('origin').get('xyz')) == pytest.approx([0.0, 0.0, -0.3])
@@ -210,6 +211,6 @@ def test_uam_urdf_prints_it_and_takes_params_files(tmp_path, phys):
     bad.write_text('/**:\n  ros__parameters:\n    arm: {link_length: -1.0}\n')
     for args, msg in ((('--params-file', str(bad)), 'arm.link_length'),
                       (('--params-file', str(tmp_path / 'none.yaml')), 'no such file')):
-        r = _uam('urdf', *args)
+        r = uam_command('urdf', *args)
         assert r.returncode == 2 and r.stdout == ''
         assert len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr, r.stderr

@@ -1,4 +1,4 @@
-"""`uam urdf`: the robot description.
+"""`uam urdf` and `uam animate`: the robot description and a rendered flight.
 
 Each command reports bad input as one line on stderr and exits 2 (the command line's
 convention, see cli.py).
@@ -15,6 +15,8 @@ from uam_core import params as params_mod
 
 if TYPE_CHECKING:
     from uam_core.model import PhysicalParams
+
+from .argtypes import positive
 
 
 def _error(command: str, msg: str) -> int:
@@ -48,8 +50,22 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Render a recorded bag to a GIF or an MP4. Exit 0, or 2 on bad input."""
+    from .animate import AnimationError, animate_bag
+    try:
+        out = animate_bag(args.bag, args.out, fps=args.fps, speed=args.speed,
+                          fallback_phys=lambda: physical_params(args.config_dir(args)),
+                          progress=not args.no_progress)
+    except (AnimationError, params_mod.ParamError) as exc:
+        return _error('animate', str(exc))
+    print(f'{out.path}: {out.frames} frames, {out.sim_span:.2f} s of sim time at '
+          f'{args.speed:g}x, {args.fps:g} fps')
+    return 0
+
+
 def add_commands(sub, repo_config_dir) -> None:
-    """Register `urdf` on the `uam` subparsers `sub`; `repo_config_dir()`
+    """Register `urdf` and `animate` on the `uam` subparsers `sub`; `repo_config_dir()`
     finds the checkout's config/ when --config is not given."""
     def config_dir(args) -> Path:
         return Path(args.config) if args.config else repo_config_dir()
@@ -59,3 +75,14 @@ def add_commands(sub, repo_config_dir) -> None:
                    help='extra parameter file applied last (repeatable)')
     u.set_defaults(func=cmd_urdf, config_dir=config_dir)
 
+    a = sub.add_parser('animate', help='render a recorded run to a GIF or MP4 (3D view)')
+    a.add_argument('bag', help='MCAP file of a run (uam run, uam batch --record)')
+    a.add_argument('-o', '--out', required=True, metavar='FILE.gif|FILE.mp4',
+                   help='output file; .mp4 needs ffmpeg, .gif does not')
+    a.add_argument('--fps', type=positive, default=20.0, help='frames per second (default 20)')
+    a.add_argument('--speed', type=positive, default=1.0,
+                   help='sim seconds per video second (default 1: real time)')
+    a.add_argument('--config', help='config folder whose uam.yaml gives the geometry when '
+                                    'the bag does not record its parameters')
+    a.add_argument('--no-progress', action='store_true', help='no progress on stderr')
+    a.set_defaults(func=cmd_animate, config_dir=config_dir)
