@@ -229,6 +229,39 @@ def test_ctrl_c_keeps_finished_rows_and_resume_runs_only_what_is_missing(tmp_pat
     assert '0 of 4 runs to do' in again.stderr and res.read_text() == complete
 
 
+def test_a_killed_worker_fails_its_runs_and_the_sweep_goes_on(tmp_path):
+    """SIGKILL to a worker of the local pool: the runs in flight are `failed` with the
+    reason, the others run on a new pool, and --resume runs the failed ones again."""
+    spec = write(tmp_path, 'k.yaml', 'controllers: [pid]\nduration: 1.0\ngrid:\n'
+                                     '  helix.radius: [0.3, 0.4, 0.5, 0.6]\n')
+    out = tmp_path / 'out'
+    p = subprocess.Popen([*UAM, 'sweep', str(spec), '--out', str(out), '--workers', '2',
+                          '--no-plot'], cwd=ROOT, env=_env(), stdin=subprocess.DEVNULL,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the workers are the forkserver's children; the first to exist is killed
+    deadline, victim = time.monotonic() + 60, None
+    while victim is None and time.monotonic() < deadline and p.poll() is None:
+        kids = subprocess.run(['ps', '-o', 'pid=,args=', '--ppid', str(p.pid)],
+                              capture_output=True, text=True).stdout.splitlines()
+        server = [k.split()[0] for k in kids if 'forkserver' in k]
+        if server:
+            workers = subprocess.run(['ps', '-o', 'pid=', '--ppid', server[0]],
+                                     capture_output=True, text=True).stdout.split()
+            victim = int(workers[0]) if workers else None
+        time.sleep(0.05)
+    assert victim is not None
+    os.kill(victim, signal.SIGKILL)
+    _, err = p.communicate(timeout=120)
+    got = rows(out)
+    failed = [g for g in got if g['status'] == 'failed']
+    assert p.returncode == 1 and len(got) == 4, err
+    assert failed and all(g['reason'] == 'its worker process died' for g in failed)
+    r = uam('sweep', spec, '--out', out, '--resume', '--no-plot')
+    assert f'{len(failed)} of 4 runs to do' in r.stderr
+    assert sorted(g['status'] for g in rows(out)) == ['ok'] * 4
+    assert sorted(g['run_id'] for g in rows(out)) == [f'r{i:05d}' for i in range(4)]
+
+
 def test_a_diverging_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     spec = write(tmp_path, 'd.yaml', 'scenarios: [nominal]\ncontrollers: [pid]\n'
                                      'duration: 3.0\ngrid:\n  scenario.tip_weight: [0.0, 90.0]\n')
