@@ -198,8 +198,8 @@ def test_section_names(name, node):
 def test_file_errors_say_what(tmp_path):
     with pytest.raises(params.ParamError, match=r'nope.yaml: file not found$'):
         params.read_yaml_params(tmp_path / 'nope.yaml')
-    with pytest.raises(params.ParamError, match=r': cannot read \('):
-        params.read_yaml_params(tmp_path)  # a folder
+    with pytest.raises(params.ParamError, match=r': not a regular file \(a folder\)$'):
+        params.read_yaml_params(tmp_path)
     f = tmp_path / 'f.yaml'
     for text, words in (('- 1\n- 2\n', 'expected a mapping of node names to ros__parameters'),
                         ('/**:\n  params: {}\n', '/**: expected a "ros__parameters" mapping'),

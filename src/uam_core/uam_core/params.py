@@ -10,11 +10,12 @@ file and the key.
 from __future__ import annotations
 
 import math
+import os
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
-
-import re
 
 import yaml
 
@@ -189,9 +190,77 @@ def active_specs(specs: dict[str, Spec], law: str | None) -> dict[str, Spec]:
 # Reading YAML in ros__parameters form
 
 
+# Bounds on a parameter file, so that a hostile or broken file is refused at once with one
+# line instead of exhausting the stack, the memory or the patience of the reader: the
+# repository's files are a few kB, nest 5 levels and expand to a few hundred nodes.
+MAX_FILE_BYTES = 1 << 20  # 1 MiB
+MAX_DEPTH = 64  # nested mappings and sequences
+MAX_NODES = 20_000  # scalars, mappings and sequences, every alias expanded where it is used
+
+
+class YamlBoundError(yaml.YAMLError):
+    """A YAML text past one of the bounds above (message: which, and where)."""
+
+
 class _Loader(yaml.SafeLoader):
     """YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double.
-    A key given twice in one mapping is an error (PyYAML would keep the last silently)."""
+    A key given twice in one mapping is an error (PyYAML would keep the last silently).
+    Nesting deeper than MAX_DEPTH, or more than MAX_NODES nodes once every alias is expanded
+    (an alias "bomb": each level refers to the one below several times), is refused while
+    composing, before anything is built."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._sizes: dict[int, int] = {}  # id(node) -> nodes under it, aliases expanded
+        self._total = 0
+
+    def _expanded(self, node) -> int:
+        return self._sizes.get(id(node), 1)
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            node = super().compose_node(parent, index)  # the anchored node, shared
+            if not isinstance(node, yaml.ScalarNode) and id(node) not in self._sizes:
+                raise YamlBoundError(f'line {node.start_mark.line + 1}: an alias inside the '
+                                     'node it refers to (a structure that contains itself)')
+            self._count(self._expanded(node), node, alias=True)
+            return node
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise YamlBoundError(f'nested more than {MAX_DEPTH} levels deep '
+                                     f'(line {mark.line + 1})')
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if isinstance(node, yaml.SequenceNode):
+            size = 1 + sum(self._expanded(n) for n in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            size = 1 + sum(self._expanded(k) + self._expanded(v) for k, v in node.value)
+        else:
+            size = 1
+        self._sizes[id(node)] = size  # the node lives in the tree: its id stays its own
+        if isinstance(node, yaml.ScalarNode):
+            self._count(1, node)
+        return node
+
+    def _count(self, n: int, node, alias: bool = False) -> None:
+        # Scalars count once when composed, aliases by what they expand to: the total is
+        # the size of the document as it would be built.
+        self._total += n
+        if self._total > MAX_NODES:
+            what = (f'an alias to line {node.start_mark.line + 1} takes it past {MAX_NODES} '
+                    'values (aliases expanded)' if alias else
+                    f'more than {MAX_NODES} values (line {node.start_mark.line + 1})')
+            raise YamlBoundError(what)
+
+    def compose_document(self):
+        try:
+            return super().compose_document()
+        finally:
+            self._sizes = {}
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -244,6 +313,72 @@ def _section(node) -> str | None:
 NODE_NAMES = ('sim_node', 'clik_node', 'quad_controller', 'arm_controller', 'recorder')
 
 
+def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
+    """The text of a parameter file, read only if it is a regular file of at most `limit`
+    bytes (a FIFO, a device such as /dev/zero or a folder would block or never end).
+
+    path: the file. limit: bytes. Returns the text. Raises ParamError (one line naming the
+    file): missing, not a regular file, larger than `limit`, unreadable, not UTF-8.
+    """
+    where = str(path)
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise ParamError(f'{where}: file not found') from None
+    except OSError as exc:
+        raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ParamError(f'{where}: not a regular file ({_file_kind(info.st_mode)})')
+    if info.st_size > limit:
+        raise ParamError(f'{where}: {info.st_size} bytes, more than the {limit} a parameter '
+                         'file may have')
+    try:
+        # O_NONBLOCK: should the path be swapped for a FIFO after the check, open() does not
+        # wait for a writer; the read is bounded in any case.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, 'rb') as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise ParamError(f'{where}: not a regular file')
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
+    if len(data) > limit:
+        raise ParamError(f'{where}: more than the {limit} bytes a parameter file may have')
+    try:
+        return data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ParamError(f'{where}: not UTF-8 text (byte {exc.start}), not a YAML file') from None
+
+
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, 'a folder'), (stat.S_ISFIFO, 'a FIFO'),
+                       (stat.S_ISCHR, 'a character device'), (stat.S_ISBLK, 'a block device'),
+                       (stat.S_ISSOCK, 'a socket')):
+        if test(mode):
+            return name
+    return 'not a file'
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """One YAML document parsed within the bounds (MAX_DEPTH, MAX_NODES; the text should
+    already be at most MAX_FILE_BYTES), YAML 1.2 floats, no key twice in a mapping.
+
+    text: the YAML. where: the file name for messages. Returns the document (None if
+    empty). Raises ParamError with one line: not YAML (with its line), or past a bound.
+    """
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except YamlBoundError as exc:
+        raise ParamError(f'{where}: refused: {exc}') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        line = f' line {mark.line + 1}' if mark else ''
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        raise ParamError(f'{where}:{line} not valid YAML ({problem})') from None
+    except RecursionError:  # a bound above should come first; never a traceback
+        raise ParamError(f'{where}: refused: nested too deep') from None
+
+
 def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str, tuple[Any, str]]:
     """Flat {key: (value, file)} of the parameters a node would get from one file.
 
@@ -252,20 +387,7 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
     """
     path = Path(path)
     where = str(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ParamError(f'{where}: file not found') from None
-    except OSError as exc:
-        raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
-    except UnicodeDecodeError as exc:
-        raise ParamError(f'{where}: not UTF-8 text (byte {exc.start}), not a YAML file') from None
-    try:
-        doc = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        line = f' line {mark.line + 1}' if mark else ''
-        raise ParamError(f'{where}:{line} not valid YAML ({getattr(exc, "problem", exc)})') from None
+    doc = parse_yaml(read_text_file(path), where)
     if not isinstance(doc, dict):
         raise ParamError(f'{where}: expected a mapping of node names to ros__parameters')
     out: dict[str, tuple[Any, str]] = {}
@@ -380,6 +502,29 @@ def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | 
                              f'{values["arm.link_inertia_joint"]} must exceed m (L/2)^2 = '
                              f'{m * (L / 2.0) ** 2:.6g} (the inertia about the joint of a link '
                              f'whose centre of mass is at L/2)')
+    _check_lift(values, where)
+
+
+def _check_lift(values: dict[str, Any], where) -> None:
+    """The four rotors at full speed must carry the vehicle: b w_max^2 each (thrust = b
+    Omega^2) against the weight of the UAV, the two links and the payload (when the values
+    hold scenario.tip_weight). Otherwise the vehicle cannot hover, whatever the control."""
+    need = ('gravity', 'uav.mass', 'uav.thrust_coefficient', 'uav.rotor_speed_max')
+    if not all(k in values for k in need):
+        return
+    thrust = 4.0 * values['uav.thrust_coefficient'] * values['uav.rotor_speed_max'] ** 2
+    g = values['gravity']
+    mass = values['uav.mass'] + 2.0 * values.get('arm.link_mass', 0.0)
+    weight = mass * g + values.get('scenario.tip_weight', 0.0)
+    if thrust <= weight:
+        payload = (f' + tip weight {values["scenario.tip_weight"]:g} N'
+                   if values.get('scenario.tip_weight') else '')
+        raise ParamError(
+            f'{where("uav.mass")}the rotors cannot lift the vehicle: maximum thrust 4 b '
+            f'w_max^2 = 4 x {values["uav.thrust_coefficient"]:g} x '
+            f'{values["uav.rotor_speed_max"]:g}^2 = {thrust:.6g} N is not above the weight '
+            f'{weight:.6g} N ({mass:g} kg x {g:g} m/s^2{payload}; uav.mass, arm.link_mass, '
+            f'uav.thrust_coefficient, uav.rotor_speed_max)')
 
 
 def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None) -> None:

@@ -14,8 +14,7 @@ from pathlib import Path
 
 from uam_core import params as params_mod
 
-from .argtypes import positive
-from .paper import CONTROLLERS, SCENARIOS, write_paper_outputs
+from .paper import CONTROLLERS, SCENARIOS, claim_out_dir, default_out, write_paper_outputs
 from .results import format_metrics
 
 
@@ -128,6 +127,9 @@ def cmd_batch(args) -> int:
     p, _ = load_params(args)
     out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
     try:
+        from .run_commands import check_output_kind
+        for option, path in (('--out', out), ('--record', args.record)):
+            check_output_kind(option, path)  # a FIFO would block the writer
         check_output_paths({'--out': out}, args.record)  # before the run, not after it
     except ValueError as exc:
         raise UserError(str(exc)) from None
@@ -158,8 +160,15 @@ def cmd_batch(args) -> int:
 
 def cmd_paper(args) -> int:
     from .runs import from_simulation, write_csv
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out) if args.out else default_out(args.duration)
+    args.out = str(out)
+    try:
+        if not args.batch:
+            from .run_commands import check_ros_domain_id
+            check_ros_domain_id()  # before the folder is claimed
+        claim_out_dir(out, args.duration, 'batch' if args.batch else 'graph', args.force)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     if not args.batch:
         from .run_commands import main_paper
         return main_paper(args)
@@ -266,6 +275,11 @@ def _ros_env() -> None:
     """Loopback-only discovery for anything this process starts (DESIGN.md section 4), and a
     domain id: the caller's ROS_DOMAIN_ID, else a fresh one no other run holds (said)."""
     import os
+    from .run_commands import check_ros_domain_id
+    try:
+        check_ros_domain_id()
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     if not os.environ.get('ROS_DOMAIN_ID', '').strip():
         from .domains import allocate_domain_id
@@ -277,10 +291,11 @@ def _ros_env() -> None:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='command', required=True)
+    from .run_commands import DURATION
 
     def common(sp, scenario=True):
         sp.add_argument('--config', help='config folder (default: ./config of the checkout)')
-        sp.add_argument('--duration', type=positive, help='simulated seconds (default: scenario)')
+        sp.add_argument('--duration', type=DURATION, help='simulated seconds (default: scenario)')
         sp.add_argument('--plant', choices=('multibody', 'paper'), help='override the plant')
         sp.add_argument('--params-file', action='append', metavar='YAML',
                         help='extra parameter file applied last (repeatable)')
@@ -299,7 +314,10 @@ def build_parser() -> argparse.ArgumentParser:
     pp = sub.add_parser('paper', help='3 scenarios x 2 controllers: RMSE table and figures')
     common(pp, scenario=False)
     pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
-    pp.add_argument('--out', default='out/paper', help='output folder (default out/paper)')
+    pp.add_argument('--out', default=None,
+                    help='output folder (default out/paper; with --duration out/paper-<D>s)')
+    pp.add_argument('--force', action='store_true',
+                    help='replace a paper of another --duration in --out')
     pp.add_argument('--no-progress', action='store_true', help='no progress on stderr')
     pp.add_argument('--isolated', action='store_true',
                     help='on the node graph, one process per node (default: composed)')
@@ -349,6 +367,11 @@ def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
     args = (parser or build_parser()).parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # `uam bag check f | head`: the reader left; not an error of ours
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the final flush must not fail again
+        return 141  # as a process ended by SIGPIPE
     except (UserError, params_mod.ParamError) as exc:
         print(f'uam: error: {exc}', file=sys.stderr)
         return 2

@@ -7,6 +7,10 @@ from pathlib import Path
 
 SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
 
+#: What a `uam paper` folder holds: written before the first run replaces anything in it.
+STAMP = 'paper.json'
+
+
 CONTROLLERS = ('stwca', 'pid')
 
 
@@ -44,3 +48,40 @@ def write_paper_outputs(runs, metrics, out: Path, what: str) -> None:
     figs = paper_figures(runs, out)
     print(table)
     print(f'\n{len(figs)} figures, {what}')
+
+
+def default_out(duration: float | None) -> Path:
+    """out/paper for the paper's runs; out/paper-<duration>s for runs shortened by
+    --duration, so that a short trial never replaces the full-length bags and table."""
+    return Path('out/paper') if duration is None else Path(f'out/paper-{duration:g}s')
+
+
+def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = False) -> None:
+    """Before `uam paper` writes into `out`: refuse to replace a paper made with another
+    --duration (its STAMP says which; a folder with outputs but no stamp holds full-length
+    runs, as every `uam paper` before the stamp wrote them to out/paper), then write this
+    run's stamp. duration: seconds, None for each scenario's own. mode: 'batch' or 'graph'.
+    force: replace anyway. Raises ValueError (one line naming the folder) when refused;
+    OSError when the folder cannot be written."""
+    stamp = out / STAMP
+    before = None
+    try:
+        before = json.loads(stamp.read_text())
+    except FileNotFoundError:
+        made = [f for f in ('rmse_table.txt', 'metrics.json', *(f'{s}-{c}.mcap' for s in SCENARIOS
+                                                                 for c in CONTROLLERS))
+                if (out / f).exists()]
+        if made:
+            before = {'duration': None}
+    except (OSError, ValueError):
+        before = {'duration': 'unknown'}
+    if before is not None and not isinstance(before, dict):
+        before = {'duration': 'unknown'}
+    if before is not None and before.get('duration', None) != duration and not force:
+        def said(d):
+            return 'full-length runs' if d is None else f'{d} s runs'
+        raise ValueError(f'{out} holds a paper of {said(before.get("duration"))} ({STAMP}); '
+                         f'refusing to replace it with {said(duration)}: pass --force, or '
+                         f'another --out')
+    out.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(json.dumps({'duration': duration, 'mode': mode}) + '\n')

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 from . import bag
-from .argtypes import non_negative, positive
+from .argtypes import non_negative
 from .recorder_node import _msg_class
 
 
@@ -86,8 +86,11 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
 
 
 def add_arguments(sp) -> None:
+    """The options of `uam replay` on the argparse (sub)parser `sp`."""
+    from .run_commands import REPLAY_RATE
     sp.add_argument('file')
-    sp.add_argument('--rate', type=positive, default=1.0, help='playback speed (1 = real time)')
+    sp.add_argument('--rate', type=REPLAY_RATE, default=1.0,
+                    help='playback speed, sim seconds per wall second (1 = real time)')
     sp.add_argument('--topics', nargs='+', help='only these topics')
     sp.add_argument('--wait', type=non_negative, default=2.0,
                     help='seconds to wait for subscribers before starting')

@@ -3,16 +3,106 @@
 from __future__ import annotations
 
 import argparse
+import os
+import stat
 import sys
 import time
 from pathlib import Path
 from typing import Iterable
 
+from uam_core.params import SCENARIO_SPECS
 from uam_runtime.interfaces import SIM
+from uam_runtime.parameters import NODE_PARAMS
 
 from .argtypes import positive
 from .graph import run_graph
 from .processes import DEFAULT_CONFIG, GraphError, GraphInterrupted, Signals
+
+
+def in_range(low: float, high: float, what: str):
+    """An argparse type: a finite number > 0 in [low, high] (every bound here is a
+    duration, rate or factor), else a usage error (exit 2) naming the range and where it
+    comes from (`what`)."""
+    def number(text: str) -> float:
+        value = positive(text)  # finite and > 0, or its own one-line error
+        if not low <= value <= high:
+            span = f'(0, {high:g}]' if low == 0.0 else f'[{low:g}, {high:g}]'
+            raise argparse.ArgumentTypeError(f'{text}: must be in {span} ({what})')
+        return value
+    return number
+
+
+def _node_range(key: str) -> tuple[float, float]:
+    spec = NODE_PARAMS[SIM][key]
+    return spec.low, spec.high
+
+
+#: The bounds the nodes enforce, applied by the command line before anything starts.
+DURATION = in_range(0.0, SCENARIO_SPECS['scenario.duration'].high,
+                    'scenario.duration, seconds of simulated time')
+RTF = in_range(*_node_range('real_time_factor'), "the sim node's real_time_factor")
+COMMAND_TIMEOUT = in_range(*_node_range('command_timeout'), "the sim node's command_timeout, "
+                           'wall seconds')
+#: `uam replay --rate`: sim seconds per wall second, as the sim node's real_time_factor.
+REPLAY_RATE = in_range(*_node_range('real_time_factor'), 'sim seconds per wall second')
+
+#: ROS_DOMAIN_IDs DDS can use: the RTPS port of domain 233 would pass 65535.
+DOMAIN_ID_MAX = 232
+
+
+def check_ros_domain_id(environ=os.environ) -> None:
+    """Refuse a ROS_DOMAIN_ID that no node could use, before anything starts.
+
+    environ: the environment (default: this process's). Raises ValueError with one line
+    naming the variable and the accepted range; unset or empty is fine (a free id is taken).
+    """
+    text = environ.get('ROS_DOMAIN_ID', '')
+    if not text.strip():
+        return
+    try:
+        value = int(text.strip(), 10)
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value <= DOMAIN_ID_MAX:
+        raise ValueError(f'ROS_DOMAIN_ID={text!r}: not an integer in 0..{DOMAIN_ID_MAX} '
+                         '(unset it to let uam take a free one)')
+
+
+def check_new_file(option: str, path: Path) -> None:
+    """Before the nodes start: `path` (a file the run creates, e.g. the bag) can be
+    created. Raises ValueError naming the option: a folder or other non-regular file in
+    the way, a parent that cannot be made, no permission."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise ValueError(f'{option} {path}: cannot create it ({exc.strerror})') from None
+    if st is not None:
+        kind = 'a folder' if stat.S_ISDIR(st.st_mode) else 'not a regular file'
+        raise ValueError(f'{option} {path}: ' + ('file exists; refusing to overwrite it'
+                                                 if stat.S_ISREG(st.st_mode) else kind))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except OSError as exc:
+        raise ValueError(f'{option} {path}: cannot create it ({exc.strerror})') from None
+    os.close(fd)
+    os.unlink(path)
+
+
+def check_output_kind(option: str, path) -> None:
+    """An output that exists must be a regular file (a FIFO would block the writer, a
+    device would swallow the data). Raises ValueError naming the option."""
+    if path is None:
+        return
+    try:
+        st = os.stat(path)
+    except OSError:
+        return  # not there yet: writing it says what is wrong, if anything
+    if not stat.S_ISREG(st.st_mode):
+        kind = 'a folder' if stat.S_ISDIR(st.st_mode) else 'not a regular file'
+        raise ValueError(f'{option} {path}: {kind}')
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -25,26 +115,40 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
     parser.add_argument('--json', action='store_true',
                         help='print the metrics as one JSON object')
     parser.add_argument('--out', default=None, metavar='CSV',
-                        help='time-series CSV (default runs/graph-<scenario>-<controller>.csv)')
+                        help='time-series CSV (default: beside the bag, FILE.csv; never an '
+                             'existing file unless given)')
     parser.add_argument('--record', default=None, metavar='FILE.mcap',
                         help='the MCAP file of the run (default: a new file under runs/)')
     parser.add_argument('--no-record', action='store_true', help='do not record the run')
     return parser
 
-def default_bag(scenario: str, controller: str) -> Path:
-    """runs/<scenario>-<controller>-<UTC time>.mcap, never an existing file."""
+def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
+                prefix: str = '') -> Path:
+    """runs/<prefix><scenario>-<controller>-<UTC time><suffix>, never an existing file (nor
+    one whose .mcap or .csv sibling exists: a run's bag and time series share a name)."""
     stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
-    path = Path('runs') / f'{scenario}-{controller}-{stamp}.mcap'
     n = 1
-    while path.exists():
+    while True:
+        tail = '' if n == 1 else f'-{n}'
+        path = Path('runs') / f'{prefix}{scenario}-{controller}-{stamp}{tail}{suffix}'
+        if not any(path.with_suffix(s).exists() for s in ('.mcap', '.csv', suffix)):
+            return path
         n += 1
-        path = Path('runs') / f'{scenario}-{controller}-{stamp}-{n}.mcap'
-    return path
+
+def default_series(scenario: str, controller: str, record: Path | None) -> Path:
+    """The time series of a `uam run` without --out: beside the bag with its name (FILE.csv
+    for FILE.mcap), else (no bag, or that name taken) a new
+    runs/graph-<scenario>-<controller>-<UTC time>.csv: a run never replaces an earlier
+    run's series unless --out names it."""
+    sibling = record.with_suffix('.csv') if record is not None else None
+    if sibling is not None and sibling != record and not sibling.exists():
+        return sibling
+    return default_bag(scenario, controller, '.csv', 'graph-')
 
 def _common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', default=None, metavar='DIR',
                         help='config folder (default: the checkout\'s config/)')
-    parser.add_argument('--duration', type=positive, default=None,
+    parser.add_argument('--duration', type=DURATION, default=None,
                         help='simulated seconds (default: scenario.duration)')
     parser.add_argument('--plant', choices=('multibody', 'paper'), default=None,
                         help='override the plant')
@@ -53,9 +157,9 @@ def _common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--realtime', action='store_true',
                         help='real-time mode: the plant paced on the wall clock, latest '
                              'commands held (default: lockstep, deterministic)')
-    parser.add_argument('--rtf', type=positive, default=None, metavar='X',
+    parser.add_argument('--rtf', type=RTF, default=None, metavar='X',
                         help='real-time mode: target real-time factor (default 1.0)')
-    parser.add_argument('--command-timeout', type=positive, default=None, metavar='S',
+    parser.add_argument('--command-timeout', type=COMMAND_TIMEOUT, default=None, metavar='S',
                         help="lockstep: wall seconds to wait for a tick's commands (default 10)")
     parser.add_argument('--trace', default=None, metavar='FILE.npz',
                         help='keep the trajectory the plant integrated in this file')
@@ -93,8 +197,6 @@ def _fail(exc: GraphError) -> int:
 
 def main_run(args: argparse.Namespace) -> int:
     """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
-    out = getattr(args, 'out', None) or (Path('runs') /
-                                         f'graph-{args.scenario}-{args.controller}.csv')
     if getattr(args, 'record', None) and getattr(args, 'no_record', False):
         print('uam run: --record and --no-record contradict each other', file=sys.stderr)
         return 2
@@ -105,8 +207,15 @@ def main_run(args: argparse.Namespace) -> int:
     if not getattr(args, 'no_record', False):
         record = Path(args.record) if getattr(args, 'record', None) else default_bag(
             args.scenario, args.controller)
-    if record is not None and record.exists():
-        print(f'uam run: {record}: file exists; refusing to overwrite it', file=sys.stderr)
+    out = getattr(args, 'out', None) or default_series(args.scenario, args.controller, record)
+    try:
+        check_ros_domain_id()
+        for option, path in (('--out', out), ('--trace', getattr(args, 'trace', None))):
+            check_output_kind(option, path)
+        if record is not None:
+            check_new_file('--record', record)
+    except ValueError as exc:
+        print(f'uam run: {exc}', file=sys.stderr)
         return 2
     try:
         with Signals():
@@ -132,6 +241,11 @@ def main_paper(args: argparse.Namespace) -> int:
     from .runs import write_csv
 
     out = Path(getattr(args, 'out', None) or 'out/paper')
+    try:
+        check_ros_domain_id()
+    except ValueError as exc:
+        print(f'uam paper: {exc}', file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     runs, metrics = [], []
     start = time.monotonic()
