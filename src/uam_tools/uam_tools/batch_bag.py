@@ -3,6 +3,13 @@
 The messages are the bytes the nodes publish (uam_runtime.wire, equal to rosbags'
 serialization of the topics.py field descriptions: tests/test_cdr.py), so analysis reads a
 batch bag and a graph bag alike. Log times are sim time, as in the graph recorder.
+
+With ``visual=True`` the bag also holds what a 3D viewer (Foxglove, RViz) needs to show the
+vehicle: /robot_description (the URDF of uam_core.urdf, std_msgs/String) and /tf_static
+(rotors, end effector), both once at t = 0 and transient local, as robot_state_publisher
+offers them, and /tf (world -> base_link -> link1 -> link2) at every control tick
+(uam_core.tf_frames, bytes by uam_tools.tf_wire). Off by default: `uam replay` of all
+topics needs a message class per topic and tf2_msgs is not among the rclpy wheels.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from pathlib import Path
 from uam_runtime import topics as T
 from uam_runtime.wire import Wire, diagnostics_bytes
 
+from . import tf_wire
 from .bag import BagWriter
 
 
@@ -37,7 +45,7 @@ def run_metadata(p: dict, source: str) -> dict:
 class BatchRecorder:
     """A Simulation listener writing every topic at every tick."""
 
-    def __init__(self, path, p: dict, overwrite: bool = False):
+    def __init__(self, path, p: dict, overwrite: bool = False, visual: bool = False):
         self.writer = BagWriter(path, overwrite=overwrite,
                                 metadata={'uam_run': run_metadata(p, 'batch')})
         for topic, msgtype in T.TOPICS.items():
@@ -45,6 +53,22 @@ class BatchRecorder:
         self.period_ns = int(round(1e9 / p['rates.control']))
         self.k = 0
         self.wire = Wire()
+        self.tf = None
+        if visual:
+            self._add_visual(p)
+
+    def _add_visual(self, p: dict) -> None:
+        from uam_core.model import PhysicalParams
+        from uam_core.tf_frames import TfTree
+        from uam_core.urdf import robot_description
+        phys = PhysicalParams.from_params(p)
+        for topic, (msgtype, qos) in tf_wire.VISUAL_TOPICS.items():
+            self.writer.add_topic(topic, msgtype, qos)
+        self.tree = TfTree(phys)
+        self.tf = tf_wire.TfTemplate(self.tree.moving_frames)
+        self.writer.write(tf_wire.TOPIC_ROBOT_DESCRIPTION,
+                          tf_wire.string_message(robot_description(phys)), 0, 0)
+        self.writer.write(tf_wire.TOPIC_TF_STATIC, tf_wire.tf_message(0, self.tree.static), 0, 0)
 
     def __call__(self, sim, t, odom, joints, ref, wrench, effort) -> None:
         ns = self.k * self.period_ns
@@ -66,12 +90,18 @@ class BatchRecorder:
         for node, block in (('quad_controller', sim.quad), ('arm_controller', sim.arm)):
             write('/uam/diagnostics', diagnostics_bytes(
                 T.diagnostics_msg(ns, node, block.diagnostics())), ns, ns)
+        if self.tf is not None:
+            write(tf_wire.TOPIC_TF, self.tf.encode(ns, self.tree.moving(
+                odom.position, odom.orientation, joints.position)), ns, ns)
 
     def close(self) -> None:
         self.writer.close()
 
 
-def record_batch(sim, path, overwrite: bool = False) -> BatchRecorder:
-    rec = BatchRecorder(path, sim.p, overwrite)
+def record_batch(sim, path, overwrite: bool = False, visual: bool = False) -> BatchRecorder:
+    """Record `sim` to the MCAP file `path` from its next tick (close the recorder after
+    the run); `visual` adds /tf, /tf_static and /robot_description (see the module).
+    Raises BagError for a path that cannot be written (or exists, unless `overwrite`)."""
+    rec = BatchRecorder(path, sim.p, overwrite, visual)
     sim.listeners.append(rec)
     return rec
