@@ -91,6 +91,9 @@ def _line_figure(plt, rows, axis: dict, metric: str, describe: dict, path: Path)
             ax.plot(bad, [0.96 - 0.04 * i] * len(bad), 'x', color=color, markersize=8,
                     markeredgewidth=2, transform=top, clip_on=False,
                     label=f'{_label(scen, ctrl, many)} diverged (x at the top)')
+    lo, hi = ax.dataLim.y0, ax.dataLim.y1
+    if lo > 0 and hi / lo > 30:  # controllers orders of magnitude apart: see both
+        ax.set_yscale('log')
     if ticks is not None:
         ax.set_xticks(range(len(ticks)), ticks, rotation=20, fontsize=7)
     ax.set_xlabel(f'{name} ({axis["kind"]})')
