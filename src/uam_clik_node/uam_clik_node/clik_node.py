@@ -81,7 +81,7 @@ class ClikNode(UamNode):
         base, arm, desired = self.out
         self.pub_base.publish(base)
         self.pub_arm.publish(arm)
-        if self.pub_des.get_subscription_count():  # no cost when nobody listens
+        if self.listened(self.pub_des):  # no cost when nobody listens
             self.pub_des.publish(desired)
 
     def _resend(self, k: int) -> None:

@@ -88,6 +88,33 @@ class Template:
         self._buf = out.buf
         self._slots = [(_F64[n] if n < len(_F64) else struct.Struct(f'<{n}d'), off)
                        for off, n in out.slots]
+        # What never changes: every byte but the stamp's (4-12) and the slots'
+        cuts = sorted([(4, 12)] + [(off, off + 8 * n) for off, n in out.slots])
+        self._fixed, start = [], 0
+        for a, b in cuts:
+            if a > start:
+                self._fixed.append((start, a, bytes(out.buf[start:a])))
+            start = b
+        if start < len(out.buf):
+            self._fixed.append((start, len(out.buf), bytes(out.buf[start:])))
+        self._size = len(out.buf)
+
+    def match(self, data) -> tuple[int, list[tuple[float, ...]]] | None:
+        """(stamp ns, the value block of each slot) if `data` is this template's message
+        (every byte but the stamp's and the slots' equal, the same length), else None.
+
+        The readers' fast path: a message of the graph's own layout is read with one struct
+        per slot, with the same values the general reader gives; any other layout (other
+        frame names, a covariance, more points) goes to the general reader.
+        """
+        if len(data) != self._size:
+            return None
+        for a, b, fixed in self._fixed:
+            if data[a:b] != fixed:
+                return None
+        sec, nsec = _STAMP.unpack_from(data, 4)
+        return (sec * 1_000_000_000 + nsec,
+                [st.unpack_from(data, off) for st, off in self._slots])
 
     def encode(self, ns: int, *blocks) -> bytes:
         if len(blocks) != len(self._slots):  # a missing block would resend old values

@@ -3,17 +3,23 @@
 rclpy has no intra-process communication: nodes in one process still pass every message
 through the RMW and one executor event per subscriber (about 15 events a tick for the
 graph, each dearer than the computation it carries). :func:`compose` routes each topic that
-one of the process's nodes publishes to the raw inputs of the others by direct call, right
-after handing it to DDS (sent from a thread, in publish order: a recorder or any outside
-subscriber sees the same messages in the same order), and makes the executor stop taking
-those inputs from DDS. The DDS readers stay:
-from outside, the graph has the same nodes, topics, QoS and matched endpoints. /clock is
-delivered the same way, by setting each sim-time node's ROS time.
+one of the process's nodes publishes to the raw inputs of the others by direct call, and
+makes the executor stop taking those inputs from DDS. The DDS readers stay: from outside,
+the graph has the same nodes, topics, QoS and matched endpoints. /clock is delivered the
+same way, by setting each sim-time node's ROS time.
+
+What leaves the process goes from a sender thread, in publish order: a message on a topic
+goes out on DDS when a reader outside the process is matched to it (``ros2 topic echo``,
+Foxglove, a recorder of per-topic topics), and every message goes to a recorder reading the
+record stream (uam_runtime.record_stream: one DDS message every few ticks instead of a
+dozen a tick), which writes each to its own topic in the bag.
 
 Consequences, by design: a message from outside the process on a routed topic (a second
 publisher) is not taken by the process's nodes; a subscriber's work runs inside its
 publisher's ``publish`` call (depth-first, in publish order), which is deterministic; a
-node whose inputs and clock all come in-process needs no timer, so its timer is cancelled.
+node whose inputs and clock all come in-process needs no timer, so its timer is cancelled;
+a reader from outside that matches during a run gets the topic within 0.1 s of matching
+(the matched-reader question is asked at most every 0.1 s, not at every publish).
 """
 
 from __future__ import annotations
@@ -26,7 +32,9 @@ from rclpy.time import Time
 
 from . import cdr
 from .errors import NodeFailure, one_line
-from .interfaces import OUTPUTS
+from .interfaces import OUTPUTS, QOS_PUB
+from .node import Cached
+from .record_stream import STREAM_INDEX, TOPIC_RECORD_STREAM, Batcher
 from .topics import TOPIC_CLOCK, TOPIC_DIAGNOSTICS
 
 
@@ -49,10 +57,13 @@ def _deliver(node, callback):
 
 def _clock_setter(node):
     clock = node.get_clock()
+    sync = getattr(node, 'tick_sync', None)
 
     def set_time(data: bytes) -> None:
-        clock.set_ros_time_override(Time(nanoseconds=cdr.stamp_ns(data),
-                                         clock_type=ClockType.ROS_TIME))
+        ns = cdr.stamp_ns(data)
+        clock.set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
+        if sync is not None:
+            sync.clock_ns = ns
     return set_time
 
 
@@ -121,20 +132,48 @@ class DdsSender:
 
 
 class Composition:
-    """What :func:`compose` set up: the in-process routes and the DDS sender."""
+    """What :func:`compose` set up: the in-process routes, the DDS sender, the record stream."""
 
-    def __init__(self, routes: dict[str, list[str]], sender: DdsSender):
+    def __init__(self, routes: dict[str, list[str]], sender: DdsSender, stream: 'RecordStream'):
         self.routes = routes  # {topic: [names of the nodes it is delivered to in-process]}
         self.sender = sender
+        self.stream = stream
 
     def close(self) -> None:
-        """Send every message still queued for DDS (before the nodes are destroyed)."""
+        """Send the last record batch and every message still queued for DDS (before the
+        nodes are destroyed)."""
+        self.stream.flush()
         self.sender.close()
+
+
+class RecordStream:
+    """The process's messages to the recorder, in batches (uam_runtime.record_stream).
+
+    :param node: the node that owns the stream's publisher (the process's first).
+    :param sender: the DdsSender that publishes each batch.
+    """
+
+    def __init__(self, node, sender: DdsSender):
+        from std_msgs.msg import UInt8MultiArray
+
+        self.publisher = node.create_publisher(UInt8MultiArray, TOPIC_RECORD_STREAM, QOS_PUB)
+        self._batcher = Batcher(sender.wrap(self.publisher.publish))
+        self.active = Cached(self.publisher.get_subscription_count, 0.05, sticky=True)
+
+    def add(self, topic: str, data: bytes) -> None:
+        """Record one message of `topic` (when a recorder reads the stream)."""
+        if self.active():
+            self._batcher.add(STREAM_INDEX[topic], data)
+
+    def flush(self) -> None:
+        """Send the batch collected so far."""
+        self._batcher.flush()
 
 
 def compose(nodes) -> Composition:
     """Route the topics published by `nodes` to the raw inputs of the others in-process,
-    and send every publish of theirs on DDS from a thread (:class:`DdsSender`).
+    send their publishes on DDS from a thread (:class:`DdsSender`) to the readers outside the
+    process, and to a recorder in batches (:class:`RecordStream`).
 
     :param nodes: the process's UamNode objects, not yet added to an executor (created
         after ``uam_runtime.node.set_in_process_topics(in_process_topics(names))``, so
@@ -158,24 +197,41 @@ def compose(nodes) -> Composition:
             routes.setdefault(TOPIC_CLOCK, []).append((name, _clock_setter(node)))
             fed.setdefault(name, set()).add(TOPIC_CLOCK)
     sender = DdsSender()
+    stream = RecordStream(nodes[0], sender)
+    local = {}  # topic -> readers of it in this process (fed in-process, never taken)
+    for node in nodes:
+        node.record_stream = stream
+        for sub in node.all_subscriptions() if hasattr(node, 'all_subscriptions') else ():
+            local[sub.topic_name] = local.get(sub.topic_name, 0) + 1
     for node in nodes:
         for pub in node.publishers:
-            if pub.topic_name in ('/rosout', '/parameter_events'):
-                continue  # rclpy's own
+            if pub.topic_name in ('/rosout', '/parameter_events', TOPIC_RECORD_STREAM):
+                continue  # rclpy's own, and the stream itself
             calls = tuple(cb for _, cb in routes.get(pub.topic_name, ()))
-            pub.publish = _publish_and_call(sender.wrap(pub.publish), calls)
+            readers = local.get(pub.topic_name, 0)
+            outside = Cached(lambda _p=pub, _n=readers: _p.get_subscription_count() > _n, 0.1)
+            pub.publish = _publish_and_call(sender.wrap(pub.publish), outside, stream,
+                                            pub.topic_name, calls)
     for node in nodes:
         timer = getattr(node, 'tick_timer', None)
         inputs = {topic for topic, _, _ in getattr(node, 'raw_inputs', ())}
         if timer is not None and inputs | {TOPIC_CLOCK} <= fed.get(node.get_name(), set()):
             timer.cancel()  # its inputs come after the clock, in publish order
     return Composition({topic: [n for n, _ in calls] for topic, calls in routes.items()},
-                       sender)
+                       sender, stream)
 
 
-def _publish_and_call(publish, calls):
+def _publish_and_call(publish, outside, stream: RecordStream, topic: str, calls):
+    """A publish that records the message, sends it on DDS if a reader outside the process
+    is matched (a reader of our own is fed by direct call and never taken from), then
+    delivers it to this process's subscribers."""
+    record = stream.add if topic in STREAM_INDEX else None
+
     def publish_in_process(msg) -> None:
-        publish(msg)
+        if record is not None:
+            record(topic, msg)
+        if outside():
+            publish(msg)
         for call in calls:
             call(msg)
     return publish_in_process

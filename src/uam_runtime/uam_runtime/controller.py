@@ -73,7 +73,7 @@ class ControllerNode(UamNode):
                 gains += [loop.stw.k1, loop.stw.k2] if loop.law == 'stwca' else [0.0, 0.0]
             self.trace.append((k, np.array(cmd, dtype=float), gains))
         period = self.cfg.p['diagnostics_period']
-        if t + 1e-12 >= self._next_diag and self.pub_diag.get_subscription_count():
+        if t + 1e-12 >= self._next_diag and self.listened(self.pub_diag):
             self._next_diag = t + period
             diag = self.core.diagnostics()
             diag['inputs'] = self.sync.counts(self.bad_inputs)

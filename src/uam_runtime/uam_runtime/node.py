@@ -10,6 +10,7 @@ intra-process communication does with ``ignore_local_publications``.
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from rclpy.node import Node
@@ -43,6 +44,30 @@ def _depth_one(qos: QoSProfile) -> QoSProfile:
                       liveliness_lease_duration=qos.liveliness_lease_duration)
 
 
+class Cached:
+    """A boolean of the graph (is a reader matched?) asked at most every `period` s: the
+    question costs about 3 us, asked for each of a tick's dozen publishes. `sticky`: once
+    true it stays true (a recorder does not leave during a run)."""
+
+    def __init__(self, ask, period: float, sticky: bool = False):
+        self._ask, self._period, self._sticky = ask, period, sticky
+        self._value, self._next = False, 0.0
+
+    def __call__(self) -> bool:
+        if self._value and self._sticky:
+            return True
+        now = time.monotonic()
+        if now >= self._next:
+            self._value = bool(self._ask())
+            self._next = now + self._period
+        return self._value
+
+    def refresh(self) -> bool:
+        """Ask now."""
+        self._next = 0.0
+        return self()
+
+
 class UamNode(Node):
     """An rclpy Node whose raw inputs can be fed in-process.
 
@@ -56,7 +81,24 @@ class UamNode(Node):
         # (topic, callback, subscription) of every raw input, for uam_runtime.composition
         self.raw_inputs: list[tuple[str, Callable[[bytes], None], object]] = []
         self.tick_timer = None  # the sim-time timer of subscribe_ticks, if any
+        self.tick_sync = None  # the TickSync of subscribe_ticks, if any
         self._fed_in_process: set[int] = set()  # ids of subscriptions fed by direct call
+        # set by uam_runtime.composition: the record stream of a composed process
+        self.record_stream = None
+        self._listened: dict[int, Cached] = {}  # id(publisher) -> is a reader matched?
+
+    def listened(self, publisher) -> bool:
+        """Whether a message on `publisher` would reach anyone: a matched reader, or a
+        recorder reading this process's record stream. A node skips building the messages
+        nobody takes (their serialisation is on the tick's critical path). Asked of the graph
+        at most every 0.1 s: a reader that matches during a run gets the topic from then."""
+        if self.record_stream is not None and self.record_stream.active():
+            return True
+        asked = self._listened.get(id(publisher))
+        if asked is None:
+            asked = self._listened[id(publisher)] = Cached(publisher.get_subscription_count,
+                                                           0.1)
+        return asked()
 
     def create_raw_input(self, msg_type, topic: str, callback: Callable[[bytes], None],
                          qos=QOS):
@@ -124,4 +166,5 @@ class UamNode(Node):
         for key, topic, msg_type in INPUTS[name]:
             self.create_raw_input(msg_type, topic, lambda data, _k=key: sync.put(_k, data))
         self.tick_timer = self.create_timer(per_ns * 1e-9, sync.poll)
+        self.tick_sync = sync
         return sync

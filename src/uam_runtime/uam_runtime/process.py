@@ -22,6 +22,7 @@ from .composition import compose, in_process_topics
 from .errors import NodeFailure, StartupError, one_line
 from .executor import make_executor, set_scheduling, spin_until_shutdown
 from .node import set_in_process_topics
+from .record_stream import TOPIC_RECORD_STREAM
 
 
 def _traceback(exc: BaseException) -> None:
@@ -191,8 +192,8 @@ def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int
     deadline = []  # one settle budget for the whole node, set at its first publish
     for pub in list(node.publishers):
         topic = pub.topic_name
-        if topic in ('/rosout', '/parameter_events'):
-            continue
+        if topic in ('/rosout', '/parameter_events', TOPIC_RECORD_STREAM):
+            continue  # rclpy's own; the record stream carries the counted messages
         counts.setdefault(topic, 0)
 
         def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):

@@ -64,6 +64,9 @@ class TickSync:
         self.off_grid = 0
         self.unreadable = 0
         self.timing: list[tuple[int, float, float]] | None = [] if record_timing else None
+        # The clock's time in ns when the process sets it by direct call (composed: the
+        # clock() of rclpy costs ~5 us and this is read at every input); None: ask the clock.
+        self.clock_ns: int | None = None
 
     def put(self, name: str, data: bytes) -> None:
         try:
@@ -96,7 +99,10 @@ class TickSync:
     def poll(self) -> None:
         if not self.buf:
             return
-        now_k = self.clock.now().nanoseconds // self.per_ns
+        now_ns = self.clock_ns
+        if now_ns is None:
+            now_ns = self.clock.now().nanoseconds
+        now_k = now_ns // self.per_ns
         n = len(self.inputs)
         best = -1
         for k, d in self.buf.items():

@@ -123,17 +123,30 @@ def _decoded_once(decode):
     return decode_once
 
 
+# The layouts the graph's own publishers write (Wire): read by Template.match, one struct
+# per block; any other layout of the same message type by the general readers of cdr.
+_LAYOUT = Wire()
+
+
 @_decoded_once
 def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
     """(stamp ns, the base's Odometry signal) of a nav_msgs/Odometry; ValueError if
     malformed."""
-    ns, pose, twist = cdr.read_odometry(data)
+    fast = _LAYOUT._odom.match(data)
+    if fast is not None:
+        ns, (pose, twist) = fast
+    else:
+        ns, pose, twist = cdr.read_odometry(data)
     return ns, Odometry(pose[0:3], pose[3:7], twist[0:3], twist[3:6])
 
 
 @_decoded_once
 def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
     """A state must carry q1, q2 completely (the effort is optional)."""
+    fast = _LAYOUT._joints.match(data)
+    if fast is not None:
+        ns, (pos, vel, eff) = fast
+        return ns, Joints(pos, vel, eff)
     ns, _, pos, vel, eff = cdr.read_joint_state(data)
     if len(pos) != 2 or len(vel) != 2:
         raise ValueError('joint state needs 2 positions and 2 velocities')
@@ -148,13 +161,21 @@ def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> Referenc
     """
     zeta, dzeta, ddzeta = list(_NAN4), list(_NAN4), list(_NAN4)
     if base is not None:
-        _, tr, v, a = cdr.read_multi_dof_trajectory(base)
+        fast = _LAYOUT._base.match(base)
+        if fast is not None:
+            tr, v, a = fast[1]
+        else:
+            _, tr, v, a = cdr.read_multi_dof_trajectory(base)
         zeta = [tr[0], tr[1], tr[2], yaw_from_quat(tr[5], tr[6])]
         dzeta = [v[0], v[1], v[2], v[5]]
         ddzeta = [a[0], a[1], a[2], a[5]]
     qa = dqa = ddqa = _NAN2
     if arm is not None:
-        _, _, qa, dqa, ddqa = cdr.read_joint_trajectory(arm)
+        fast = _LAYOUT._arm.match(arm)
+        if fast is not None:
+            qa, dqa, ddqa = fast[1]
+        else:
+            _, _, qa, dqa, ddqa = cdr.read_joint_trajectory(arm)
         if not len(qa) == len(dqa) == len(ddqa) == 2:
             raise ValueError('arm reference needs one point with 2 positions/velocities/'
                              'accelerations')
@@ -164,7 +185,9 @@ def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> Referenc
 
 def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
     """U1..U4; raises ValueError if non-finite or not a pure thrust + torque."""
-    _, (fx, fy, fz, tx, ty, tz) = cdr.read_wrench_stamped(data)
+    fast = _LAYOUT._wrench.match(data)
+    _, (fx, fy, fz, tx, ty, tz) = ((fast[0], fast[1][0]) if fast is not None
+                                   else cdr.read_wrench_stamped(data))
     U = np.array((fz, tx, ty, tz))
     if not np.isfinite(U).all():
         raise ValueError(f'non-finite wrench {U.tolist()}')
@@ -175,7 +198,11 @@ def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
 
 def effort_cmd_from_bytes(data: bytes) -> np.ndarray:
     """Gamma (q1, q2); raises ValueError if malformed or non-finite."""
-    _, names, _, _, eff = cdr.read_joint_state(data)
+    fast = _LAYOUT._effort.match(data)
+    if fast is not None:
+        names, eff = JOINT_NAMES, fast[1][0]
+    else:
+        _, names, _, _, eff = cdr.read_joint_state(data)
     if len(eff) != 2:
         raise ValueError(f'expected 2 efforts, got {len(eff)}')
     if names and names != JOINT_NAMES:

@@ -57,6 +57,7 @@ from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
+from uam_runtime.record_stream import TOPIC_RECORD_STREAM
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
@@ -210,12 +211,12 @@ class SimNode(UamNode):
         self.pub_joints.publish(w.joints(joints, ns))
         # The other state topics only when someone listens (a message nobody takes still
         # costs its serialisation, on the tick's critical path).
-        if self.pub_ee.get_subscription_count():
+        if self.listened(self.pub_ee):
             p_ee, R_ee = self.kin.ee_pose(pl.q_full())
             self.pub_ee.publish(w.pose_matrix(p_ee, R_ee, ns))
-        if self.pub_rotors.get_subscription_count():
+        if self.listened(self.pub_rotors):
             self.pub_rotors.publish(w.rotor_speeds(pl.speeds, ns))
-        if self.pub_dist.get_subscription_count():
+        if self.listened(self.pub_dist):
             self.pub_dist.publish(w.world_force(self.disturbance.force_world(k * self.tc), ns))
 
     def _diagnostics(self, k: int, force: bool = False) -> None:
@@ -223,7 +224,7 @@ class SimNode(UamNode):
         if not force and t + 1e-12 < self._next_diag:
             return
         self._next_diag = t + self.cfg.p['diagnostics_period']
-        if not self.pub_diag.get_subscription_count():
+        if not self.listened(self.pub_diag):
             return
         groups = {'commands': {
             'lockstep': self.lockstep,
@@ -295,30 +296,39 @@ class SimNode(UamNode):
     def _wait_for_peers(self) -> None:
         """Before tick 0: every expected node is up with its endpoints matched to ours."""
         expected = list(self.cfg.p['expected_nodes'])
-        # our state topics -> the expected nodes that subscribe to them: the graph's nodes
-        # as graph.INPUTS lists, any other expected node (the recorder) to both
-        need = {TOPIC_ODOM: [], TOPIC_JOINTS: []}
+        # our state topics -> the graph's nodes that subscribe to them (graph.INPUTS)
+        graph_need = {TOPIC_ODOM: [], TOPIC_JOINTS: []}
         for node in expected:
-            topics = [i[1] for i in graph.INPUTS[node]] if node in graph.INPUTS else list(need)
-            for topic in topics:
-                if topic in need:
-                    need[topic].append(node)
-        # Any other expected node (the recorder) subscribes to every topic of the graph:
-        # this process must know its readers before anything publishes (a composed graph
-        # starts at once; its nodes' first publishes wait only for readers already known,
-        # and a recorder not yet known lost the first 0.3 s of some topics).
-        for node in expected:
-            if node not in graph.INPUTS:
-                for topic in TOPICS:
-                    need.setdefault(topic, [])
-                    if node not in need[topic]:
-                        need[topic].append(node)
+            for topic in [i[1] for i in graph.INPUTS.get(node, ())]:
+                if topic in graph_need:
+                    graph_need[topic].append(node)
+        # Any other expected node (the recorder) subscribes to every topic of the graph, or
+        # to this process's record stream (composed): this process must know its readers
+        # before anything publishes (a composed graph starts at once; its nodes' first
+        # publishes wait only for readers already known, and a recorder not yet known lost
+        # the first 0.3 s of some topics).
+        others = [node for node in expected if node not in graph.INPUTS]
+        stream = self.record_stream
+
+        def needs(streamed):
+            full = {topic: list(nodes) for topic, nodes in graph_need.items()}
+            for node in others:
+                for topic in ([TOPIC_RECORD_STREAM] if node in streamed else TOPICS):
+                    full.setdefault(topic, [])
+                    if node not in full[topic]:
+                        full[topic].append(node)
+            return full
         pubs = {TOPIC_CMD_WRENCH: [n for n in expected if n == QUAD],
                 TOPIC_CMD_EFFORT: [n for n in expected if n == ARM],
                 TOPIC_REF_BASE: [n for n in expected if n == CLIK]}
         deadline = time.monotonic() + self.cfg.p['startup_timeout']
         say_at = time.monotonic() + 5.0  # then say once what it is waiting for
         while True:
+            streamed = set()
+            if stream is not None:
+                streamed = {i.node_name for i in self.get_subscriptions_info_by_topic(
+                    TOPIC_RECORD_STREAM)} & set(others)
+            need = needs(streamed)
             missing: dict[str, list[str]] = {}
             for topic, nodes in need.items():
                 have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
@@ -330,13 +340,17 @@ class SimNode(UamNode):
                 for n in nodes:
                     if n not in have:
                         missing.setdefault(n, []).append(f'publisher of {topic}')
-            n = len(expected)
+            n = len(expected) - len(streamed)  # (a recorder of the stream takes no /clock)
             matched = (self.pub_odom.get_subscription_count() >= len(need[TOPIC_ODOM])
                        and self.pub_joints.get_subscription_count() >= len(need[TOPIC_JOINTS])
                        and self.pub_clock.get_subscription_count() >= n
                        and self.sub_wrench.get_publisher_count() >= (QUAD in expected)
-                       and self.sub_effort.get_publisher_count() >= (ARM in expected))
+                       and self.sub_effort.get_publisher_count() >= (ARM in expected)
+                       and (not streamed
+                            or stream.publisher.get_subscription_count() >= len(streamed)))
             if not missing and matched:
+                if stream is not None:
+                    stream.active.refresh()
                 return
             if missing and say_at is not None and time.monotonic() > say_at:
                 say_at = None

@@ -178,8 +178,11 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             p_rec = params_mod.load(files, node_name=SIM, strict_unknown=False)
             if plant is not None:
                 p_rec['scenario.plant'] = plant
+            # composed: the container's record stream, one reader for every topic
+            # (uam_runtime.record_stream); isolated: a raw reader per topic
             procs[RECORDER] = start_recorder(record, p_rec, recorder_env, run_dir, install,
-                                             gate=recorder_gate(nodes))
+                                             gate=() if not isolated else recorder_gate(nodes),
+                                             stream=not isolated, wait=isolated)
             sim['expected_nodes'] = list(sim.get('expected_nodes', nodes[1:])) + [RECORDER]
         base_args += ['--params-file', str(_write_node_params(run_dir, per_node, nodes))]
         if isolated:
@@ -278,8 +281,12 @@ def recorder_gate(nodes) -> list[str]:
 
 
 def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
-                   timeout: float = 30.0, gate=()) -> 'NodeProcess':
-    """The recorder node, subscribed to every topic before anything publishes."""
+                   timeout: float = 30.0, gate=(), stream: bool = False,
+                   wait: bool = True) -> 'NodeProcess':
+    """The recorder node, subscribed to every topic before anything publishes (or, with
+    `stream`, to a composed process's record stream). `wait`: until it says it is ready
+    (else the caller starts the graph meanwhile: the sim waits for the recorder's readers
+    before tick 0, and a recorder that fails to start ends the run naming it)."""
     from .batch_bag import run_metadata
     exe = install / 'uam_tools' / 'lib' / 'uam_tools' / 'recorder'
     if not os.access(exe, os.X_OK):
@@ -292,7 +299,11 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
             '-p', f'metadata_file:={meta}']
     if gate:
         argv += ['-p', 'gate:=[' + ', '.join(f"'{g}'" for g in gate) + ']']
+    if stream:
+        argv += ['-p', 'stream:=true']
     proc = NodeProcess(RECORDER, argv, env, run_dir)
+    if not wait:
+        return proc
     deadline = time.monotonic() + timeout
     try:
         while 'recorder: ready' not in proc.log.read_text(errors='replace'):

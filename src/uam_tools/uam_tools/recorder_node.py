@@ -7,6 +7,10 @@ the first 8 bytes after the CDR encapsulation are the tick time t_k.
 
     recorder --ros-args -p output:=run.mcap -p metadata_file:=meta.json
 
+With ``-p stream:=true`` it reads the record stream of a composed process instead
+(uam_runtime.record_stream: the messages of every topic in batches, in publish order) and
+writes each message to its own topic, as if it had come on that topic.
+
 SIGINT or SIGTERM finalises the file (summary, rosbag2 metadata); after SIGKILL everything
 up to the last written chunk is still readable (`uam bag check`). A `counts` line with the
 messages per topic is printed on exit.
@@ -24,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from uam_runtime.cdr import stamp_ns
+from uam_runtime.record_stream import STREAM_TYPE, TOPIC_RECORD_STREAM, StreamError, unpack
 from uam_runtime.topics import TOPICS
 
 from .bag import BagError, BagWriter
@@ -50,6 +55,7 @@ class Recorder(Node):
         self.declare_parameter('output', 'run.mcap')
         self.declare_parameter('metadata_file', '')
         self.declare_parameter('chunk_size', 262144)
+        self.stream = bool(self.declare_parameter('stream', False).value)
         path = self.get_parameter('output').value
         meta_file = self.get_parameter('metadata_file').value
         try:
@@ -75,17 +81,34 @@ class Recorder(Node):
                 self.gate[topic] = int(n or 1)
         for topic, msgtype in TOPICS.items():
             self.writer.add_topic(topic, msgtype)
-            if not (self.gate and topic in GATED_LAST):
+            if not (self.gate and topic in GATED_LAST) and not self.stream:
                 self._subscribe(topic)
+        if self.stream:  # one reader, the batches of every topic; no gate needed: the
+            # sim waits until the stream's writer has matched it
+            self._handlers[TOPIC_RECORD_STREAM] = self._on_batch
+            self.subs[TOPIC_RECORD_STREAM] = self.create_subscription(
+                _msg_class(STREAM_TYPE), TOPIC_RECORD_STREAM, self._on_batch, RECORD_QOS,
+                raw=True)
+            self._stream_handlers = {t: self._callback(t) for t in TOPICS}
 
     def _subscribe(self, topic):
         self._handlers[topic] = self._callback(topic)
         self.subs[topic] = self.create_subscription(
             _msg_class(TOPICS[topic]), topic, self._handlers[topic], RECORD_QOS, raw=True)
 
+    def _on_batch(self, data: bytes) -> None:
+        handlers = self._stream_handlers
+        try:
+            for topic, message in unpack(data):
+                handlers[topic](message)
+        except StreamError as exc:  # the rest of this batch is lost: said, and counted
+            self.unreadable[TOPIC_RECORD_STREAM] = self.unreadable.get(TOPIC_RECORD_STREAM,
+                                                                       0) + 1
+            print(f'recorder: {exc}', file=sys.stderr, flush=True)
+
     def open_gate(self) -> bool:
         """True once every topic is subscribed (after the gate's publishers matched)."""
-        if all(t in self.subs for t in TOPICS):
+        if self.stream or all(t in self.subs for t in TOPICS):
             return True
         if not all(self.subs[t].get_publisher_count() >= n for t, n in self.gate.items()):
             self._matched_at = None

@@ -1,0 +1,92 @@
+"""The record stream: a composed process's messages to the recorder, a batch at a time.
+
+A publish to a reader in another process costs its caller 16-40 us in Fast DDS (shared
+memory, reliable), about a third of the computation of a whole tick; at 12 messages a tick,
+the recorder's per-topic readers made a recorded composed run 50% slower than an unrecorded
+one. So a composed process (uam_runtime.composition) hands the recorder every message its
+nodes publish, in publish order, packed into one ``std_msgs/msg/UInt8MultiArray`` on
+:data:`TOPIC_RECORD_STREAM` every few ticks. The recorder unpacks each batch and writes each
+message to its own topic's channel with its original CDR bytes: the bag is the same as with
+per-topic readers. The per-topic topics are still published on DDS whenever a reader from
+outside the process is matched (``ros2 topic echo``, a second recorder).
+
+Batch layout (the array's data): for each message, ``<H`` topic index in
+:data:`STREAM_TOPICS`, ``<I`` length, then the message's CDR bytes.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Iterator
+
+from .topics import TOPICS
+
+TOPIC_RECORD_STREAM = '/uam/record_stream'
+STREAM_TYPE = 'std_msgs/msg/UInt8MultiArray'
+STREAM_TOPICS = tuple(TOPICS)  # index -> topic
+STREAM_INDEX = {topic: i for i, topic in enumerate(STREAM_TOPICS)}
+
+_FRAME = struct.Struct('<HI')
+# CDR of UInt8MultiArray: encapsulation, layout.dim (empty), layout.data_offset, data length
+_PREFIX = struct.Struct('<4sIII')
+_ENCAPSULATION = b'\x00\x01\x00\x00'
+# A batch goes out when it holds this much (about 5 ticks of the graph), and at the end.
+BATCH_BYTES = 16384
+
+
+class StreamError(ValueError):
+    """A record-stream message that is not a well-formed batch."""
+
+
+class Batcher:
+    """Collects messages and hands a batch to `send` when it is full or on :meth:`flush`.
+
+    :param send: called with the CDR bytes of one UInt8MultiArray batch.
+    :param batch_bytes: the size at which a batch is sent.
+    """
+
+    def __init__(self, send, batch_bytes: int = BATCH_BYTES):
+        self._send = send
+        self._limit = batch_bytes
+        self._parts: list[bytes] = []
+        self._size = 0
+
+    def add(self, topic_index: int, data: bytes) -> None:
+        """Append one message (the CDR bytes of a topic of :data:`STREAM_TOPICS`)."""
+        self._parts.append(_FRAME.pack(topic_index, len(data)))
+        self._parts.append(data)
+        self._size += 6 + len(data)
+        if self._size >= self._limit:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send what is collected, if anything."""
+        if not self._parts:
+            return
+        body = b''.join(self._parts)
+        self._parts, self._size = [], 0
+        self._send(_PREFIX.pack(_ENCAPSULATION, 0, 0, len(body)) + body)
+
+
+def unpack(data: bytes) -> Iterator[tuple[str, memoryview]]:
+    """The (topic, CDR bytes) of each message of one batch, in publish order.
+
+    :raises StreamError: the batch is cut short or names an unknown topic.
+    """
+    view = memoryview(data)
+    if len(view) < _PREFIX.size:
+        raise StreamError(f'{TOPIC_RECORD_STREAM}: a batch of {len(view)} bytes')
+    _, dims, _, length = _PREFIX.unpack_from(view)
+    if dims != 0 or _PREFIX.size + length > len(view):
+        raise StreamError(f'{TOPIC_RECORD_STREAM}: malformed batch header')
+    pos, end = _PREFIX.size, _PREFIX.size + length
+    while pos < end:
+        if pos + _FRAME.size > end:
+            raise StreamError(f'{TOPIC_RECORD_STREAM}: a message header cut short')
+        index, size = _FRAME.unpack_from(view, pos)
+        pos += _FRAME.size
+        if index >= len(STREAM_TOPICS) or pos + size > end:
+            raise StreamError(f'{TOPIC_RECORD_STREAM}: a message with topic index {index} '
+                              f'and {size} bytes does not fit the batch')
+        yield STREAM_TOPICS[index], view[pos:pos + size]
+        pos += size
