@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
 from .errors import StartupError, one_line
@@ -103,17 +102,7 @@ def main(argv=None) -> int:
     except StartupError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    profile = os.environ.get('UAM_PROFILE')
-    if not profile:
-        return run_nodes(factories, argv, label='uam_container')
-    # A developer's view of where a tick's time goes: UAM_PROFILE=out.prof (pstats format).
-    import cProfile
-    profiler = cProfile.Profile()
-    try:
-        return profiler.runcall(run_nodes, factories, argv, label='uam_container')
-    finally:
-        profiler.dump_stats(profile)
-
+    return run_nodes(factories, argv, label='uam_container')
 
 if __name__ == '__main__':
     sys.exit(main())

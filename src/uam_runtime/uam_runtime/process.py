@@ -43,11 +43,26 @@ def main(node_factory: Callable[[], object], args=None) -> int:
 def run_nodes(factories: Sequence[Callable[[], object]], args=None, label: str = 'node') -> int:
     """Create the nodes, compose them, run until done or shutdown, write their files.
 
+    A developer's view of where the time goes: with UAM_PROFILE=PREFIX the process runs
+    under cProfile and writes PREFIX.<label>.prof (pstats; the main thread only).
+
     :param factories: the node classes to host, in order.
     :param args: command-line arguments for ``rclpy.init``.
     :param label: the process's name in messages that belong to no node.
     :return: the process exit code (0 done, 1 a node failed, 2 a node could not start).
     """
+    profile = os.environ.get('UAM_PROFILE', '').strip()
+    if not profile:
+        return _run_nodes(factories, args, label)
+    import cProfile
+    profiler = cProfile.Profile()
+    try:
+        return profiler.runcall(_run_nodes, factories, args, label)
+    finally:
+        profiler.dump_stats(f'{profile}.{label}.prof')
+
+
+def _run_nodes(factories, args, label: str) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
