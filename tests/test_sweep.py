@@ -336,6 +336,17 @@ def test_bad_specs_are_one_line_naming_file_axis_and_value(tmp_path, capsys, tex
     assert not (tmp_path / 'o').exists()  # nothing started
 
 
+def test_a_bad_or_unreachable_engine_is_one_line_and_touches_nothing(tmp_path):
+    spec = write(tmp_path, 's.yaml', GRID)
+    for address, message in (('nonsense://x', 'not a Dask scheduler address'),
+                             ('tcp://127.0.0.1:9', 'cannot reach the Dask scheduler')):
+        r = uam('sweep', spec, '--out', tmp_path / 'o', '--engine', address, '--timeout', 1,
+                check=False)
+        assert r.returncode == 2 and r.stderr.count('\n') == 1, r.stderr
+        assert r.stderr.startswith(f'uam sweep: error: --engine {address}: {message}')
+        assert not (tmp_path / 'o').exists()
+
+
 def test_an_existing_results_file_needs_resume_and_the_same_spec(tmp_path, capsys):
     from uam_tools import cli
     from uam_tools.sweep.results import RESULTS, ResultsWriter, columns

@@ -61,7 +61,9 @@ def main(args) -> int:
     from .results import ResultsError
     from .spec import SpecError
     try:
-        if args.spec == 'plot' and args.dir:
+        if args.spec == 'plot' and not Path('plot').is_file():
+            if not args.dir:
+                return _error('plot: which sweep folder? (uam sweep plot DIR)')
             return _plot(Path(args.dir), args.metric)
         if args.dir:
             return _error(f'unexpected argument {args.dir!r} ({USAGE.splitlines()[0]})')
@@ -103,9 +105,13 @@ def _sweep(args) -> int:
         return _error('--out DIR is required (where results.csv goes)')
     out = Path(args.out)
     header = columns([a.name for a in sweep.axes])
-    done = prepare(out, sweep, header, args.resume)
+    engine = make_engine(args.engine, args.workers, args.timeout)  # before DIR is touched
+    try:
+        done = prepare(out, sweep, header, args.resume)
+    except BaseException:
+        engine.close()
+        raise
     todo = [r for r in sweep.runs if r.run_id not in done]
-    engine = make_engine(args.engine, args.workers, args.timeout)
     progress = SweepProgress(len(sweep.runs), len(done), enabled=not args.no_progress)
     if not args.no_progress:
         print(f'uam sweep: {len(todo)} of {len(sweep.runs)} runs to do on '

@@ -99,6 +99,11 @@ class DaskEngine:
 
     def __init__(self, address: str, timeout: float = 10.0):
         from distributed import Client
+        from distributed.comm import registry
+        scheme = address.split('://', 1)[0] if '://' in address else 'tcp'
+        if scheme not in registry.backends:
+            raise EngineError(f'--engine {address}: not a Dask scheduler address (expected '
+                              f'tcp://HOST:PORT; schemes: {", ".join(registry.backends)})')
         try:
             self.client = Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
