@@ -265,8 +265,12 @@ def test_realtime_composed_run_at_1khz_reports_its_latencies(tmp_path, domain):
                           '--out', str(tmp_path / 'rt.csv')],
                          env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True,
                          text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout.strip().splitlines()[-1])
+    if out.returncode == 1:  # a loaded machine may not hold 1.0x: said, as a degraded run
+        assert r['status'] == 'degraded' and 'real time' in out.stderr, out.stderr
+        assert all('real time, not the 1x asked' in p for p in r['problems']), r['problems']
+    else:
+        assert out.returncode == 0 and r['status'] == 'ok', out.stderr
     assert r['mode'] == 'graph-realtime' and r['process_mode'] == 'composed'
     assert r['control_period_ms'] == pytest.approx(1.0)
     lat = r['command_latency_ms']

@@ -647,6 +647,10 @@ def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
     start = int(np.argmin(failsafe))
     assert start < 5 and not failsafe[start:first].any(), (start, first)
     assert n - first <= r['failsafe_ticks'] <= n - first + start
+    # a flight that ended on the failsafe is not the controller's: the run says so
+    assert r['status'] == 'degraded'
+    assert any(f'{r["failsafe_ticks"]} of {n} ticks flew on the failsafe' in p
+               for p in r['problems']), r['problems']
     # the failsafe is within the rotors' reach: applied as held
     np.testing.assert_allclose(tr['wrench'][first:], np.tile(hover, (n - first, 1)),
                                rtol=1e-12, atol=1e-12)

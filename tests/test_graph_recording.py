@@ -46,6 +46,8 @@ def test_nothing_published_is_missing(recorded):
     assert set(published) == set(topics.TOPICS)
     assert published == recorded_counts
     assert bag.check(path).messages == recorded_counts
+    assert result['status'] == 'ok' and result['problems'] == []
+    assert bag.check(path).metadata['uam_run_status'] == {'complete': 'true', 'problems': '[]'}
     assert recorded_counts['/uam/odom'] == int(DURATION * 1000)
     # the topics published only while someone subscribes: the recorder does
     for topic in ('/uam/ee_pose', '/uam/rotor_speeds', '/uam/disturbance', '/uam/ee_desired'):

@@ -515,6 +515,7 @@ class SimNode(UamNode):
                 'steps': n * self.substeps, 'sim_time': n * self.tc,
                 'wall_time': self.wall_time, 'startup_time': self.startup_time,
                 'real_time_factor': self.rtf(), 'plant': self.plant.kind,
+                'target_real_time_factor': self.cfg.p['real_time_factor'],
                 'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
                 'failsafe_ticks': self.failsafe_ticks, 'missed_ticks': self.missed_ticks,
                 'resends': self.resends,

@@ -36,7 +36,8 @@ from .processes import (CONTAINER, CONTAINER_EXECUTABLE, DEFAULT_CONFIG, DEFAULT
                         GraphError, GraphInterrupted, NodeProcess, describe_exit, executable,
                         last_line, node_environment, stop_all)
 from .progress import GraphProgress
-from .results import load_trace, print_result, run_data, trace_metrics
+from .results import (load_trace, lost_line, print_result, run_data, run_problems,
+                      trace_metrics)
 
 
 def _check_inputs(files, duration, outputs: dict, record) -> None:
@@ -206,9 +207,9 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             line = last_line(driver.log)
             raise GraphError(line or f'{driver.name} failed ({describe_exit(rc)})',
                              _culprit(line), str(run_dir))
-        # The graph first, the recorder last: it drains what is still in flight.
+        # The graph first, the recorder last: it drains what is still in flight, and is
+        # told what was published and what went wrong (the bag's uam_run_status).
         stop_all({n: pr for n, pr in procs.items() if n != RECORDER})
-        stop_all(procs)
         if not trace.exists():
             raise GraphError(f'{SIM}: finished but wrote no trace ({trace})', SIM, str(run_dir))
         p = params_mod.load(files, node_name=SIM, strict_unknown=False)
@@ -235,10 +236,20 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         if csv_out:
             from .runs import write_csv
             result['time_series'] = str(write_csv(run, csv_out))
+        problems = run_problems(result)
         if record is not None:
             result['bag'] = str(record)
-            result['recorded'] = _logged_json(procs[RECORDER].log, 'recorder: counts ')
             result['published'] = published_counts({n: procs[h].log for n, h in host.items()})
+            (run_dir / STATUS_FILE).write_text(json.dumps(
+                {'published': result['published'], 'problems': problems}))
+            stop_all(procs)
+            result['recorded'] = _logged_json(procs[RECORDER].log, 'recorder: counts ')
+            lost = {t: (result['recorded'].get(t, 0), n) for t, n in result['published'].items()
+                    if result['recorded'].get(t, 0) != n}
+            if lost:
+                problems.append(lost_line(lost))
+        result['status'] = 'degraded' if problems else 'ok'
+        result['problems'] = problems
         result['total_wall_time'] = time.monotonic() - wall0
         result['domain_id'] = int(domain_id)
         result['process_mode'] = 'isolated' if isolated else 'composed'
@@ -246,7 +257,9 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             result['trace_file'] = str(trace)
         if timing:
             result['timing_files'] = timing_files
-        ok = True
+        ok = not problems  # (a degraded run keeps its logs)
+        if problems:
+            result['log_dir'] = str(run_dir)
     except KeyboardInterrupt:
         raise GraphInterrupted('interrupted', None, str(run_dir)) from None
     except params_mod.ParamError as exc:
@@ -280,6 +293,9 @@ def recorder_gate(nodes) -> list[str]:
     return [f'{t}={n}' for t, n in gate.items()]
 
 
+STATUS_FILE = 'run_status.json'  # what the run tells the recorder before it stops it
+
+
 def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
                    timeout: float = 30.0, gate=(), stream: bool = False,
                    wait: bool = True) -> 'NodeProcess':
@@ -296,7 +312,7 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
     meta = run_dir / 'recorder_metadata.json'
     meta.write_text(json.dumps(run_metadata(p, 'graph')))
     argv = [str(exe), '--ros-args', '-p', f'output:={path.resolve()}',
-            '-p', f'metadata_file:={meta}']
+            '-p', f'metadata_file:={meta}', '-p', f'status_file:={run_dir / STATUS_FILE}']
     if gate:
         argv += ['-p', 'gate:=[' + ', '.join(f"'{g}'" for g in gate) + ']']
     if stream:

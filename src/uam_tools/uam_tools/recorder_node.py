@@ -32,6 +32,7 @@ from uam_runtime.record_stream import STREAM_TYPE, TOPIC_RECORD_STREAM, StreamEr
 from uam_runtime.topics import TOPICS
 
 from .bag import BagError, BagWriter
+from .results import bag_status
 
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
@@ -55,6 +56,10 @@ class Recorder(Node):
         self.declare_parameter('output', 'run.mcap')
         self.declare_parameter('metadata_file', '')
         self.declare_parameter('chunk_size', 262144)
+        # where `uam run` writes, before it stops the recorder, what the graph published and
+        # what went wrong ({"published": {topic: n}, "problems": [...]}): the bag's
+        # `uam_run_status` metadata says complete or not, and why
+        self.status_file = self.declare_parameter('status_file', '').value
         self.stream = bool(self.declare_parameter('stream', False).value)
         path = self.get_parameter('output').value
         meta_file = self.get_parameter('metadata_file').value
@@ -156,9 +161,19 @@ class Recorder(Node):
                     taken += 1
         return taken
 
+    def run_status(self) -> dict | None:
+        """The ``uam_run_status`` metadata of the bag (None without a status_file)."""
+        if not self.status_file:
+            return None
+        return bag_status(self.status_file, self.writer.counts(), self.unreadable)
+
     def close(self) -> dict:
+        status = self.run_status()
+        if status is not None:
+            self.writer.add_metadata('uam_run_status', status)
         self.writer.close()
         return self.writer.counts()
+
 
 
 def _background() -> None:

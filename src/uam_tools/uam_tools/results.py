@@ -89,7 +89,71 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
                                      if k.startswith('latency_') and k.endswith('_ms')}
         out['command_latency_ms']['samples'] = meta.get('latency_samples', 0)
         out['control_period_ms'] = meta['tc'] * 1e3
+        out['target_real_time_factor'] = meta.get('target_real_time_factor', 1.0)
+        out['ticks'] = int(meta.get('ticks_done', n))
     return out
+
+
+def lost_line(lost: dict) -> str:
+    """One line for {topic: (recorded, published)} of the topics whose counts differ."""
+    recorded = sum(r for r, _ in lost.values())
+    published = sum(n for _, n in lost.values())
+    return (f'recorded {recorded} of {published} messages on ' + ', '.join(
+        f'{t} ({r} of {n})' for t, (r, n) in sorted(lost.items())))
+
+
+def bag_status(status_file, counts: dict, unreadable: dict) -> dict:
+    """The recorder's ``uam_run_status`` metadata: ``complete`` 'true' or 'false' and the
+    ``problems`` (a JSON list of lines).
+
+    :param status_file: what `uam run` wrote before stopping the recorder ({"published":
+        {topic: n}, "problems": [...]}); missing: the run did not finish.
+    :param counts: messages per topic in the bag.
+    :param unreadable: messages per topic skipped for want of a readable stamp.
+    """
+    try:
+        with open(status_file) as f:
+            told = json.loads(f.read())
+        published = {str(t): int(n) for t, n in told['published'].items()}
+        problems = [str(p) for p in told['problems']]
+    except FileNotFoundError:
+        published, problems = {}, ['the run did not finish']
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        published, problems = {}, [f'unreadable run status {status_file}: {exc}']
+    lost = {t: (counts.get(t, 0), n) for t, n in published.items() if counts.get(t, 0) != n}
+    if lost:
+        problems.append(lost_line(lost))
+    if unreadable:
+        problems.append('messages without a readable stamp: ' + ', '.join(
+            f'{t} {n}' for t, n in sorted(unreadable.items())))
+    return {'complete': 'false' if problems else 'true', 'problems': json.dumps(problems)}
+
+
+# A real-time run may spend this share of its ticks on the failsafe (a command late now and
+# then) and this share below the real-time factor asked for, and still count as flown.
+FAILSAFE_SHARE = 0.01
+RTF_SHORTFALL = 0.9
+
+
+def run_problems(result: dict) -> list[str]:
+    """What makes a finished run untrue to what was asked, one line each (empty: none).
+
+    :param result: the run's metrics (trace_metrics).
+    :return: a real-time run that spent more than FAILSAFE_SHARE of its ticks in failsafe,
+        or ran below RTF_SHORTFALL of its real-time factor.
+    """
+    problems = []
+    target_rtf = result.get('target_real_time_factor')
+    if result.get('mode') == 'graph-realtime' and target_rtf is not None:
+        ticks = max(int(result.get('ticks', result.get('steps', 0))), 1)
+        failsafe = int(result.get('failsafe_ticks', 0))
+        if failsafe > FAILSAFE_SHARE * ticks:
+            problems.append(f'{failsafe} of {ticks} ticks flew on the failsafe (commands '
+                            f'missing or stale): not the controller\'s flight')
+        achieved = float(result.get('real_time_factor', 0.0))
+        if achieved < RTF_SHORTFALL * target_rtf:
+            problems.append(f'ran at {achieved:.3g}x real time, not the {target_rtf:g}x asked')
+    return problems
 
 
 def format_metrics(m: dict) -> str:
@@ -102,6 +166,16 @@ def format_metrics(m: dict) -> str:
         lines.append(f"  {m['sim_time']:.3f} s simulated in {m['wall_time']:.3f} s wall: "
                      f"{m['steps_per_second']:.0f} steps/s, {m['real_time_factor']:.1f}x real time")
     return '\n'.join(lines)
+
+
+def degraded_line(result: dict) -> str:
+    """The one line `uam run` ends a degraded run with ('' if the run is not)."""
+    problems = result.get('problems') or []
+    if not problems:
+        return ''
+    said = ' (the bag says so: uam_run_status)' if 'bag' in result else ''
+    logs = f' (logs: {result["log_dir"]})' if result.get('log_dir') else ''
+    return f'degraded: {"; ".join(problems)}{said}{logs}'
 
 
 def print_result(result: dict, json_out: bool | None) -> None:
@@ -137,4 +211,6 @@ def print_result(result: dict, json_out: bool | None) -> None:
                 if n != r['recorded'].get(t, 0)}
         lines.append(f'  recorded: {r["bag"]} ({sum(r["recorded"].values())} messages'
                      + (f'; MISSING {lost})' if lost else ', all that was published)'))
+    for problem in r.get('problems', ()):
+        lines.append(f'  DEGRADED: {problem}')
     print('\n'.join(lines), flush=True)

@@ -17,6 +17,7 @@ from uam_runtime.parameters import NODE_PARAMS
 from .argtypes import positive
 from .graph import run_graph
 from .processes import DEFAULT_CONFIG, GraphError, GraphInterrupted, Signals
+from .results import degraded_line
 
 
 def in_range(low: float, high: float, what: str):
@@ -219,16 +220,20 @@ def main_run(args: argparse.Namespace) -> int:
         return 2
     try:
         with Signals():
-            run_graph(_config_dir(args), args.scenario, args.controller,
-                      json_out=bool(getattr(args, 'json', False)),
-                      trace_file=getattr(args, 'trace', None),
-                      log_dir=getattr(args, 'log_dir', None), csv_out=out, record=record,
-                      **_run_kwargs(args))
+            result = run_graph(_config_dir(args), args.scenario, args.controller,
+                               json_out=bool(getattr(args, 'json', False)),
+                               trace_file=getattr(args, 'trace', None),
+                               log_dir=getattr(args, 'log_dir', None), csv_out=out,
+                               record=record, **_run_kwargs(args))
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam run: interrupted; all nodes stopped', file=sys.stderr)
         return 130
     except GraphError as exc:
         return _fail(exc)
+    degraded = degraded_line(result)
+    if degraded:  # lost messages, a flight on the failsafe, real time not held
+        print(f'uam run: {degraded}', file=sys.stderr)
+        return 1
     return 0
 
 def main_paper(args: argparse.Namespace) -> int:
@@ -247,7 +252,7 @@ def main_paper(args: argparse.Namespace) -> int:
         print(f'uam paper: {exc}', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    runs, metrics = [], []
+    runs, metrics, degraded = [], [], []
     start = time.monotonic()
     kwargs = _run_kwargs(args)
     try:
@@ -269,6 +274,8 @@ def main_paper(args: argparse.Namespace) -> int:
                                                  'real_time_factor', 'bag', 'recorded',
                                                  'published') if k in m})
                     metrics.append(mm)
+                    if degraded_line(m):
+                        degraded.append(f'{scen}/{ctrl}: {degraded_line(m)}')
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam paper: interrupted; all nodes stopped', file=sys.stderr)
         return 130
@@ -279,7 +286,9 @@ def main_paper(args: argparse.Namespace) -> int:
         return 1
     write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '
                         f'(node graph, {time.monotonic() - start:.1f} s)')
-    return 0
+    for line in degraded:
+        print(f'uam paper: {line}', file=sys.stderr)
+    return 1 if degraded else 0
 
 def main(argv: Iterable[str] | None = None) -> int:
     """Stand-alone entry (python -m uam_tools.run_commands ...), the same as `uam run`."""

@@ -1,0 +1,88 @@
+"""A run that tells the truth about itself (issue 12, item 2): lost messages, a flight on
+the failsafe and real time not held make a finished run 'degraded'; the recorder writes
+what it knows into the bag (uam_run_status); `uam run` ends such a run with exit 1."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+from uam_tools import results  # noqa: E402
+
+
+def _realtime(**kw):
+    r = {'mode': 'graph-realtime', 'ticks': 3000, 'steps': 15000, 'failsafe_ticks': 0,
+         'real_time_factor': 1.0, 'target_real_time_factor': 1.0}
+    r.update(kw)
+    return r
+
+
+def test_a_clean_run_has_no_problems():
+    assert results.run_problems(_realtime()) == []
+    assert results.run_problems({'mode': 'graph-lockstep', 'steps': 10,
+                                 'real_time_factor': 0.01}) == []  # lockstep: no pace asked
+    assert results.degraded_line({'problems': []}) == ''
+
+
+def test_failsafe_and_pace_are_problems_past_their_bounds():
+    assert results.run_problems(_realtime(failsafe_ticks=30)) == []  # 1%: a late command
+    (line,) = results.run_problems(_realtime(failsafe_ticks=31))
+    assert '31 of 3000 ticks' in line and 'failsafe' in line
+    assert results.run_problems(_realtime(real_time_factor=0.9)) == []
+    (line,) = results.run_problems(_realtime(real_time_factor=0.5,
+                                             target_real_time_factor=50.0))
+    assert '0.5x' in line and '50x' in line
+    both = results.run_problems(_realtime(failsafe_ticks=3000, real_time_factor=0.1))
+    assert len(both) == 2
+    line = results.degraded_line({'problems': both, 'bag': 'x.mcap', 'log_dir': '/tmp/l'})
+    assert line.startswith('degraded: ') and 'uam_run_status' in line and '/tmp/l' in line
+    assert '\n' not in line
+
+
+def test_the_bag_status_counts_what_the_recorder_holds(tmp_path: Path):
+    status = tmp_path / 'run_status.json'
+    status.write_text(json.dumps({'published': {'/a': 10, '/b': 5}, 'problems': []}))
+    ok = results.bag_status(status, {'/a': 10, '/b': 5}, {})
+    assert ok == {'complete': 'true', 'problems': '[]'}
+    lost = results.bag_status(status, {'/a': 3, '/b': 5}, {})
+    assert lost['complete'] == 'false'
+    (line,) = json.loads(lost['problems'])
+    assert line == 'recorded 3 of 10 messages on /a (3 of 10)'
+    status.write_text(json.dumps({'published': {'/a': 1}, 'problems': ['ran slow']}))
+    told = json.loads(results.bag_status(status, {'/a': 1}, {'/a': 2})['problems'])
+    assert told[0] == 'ran slow' and 'readable stamp' in told[1]
+
+
+def test_a_bag_whose_run_never_said_it_ended_is_incomplete(tmp_path: Path):
+    gone = results.bag_status(tmp_path / 'missing.json', {'/a': 4}, {})
+    assert gone['complete'] == 'false' and 'did not finish' in gone['problems']
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{"published": 3')
+    assert 'unreadable run status' in results.bag_status(bad, {}, {})['problems']
+
+
+def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, domain):
+    """--rtf 50 at 1 kHz asks for 20 us a tick: no machine here flies it. The run
+    finishes, prints its metrics, ends with one line and exit 1, and the bag is marked."""
+    import subprocess
+
+    from uam_tools import bag
+
+    root = Path(__file__).resolve().parents[1]
+    record = tmp_path / 'fast.mcap'
+    out = subprocess.run([str(root / '.venv' / 'bin' / 'uam'), 'run', '--realtime', '--rtf',
+                          '50', '--duration', '0.5', '--json', '--no-progress',
+                          '--record', str(record), '--out', str(tmp_path / 'fast.csv')],
+                         env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 1, out.stderr
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith('uam run: degraded: ran at ') and 'not the 50x asked' in last
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r['status'] == 'degraded' and r['published'] == r['recorded']
+    status = bag.check(record).metadata['uam_run_status']
+    assert status['complete'] == 'false'
+    assert json.loads(status['problems']) == r['problems']
