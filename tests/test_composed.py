@@ -214,9 +214,12 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.parametrize('mode', ['composed', 'isolated'])
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL])
 def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(tmp_path, domain, mode,
                                                                         sig):
+    """SIGINT, SIGTERM, SIGHUP (the terminal closed): uam stops every node and the
+    recorder, exit 130. SIGKILL of uam itself: its processes die with it (PR_SET_PDEATHSIG),
+    the recorder closes its bag, marked as a run that did not finish."""
     bag = tmp_path / 'run.mcap'
     logs = tmp_path / 'logs'
     argv = [str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--duration', '60', '--record',
@@ -248,14 +251,22 @@ def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(tmp_path, 
         if uam.poll() is None:
             os.killpg(uam.pid, signal.SIGKILL)
             uam.wait()
-    assert uam.returncode == 130, err
-    assert 'interrupted; all nodes stopped' in err
+    if sig == signal.SIGKILL:
+        assert uam.returncode == -signal.SIGKILL
+        deadline = time.monotonic() + 15  # the orphans' SIGTERM, then their own shutdown
+        while any(_alive(p) for p in seen) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    else:
+        assert uam.returncode == 130, err
+        assert 'interrupted; all nodes stopped' in err
     print(f'{mode} {signal.Signals(sig).name}: uam exited {took:.2f} s after the signal')
     assert took < 10.0  # the 2 s target is measured by benchmarks/bench_composed.py
     left = [p for p in seen if _alive(p)]
     assert not left, f'processes left behind: {left}'
     from uam_tools import bag as bag_mod
     report = bag_mod.check(bag)
+    status = report.metadata.get('uam_run_status', {})
+    assert status.get('complete') == 'false' and 'did not finish' in status.get('problems', '')
     assert report.readable and report.message_count > 0, report.error
 
 
