@@ -194,6 +194,16 @@ def test_lift_counts_the_payload():
         params.check_consistency({**p, 'uav.rotor_speed_max': 400.0})  # hover needs 424
 
 
+def test_other_unphysical_models():
+    p = params.load(params.config_files(CONFIG, 'nominal', 'stwca'))
+    with pytest.raises(params.ParamError, match='uav.inertia: Izz = 3 exceeds the sum'):
+        params.check_consistency({**p, 'uav.inertia': (1.0, 1.0, 3.0)})
+    params.check_consistency({**p, 'uav.inertia': (1.0, 1.0, 2.0)})  # a flat plate
+    with pytest.raises(params.ParamError, match='rotor_speed_min.*neither hover nor descend'):
+        params.check_consistency({**p, 'uav.rotor_speed_min': 500.0})  # hover needs 424
+    params.check_consistency({**p, 'uav.rotor_speed_min': 300.0})
+
+
 def test_a_model_the_rotors_cannot_lift_is_refused_on_the_graph(heavy, tmp_path, domain):
     r = uam('run', '--duration', '0.1', '--no-record', '--no-progress', '--params-file',
             str(heavy), '--log-dir', str(tmp_path / 'logs'), cwd=tmp_path,

@@ -502,7 +502,22 @@ def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | 
                              f'{values["arm.link_inertia_joint"]} must exceed m (L/2)^2 = '
                              f'{m * (L / 2.0) ** 2:.6g} (the inertia about the joint of a link '
                              f'whose centre of mass is at L/2)')
+    _check_inertia(values, where)
     _check_lift(values, where)
+
+
+def _check_inertia(values: dict[str, Any], where) -> None:
+    """Principal moments of a rigid body obey the triangle inequality (each at most the sum
+    of the other two: a flat plate is the limit)."""
+    inertia = values.get('uav.inertia')
+    if inertia is None:
+        return
+    for i, name in enumerate('xyz'):
+        others = sum(inertia) - inertia[i]
+        if inertia[i] > others * (1.0 + 1e-9):
+            raise ParamError(f'{where("uav.inertia")}uav.inertia: I{name}{name} = '
+                             f'{inertia[i]:g} exceeds the sum of the other two ({others:g}): '
+                             'no rigid body has these principal moments')
 
 
 def _check_lift(values: dict[str, Any], where) -> None:
@@ -516,6 +531,13 @@ def _check_lift(values: dict[str, Any], where) -> None:
     g = values['gravity']
     mass = values['uav.mass'] + 2.0 * values.get('arm.link_mass', 0.0)
     weight = mass * g + values.get('scenario.tip_weight', 0.0)
+    if thrust > weight and values.get('uav.rotor_speed_min', 0.0) > 0.0:
+        least = 4.0 * values['uav.thrust_coefficient'] * values['uav.rotor_speed_min'] ** 2
+        if least >= weight:
+            raise ParamError(
+                f'{where("uav.rotor_speed_min")}uav.rotor_speed_min: the rotors at their '
+                f'lowest speed push {least:.6g} N, not below the weight {weight:.6g} N: the '
+                'vehicle could neither hover nor descend')
     if thrust <= weight:
         payload = (f' + tip weight {values["scenario.tip_weight"]:g} N'
                    if values.get('scenario.tip_weight') else '')
