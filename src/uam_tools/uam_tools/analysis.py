@@ -82,8 +82,14 @@ class AnalysisError(Exception):
     """A file that cannot be analysed: one line naming the file and what is missing."""
 
 
-def read_run(path, warn=None) -> RunData:
-    """A RunData from a bag recorded by the graph or by batch mode."""
+def read_run(path, warn=None, state: bool = True) -> RunData:
+    """A RunData from a bag recorded by the graph or by batch mode.
+
+    state: also read the UAV and joint state and the CLIK's references (when the bag has
+    them, as extra 'q' and 'zeta_r', for :func:`error_split_of`); False reads only what
+    the metrics need.
+    """
+    topics = READ if state else NEEDED
     path = Path(path)
     summary = bag.info(path)  # raises BagError for missing/foreign/empty files
     recover = not summary['summary_present']
@@ -95,11 +101,11 @@ def read_run(path, warn=None) -> RunData:
         info_meta = report.metadata.get('uam_run', {})
     else:
         info_meta = summary['metadata'].get('uam_run', {})
-    series: dict[str, dict[int, tuple]] = {t: {} for t in READ}
+    series: dict[str, dict[int, tuple]] = {t: {} for t in topics}
     try:
         with bag.BagReader(path, recover=recover) as reader:
-            messages = list(reader.chunk_messages(READ) if not recover
-                            else reader.messages(READ))
+            messages = list(reader.chunk_messages(topics) if not recover
+                            else reader.messages(topics))
     except bag.BagError as exc:
         if recover:
             raise
@@ -109,11 +115,11 @@ def read_run(path, warn=None) -> RunData:
             warn(f'{exc}; analysing the {report.message_count} messages recovered')
         recover = True
         with bag.BagReader(path, recover=True) as reader:
-            messages = list(reader.messages(READ))
+            messages = list(reader.messages(topics))
     if not recover and warn is not None:
         # the statistics are written at close: a file whose chunks hold fewer messages
         # than they say was damaged afterwards, or closed by a writer that lost some
-        read = {t: 0 for t in READ}
+        read = {t: 0 for t in topics}
         for topic, *_ in messages:
             read[topic] += 1
         short = {t: (summary['topics'][t]['count'], n) for t, n in read.items()
@@ -163,7 +169,7 @@ def read_run(path, warn=None) -> RunData:
     controller = info_meta.get('controller', '?')
     extra = {'source': info_meta.get('source', '?'), 'path': str(path),
              'plant': info_meta.get('plant', '?'), 'recovered': recover}
-    if all(ns in series[topic] for topic in STATE for ns in stamps):
+    if state and all(ns in series[topic] for topic in STATE for ns in stamps):
         base = np.array([series['/uam/odom'][ns] for ns in stamps], dtype=float).reshape(n, 6)
         joints = np.array([series['/uam/joint_states'][ns] for ns in stamps], dtype=float)
         ref_b = np.array([series['/uam/reference/base'][ns] for ns in stamps], dtype=float)
