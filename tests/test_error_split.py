@@ -107,3 +107,56 @@ def test_nominal_run_parts_add_up_within_five_percent(load):
         s = S.summarise(parts)
         assert s['relative_residual'] < 0.05, (controller, s)
         assert s['rms']['total'] > 1e-3  # a real error to split, not a trivial one
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """A 1 s PID batch run recorded to MCAP (the same bytes the nodes publish)."""
+    from uam_core import params
+    from uam_tools.batch_bag import record_batch
+    from conftest import CONFIG
+    p = params.load(params.config_files(CONFIG, 'nominal', 'pid'))
+    sim = Simulation(p)
+    path = tmp_path_factory.mktemp('split') / 'run.mcap'
+    rec = record_batch(sim, path)
+    sim.run(1.0)
+    rec.close()
+    return sim, path
+
+
+def test_a_bag_gives_the_split_of_the_run_it_recorded(recorded, monkeypatch):
+    """uam analyze's split: q and zeta_r read back from the bag's state topics equal the
+    run's (in bulk and message by message), and so does the split."""
+    from uam_tools import analysis
+    sim, path = recorded
+    a = sim.trace.arrays()
+    run = analysis.read_run(path)
+    np.testing.assert_allclose(run.extra['q'], a['q'], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(run.extra['zeta_r'], a['zeta_r'], rtol=0, atol=1e-12)
+    m = analysis.metrics_of(path)
+    direct = S.summarise(S.split_position_error(
+        sim.kin, a['q'], S.reference_configuration(a['q'], a['zeta_r']), a['kappa_d'][:, :3]))
+    for part in (*S.PARTS, 'total'):
+        assert math.isclose(m['error_split']['rms'][part], direct['rms'][part], rel_tol=1e-6,
+                            abs_tol=1e-12), part
+    assert 'position error by source' in analysis.format_analysis(m)
+    monkeypatch.setattr(analysis, '_bulk', lambda datas, raw: None)
+    slow = analysis.read_run(path)
+    np.testing.assert_array_equal(slow.extra['zeta_r'], run.extra['zeta_r'])
+    np.testing.assert_allclose(slow.extra['q'], run.extra['q'], rtol=0, atol=1e-15)
+    assert analysis.read_run(path, state=False).extra.get('q') is None
+    assert analysis.error_split_of(analysis.read_run(path, state=False)) is None
+
+
+def test_bulk_reading_refuses_what_it_cannot_read_safely():
+    from uam_tools import analysis
+    from uam_runtime import cdr
+    raw = analysis._RAW['/uam/joint_states']
+    template = cdr.joint_state(['q1', 'q2'], position=2, velocity=2, effort=2)
+    msgs = [template.encode(k * 1_000_000, (0.1 * k, -0.2 * k), (0.3, 0.4), (0.0, 0.0))
+            for k in range(1, 8)]
+    stamps, values = analysis._bulk(msgs, raw)
+    np.testing.assert_array_equal(stamps, [k * 1_000_000 for k in range(1, 8)])
+    np.testing.assert_allclose(values, [[0.1 * k, -0.2 * k] for k in range(1, 8)])
+    assert analysis._bulk(msgs[:1], raw) is None  # too few to find the layout
+    assert analysis._bulk(msgs + [msgs[0] + b'\0\0\0\0'], raw) is None  # lengths differ

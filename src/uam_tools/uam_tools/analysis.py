@@ -12,6 +12,7 @@ damaged record and what was recovered is analysed, with a warning.
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,6 @@ import numpy as np
 from uam_core import error_split
 from uam_core.kinematics import Kinematics, euler_zyx
 from uam_core.model import PhysicalParams, UamModel
-from uam_core.signals import euler_from_quat, yaw_from_quat
 
 from uam_runtime import cdr
 from uam_runtime import topics as T
@@ -40,42 +40,84 @@ def _effort(data: bytes):
     return stamp, effort
 
 
-def _base_pose(data: bytes):
-    stamp, pose, _ = cdr.read_odometry(data)
-    phi, theta, psi = euler_from_quat(*pose[3:7])
-    return stamp, (pose[0], pose[1], pose[2], psi, theta, phi)
-
-
-def _joint_positions(data: bytes):
-    stamp, _, pos, _, _ = cdr.read_joint_state(data)
-    if len(pos) != 2:
-        raise ValueError(f'expected 2 joint positions, got {len(pos)}')
-    return stamp, pos
-
-
-def _base_reference(data: bytes):
-    stamp, tr, _, _ = cdr.read_multi_dof_trajectory(data)
-    return stamp, (tr[0], tr[1], tr[2], yaw_from_quat(tr[5], tr[6]))
-
-
-def _arm_reference(data: bytes):
-    stamp, _, pos, _, _ = cdr.read_joint_trajectory(data)
-    if len(pos) != 2:
-        raise ValueError(f'expected 2 joint positions, got {len(pos)}')
-    return stamp, pos
-
-
 # The four message types analysis reads, decoded straight from their CDR bytes by
 # uam_runtime.cdr (reading only the fields needed): deserialising the 120,000 messages of a
 # 30 s run with rosbags takes seconds.
 _DECODE = {'/uam/ee_pose': cdr.read_pose_stamped, '/uam/ee_desired': cdr.read_pose_stamped,
-           '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort,
-           '/uam/odom': _base_pose, '/uam/joint_states': _joint_positions,
-           '/uam/reference/base': _base_reference, '/uam/reference/arm': _arm_reference}
+           '/uam/cmd/wrench': _wrench, '/uam/cmd/arm_effort': _effort}
 # Read when present, for the split of the position error (a run recorded without them
 # is analysed without it).
 STATE = ('/uam/odom', '/uam/joint_states', '/uam/reference/base', '/uam/reference/arm')
 READ = NEEDED + STATE
+
+# The doubles the split takes from each state topic, as the uam_runtime.cdr readers give
+# them: read in bulk (see _bulk) and turned into q, zeta_r columns by _STATE_COLUMNS.
+_RAW = {'/uam/odom': lambda d: (lambda s, pose, _: (s, pose))(*cdr.read_odometry(d)),
+        '/uam/joint_states': lambda d: (lambda s, _, pos, v, e: (s, pos))(
+            *cdr.read_joint_state(d)),
+        '/uam/reference/base': lambda d: (lambda s, tr, v, a: (s, (*tr[0:3], *tr[5:7])))(
+            *cdr.read_multi_dof_trajectory(d)),
+        '/uam/reference/arm': lambda d: (lambda s, _, pos, v, a: (s, pos))(
+            *cdr.read_joint_trajectory(d))}
+
+
+def _bulk(datas: list[bytes], raw) -> tuple[np.ndarray, np.ndarray] | None:
+    """(stamps [ns], N x k doubles) of messages of one topic at once, or None.
+
+    The per-message CDR readers cost about 10 us a message, most of `uam analyze`'s time
+    once the state topics are read. Messages of one topic with the same length have the
+    same layout (the same frame ids and names), so each double is at one byte offset in
+    all of them: the offsets are found in a few messages decoded by `raw` (a value's bytes
+    at the same place in each), the columns read with numpy, and the result checked
+    against `raw` on a sample. Anything unusual (little-endian CDR only, lengths that
+    differ, an offset not unique, a check that fails) returns None: the caller decodes
+    message by message.
+    """
+    n = len(datas)
+    size = len(datas[0]) if n else 0
+    if n < 2 or any(len(d) != size for d in datas) or datas[0][:2] != b'\x00\x01':
+        return None
+    probes = sorted({0, 1, n // 3, n // 2, n - 1})
+    decoded = {i: raw(datas[i]) for i in probes}
+    k = len(decoded[0][1])
+    offsets = []
+    for j in range(k):
+        common = None
+        for i in probes:
+            pattern, found, at = struct.pack('<d', decoded[i][1][j]), set(), -1
+            while (at := datas[i].find(pattern, at + 1)) >= 0:
+                found.add(at)
+            common = found if common is None else common & found
+        if common is None or len(common) != 1:
+            return None
+        offsets.append(common.pop())
+    buf = np.frombuffer(b''.join(datas), dtype=np.uint8).reshape(n, size)
+    values = np.stack([buf[:, o:o + 8].copy().view('<f8')[:, 0] for o in offsets], axis=1)
+    stamps = (buf[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
+              + buf[:, 8:12].copy().view('<u4')[:, 0])
+    for i in (*probes, *range(0, n, max(1, n // 50))):
+        stamp, vals = raw(datas[i])
+        if stamp != stamps[i] or tuple(values[i]) != tuple(vals):
+            return None
+    return stamps, values
+
+
+def _state_columns(topic: str, values: np.ndarray) -> np.ndarray:
+    """The q or zeta_r columns of a state topic's raw doubles (see _RAW)."""
+    if topic == '/uam/odom':  # x y z qx qy qz qw -> x y z psi theta phi
+        x, y, z, w = values[:, 3], values[:, 4], values[:, 5], values[:, 6]
+        phi = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        s = np.clip(2.0 * (w * y - z * x), -1.0, 1.0)
+        theta = np.arctan2(s, np.sqrt(1.0 - s * s))
+        psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return np.column_stack((values[:, 0:3], psi, theta, phi))
+    if topic == '/uam/reference/base':  # x y z qz qw -> x y z psi (signals.yaw_from_quat)
+        z, w = values[:, 3], values[:, 4]
+        psi = np.where(w >= 0.0, 2.0 * np.arctan2(z, w), 2.0 * np.arctan2(-z, -w))
+        return np.column_stack((values[:, 0:3], psi))
+    if values.shape[1] != 2:
+        raise ValueError(f'expected 2 joint positions, got {values.shape[1]}')
+    return values
 
 
 class AnalysisError(Exception):
@@ -128,9 +170,13 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             t, (said, n) = next(iter(short.items()))
             warn(f'{path}: the summary counts {said} messages on {t} but the file holds {n}'
                  f'{f" (and {len(short) - 1} more topics differ)" if len(short) > 1 else ""}')
+    raw_state: dict[str, list[bytes]] = {t: [] for t in STATE}
     for topic, msgtype, _, data in messages:
         if msgtype != T.TOPICS[topic]:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
+        if topic in raw_state:
+            raw_state[topic].append(data)
+            continue
         try:
             stamp, values = _DECODE[topic](data)
         except ValueError as exc:
@@ -169,18 +215,39 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
     controller = info_meta.get('controller', '?')
     extra = {'source': info_meta.get('source', '?'), 'path': str(path),
              'plant': info_meta.get('plant', '?'), 'recovered': recover}
-    if state and all(ns in series[topic] for topic in STATE for ns in stamps):
-        base = np.array([series['/uam/odom'][ns] for ns in stamps], dtype=float).reshape(n, 6)
-        joints = np.array([series['/uam/joint_states'][ns] for ns in stamps], dtype=float)
-        ref_b = np.array([series['/uam/reference/base'][ns] for ns in stamps], dtype=float)
-        ref_a = np.array([series['/uam/reference/arm'][ns] for ns in stamps], dtype=float)
-        extra['q'] = np.hstack((base, joints.reshape(n, 2)))
-        extra['zeta_r'] = np.hstack((ref_b.reshape(n, 4), ref_a.reshape(n, 2)))
+    if state and all(raw_state.values()):
+        cols = {topic: _state_series(path, topic, raw_state[topic], stamps)
+                for topic in STATE}
+        if all(c is not None for c in cols.values()):
+            extra['q'] = np.hstack((cols['/uam/odom'], cols['/uam/joint_states']))
+            extra['zeta_r'] = np.hstack((cols['/uam/reference/base'],
+                                         cols['/uam/reference/arm']))
     try:
         extra['parameters'] = json.loads(info_meta['parameters'])
     except (KeyError, TypeError, ValueError):
         pass
     return RunData(scenario, controller, t, ee_pos, ee_rot, kappa_d, wrench, effort, extra)
+
+
+def _state_series(path, topic: str, datas: list[bytes], stamps: list[int]):
+    """One state topic's q or zeta_r columns at `stamps`, or None if a stamp is missing.
+    Raises AnalysisError for a malformed message."""
+    try:
+        bulk = _bulk(datas, _RAW[topic])
+        if bulk is None:  # message by message
+            rows = dict(_RAW[topic](d) for d in datas)
+            at = list(rows)
+            values = np.array([rows[ns] for ns in at], dtype=float)
+        else:
+            at, values = bulk[0].tolist(), bulk[1]
+        columns = _state_columns(topic, values.reshape(len(at), -1))
+    except ValueError as exc:
+        raise AnalysisError(f'{path}: {topic}: malformed message: {exc}') from None
+    index = dict(zip(at, range(len(at))))  # the last message of a stamp, as for the others
+    rows = [index.get(ns) for ns in stamps]
+    if any(r is None for r in rows):
+        return None
+    return columns[rows]
 
 
 def error_split_of(run: RunData, p: dict | None = None) -> dict | None:
