@@ -6,8 +6,9 @@ and the per-run overhead of a sweep against a plain batch run of the same run.
   included, the forkserver's, paid once a command, not); target >= 1.8x on this 2-core
   machine.
 * overhead: one run in a sweep (LocalPool(1), submitted, run, result back in the parent)
-  against the same run in-process as `uam batch` does it (Simulation(p).run), alternated
-  and the median of each taken, since the machine is shared; target <= 5 %. The end-to-end
+  against the same run in-process as `uam batch` does it (Simulation(p).run), alternated,
+  the minimum (the least disturbed by other load) and the median of each printed, and the
+  engine's own part (the round trip less the worker's time); target <= 5 %. The end-to-end
   `uam batch --json` command (interpreter start, imports, CSV) is printed beside.
 
     .venv/bin/python benchmarks/bench_sweep.py [--runs 8] [--duration 5] [--repeat 3]
@@ -70,26 +71,34 @@ def main() -> None:
     print(f'  speed-up 2 workers / 1: {speedup:.2f}x (target >= {TARGET_SPEEDUP}x: '
           f'{"met" if speedup >= TARGET_SPEEDUP else "NOT met"})')
 
-    # Overhead: the same run, in-process as `uam batch` runs it, then through a sweep worker
-    # (the pool started once, outside the timing, as in a sweep of many runs).
+    # Overhead: the same run, in-process as `uam batch` runs it, then through a sweep worker,
+    # alternated. One pool and one sweep (as in a sweep of many runs): with one worker the
+    # next run is submitted only when the parent asks for the next result, so the time of
+    # each `next` is the whole cost of a run in the sweep (submit, run, result back).
     pool = LocalPool(1)
-    list(pool.run(jobs(p, 1, args.duration)))  # start the pool and warm the worker
-    plain, swept = [], []
+    results = pool.run(jobs(p, args.repeat + 1, args.duration))
+    next(results)  # the worker's start and first run: paid once a sweep
+    plain, swept, inside = [], [], []
     for i in range(args.repeat):
         t0 = time.perf_counter()
         Simulation(p).run(args.duration)
         plain.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        list(pool.run(jobs(p, 1, args.duration)))
+        _, out = next(results)
         swept.append(time.perf_counter() - t0)
+        inside.append(out['run_wall_time'])  # the worker's own run: model, run, guard
     pool.close()
-    a, b = statistics.median(plain), statistics.median(swept)
-    over = b / a - 1.0
-    print(f'  one run in-process (Simulation, as uam batch): median {a:.3f} s of {args.repeat}')
-    print(f'  the same run through a sweep worker:           median {b:.3f} s of {args.repeat} '
-          f'(pool start excluded; it is paid once a sweep)')
-    print(f'  per-run overhead: {100 * over:+.1f} % (target <= {100 * TARGET_OVERHEAD:.0f} %: '
-          f'{"met" if over <= TARGET_OVERHEAD else "NOT met"})')
+    over_min = min(swept) / min(plain) - 1.0
+    over_med = statistics.median(swept) / statistics.median(plain) - 1.0
+    engine = statistics.median(s - w for s, w in zip(swept, inside))
+    print(f'  one run in-process (Simulation, as uam batch): min {min(plain):.3f} s, median '
+          f'{statistics.median(plain):.3f} s of {args.repeat}')
+    print(f'  the same run through a sweep worker:           min {min(swept):.3f} s, median '
+          f'{statistics.median(swept):.3f} s (pool start excluded: paid once a sweep)')
+    print(f'  per-run overhead: {100 * over_min:+.1f} % on the minima, {100 * over_med:+.1f} % '
+          f'on the medians (target <= {100 * TARGET_OVERHEAD:.0f} %: '
+          f'{"met" if over_min <= TARGET_OVERHEAD else "NOT met"} on the minima); of it the '
+          f'engine (submit, pickling, result back) {1e3 * engine:.1f} ms a run')
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, '-m', 'uam_tools.entry', 'batch', '--duration',
@@ -101,7 +110,7 @@ def main() -> None:
         raise SystemExit(f'bench_sweep: uam batch failed: {r.stderr.strip()}')
     sim_wall = json.loads(r.stdout)['wall_time']
     print(f'  `uam batch --json` end to end: {cmd:.3f} s ({sim_wall:.3f} s of it the run); '
-          f'a sweep row takes {100 * (b / cmd - 1.0):+.1f} % against it')
+          f'a sweep row takes {100 * (statistics.median(swept) / cmd - 1.0):+.1f} % against it')
 
 
 if __name__ == '__main__':
