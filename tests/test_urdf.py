@@ -170,7 +170,6 @@ def _arm_joint_types(model):
 
 
 def test_plant_uses_the_urdf_model(load):
-    from uam_core.model import PhysicalParams
     from uam_core.plant import make_plant
     p = load()
     plant = make_plant('multibody', PhysicalParams.from_params(p), p['rates.physics'])

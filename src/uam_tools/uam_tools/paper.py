@@ -40,14 +40,17 @@ def paper_table(metrics: list[dict]) -> str:
     return '\n'.join(rows + ([''] + wins if wins else []))
 
 def write_paper_outputs(runs, metrics, out: Path, what: str) -> None:
-    """The RMSE table, metrics.json and the figures of a `uam paper` run, and a summary."""
+    """The RMSE table, metrics.json, the figures and the page (index.html) of a `uam paper`
+    run, and a summary."""
     from .plots import paper_figures
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
     figs = paper_figures(runs, out)
+    from .report_page import write_report
+    page = write_report(out, metrics, PAPER_RMSE, figs)
     print(table)
-    print(f'\n{len(figs)} figures, {what}')
+    print(f'\n{len(figs)} figures, {what}; the page: {page}')
 
 
 def default_out(duration: float | None) -> Path:

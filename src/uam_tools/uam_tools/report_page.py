@@ -1,0 +1,116 @@
+"""`out/paper/index.html`: one self-contained page of a `uam paper` run.
+
+The page holds the RMSE table beside the paper's (section IV), the input variations, the
+figures `uam paper` wrote (embedded as data: URIs, so the page needs no other file and no
+network), any animations in the folder (`uam animate` GIFs, embedded too) and relative
+links to the folder's bags, CSVs and text outputs. No JavaScript.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+from typing import Iterable
+
+from uam_core.metrics import INPUT_NAMES
+
+PAGE = 'index.html'
+_LINKED = ('*.mcap', '*.csv', 'rmse_table.txt', 'metrics.json')
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 70em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
+th { background: #eee; } td.name { text-align: left; }
+figure { display: inline-block; margin: 0.5em; vertical-align: top; }
+figure img { max-width: 34em; border: 1px solid #ddd; }
+figcaption { font-size: 0.9em; color: #555; }
+"""
+
+
+def _num(x, fmt: str) -> str:
+    return '' if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+
+
+def _data_uri(path: Path, mime: str) -> str:
+    return f'data:{mime};base64,' + base64.b64encode(path.read_bytes()).decode('ascii')
+
+
+def rmse_rows(metrics: list[dict], paper: dict) -> list[list[str]]:
+    """Table rows: scenario, controller, ours and the paper's position [m] and rotation
+    [rad] RMSE; `paper` maps (scenario, controller) to the paper's (position, rotation),
+    its cells empty where it gives none."""
+    rows = []
+    for m in metrics:
+        pos, rot = paper.get((m['scenario'], m['controller']), (None, None))
+        rows.append([m['scenario'], m['controller'], _num(m['pos_rmse'], '.4f'),
+                     _num(pos, '.4f'), _num(m['rot_rmse'], '.3g'), _num(rot, '.3g')])
+    return rows
+
+
+def _table(head: list[str], rows: list[list[str]], names: int) -> str:
+    out = ['<table>', '<tr>' + ''.join(f'<th>{html.escape(h)}</th>' for h in head) + '</tr>']
+    for row in rows:
+        cells = [f'<td class="name">{html.escape(c)}</td>' if i < names else
+                 f'<td>{html.escape(c)}</td>' for i, c in enumerate(row)]
+        out.append('<tr>' + ''.join(cells) + '</tr>')
+    return '\n'.join(out + ['</table>'])
+
+
+def render_page(metrics: list[dict], paper: dict, figures: Iterable[Path],
+                animations: Iterable[Path], links: Iterable[Path], title: str) -> str:
+    """The HTML text of the page.
+
+    Parameters: metrics, one dict per run (uam_core.metrics.summary plus scenario and
+    controller); paper, the paper's RMSE as :func:`rmse_rows` takes it; figures, PNG
+    files to embed; animations, GIF files to embed; links, files to link to by name
+    (relative to the page's folder); title, the heading.
+    Returns: the page. Raises OSError if a figure or animation cannot be read.
+    """
+    parts = ['<!DOCTYPE html>', '<html lang="en"><head><meta charset="utf-8">',
+             f'<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>',
+             f'<h1>{html.escape(title)}</h1>', '<h2>End-effector RMSE, ours and the paper\'s</h2>',
+             _table(['scenario', 'controller', 'pos RMSE [m]', 'paper', 'rot RMSE [rad]',
+                     'paper'], rmse_rows(metrics, paper), 2),
+             '<h2>Input variation (Fig. 11, not normalised)</h2>',
+             _table(['scenario', 'controller', *INPUT_NAMES],
+                    [[m['scenario'], m['controller'],
+                      *(_num(m['variation'].get(n), '.4g') for n in INPUT_NAMES)]
+                     for m in metrics], 2)]
+    figures, animations = list(figures), list(animations)
+    for heading, files, mime in (('Figures', figures, 'image/png'),
+                                 ('Animations', animations, 'image/gif')):
+        if not files:
+            continue
+        parts.append(f'<h2>{heading}</h2>')
+        for f in files:
+            name = html.escape(f.name)
+            parts.append(f'<figure><img src="{_data_uri(f, mime)}" alt="{name}">'
+                         f'<figcaption>{name}</figcaption></figure>')
+    links = list(links)
+    if links:
+        parts.append('<h2>Files</h2><ul>')
+        parts += [f'<li><a href="{html.escape(f.name)}">{html.escape(f.name)}</a> '
+                  f'({f.stat().st_size / 1e6:.1f} MB)</li>' for f in links]
+        parts.append('</ul>')
+    parts.append('</body></html>')
+    return '\n'.join(parts) + '\n'
+
+
+def write_report(out: Path, metrics: list[dict], paper: dict, figures: Iterable[Path],
+                 title: str = 'UAM SIL: the paper\'s experiment') -> Path:
+    """Write `out`/index.html for a `uam paper` folder: the RMSE table beside `paper`'s
+    (see :func:`rmse_rows`), `figures` (PNG files) embedded, every `*.gif` of the folder
+    embedded, its bags, CSVs, table and metrics linked.
+
+    Returns: the page's path. Raises OSError if the folder cannot be written or read.
+    """
+    out = Path(out)
+    links = sorted({f for pattern in _LINKED for f in out.glob(pattern) if f.is_file()})
+    page = render_page(metrics, paper, [Path(f) for f in figures], sorted(out.glob('*.gif')), links,
+                       title)
+    path = out / PAGE
+    path.write_text(page, encoding='utf-8')
+    return path
