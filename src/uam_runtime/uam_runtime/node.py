@@ -33,6 +33,12 @@ def set_in_process_topics(topics: dict[str, str]) -> None:
     _in_process_topics.update(topics)
 
 
+def in_process_topics() -> dict[str, str]:
+    """{topic: publishing node} of this process's nodes when it hosts several (composed),
+    else empty."""
+    return dict(_in_process_topics)
+
+
 def _depth_one(qos: QoSProfile) -> QoSProfile:
     # The DDS reader of an input fed in-process is never taken from: with the inputs' deep
     # history every message would cost its writer a copy into it (a publish to three such

@@ -54,7 +54,8 @@ from uam_runtime import interfaces as graph, wire
 from uam_runtime.diagnostics import diagnostics_bytes
 from uam_runtime.errors import NodeFailure
 from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
-from uam_runtime.node import UamNode
+from uam_runtime.intruders import PublisherWatch
+from uam_runtime.node import UamNode, in_process_topics
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.record_stream import TOPIC_RECORD_STREAM
@@ -140,6 +141,7 @@ class SimNode(UamNode):
         self.status = 'running'
         self._ok_checked = 0.0
         self._serviced = 0.0
+        self.watch: PublisherWatch | None = None  # foreign publishers, from tick 0 on
         self.resends = 0
 
     # -- parameters ---------------------------------------------------------------------
@@ -281,6 +283,8 @@ class SimNode(UamNode):
 
     def _spin(self, timeout: float) -> None:
         self.executor_.spin_once(timeout_sec=max(0.0, timeout))
+        if self.watch is not None:
+            self.watch.poll()
         self._serviced = now = time.monotonic()
         if now - self._ok_checked > 0.05:  # context.ok() costs ~15 us: not every event
             self._ok_checked = now
@@ -378,6 +382,8 @@ class SimNode(UamNode):
         self.executor_ = executor
         t0 = time.monotonic()
         self._wait_for_peers()
+        self.watch = PublisherWatch(self)
+        self.watch.start()
         self.startup_time = time.monotonic() - t0
         self.get_logger().info(
             f'{"lockstep" if self.lockstep else "real-time"} run: {self.ticks} ticks of '
@@ -497,6 +503,21 @@ class SimNode(UamNode):
             save_timing(p['timing_file'], self.timing, ('k', 'published', 'commands',
                                                            'stepped'))
 
+    def _foreign(self) -> dict:
+        """The trace's word on foreign publishers: who, on what, and whether they could
+        reach the flight (only composed with all four nodes are they kept out)."""
+        if self.watch is None:
+            return {}
+        try:
+            self.watch.check()
+        except Exception:  # noqa: BLE001 - a context already shut down: what was seen
+            pass
+        found = self.watch.report()
+        # composed with all four nodes, no node takes anything from DDS, and the recorder
+        # reads the container's record stream
+        kept_out = set(graph.NODES) <= set(in_process_topics().values())
+        return {'foreign_publishers': found, 'foreign_kept_out': bool(kept_out)}
+
     def _write_trace(self, path: str) -> None:
         tr = self.trace
         n = len(tr['t'])
@@ -519,6 +540,7 @@ class SimNode(UamNode):
                 'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
                 'failsafe_ticks': self.failsafe_ticks, 'missed_ticks': self.missed_ticks,
                 'resends': self.resends,
+                **self._foreign(),
                 **self.latency_stats()}
         arr = lambda key, w: np.array(tr[key], dtype=float).reshape(n, w)  # noqa: E731
         np.savez(path, t=np.array(tr['t'], dtype=float), q=q, v=v, q_true=q_true, v_true=v_true,

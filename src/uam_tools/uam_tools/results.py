@@ -80,6 +80,9 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
     out['startup_time'] = meta['startup_time']
     out['rejected_commands'] = {'wrench': meta['rejected_wrench'],
                                 'effort': meta['rejected_effort']}
+    if meta.get('foreign_publishers'):
+        out['foreign_publishers'] = meta['foreign_publishers']
+        out['foreign_kept_out'] = bool(meta.get('foreign_kept_out'))
     if n - int(have.sum()):
         out['kappa_d_missing'] = int(n - have.sum())
     if not meta['lockstep']:
@@ -135,14 +138,25 @@ FAILSAFE_SHARE = 0.01
 RTF_SHORTFALL = 0.9
 
 
+def foreign_line(foreign: dict) -> str:
+    """'/topic by node, node; ...' of {topic: [node names]}."""
+    return '; '.join(f'{topic} by {", ".join(names)}' for topic, names in foreign.items())
+
+
 def run_problems(result: dict) -> list[str]:
     """What makes a finished run untrue to what was asked, one line each (empty: none).
 
     :param result: the run's metrics (trace_metrics).
-    :return: a real-time run that spent more than FAILSAFE_SHARE of its ticks in failsafe,
+    :return: foreign publishers that could reach the flight (isolated), a real-time run
+        that spent more than FAILSAFE_SHARE of its ticks in failsafe,
         or ran below RTF_SHORTFALL of its real-time factor.
     """
     problems = []
+    foreign = result.get('foreign_publishers')
+    if foreign and not result.get('foreign_kept_out'):
+        problems.append('foreign publishers on the graph\'s topics, whose messages the nodes '
+                        'cannot tell from the graph\'s in this process mode (run composed): '
+                        + foreign_line(foreign))
     target_rtf = result.get('target_real_time_factor')
     if result.get('mode') == 'graph-realtime' and target_rtf is not None:
         ticks = max(int(result.get('ticks', result.get('steps', 0))), 1)
@@ -211,6 +225,10 @@ def print_result(result: dict, json_out: bool | None) -> None:
                 if n != r['recorded'].get(t, 0)}
         lines.append(f'  recorded: {r["bag"]} ({sum(r["recorded"].values())} messages'
                      + (f'; MISSING {lost})' if lost else ', all that was published)'))
+    if r.get('foreign_publishers') and r.get('foreign_kept_out'):
+        lines.append('  foreign publishers (kept out: the composed nodes take nothing from '
+                     'DDS, the bag holds the graph\'s own messages): '
+                     + foreign_line(r['foreign_publishers']))
     for problem in r.get('problems', ()):
         lines.append(f'  DEGRADED: {problem}')
     print('\n'.join(lines), flush=True)
