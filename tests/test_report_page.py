@@ -78,3 +78,58 @@ def test_uam_paper_writes_a_self_contained_page(tmp_path):
     assert variation == {(m['scenario'], m['controller']): [
         format(m['variation'][n], '.4g') for n in ('U1', 'U2', 'U3', 'U4', 'tau1', 'tau2')]
         for m in metrics}
+
+
+def _chromium():
+    """Debian's chromium, installed here (apt-get, as root) the first time this test runs
+    on a machine without it (docs/visualization.md)."""
+    import os
+    import shutil
+    import subprocess
+    exe = shutil.which('chromium')
+    if exe is None and os.geteuid() == 0 and shutil.which('apt-get'):
+        env = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
+        subprocess.run(['apt-get', 'update', '-qq'], env=env, capture_output=True, timeout=600)
+        subprocess.run(['apt-get', 'install', '-y', '-qq', '--no-install-recommends', 'chromium'],
+                       env=env, capture_output=True, timeout=1200)
+        exe = shutil.which('chromium')
+    assert exe is not None, 'this test needs Debian\'s chromium: apt-get install chromium'
+    return exe
+
+
+def _shoot(exe, page, png, size='1200,2400'):
+    """Load `page` in headless Chromium, save a screenshot; the page's console lines."""
+    import subprocess
+    r = subprocess.run([exe, '--headless=new', '--no-sandbox', '--disable-gpu',
+                        '--enable-logging=stderr', '--v=0', f'--window-size={size}',
+                        f'--screenshot={png}', page.as_uri()],
+                       capture_output=True, text=True, timeout=120, cwd=png.parent)
+    assert r.returncode == 0 and png.is_file(), r.stderr[-2000:]
+    return [line for line in r.stderr.splitlines() if ':CONSOLE' in line]
+
+
+def test_the_page_renders_in_headless_chromium(tmp_path):
+    exe = _chromium()
+    # the console check can fail: a page that logs an error is caught
+    bad = tmp_path / 'bad.html'
+    bad.write_text('<!DOCTYPE html><p>x</p><script>console.error("broken page")</script>')
+    assert any('broken page' in line for line in _shoot(exe, bad, tmp_path / 'bad.png', '400,300'))
+    out = tmp_path / 'paper'
+    r = uam_command('paper', '--batch', '--duration', '0.3', '--out', str(out), '--no-progress')
+    assert r.returncode == 0, r.stderr
+    shot = out / 'index-screenshot.png'
+    assert _shoot(exe, out / 'index.html', shot) == []  # no console message at all
+    # the plots are drawn: the controllers' colours (STWCA green, PID goldenrod) are on
+    # screen, which neither a table nor a broken image has
+    rgb = np.asarray(Image.open(shot).convert('RGB')).astype(int)
+    assert rgb.shape[:2] == (2400, 1200)
+
+    def near(colour):
+        return int((np.abs(rgb - np.array(colour)).sum(axis=2) < 40).sum())
+    assert near((0x2c, 0xa0, 0x2c)) > 500 and near((0xda, 0xa5, 0x20)) > 500
+    # without the figures the same colours are absent
+    (out / 'index.html').write_text(
+        (out / 'index.html').read_text().split('<h2>Figures</h2>')[0] + '</body></html>')
+    _shoot(exe, out / 'index.html', tmp_path / 'tables.png')
+    rgb = np.asarray(Image.open(tmp_path / 'tables.png').convert('RGB')).astype(int)
+    assert near((0x2c, 0xa0, 0x2c)) < 50
