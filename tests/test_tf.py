@@ -187,3 +187,17 @@ def test_plain_batch_bags_stay_without_visual_topics(tmp_path):
     sim.run(0.01)
     rec.close()
     assert set(bag.info(tmp_path / 'plain.mcap')['topics']) == set(topics.TOPICS)
+
+
+def test_uam_batch_visual_records_the_visual_topics(tmp_path):
+    from test_urdf import uam_command
+    path = tmp_path / 'v.mcap'
+    r = uam_command('batch', '--duration', '0.05', '--record', str(path), '--visual',
+                    '--out', str(tmp_path / 'v.csv'), '--json')
+    assert r.returncode == 0, r.stderr
+    tops = bag.info(path)['topics']
+    assert (tops['/tf']['count'], tops['/tf_static']['count'],
+            tops['/robot_description']['count']) == (50, 1, 1)
+    r = uam_command('batch', '--duration', '0.05', '--visual', '--out', str(tmp_path / 'w.csv'))
+    assert r.returncode == 2 and '--visual' in r.stderr and '--record' in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

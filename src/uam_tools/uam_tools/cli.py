@@ -91,7 +91,8 @@ class Interrupted(Exception):
         self.sim, self.result = sim, result
 
 
-def run_batch(p: dict, duration=None, label='batch', progress=True, record=None):
+def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
+              visual=False):
     """Run in-process; with `record`, every topic also goes to that MCAP file. Raises
     Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag."""
     from .processes import Signals
@@ -107,7 +108,7 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None)
                 from .bag import BagError
                 from .batch_bag import record_batch
                 try:
-                    rec = record_batch(sim, record)
+                    rec = record_batch(sim, record, visual=visual)
                 except BagError as exc:
                     raise UserError(str(exc)) from None
             result = sim.run(duration, progress=prog)
@@ -133,10 +134,12 @@ def cmd_batch(args) -> int:
         check_output_paths({'--out': out}, args.record)  # before the run, not after it
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    if args.visual and not args.record:
+        raise UserError('--visual adds topics to the --record bag: give --record')
     interrupted = None
     try:
         sim, result = run_batch(p, args.duration, f'{args.scenario}/{args.controller}',
-                                not args.json, args.record)
+                                not args.json, args.record, args.visual)
     except Interrupted as exc:  # report and keep what ran
         interrupted, sim, result = exc, exc.sim, exc.result
     run = from_simulation(sim)
@@ -309,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument('--json', action='store_true', help='print the metrics as one JSON object')
     b.add_argument('--out', help='time-series CSV (default runs/batch-<scenario>-<controller>.csv)')
     b.add_argument('--record', help='also write the run as an MCAP bag')
+    b.add_argument('--visual', action='store_true', help='with --record: also /tf, /tf_static '
+                   'and /robot_description, for 3D viewers (docs/visualization.md)')
     b.set_defaults(func=cmd_batch)
 
     pp = sub.add_parser('paper', help='3 scenarios x 2 controllers: RMSE table and figures')
