@@ -15,7 +15,8 @@ the U2 input variation:
 
 and two diagnostics that are not readings of the paper: d with the implicit
 discretisation, and STWCA's inner loops under Table I's outer x/y gains (the README's
-explanation of the position loss). A cause that does not concern a controller (d for
+explanation of the position loss); and, for issue 11 item 3, the arm at rest horizontal
+(arm.link_direction along x_B) instead of hanging. A cause that does not concern a controller (d for
 PID, e for STWCA) reuses its baseline run and is marked "=". Usage:
 
     .venv/bin/python benchmarks/stwca_causes.py [--duration 30] [--jobs 2] [--json FILE]
@@ -56,6 +57,9 @@ CAUSES = {
     'outer-table-I': ("STWCA inner loops with Table I's outer x/y gains (7.5, 6.42, 2.19)",
                       {f'control.outer.{ax}.{g}': v for ax in 'xy'
                        for g, v in (('kp', 7.5), ('ki', 6.42), ('kd', 2.19))}, ('stwca',)),
+    # Issue 11 item 3: the arm at rest horizontal (links along x_B) instead of hanging.
+    'arm-horizontal': ('arm.link_direction: [1.0, 0.0, 0.0] (arm horizontal at rest)',
+                       {'arm.link_direction': (1.0, 0.0, 0.0)}, CONTROLLERS),
 }
 
 
