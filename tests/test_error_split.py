@@ -160,3 +160,15 @@ def test_bulk_reading_refuses_what_it_cannot_read_safely():
     np.testing.assert_allclose(values, [[0.1 * k, -0.2 * k] for k in range(1, 8)])
     assert analysis._bulk(msgs[:1], raw) is None  # too few to find the layout
     assert analysis._bulk(msgs + [msgs[0] + b'\0\0\0\0'], raw) is None  # lengths differ
+
+
+def test_the_figure_is_drawn_from_runs_with_a_split(recorded, tmp_path):
+    from uam_tools import analysis, plots
+    _, path = recorded
+    run = analysis.read_run(path)
+    assert plots.error_split_figure([run], tmp_path / 'none.png') is None  # not computed yet
+    run.extra['error_split'] = analysis.error_split_of(run)
+    out = plots.error_split_figure([run], tmp_path / 'split.png')
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    files = plots.paper_figures([analysis.read_run(path)], tmp_path / 'all')
+    assert tmp_path / 'all' / 'error_split.png' in files

@@ -135,15 +135,19 @@ def error_split_figure(runs, path):
         a1.bar(x + i * w, np.maximum(rms, 1e-9), w, label=SPLIT_LABELS[part])
         a2.bar(x + i * w, share, w, label=SPLIT_LABELS[part])
     a1.plot(x + w * (len(parts) - 1) / 2, [r.extra['error_split']['rms']['total'] for r in runs],
-            'k_', ms=30, mew=2, label='total')
+            'k_', ms=30, mew=2, ls='none', label='total')
     a1.set_yscale('log')
     a1.set_ylabel('RMS of the part [m]')
     a2.set_ylabel('share of the mean squared error [%]')
     for ax in (a1, a2):
         ax.set_xticks(x + w * (len(parts) - 1) / 2, names, fontsize=8)
-    a1.legend(fontsize=8)
     fig.suptitle('End-effector position error by source (first order, eq. 19)')
-    return _save(fig, path)
+    handles, labels = a1.get_legend_handles_labels()
+    fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
+    fig.legend(handles, labels, loc='lower center', ncol=len(labels), fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
 
 
 def paper_figures(runs, out_dir) -> list[Path]:
