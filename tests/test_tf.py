@@ -12,7 +12,7 @@ from uam_core.tf_frames import TfTree, Transform
 from uam_runtime import topics
 from uam_tools import bag, tf_wire
 
-DURATION = 0.5
+DURATION = 1.2  # s: three desired-path markers (0, 0.5, 1.0 s)
 
 
 def _rosbags_tf(transforms, ns):
@@ -81,17 +81,17 @@ def _matrix(tr):
 def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
     """Composed from the recorded /tf and /tf_static (decoded by rosbags, not by us)."""
     path, sim = visual_bag
-    static, moving, ee = {}, {}, {}
+    static, moving, ee, desired = {}, {}, {}, {}
     for topic, msgtype, _, data in bag.read_messages(path, ['/tf', '/tf_static',
-                                                            '/uam/ee_pose']):
+                                                            '/uam/ee_pose', '/uam/ee_desired']):
         msg = bag.deserialize(msgtype, data)
-        if topic == '/uam/ee_pose':
+        if topic in ('/uam/ee_pose', '/uam/ee_desired'):
             ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             p, q = msg.pose.position, msg.pose.orientation
             M = np.eye(4)
             M[:3, :3] = topics.rotation_from_quat(q.x, q.y, q.z, q.w)
             M[:3, 3] = (p.x, p.y, p.z)
-            ee[ns] = M
+            (ee if topic == '/uam/ee_pose' else desired)[ns] = M
             continue
         for t in msg.transforms:
             ns = t.header.stamp.sec * 10**9 + t.header.stamp.nanosec
@@ -105,10 +105,13 @@ def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
     worst = 0.0
     for ns, frames in moving.items():
         assert set(frames) == {('world', 'base_link'), ('base_link', 'link1'),
-                               ('link1', 'link2')}
+                               ('link1', 'link2'), ('world', 'end_effector_desired')}
         M = (frames['world', 'base_link'] @ frames['base_link', 'link1']
              @ frames['link1', 'link2'] @ static['link2', 'end_effector'])
         worst = max(worst, np.abs(M - ee[ns]).max())
+        # the desired end-effector frame is kappa_d as /uam/ee_desired carries it
+        np.testing.assert_allclose(frames['world', 'end_effector_desired'], desired[ns],
+                                   atol=1e-15)
     assert worst < 1e-9
 
 
@@ -148,6 +151,16 @@ def test_visual_topics_schemas_qos_and_description(visual_bag, load):
     assert tops['/robot_description']['type'] == 'std_msgs/msg/String'
     assert (tops['/tf']['count'], tops['/tf_static']['count'],
             tops['/robot_description']['count']) == (sim.k, 1, 1)
+    # the desired path: a line strip through the helix ahead, twice a second
+    assert tops['/uam/desired_path']['type'] == 'visualization_msgs/msg/Marker'
+    markers = [(ns, bag.deserialize(t, d)) for _, t, ns, d in
+               bag.read_messages(path, ['/uam/desired_path'])]
+    assert [ns for ns, _ in markers] == [0, 500_000_000, 1_000_000_000] and sim.k == 1200
+    for ns, m in markers:
+        assert m.type == m.LINE_STRIP and m.header.frame_id == 'world' and m.scale.x > 0
+        pts = np.array([(p.x, p.y, p.z) for p in m.points])
+        ahead = np.array([sim.clik.helix(ns * 1e-9 + 0.05 * i)[0][:3] for i in range(201)])
+        np.testing.assert_array_equal(pts, ahead)
     for topic in ('/tf_static', '/robot_description'):
         assert 'transient_local' in str(tops[topic]['qos']), tops[topic]['qos']
     assert 'volatile' in str(tops['/tf']['qos'])
