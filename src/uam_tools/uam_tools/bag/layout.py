@@ -215,6 +215,16 @@ def _keep(summary: Summary, record) -> None:
 # Chunks
 
 
+def zstd_decompressor():
+    """One zstd decompressor to reuse over the chunks of a file (None without zstandard:
+    then each zstd chunk makes its own, and fails with an ImportError noted as damage)."""
+    try:
+        import zstandard
+    except ImportError:  # pragma: no cover - a dependency of mcap's zstd support
+        return None
+    return zstandard.ZstdDecompressor()
+
+
 def chunk_records(body, unzstd=None) -> bytes:
     """The records inside a chunk, decompressed and their CRC checked.
 

@@ -8,7 +8,8 @@ from typing import Iterable, Iterator, Optional, Tuple, Union
 from mcap.opcode import Opcode
 
 from .errors import BagError, PathLike, _err
-from .layout import _HEAD, _MSG_HEAD, check_chunk_bytes, file_bytes, open_checked, read_summary
+from .layout import (_HEAD, _MSG_HEAD, check_chunk_bytes, file_bytes, open_checked, read_summary,
+                     zstd_decompressor)
 from .scan import Scan, scan_file
 
 Item = Tuple[str, str, int, bytes]
@@ -116,8 +117,7 @@ class BagReader:
         wanted = _wanted(topics)
         keep = {cid: c.topic for cid, c in self._channels.items()
                 if wanted is None or c.topic in wanted}
-        from .scan import _zstd
-        return keep, self._types(), _zstd()
+        return keep, self._types(), zstd_decompressor()
 
     def chunk_messages(self, topics: Union[str, Iterable[str], None] = None
                        ) -> Iterator[Item]:

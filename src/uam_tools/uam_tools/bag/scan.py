@@ -24,7 +24,7 @@ from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata,
 
 from .errors import _FOOTER_LEN, MAGIC, _exc_text
 from .layout import (OPCODE_NAMES, chunk_records, file_bytes, inner_records, looks_like_chunk,
-                     message_of, parse_body, read_head, read_summary)
+                     message_of, parse_body, read_head, read_summary, zstd_decompressor)
 
 
 @dataclass
@@ -52,14 +52,6 @@ class _Bad(Exception):
     """A record that cannot be read where it is."""
 
 
-def _zstd():
-    try:
-        import zstandard
-    except ImportError:  # pragma: no cover - a dependency of mcap's zstd support
-        return None
-    return zstandard.ZstdDecompressor()
-
-
 class _Walk:
     """One pass over the bytes of a file (an mmap) into a Scan."""
 
@@ -73,7 +65,7 @@ class _Walk:
         self.problems: List[str] = []
         self.damaged = False
         self.order = 0
-        self.unzstd = _zstd()
+        self.unzstd = zstd_decompressor()
         # Records outside chunks carry no CRC: each is held as (start, end, what it adds)
         # until the next record that proves the walk is in step (a chunk whose CRC holds at
         # the very offset where the last held record ends, or a record the index places).
