@@ -257,7 +257,7 @@ def live_run(tmp_path_factory):
             box['result'] = graph.run_graph(
                 CONFIG, 'nominal', 'stwca', duration=LIVE_DURATION, progress=False,
                 trace_file=d / 'trace.npz', domain_id=lease.domain_id, log_dir=d / 'logs',
-                timeout=120, json_out=None,
+                timeout=120, json_out=None, record=d / 'live.mcap',
                 node_params={'quad_controller': {'diagnostics_period': 0.0}})
         except Exception as exc:  # noqa: BLE001 - reported by the tests
             box['error'] = exc
@@ -321,6 +321,7 @@ def live_run(tmp_path_factory):
         rclpy.try_shutdown(context=ctx)
         lease.close()
     out['got'] = got
+    out['bag'] = d / 'live.mcap'
     out.update(box)
     out['trace'] = graph.load_trace(d / 'trace.npz') if (d / 'trace.npz').exists() else None
     clik = d / 'trace_clik.npz'
@@ -374,6 +375,21 @@ def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
     again = _batch(p, LIVE_DURATION, switch).trace.arrays()
     assert np.abs(tr['q'] - again['q']).max() <= 1e-9
     assert np.abs(tr['v'] - again['v']).max() <= 1e-9
+
+
+def test_live_changes_are_in_the_bag_as_parameter_events(live_run):
+    """What flew is in the bag: the accepted change on /parameter_events (the rejected
+    ones are not: a refused set publishes no event), filed at the run's sim time."""
+    assert 'error' not in live_run, live_run.get('error')
+    from uam_tools import bag
+    changes = []
+    for _, msgtype, t, data in bag.read_messages(live_run['bag'], '/parameter_events'):
+        msg = bag.deserialize(msgtype, data)
+        if msg.node == '/quad_controller':
+            changes += [(p.name, p.value.double_value, t) for p in msg.changed_parameters]
+    lam = [c for c in changes if c[0] == 'control.stwca.z.lambda']
+    assert [c[1] for c in lam] == [NEW_LAMBDA], changes
+    assert 0 < lam[0][2] <= LIVE_DURATION * 1e9  # sim time, inside the run
 
 
 def test_documented_topics_reach_a_plain_subscriber(live_run):

@@ -45,7 +45,9 @@ def test_nothing_published_is_missing(recorded):
     published, recorded_counts = result['published'], result['recorded']
     assert set(published) == set(topics.TOPICS)
     assert published == recorded_counts
-    assert bag.check(path).messages == recorded_counts
+    in_bag = dict(bag.check(path).messages)
+    in_bag.pop('/parameter_events', None)  # the nodes' parameters, beside the graph's topics
+    assert in_bag == recorded_counts
     assert result['status'] == 'ok' and result['problems'] == []
     assert bag.check(path).metadata['uam_run_status'] == {'complete': 'true', 'problems': '[]'}
     assert recorded_counts['/uam/odom'] == int(DURATION * 1000)

@@ -101,6 +101,8 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
     stopper = _StopRequest()
     with Signals(stopper):  # from before the bag is opened to after it is closed
         from uam_core.schedule import Simulation
+        if duration is not None:  # what ran, as the bag's metadata says it
+            p = {**p, 'scenario.duration': float(duration)}
         sim = Simulation(p)
         stopper.watch(sim)
         try:

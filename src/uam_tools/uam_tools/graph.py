@@ -179,6 +179,8 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             p_rec = params_mod.load(files, node_name=SIM, strict_unknown=False)
             if plant is not None:
                 p_rec['scenario.plant'] = plant
+            if duration is not None:  # the bag's metadata says what ran
+                p_rec['scenario.duration'] = float(duration)
             # composed: the container's record stream, one reader for every topic
             # (uam_runtime.record_stream); isolated: a raw reader per topic
             procs[RECORDER] = start_recorder(record, p_rec, recorder_env, run_dir, install,

@@ -46,6 +46,11 @@ POLL_REST = 0.0005  # s between two passes that found nothing
 # s at most, after a stop, to write what the readers still hold: `uam run` stops the graph
 # first, so this is the recorder's backlog; a signal during a run ends it within this
 FINAL_DRAIN_CAP = 2.0
+TOPIC_PARAMETER_EVENTS = '/parameter_events'
+PARAMETER_EVENT_TYPE = 'rcl_interfaces/msg/ParameterEvent'
+PARAMETER_EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                  reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.VOLATILE)
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, depth=0)
 
@@ -88,6 +93,15 @@ class Recorder(Node):
             self.writer.add_topic(topic, msgtype)
             if not (self.gate and topic in GATED_LAST) and not self.stream:
                 self._subscribe(topic)
+        # Live parameter changes (and every node's declarations), as ROS 2 publishes them:
+        # the bag then holds the parameters as they flew. Filed at the sim time the
+        # recorder has reached (their own stamps are wall time on the plant's events).
+        self.writer.add_topic(TOPIC_PARAMETER_EVENTS, PARAMETER_EVENT_TYPE)
+        self._sim_ns = 0
+        self.subs[TOPIC_PARAMETER_EVENTS] = self.create_subscription(
+            _msg_class(PARAMETER_EVENT_TYPE), TOPIC_PARAMETER_EVENTS, self._on_parameter_event,
+            PARAMETER_EVENTS_QOS, raw=True)
+        self._handlers[TOPIC_PARAMETER_EVENTS] = self._on_parameter_event
         if self.stream:  # one reader, the batches of every topic; no gate needed: the
             # sim waits until the stream's writer has matched it
             self._handlers[TOPIC_RECORD_STREAM] = self._on_batch
@@ -143,7 +157,12 @@ class Recorder(Node):
                 return
             write(topic, data, t, t)
             self.received += 1
+            if t > self._sim_ns:
+                self._sim_ns = t
         return on_message
+
+    def _on_parameter_event(self, data: bytes) -> None:
+        self.writer.write(TOPIC_PARAMETER_EVENTS, data, self._sim_ns, self._sim_ns)
 
     def drain(self) -> int:
         """Take every message waiting on every subscription (no executor: a take and a write
@@ -168,11 +187,13 @@ class Recorder(Node):
         return bag_status(self.status_file, self.writer.counts(), self.unreadable)
 
     def close(self) -> dict:
+        """Finish the bag; returns the messages per graph topic (what the run compares with
+        what was published; /parameter_events is extra)."""
         status = self.run_status()
         if status is not None:
             self.writer.add_metadata('uam_run_status', status)
         self.writer.close()
-        return self.writer.counts()
+        return {t: n for t, n in self.writer.counts().items() if t in TOPICS}
 
 
 
