@@ -83,6 +83,9 @@ def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, d
     assert last.startswith('uam run: degraded: ran at ') and 'not the 50x asked' in last
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r['status'] == 'degraded' and r['published'] == r['recorded']
-    status = bag.check(record).metadata['uam_run_status']
+    report = bag.check(record)
+    status = report.metadata['uam_run_status']
     assert status['complete'] == 'false'
     assert json.loads(status['problems']) == r['problems']
+    ran = json.loads(report.metadata['uam_run']['parameters'])
+    assert ran['scenario.duration'] == 0.5  # what ran, not the scenario file's 30 s
