@@ -501,7 +501,7 @@ def _check_topic_values(got, tr, clik):
 def _after(seconds, action):
     """on_started hook: `seconds` after the sim node started ticking, do `action(procs)`."""
     def on_started(procs, domain_id):
-        log = procs['sim_node'].log
+        log = (procs['sim_node'] if 'sim_node' in procs else procs['uam_container']).log
 
         def later():
             deadline = time.monotonic() + 60
@@ -515,6 +515,23 @@ def _after(seconds, action):
             action(procs)
         threading.Thread(target=later, daemon=True).start()
     return on_started
+
+
+@pytest.mark.parametrize('isolated', [False, True], ids=['composed', 'isolated'])
+def test_a_killed_plant_process_is_reported_as_killed(tmp_path, domain, isolated):
+    """SIGKILL of the process that drives the run (sim_node, or the container hosting it):
+    the run ends naming it and the signal, not with the last line it happened to log."""
+    driver = 'sim_node' if isolated else 'uam_container'
+    with pytest.raises(graph.GraphError) as info:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
+                        domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
+                        isolated=isolated, on_started=_after(2.0, lambda procs: os.killpg(
+                            procs[driver].pid, signal.SIGKILL)))
+    msg = str(info.value)
+    assert msg.startswith(f'{driver} stopped (killed by SIGKILL) at sim t='), msg
+    assert info.value.node == 'sim_node'
+    if not isolated:
+        assert 'hosting sim_node, clik_node, quad_controller, arm_controller' in msg
 
 
 def test_killed_controller_ends_the_run_naming_it(tmp_path, domain):

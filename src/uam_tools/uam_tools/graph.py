@@ -207,6 +207,12 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         prog.finish()
         if rc != 0:
             line = last_line(driver.log)
+            if rc < 0:  # killed from outside: that is the news, not its last log line
+                hosted = [n for n, h in host.items() if h == driver.name]
+                raise GraphError(f'{driver.name} stopped ({describe_exit(rc)}) at sim '
+                                 f't={prog.t:.3f} s' + (f' (hosting {", ".join(hosted)})'
+                                                        if hosted != [driver.name] else ''),
+                                 SIM, str(run_dir))
             raise GraphError(line or f'{driver.name} failed ({describe_exit(rc)})',
                              _culprit(line), str(run_dir))
         # The graph first, the recorder last: it drains what is still in flight, and is
