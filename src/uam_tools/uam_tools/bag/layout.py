@@ -248,9 +248,13 @@ def chunk_records(body, unzstd=None) -> bytes:
         raise ValueError(f"records field of {rec_len} bytes does not fill the chunk")
     records = bytes(body[off + 8:])
     if compression == "zstd":
+        import zstandard
         if unzstd is None:
-            import zstandard
             unzstd = zstandard.ZstdDecompressor()
+        # the frame's own content size (-1: not given) decides what zstd allocates
+        declared = zstandard.frame_content_size(records)
+        if declared not in (-1, size):
+            raise ValueError(f"the zstd frame holds {declared} bytes, the chunk says {size}")
         records = unzstd.decompress(records, max_output_size=size)
     elif compression == "lz4":
         import lz4.frame
