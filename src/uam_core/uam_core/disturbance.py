@@ -150,9 +150,13 @@ class Disturbance:
                                                    / self.gust_length))
         return w
 
+    def step_force(self, t: float) -> np.ndarray:
+        """The step scenario.uav_force [N] at tick time t [s] (zero before its start)."""
+        return self.force if t >= self.start else np.zeros(3)
+
     def force_world(self, t: float) -> np.ndarray:
         """The force on the UAV [N], world frame, at tick time t [s]."""
-        step = self.force if t >= self.start else np.zeros(3)
+        step = self.step_force(t)
         if not self.extra:
             return step
         f = step.copy()
