@@ -14,6 +14,10 @@ Prints, each measured in this one run so that machine noise hits all of them:
    against half a tick, missed and failsafe ticks, RMSE against the lockstep run;
 5. how long `uam run` takes to end after SIGINT and after SIGTERM, in both modes.
 
+Beside wall time, the CPU time of the run's processes per tick (the container, or the four
+node processes, and the recorder when recorded; start-up included), against batch mode's:
+a shared machine's load stretches wall time far more than CPU time.
+
 Targets (issue 8): composed recorded >= 3x real time, tick cost <= 2x batch's; isolated
 >= 1.2x; recording overhead <= 10%; real time p99 latency < 0.5 ms, RMSE within 10% of
 lockstep; a signal ends the run within 2 s.
@@ -23,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import signal
 import statistics
 import subprocess
@@ -42,9 +47,17 @@ from uam_tools.domains import allocate_domain_id  # noqa: E402
 CONFIG = ROOT / 'config'
 
 
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def _batch(controller: str, duration: float) -> dict:
     p = params_mod.load(list(params_mod.config_files(CONFIG, 'nominal', controller)))
-    return Simulation(p).run(duration)
+    cpu = time.process_time()
+    r = Simulation(p).run(duration)
+    r['cpu_time'] = time.process_time() - cpu
+    return r
 
 
 def _graph(tmp: Path, duration: float, controller='stwca', record=False, **kw) -> dict:
@@ -52,8 +65,12 @@ def _graph(tmp: Path, duration: float, controller='stwca', record=False, **kw) -
     if record:
         bag = tmp / f'run-{time.monotonic_ns()}.mcap'
     with allocate_domain_id() as lease:
+        cpu = _children_cpu()
         r = graph.run_graph(CONFIG, 'nominal', controller, duration=duration, progress=False,
                             json_out=None, domain_id=lease.domain_id, record=bag, **kw)
+        # CPU seconds of the run's processes (the graph's, and the recorder's when recorded):
+        # less at the mercy of a loaded machine than wall time
+        r['cpu_time'] = _children_cpu() - cpu
     if bag is not None:
         lost = {t: n - r['recorded'].get(t, 0) for t, n in r['published'].items()
                 if n != r['recorded'].get(t, 0)}
@@ -107,8 +124,9 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         b = _batch('stwca', d)
         batch_us = us(b)
+        batch_cpu = b['cpu_time'] / ticks * 1e6
         print(f'batch (in-process):          {b["real_time_factor"]:5.2f}x real time, '
-              f'{batch_us:6.0f} us a tick')
+              f'{batch_us:6.0f} us a tick; CPU {batch_cpu:.0f} us a tick')
         plain, rec = [], []
         for _ in range(args.pairs):
             plain.append(_graph(tmp, d))
@@ -116,8 +134,10 @@ def main(argv=None) -> int:
         for name, runs in (('composed, unrecorded', plain), ('composed, recorded', rec)):
             w = statistics.median(us(r) for r in runs)
             rtfs = ', '.join(f'{r["real_time_factor"]:.2f}' for r in runs)
+            cpu = statistics.median(r['cpu_time'] for r in runs) / ticks * 1e6
             print(f'{name + ":":28s} {1e6 / w / 1000:5.2f}x real time, {w:6.0f} us a tick, '
-                  f'{w / batch_us:4.2f}x batch\'s tick   (runs: {rtfs})')
+                  f'{w / batch_us:4.2f}x batch\'s tick   (runs: {rtfs}); CPU of its '
+                  f'processes {cpu:.0f} us a tick, {cpu / batch_cpu:.2f}x batch\'s')
         over = statistics.median(r['wall_time'] for r in rec) / \
             statistics.median(r['wall_time'] for r in plain) - 1
         total = statistics.median(r['total_wall_time'] for r in rec) / \
@@ -127,7 +147,8 @@ def main(argv=None) -> int:
               f'messages; median of {args.pairs} pairs)')
         iso = _graph(tmp, d, isolated=True)
         print(f'{"isolated, unrecorded:":28s} {iso["real_time_factor"]:5.2f}x real time, '
-              f'{us(iso):6.0f} us a tick, {us(iso) / batch_us:4.2f}x batch\'s tick')
+              f'{us(iso):6.0f} us a tick, {us(iso) / batch_us:4.2f}x batch\'s tick; CPU of '
+              f'its processes {iso["cpu_time"] / ticks * 1e6:.0f} us a tick')
         for ctrl in ('stwca', 'pid'):
             lock = _batch(ctrl, d)
             rt = _graph(tmp, d, controller=ctrl, lockstep=False)

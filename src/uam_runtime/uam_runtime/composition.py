@@ -58,10 +58,20 @@ def _deliver(node, callback):
 def _clock_setter(node):
     clock = node.get_clock()
     sync = getattr(node, 'tick_sync', None)
+    try:  # what Clock.set_ros_time_override does, without building a Time (9 us -> 2 us)
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        handle, point = clock.handle, _rclpy.rcl_time_point_t
+        handle.set_ros_time_override  # noqa: B018 - present in this rclpy?
+    except (ImportError, AttributeError):
+        handle = None
 
     def set_time(data: bytes) -> None:
         ns = cdr.stamp_ns(data)
-        clock.set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
+        if handle is not None:
+            with handle:
+                handle.set_ros_time_override(point(ns, ClockType.ROS_TIME))
+        else:
+            clock.set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
         if sync is not None:
             sync.clock_ns = ns
     return set_time
