@@ -81,19 +81,11 @@ def test_uam_paper_writes_a_self_contained_page(tmp_path):
 
 
 def _chromium():
-    """Debian's chromium, installed here (apt-get, as root) the first time this test runs
-    on a machine without it (docs/visualization.md)."""
-    import os
+    """Debian's chromium (scripts/test.sh installs it where it can; docs/visualization.md)."""
     import shutil
-    import subprocess
     exe = shutil.which('chromium')
-    if exe is None and os.geteuid() == 0 and shutil.which('apt-get'):
-        env = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
-        subprocess.run(['apt-get', 'update', '-qq'], env=env, capture_output=True, timeout=600)
-        subprocess.run(['apt-get', 'install', '-y', '-qq', '--no-install-recommends', 'chromium'],
-                       env=env, capture_output=True, timeout=1200)
-        exe = shutil.which('chromium')
-    assert exe is not None, 'this test needs Debian\'s chromium: apt-get install chromium'
+    assert exe is not None, ("this test needs Debian's chromium: scripts/test.sh installs it "
+                             "as root, or apt-get install chromium")
     return exe
 
 
