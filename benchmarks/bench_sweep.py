@@ -63,13 +63,19 @@ def main() -> None:
 
     js = jobs(p, args.runs, args.duration)
     pool_wall(1, jobs(p, 1, 0.01))  # the forkserver (batch mode imported once) starts here
-    w1, _ = pool_wall(1, js)
-    w2, _ = pool_wall(2, js)
+    w1, o1 = pool_wall(1, js)
+    w2, o2 = pool_wall(2, js)
     speedup = w1 / w2
+    # runs in progress at once, on average: the workers the pool kept busy, whatever the
+    # other load of the machine did to the speed of each
+    busy1, busy2 = (sum(o['run_wall_time'] for o in o) / w for o, w in ((o1, w1), (o2, w2)))
     print(f'  throughput, {args.runs} runs: 1 worker {args.runs / w1:.3f} runs/s '
           f'({w1:.1f} s), 2 workers {args.runs / w2:.3f} runs/s ({w2:.1f} s)')
     print(f'  speed-up 2 workers / 1: {speedup:.2f}x (target >= {TARGET_SPEEDUP}x: '
           f'{"met" if speedup >= TARGET_SPEEDUP else "NOT met"})')
+    print(f'  runs in progress at once: {busy1:.2f} with 1 worker, {busy2:.2f} with 2; a run '
+          f'took {statistics.median(o["run_wall_time"] for o in o1):.2f} s (median) alone, '
+          f'{statistics.median(o["run_wall_time"] for o in o2):.2f} s beside another')
 
     # Overhead: the same run, in-process as `uam batch` runs it, then through a sweep worker,
     # alternated. One pool and one sweep (as in a sweep of many runs): with one worker the
