@@ -202,18 +202,30 @@ def test_the_same_sweeps_on_a_local_dask_cluster(local, dask_cluster, tmp_path):
 def test_ctrl_c_keeps_finished_rows_and_resume_runs_only_what_is_missing(tmp_path):
     spec = write(tmp_path, 's.yaml', GRID.replace('duration: 3.0', 'duration: 2.0'))
     out = tmp_path / 'out'
+    # in a process group of its own, signalled as a whole as Ctrl-C on a terminal does
+    # (the pool's processes get the SIGINT too)
     p = subprocess.Popen([*UAM, 'sweep', str(spec), '--out', str(out), '--workers', '2',
                           '--no-plot'], cwd=ROOT, env=_env(), stdin=subprocess.DEVNULL,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
     res = out / 'results.csv'
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and p.poll() is None:
         if res.exists() and len(res.read_text().splitlines()) >= 2:
             break
         time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
+    os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
+    deadline = time.monotonic() + 10  # the pool's processes end with the sweep
+    while time.monotonic() < deadline:
+        left = [ln for ln in subprocess.run(['ps', '-o', 'pid=,stat=', '-g', str(p.pid)],
+                                            capture_output=True, text=True).stdout.splitlines()
+                if ln.split()[1][0] != 'Z']  # a zombie is done, awaiting its reaping
+        if not left:
+            break
+        time.sleep(0.1)
+    assert left == [], f'processes of the sweep left running: {left}'
     first = rows(out)
     assert 1 <= len(first) < 4, err
     assert 'interrupted' in err and '--resume' in err
