@@ -76,9 +76,9 @@ def test_plot_draws_the_papers_figures_from_bags(bags, tmp_path):
     r = uam('plot', str(runs['stwca'][0]), str(runs['pid'][0]), '-o', str(out))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob('*.png'))
-    assert names == ['fig10_normalised_rmse.png', 'fig11_normalised_variation.png',
-                     'fig5_trajectory_nominal.png', 'fig6_errors_nominal.png',
-                     'fig7_inputs_nominal.png']
+    assert names == ['error_split.png', 'fig10_normalised_rmse.png',
+                     'fig11_normalised_variation.png', 'fig5_trajectory_nominal.png',
+                     'fig6_errors_nominal.png', 'fig7_inputs_nominal.png']
     for n in names:
         img = mpimg.imread(out / n)
         assert min(img.shape[:2]) > 200 and img[..., :3].std() > 0.01, n
