@@ -204,11 +204,23 @@ def test_other_unphysical_models():
     params.check_consistency({**p, 'uav.rotor_speed_min': 300.0})
 
 
-def test_a_model_the_rotors_cannot_lift_is_refused_on_the_graph(heavy, tmp_path, domain):
-    r = uam('run', '--duration', '0.1', '--no-record', '--no-progress', '--params-file',
-            str(heavy), '--log-dir', str(tmp_path / 'logs'), cwd=tmp_path,
-            env={'ROS_DOMAIN_ID': str(domain)})
-    refused(r, 'sim_node', 'cannot lift', '120 N', code=1)
+@pytest.mark.parametrize('command', [('run', '--no-record', '--log-dir', 'logs'), ('paper',),
+                                     ('paper', '--batch')])
+def test_a_model_the_rotors_cannot_lift_is_refused_before_the_graph_starts(heavy, tmp_path,
+                                                                         domain, command):
+    r = uam(*command, '--duration', '0.1', '--no-progress', '--params-file', str(heavy),
+            cwd=tmp_path, env={'ROS_DOMAIN_ID': str(domain)})
+    refused(r, str(heavy), 'cannot lift', '120 N')
+    assert list(tmp_path.iterdir()) == [heavy]  # no node started, nothing written
+
+
+def test_the_sim_node_refuses_a_model_the_rotors_cannot_lift(heavy, tmp_path, domain):
+    from uam_tools import graph
+    with pytest.raises(graph.GraphError) as err:
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=0.1, extra_params=[heavy],
+                        progress=False, domain_id=domain, log_dir=tmp_path / 'logs',
+                        timeout=120, json_out=None)
+    assert err.value.node == 'sim_node' and 'cannot lift' in str(err.value)
 
 
 def test_a_short_paper_never_replaces_the_full_one(tmp_path):

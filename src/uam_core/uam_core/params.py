@@ -454,6 +454,31 @@ def load(paths: Iterable[str | Path], node_name: str | None = None,
     and key of the first problem: unknown key, wrong type, non-finite or out-of-range
     value, missing key, or rates that do not divide.
     """
+    values, raw = _values(paths, node_name, specs, strict_unknown)
+    check_rates(values, raw)
+    check_consistency(values, raw)
+    return values
+
+
+def check_model(paths: Iterable[str | Path], node_name: str | None = None) -> None:
+    """The checks across keys (check_consistency: a model that cannot fly) of the files a
+    node would read, for a command line to refuse them before it starts the nodes. Files
+    whose values fail their own checks are left alone: the node that reads a value says
+    what is wrong with it, naming itself, the key and the file.
+
+    paths: the parameter files, in override order. node_name: whose sections apply.
+    Raises ParamError naming the file of the key at fault.
+    """
+    try:
+        values, raw = _values(paths, node_name, None, False)
+    except ParamError:
+        return
+    check_consistency(values, raw)
+
+
+def _values(paths, node_name, specs, strict_unknown):
+    """({key: checked value}, {key: (raw value, file)}) of the files, each value alone
+    checked (type, range, missing keys)."""
     specs = ALL_SPECS if specs is None else specs
     raw: dict[str, tuple[Any, str]] = {}
     paths = [Path(p) for p in paths]
@@ -482,9 +507,7 @@ def load(paths: Iterable[str | Path], node_name: str | None = None,
     for key, spec in active.items():
         if key not in values:
             raise ParamError(f'{names}: missing key {key} (expected in {spec.home})')
-    check_rates(values, raw)
-    check_consistency(values, raw)
-    return values
+    return values, raw
 
 
 def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None):

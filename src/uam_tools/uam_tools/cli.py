@@ -168,9 +168,10 @@ def cmd_paper(args) -> int:
     out = Path(args.out) if args.out else default_out(args.duration)
     args.out = str(out)
     try:
+        from .run_commands import check_paper_models, check_ros_domain_id
         if not args.batch:
-            from .run_commands import check_ros_domain_id
             check_ros_domain_id()  # before the folder is claimed
+        check_paper_models(args)  # every model can fly, before anything is written
         claim_out_dir(out, args.duration, 'batch' if args.batch else 'graph', args.force)
     except ValueError as exc:
         raise UserError(str(exc)) from None

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Iterable
 
+from uam_core import params as params_mod
 from uam_core.params import SCENARIO_SPECS
 from uam_runtime.interfaces import SIM
 from uam_runtime.parameters import NODE_PARAMS
@@ -31,6 +32,17 @@ def in_range(low: float, high: float, what: str):
             raise argparse.ArgumentTypeError(f'{text}: must be in {span} ({what})')
         return value
     return number
+
+
+def tcp_port(text: str) -> int:
+    """An argparse type: a TCP port number, 0 (any free one) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text}: not a port number') from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f'{text}: a port is 0 to 65535')
+    return port
 
 
 def _node_range(key: str) -> tuple[float, float]:
@@ -121,6 +133,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
     parser.add_argument('--record', default=None, metavar='FILE.mcap',
                         help='the MCAP file of the run (default: a new file under runs/)')
     parser.add_argument('--no-record', action='store_true', help='do not record the run')
+    parser.add_argument('--view', action='store_true',
+                        help='a live Foxglove view of the run (a WebSocket server in the '
+                             'recorder; prints the URL to open)')
+    parser.add_argument('--view-port', type=tcp_port, default=8765,
+                        metavar='P', help='the live view\'s port (default 8765; 0: any free)')
+    parser.add_argument('--view-host', default='127.0.0.1', metavar='H',
+                        help='the interface the live view listens on (default 127.0.0.1 '
+                             'only)')
     return parser
 
 def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
@@ -204,13 +224,22 @@ def main_run(args: argparse.Namespace) -> int:
     if getattr(args, 'rtf', None) is not None and not getattr(args, 'realtime', False):
         print('uam run: --rtf applies to --realtime runs only', file=sys.stderr)
         return 2
+    view = (args.view_host, int(args.view_port)) if getattr(args, 'view', False) else None
+    if view and getattr(args, 'no_record', False):
+        print('uam run: --view shows what the recorder takes: drop --no-record',
+              file=sys.stderr)
+        return 2
     record = None
     if not getattr(args, 'no_record', False):
         record = Path(args.record) if getattr(args, 'record', None) else default_bag(
             args.scenario, args.controller)
     out = getattr(args, 'out', None) or default_series(args.scenario, args.controller, record)
-    try:
+    try:  # (a ParamError is a ValueError)
         check_ros_domain_id()
+        # a model that cannot fly is refused here, as batch mode refuses it (the sim node
+        # would refuse it too, but only once every process has started)
+        files = params_mod.config_files(_config_dir(args), args.scenario, args.controller)
+        params_mod.check_model([*files, *(Path(f) for f in args.params_file or ())], SIM)
         for option, path in (('--out', out), ('--trace', getattr(args, 'trace', None))):
             check_output_kind(option, path)
         if record is not None:
@@ -224,7 +253,7 @@ def main_run(args: argparse.Namespace) -> int:
                                json_out=bool(getattr(args, 'json', False)),
                                trace_file=getattr(args, 'trace', None),
                                log_dir=getattr(args, 'log_dir', None), csv_out=out,
-                               record=record, **_run_kwargs(args))
+                               record=record, view=view, **_run_kwargs(args))
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam run: interrupted; all nodes stopped', file=sys.stderr)
         return 130
@@ -235,6 +264,17 @@ def main_run(args: argparse.Namespace) -> int:
         print(f'uam run: {degraded}', file=sys.stderr)
         return 1
     return 0
+
+def check_paper_models(args: argparse.Namespace) -> None:
+    """Before `uam paper` writes anything: every run's model can fly (check_model of its
+    files: the config's for each scenario and controller, then --params-file). Raises
+    ParamError naming the file."""
+    from .paper import CONTROLLERS, SCENARIOS
+    extra = [Path(f) for f in getattr(args, 'params_file', None) or ()]
+    for scen in SCENARIOS:
+        for ctrl in CONTROLLERS:
+            files = params_mod.config_files(_config_dir(args), scen, ctrl)
+            params_mod.check_model([*files, *extra], SIM)
 
 def main_paper(args: argparse.Namespace) -> int:
     """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a recorded
