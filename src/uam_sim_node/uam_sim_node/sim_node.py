@@ -59,6 +59,8 @@ from uam_runtime.node import UamNode, in_process_topics
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.record_stream import TOPIC_RECORD_STREAM
+from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC,
+                                TfTemplate, string_message, tf_message)
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
@@ -142,6 +144,7 @@ class SimNode(UamNode):
         self._ok_checked = 0.0
         self._serviced = 0.0
         self.watch: PublisherWatch | None = None  # foreign publishers, from tick 0 on
+        self._tf = None  # the /tf template, made at the first tick recorded (composed)
         self.resends = 0
 
     # -- parameters ---------------------------------------------------------------------
@@ -220,6 +223,23 @@ class SimNode(UamNode):
             self.pub_rotors.publish(w.rotor_speeds(pl.speeds, ns))
         if self.listened(self.pub_dist):
             self.pub_dist.publish(w.world_force(self.disturbance.force_world(k * self.tc), ns))
+        stream = self.record_stream
+        if stream is not None and stream.active():
+            self._record_tf(stream, odom, joints, ns)
+
+    def _record_tf(self, stream, odom, joints, ns: int) -> None:
+        """TF of the vehicle and arm (and, once, the robot description and /tf_static) to
+        the record stream: for the bag and the live view (no tf2_msgs class to publish)."""
+        if self._tf is None:
+            from uam_core.tf_frames import TfTree
+            from uam_core.urdf import robot_description
+            phys = PhysicalParams.from_params(self.cfg.p)
+            self._tf_tree = tree = TfTree(phys)
+            self._tf = TfTemplate(tree.moving_frames)
+            stream.add(TOPIC_ROBOT_DESCRIPTION, string_message(robot_description(phys)))
+            stream.add(TOPIC_TF_STATIC, tf_message(ns, tree.static))
+        stream.add(TOPIC_TF, self._tf.encode(ns, self._tf_tree.moving(
+            odom.position, odom.orientation, joints.position)))
 
     def _diagnostics(self, k: int, force: bool = False) -> None:
         t = k * self.tc

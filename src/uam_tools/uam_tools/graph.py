@@ -101,10 +101,13 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               install: str | os.PathLike = DEFAULT_INSTALL, timing: bool = False,
               on_started=None, nodes: Iterable[str] = NODES, plant: str | None = None,
               csv_out: str | os.PathLike | None = None, keep_run: dict | None = None,
-              record: str | os.PathLike | None = None, isolated: bool = False) -> dict:
+              record: str | os.PathLike | None = None, isolated: bool = False,
+              view: tuple[str, int] | None = None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
     isolated: one process per node (default: the nodes composed in one uam_container).
+    view: (host, port) of a live Foxglove view served by the recorder (uam_tools.view; needs
+    `record`); the recorder's line with the URL goes to stderr.
     extra_params: params files after the standard four, for every
     node. node_params: {node: {key: value}} for one node (e.g. the sim node's
     ``command_timeout``, ``real_time_factor``), in the run's node-section params file. json_out: print the metrics as one JSON
@@ -185,7 +188,10 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
             # (uam_runtime.record_stream); isolated: a raw reader per topic
             procs[RECORDER] = start_recorder(record, p_rec, recorder_env, run_dir, install,
                                              gate=() if not isolated else recorder_gate(nodes),
-                                             stream=not isolated, wait=isolated)
+                                             stream=not isolated, wait=isolated or bool(view),
+                                             view=view)
+            if view:
+                _say_view(procs[RECORDER])
             sim['expected_nodes'] = list(sim.get('expected_nodes', nodes[1:])) + [RECORDER]
         base_args += ['--params-file', str(_write_node_params(run_dir, per_node, nodes))]
         if isolated:
@@ -306,7 +312,7 @@ STATUS_FILE = 'run_status.json'  # what the run tells the recorder before it sto
 
 def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
                    timeout: float = 30.0, gate=(), stream: bool = False,
-                   wait: bool = True) -> 'NodeProcess':
+                   wait: bool = True, view: tuple[str, int] | None = None) -> 'NodeProcess':
     """The recorder node, subscribed to every topic before anything publishes (or, with
     `stream`, to a composed process's record stream). `wait`: until it says it is ready
     (else the caller starts the graph meanwhile: the sim waits for the recorder's readers
@@ -325,6 +331,8 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
         argv += ['-p', 'gate:=[' + ', '.join(f"'{g}'" for g in gate) + ']']
     if stream:
         argv += ['-p', 'stream:=true']
+    if view:
+        argv += ['-p', f'view_host:={view[0]}', '-p', f'view_port:={int(view[1])}']
     proc = NodeProcess(RECORDER, argv, env, run_dir)
     if not wait:
         return proc
@@ -342,6 +350,15 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
         proc.stop()  # its own session: nothing else would stop it
         raise
     return proc
+
+def _say_view(recorder: NodeProcess) -> None:
+    """Print the recorder's live-view line (the URL to open) on stderr."""
+    import sys
+    for line in recorder.log.read_text(errors='replace').splitlines():
+        if 'live view at ' in line:
+            print(f'uam run: {line.split("recorder: ", 1)[-1]}', file=sys.stderr, flush=True)
+            return
+
 
 def _logged_json(log: Path, prefix: str) -> dict:
     for line in reversed(log.read_text(errors='replace').splitlines()):

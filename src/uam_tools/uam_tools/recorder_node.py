@@ -28,11 +28,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from uam_runtime.cdr import stamp_ns
-from uam_runtime.record_stream import STREAM_TYPE, TOPIC_RECORD_STREAM, StreamError, unpack
+from uam_runtime.record_stream import (STREAM_TOPICS, STREAM_TYPE, TOPIC_RECORD_STREAM,
+                                       StreamError, unpack)
+from uam_runtime.visual import VISUAL_TOPICS
 from uam_runtime.topics import TOPICS
 
 from .bag import BagError, BagWriter
 from .results import bag_status
+from .view import ViewError
 
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
@@ -75,6 +78,24 @@ class Recorder(Node):
         meta = {str(k): (v if isinstance(v, str) else json.dumps(v)) for k, v in meta.items()}
         self.writer = BagWriter(path, overwrite=True, chunk_size=int(
             self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
+        self._write = self.writer.write
+        self.view = None
+        port = int(self.declare_parameter('view_port', -1).value)
+        if port >= 0:  # a live view of what is recorded (uam run --view)
+            from .view import LiveView
+            topics = dict(TOPICS)
+            topics[TOPIC_PARAMETER_EVENTS] = PARAMETER_EVENT_TYPE
+            topics.update({t: m for t, (m, _) in VISUAL_TOPICS.items() if t in STREAM_TOPICS})
+            self.view = LiveView(topics, str(self.declare_parameter('view_host',
+                                                                    '127.0.0.1').value), port)
+            write, log = self.writer.write, self.view.log
+
+            def write_and_show(topic, data, log_time, publish_time):
+                write(topic, data, log_time, publish_time)
+                log(topic, data, log_time)
+            self._write = write_and_show
+            print(f'recorder: live view at {self.view.url} (open {self.view.app_url})',
+                  flush=True)
         self.subs = {}
         self._handlers = {}
         self.received = 0
@@ -109,6 +130,12 @@ class Recorder(Node):
                 _msg_class(STREAM_TYPE), TOPIC_RECORD_STREAM, self._on_batch, RECORD_QOS,
                 raw=True)
             self._stream_handlers = {t: self._callback(t) for t in TOPICS}
+            for topic, (msgtype, qos) in VISUAL_TOPICS.items():  # only the stream has them
+                if topic in STREAM_TOPICS and topic not in TOPICS:
+                    self.writer.add_topic(topic, msgtype, qos)
+                    # (no header stamp first: filed at the tick the stream has reached,
+                    # which is theirs, as the plant adds them right after its state)
+                    self._stream_handlers[topic] = self._at_sim_time(topic)
 
     def _subscribe(self, topic):
         self._handlers[topic] = self._callback(topic)
@@ -144,7 +171,7 @@ class Recorder(Node):
         return True
 
     def _callback(self, topic):
-        write = self.writer.write
+        write = self._write
 
         def on_message(data: bytes) -> None:
             try:
@@ -162,7 +189,12 @@ class Recorder(Node):
         return on_message
 
     def _on_parameter_event(self, data: bytes) -> None:
-        self.writer.write(TOPIC_PARAMETER_EVENTS, data, self._sim_ns, self._sim_ns)
+        self._write(TOPIC_PARAMETER_EVENTS, data, self._sim_ns, self._sim_ns)
+
+    def _at_sim_time(self, topic: str):
+        def on_message(data) -> None:
+            self._write(topic, data, self._sim_ns, self._sim_ns)
+        return on_message
 
     def drain(self) -> int:
         """Take every message waiting on every subscription (no executor: a take and a write
@@ -187,11 +219,13 @@ class Recorder(Node):
         return bag_status(self.status_file, self.writer.counts(), self.unreadable)
 
     def close(self) -> dict:
-        """Finish the bag; returns the messages per graph topic (what the run compares with
+        """Stop the live view, if any, and finish the bag; returns the messages per graph topic (what the run compares with
         what was published; /parameter_events is extra)."""
         status = self.run_status()
         if status is not None:
             self.writer.add_metadata('uam_run_status', status)
+        if self.view is not None:
+            self.view.close()
         self.writer.close()
         return {t: n for t, n in self.writer.counts().items() if t in TOPICS}
 
@@ -257,7 +291,7 @@ def main(argv=None) -> int:
         counts = node.close()
         print('recorder: counts ' + json.dumps(counts), flush=True)
         return 0
-    except BagError as exc:
+    except (BagError, ViewError) as exc:
         print(f'recorder: error: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:

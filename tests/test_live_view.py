@@ -1,0 +1,124 @@
+"""The live view (issue 10, item 3): `uam run --view` serves the run on a Foxglove
+WebSocket server on 127.0.0.1; a client speaking the Foxglove protocol subscribes to /tf and
+receives the vehicle's transforms while the run goes on. The composed graph's bag carries
+/tf, /tf_static and /robot_description too (through the record stream)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import re
+import signal
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+async def _tf_messages(url: str, want: int) -> tuple[list[str], list[tuple[int, bytes]]]:
+    import websockets
+    async with websockets.connect(url, subprotocols=['foxglove.sdk.v1',
+                                                     'foxglove.websocket.v1'],
+                                  max_size=None, open_timeout=20) as ws:
+        assert ws.subprotocol in ('foxglove.sdk.v1', 'foxglove.websocket.v1')
+        topics, got = [], []
+        while len(got) < want:
+            m = await asyncio.wait_for(ws.recv(), 20)
+            if isinstance(m, str):
+                op = json.loads(m)
+                if op.get('op') == 'advertise':
+                    channels = {c['topic']: c for c in op['channels']}
+                    topics += list(channels)
+                    if '/tf' in channels:
+                        tf = channels['/tf']
+                        assert tf['encoding'] == 'cdr' and tf['schemaName'] == \
+                            'tf2_msgs/msg/TFMessage'
+                        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                            {'id': 7, 'channelId': tf['id']}]}))
+            else:
+                opcode, sub, log_time = struct.unpack_from('<BIQ', m)
+                assert opcode == 1 and sub == 7
+                got.append((log_time, bytes(m[13:])))
+        return topics, got
+
+
+@pytest.fixture
+def viewed_run(tmp_path, domain):
+    bag = tmp_path / 'view.mcap'
+    argv = [str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view', '--view-port', '0',
+            '--duration', '60', '--no-progress', '--record', str(bag),
+            '--out', str(tmp_path / 'view.csv')]
+    err = tmp_path / 'stderr.txt'
+    with open(err, 'w') as stderr:
+        uam = subprocess.Popen(argv, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
+                               stdout=subprocess.DEVNULL, stderr=stderr, text=True,
+                               start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        url = None
+        while url is None and time.monotonic() < deadline and uam.poll() is None:
+            found = re.search(r'live view at (ws://[^ ]+)', err.read_text())
+            url = found.group(1) if found else None
+            time.sleep(0.1)
+        assert url, err.read_text()
+        yield url, bag, uam
+    finally:
+        if uam.poll() is None:
+            os.killpg(uam.pid, signal.SIGINT)
+            try:
+                uam.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(uam.pid, signal.SIGKILL)
+                uam.wait()
+
+
+def test_a_foxglove_client_gets_tf_while_the_run_goes_on(viewed_run):
+    from uam_tools.bag import deserialize
+    url, bag, uam = viewed_run
+    assert url.startswith('ws://127.0.0.1:')  # loopback only, unless --view-host says
+    topics, got = asyncio.run(_tf_messages(url, 50))
+    assert uam.poll() is None  # received during the run
+    assert {'/tf', '/tf_static', '/robot_description', '/uam/odom'} <= set(topics)
+    stamps = [t for t, _ in got]
+    assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+    msg = deserialize('tf2_msgs/msg/TFMessage', got[-1][1])
+    frames = [(x.header.frame_id, x.child_frame_id) for x in msg.transforms]
+    assert frames[0] == ('world', 'base_link') and len(frames) == 3
+
+
+def test_a_composed_bag_holds_tf_that_follows_the_odometry(tmp_path, domain):
+    from uam_tools import bag, graph
+    path = tmp_path / 'tf.mcap'
+    r = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=0.5, progress=False,
+                        domain_id=domain, json_out=None, record=path)
+    assert r['status'] == 'ok'
+    by_t: dict[int, dict] = {}
+    for topic, msgtype, t, data in bag.read_messages(path, ['/tf', '/uam/odom']):
+        by_t.setdefault(t, {})[topic] = bag.deserialize(msgtype, data)
+    assert len(by_t) == 500
+    for t, m in by_t.items():
+        base = m['/tf'].transforms[0]
+        p, o = m['/uam/odom'].pose.pose.position, m['/uam/odom'].pose.pose.orientation
+        assert base.header.stamp.sec * 10**9 + base.header.stamp.nanosec == t
+        tr, rot = base.transform.translation, base.transform.rotation
+        assert np.array_equal([tr.x, tr.y, tr.z, rot.x, rot.y, rot.z, rot.w],
+                              [p.x, p.y, p.z, o.x, o.y, o.z, o.w])
+    report = bag.check(path)
+    assert report.messages['/tf_static'] == 1 and report.messages['/robot_description'] == 1
+
+
+def test_view_needs_the_recorder(tmp_path):
+    out = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view', '--no-record'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and 'drop --no-record' in out.stderr
+    bad = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view',
+                          '--view-port', '70000'], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and 'a port is 0 to 65535' in bad.stderr
