@@ -218,14 +218,19 @@ def test_file_errors_say_what(tmp_path):
 def test_node_sections_apply_to_their_node_only(tmp_path):
     f = tmp_path / 'f.yaml'
     f.write_text('/**:\n  ros__parameters:\n    gravity: 9.0\n'
-                 'sim_node:\n  ros__parameters:\n    gravity: 1.0\n'
-                 'clik_node:\n  ros__parameters:\n    gravity: 2.0\n')
-    assert params.read_yaml_params(f, 'sim_node')['gravity'] == (1.0, str(f))
-    assert params.read_yaml_params(f, 'clik_node')['gravity'] == (2.0, str(f))
+                 'sim_node:\n  ros__parameters:\n    scenario:\n      uav_force_start: 1.0\n'
+                 'clik_node:\n  ros__parameters:\n    helix:\n      radius: 0.25\n')
+    assert params.read_yaml_params(f, 'sim_node')['scenario.uav_force_start'] == (1.0, str(f))
+    assert 'helix.radius' not in params.read_yaml_params(f, 'sim_node')
+    assert params.read_yaml_params(f, 'clik_node')['helix.radius'] == (0.25, str(f))
     assert params.read_yaml_params(f, 'quad_controller')['gravity'] == (9.0, str(f))
     files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
-    assert params.load(files, node_name='sim_node')['gravity'] == 1.0
+    assert params.load(files, node_name='sim_node')['scenario.uav_force_start'] == 1.0
     assert params.load(files, node_name='arm_controller')['gravity'] == 9.0
+    # a key several nodes read may not differ between them (tests/test_node_sections.py)
+    f.write_text('sim_node:\n  ros__parameters:\n    gravity: 1.0\n')
+    with pytest.raises(params.ParamError, match='gravity is read by'):
+        params.read_yaml_params(f, 'sim_node')
 
 
 def test_merge_keys_do_not_stop_the_duplicate_check(tmp_path):

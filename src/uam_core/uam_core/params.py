@@ -311,6 +311,41 @@ def _section(node) -> str | None:
 
 # The nodes a parameter file may address by name (besides /** for all of them).
 NODE_NAMES = ('sim_node', 'clik_node', 'quad_controller', 'arm_controller', 'recorder')
+_SIM, _CLIK, _QUAD, _ARM = NODE_NAMES[:4]
+
+
+def node_uses(node: str, key: str) -> bool:
+    """Whether the node `node` reads the schema key `key` (what its uam_core blocks use;
+    the nodes declare exactly these)."""
+    if key == 'gravity' or key.startswith(('uav.', 'arm.', 'rates.')):
+        return True
+    if node == _SIM:
+        return key.startswith(('initial.', 'scenario.'))
+    if node == _CLIK:
+        return key.startswith(('helix.', 'clik.'))
+    if not key.startswith('control.'):
+        return False
+    parts = key.split('.')
+    loop = parts[2] if len(parts) == 4 and parts[1] in ('stwca', 'pid') else None
+    if node == _QUAD:
+        return loop not in ARM_LOOPS
+    if node == _ARM:
+        return (loop in ARM_LOOPS or key == 'control.law'
+                or key.startswith('control.stwca.') and loop is None)
+    return False
+
+
+def _check_node_section(where: str, node: str, node_key: str, key: str) -> None:
+    """A node-named section may set a schema key only if that node alone reads it: batch
+    mode computes every block from one set of values, and the graph's nodes would otherwise
+    fly different models or gains (a section for quad_controller with uav.mass, say)."""
+    if key not in ALL_SPECS:
+        return  # the node's own settings (command_timeout, ...): its own to check
+    readers = [n for n in NODE_NAMES[:4] if node_uses(n, key)]
+    if readers != [node_key]:
+        raise ParamError(f'{where}: {node}: {key} is read by {", ".join(readers) or "no node"}'
+                         f': set it under /** (a value for {node_key} alone would make the '
+                         f'graph\'s nodes disagree, and batch mode could not follow)')
 
 
 def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
@@ -383,7 +418,8 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
     """Flat {key: (value, file)} of the parameters a node would get from one file.
 
     Entries under ``/**`` apply to every node; entries under a node's name (``name`` or
-    ``/name``) only to that node, as in ROS 2.
+    ``/name``) only to that node, as in ROS 2, and only keys that node alone reads (batch
+    mode and the graph then agree; :func:`node_uses`), or ParamError.
     """
     path = Path(path)
     where = str(path)
@@ -408,6 +444,8 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
         except ParamError as exc:
             raise ParamError(f'{where}: {node}: {exc}') from None
         for key, value in flat.items():
+            if node_key is not None:
+                _check_node_section(where, node, node_key, key)
             out[key] = (value, where)
     return out
 

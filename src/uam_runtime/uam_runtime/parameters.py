@@ -88,28 +88,9 @@ _ALL_NODE_PARAMS = {k for d in NODE_PARAMS.values() for k in d}
 _ROS_BUILTIN = ('use_sim_time', 'start_type_description_service')
 
 
-def _model(k: str) -> bool:
-    return k == 'gravity' or k.startswith(('uav.', 'arm.'))
-
-
 def _uses(node: str, key: str) -> bool:
     """Which shared keys a node declares (what its uam_core objects read)."""
-    if _model(key) or key.startswith('rates.'):
-        return True
-    if node == SIM:
-        return key.startswith(('initial.', 'scenario.'))
-    if node == CLIK:
-        return key.startswith(('helix.', 'clik.'))
-    if not key.startswith('control.'):
-        return False
-    parts = key.split('.')
-    loop = parts[2] if len(parts) == 4 and parts[1] in ('stwca', 'pid') else None
-    if node == QUAD:
-        return loop not in uam_params.ARM_LOOPS
-    if node == ARM:
-        return (loop in uam_params.ARM_LOOPS or key == 'control.law'
-                or key.startswith('control.stwca.') and loop is None)
-    return False
+    return uam_params.node_uses(node, key)
 
 
 def _tunable(node: str, key: str) -> bool:

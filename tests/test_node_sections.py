@@ -1,0 +1,79 @@
+"""A node-named section of a params file means the same in batch mode and on the graph
+(issue 12, item 5): it may set what that node alone reads (then batch mode, which applies it
+to its one set of values, computes the same run), and a key other nodes read too is refused
+in both, with one line."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+from uam_core import params as params_mod  # noqa: E402
+from uam_core.schedule import Simulation  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config'
+UAM = str(ROOT / '.venv' / 'bin' / 'uam')
+
+OWN = '''quad_controller:
+  ros__parameters:
+    control:
+      stwca:
+        z:
+          lambda: 7.5
+'''
+SHARED = '''quad_controller:
+  ros__parameters:
+    uav:
+      mass: 2.5
+'''
+
+
+def test_every_schema_key_has_a_reader_and_the_table_matches_the_nodes():
+    from uam_runtime.parameters import _uses
+    for key in params_mod.ALL_SPECS:
+        readers = [n for n in params_mod.NODE_NAMES[:4] if params_mod.node_uses(n, key)]
+        assert readers, key
+        assert all(_uses(n, key) for n in readers)
+
+
+def test_a_key_of_several_nodes_is_refused_in_a_node_section(tmp_path):
+    f = tmp_path / 'shared.yaml'
+    f.write_text(SHARED)
+    with pytest.raises(params_mod.ParamError) as err:
+        params_mod.read_yaml_params(f)
+    line = str(err.value)
+    assert str(f) in line and 'quad_controller' in line and 'uav.mass' in line
+    assert 'sim_node' in line and '/**' in line and '\n' not in line
+
+
+def test_refused_alike_by_batch_and_by_the_graph(tmp_path, domain):
+    f = tmp_path / 'shared.yaml'
+    f.write_text(SHARED)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    for argv in ([UAM, 'batch', '--params-file', str(f), '--duration', '0.1'],
+                 [UAM, 'run', '--params-file', str(f), '--duration', '0.1', '--no-record']):
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
+        assert out.returncode == 2, (argv, out.stderr)
+        assert 'uav.mass is read by' in out.stderr and 'Traceback' not in out.stderr
+
+
+def test_a_key_of_that_node_alone_gives_the_same_run_in_both_modes(tmp_path, domain):
+    from uam_tools import graph
+    f = tmp_path / 'own.yaml'
+    f.write_text(OWN)
+    files = list(params_mod.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    p = params_mod.load(files)
+    assert p['control.stwca.z.lambda'] == 7.5
+    batch = Simulation(p).run(1.0)
+    plain = Simulation(params_mod.load(files[:-1])).run(1.0)
+    assert batch['pos_rmse'] != plain['pos_rmse']  # the section took effect
+    r = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=1.0, progress=False,
+                        domain_id=domain, json_out=None, extra_params=[f])
+    for key in ('pos_rmse', 'rot_rmse', 'pos_max', 'rot_max', 'variation'):
+        assert r[key] == batch[key], key
