@@ -89,3 +89,13 @@ def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, d
     assert json.loads(status['problems']) == r['problems']
     ran = json.loads(report.metadata['uam_run']['parameters'])
     assert ran['scenario.duration'] == 0.5  # what ran, not the scenario file's 30 s
+    # bag check and analyze repeat it
+    uam = str(root / '.venv' / 'bin' / 'uam')
+    checked = subprocess.run([uam, 'bag', 'check', str(record)], capture_output=True,
+                             text=True, timeout=60)
+    assert checked.returncode == 0 and 'intact' in checked.stdout  # the file is whole
+    assert 'run: INCOMPLETE: ran at ' in checked.stdout
+    analyzed = subprocess.run([uam, 'analyze', str(record)], capture_output=True, text=True,
+                              timeout=120)
+    assert analyzed.returncode == 0, analyzed.stderr
+    assert 'the run it recorded was not complete' in analyzed.stderr

@@ -143,6 +143,9 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
         info_meta = report.metadata.get('uam_run', {})
     else:
         info_meta = summary['metadata'].get('uam_run', {})
+    status = (report.metadata if recover else summary['metadata']).get('uam_run_status', {})
+    if status.get('complete') == 'false' and warn is not None:
+        warn(f'{path}: the run it recorded was not complete: {status.get("problems", "")}')
     series: dict[str, dict[int, tuple]] = {t: {} for t in topics}
     try:
         with bag.BagReader(path, recover=recover) as reader:

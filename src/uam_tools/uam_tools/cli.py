@@ -256,7 +256,25 @@ def cmd_bag_check(args) -> int:
               + (f', up to t={r.last_log_time_ns * 1e-9:.3f} s' if r.last_log_time_ns else ''))
         for topic, n in sorted(r.messages.items()):
             print(f'  {topic:<24} {n:>8}  {r.topics.get(topic, "")}')
+        said = run_status_line(r.metadata)
+        if said:
+            print(f'  {said}')
     return 0 if r.readable else 1
+
+
+def run_status_line(metadata: dict) -> str:
+    """What a recorded run's bag says of the run itself (uam_run_status, written by the
+    recorder): '' for a bag without it (batch bags, older bags)."""
+    status = metadata.get('uam_run_status')
+    if not status:
+        return ''
+    if status.get('complete') == 'true':
+        return 'run: complete (everything published was recorded, nothing went wrong)'
+    try:
+        problems = json.loads(status.get('problems', '[]'))
+    except ValueError:
+        problems = [status.get('problems', '')]
+    return 'run: INCOMPLETE: ' + '; '.join(map(str, problems))
 
 
 def cmd_replay(args) -> int:
