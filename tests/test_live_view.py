@@ -122,3 +122,38 @@ def test_view_needs_the_recorder(tmp_path):
     bad = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view',
                           '--view-port', '70000'], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and 'a port is 0 to 65535' in bad.stderr
+
+
+def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
+    """`uam replay --view`: the bag's topics on a Foxglove server as they are replayed;
+    /tf (no tf2_msgs class here) is streamed though it cannot go out on DDS."""
+    from uam_tools import graph
+    path = tmp_path / 'run.mcap'
+    graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=2.0, progress=False,
+                    domain_id=domain, json_out=None, record=path)
+    err = tmp_path / 'replay.txt'
+    with open(err, 'w') as stderr:
+        rep = subprocess.Popen([str(ROOT / '.venv' / 'bin' / 'uam'), 'replay', str(path),
+                                '--rate', '0.1', '--wait', '0', '--view', '--view-port', '0'],
+                               env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
+                               stdout=subprocess.DEVNULL, stderr=stderr, text=True,
+                               start_new_session=True)
+    try:
+        deadline, url = time.monotonic() + 60, None
+        while url is None and time.monotonic() < deadline and rep.poll() is None:
+            found = re.search(r'live view at (ws://[^ ]+)', err.read_text())
+            url = found.group(1) if found else None
+            time.sleep(0.1)
+        assert url, err.read_text()
+        topics, got = asyncio.run(_tf_messages(url, 20))
+        assert rep.poll() is None and '/tf' in topics
+        assert 'tf2_msgs/msg/TFMessage is not installed here: not published' in \
+            err.read_text()
+    finally:
+        if rep.poll() is None:
+            os.killpg(rep.pid, signal.SIGINT)
+            try:
+                rep.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(rep.pid, signal.SIGKILL)
+                rep.wait()

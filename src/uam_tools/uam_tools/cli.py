@@ -280,13 +280,15 @@ def run_status_line(metadata: dict) -> str:
 def cmd_replay(args) -> int:
     from .bag import BagError
     from .replay import replay
+    from .view import ViewError
     from .processes import Signals
     _ros_env()
     try:
         with Signals():  # SIGINT and SIGTERM: KeyboardInterrupt, even mid-sleep
             counts = replay(args.file, args.rate, args.topics, args.wait,
-                            log=lambda m: print(m, file=sys.stderr))
-    except BagError as exc:
+                            log=lambda m: print(m, file=sys.stderr, flush=True),
+                            view=(args.view_host, args.view_port) if args.view else None)
+    except (BagError, ViewError) as exc:
         raise UserError(str(exc)) from None
     print(f'replayed {sum(counts.values())} messages on {len(counts)} topics from {args.file}')
     return 0

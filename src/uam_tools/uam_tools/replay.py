@@ -15,8 +15,15 @@ from .argtypes import non_negative
 from .recorder_node import _msg_class
 
 
-def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) -> dict:
-    """Publish the messages of `path`; returns {topic: messages published}."""
+def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
+           view: tuple[str, int] | None = None) -> dict:
+    """Publish the messages of `path`; returns {topic: messages published}.
+
+    A topic whose message type is not installed here (tf2_msgs/TFMessage: not among the
+    wheels) is left out of DDS with a warning, unless `topics` names it (an error).
+    view: (host, port) of a live Foxglove view (uam_tools.view) that streams every chosen
+    topic as it is replayed, those not installed too.
+    """
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -40,8 +47,18 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
         try:
             classes[t] = _msg_class(available[t])
         except (ImportError, AttributeError, ValueError):
-            raise bag.BagError(f'{path}: {t}: message type {available[t]!r} is not '
-                               f'installed here') from None
+            if topics:
+                raise bag.BagError(f'{path}: {t}: message type {available[t]!r} is not '
+                                   f'installed here') from None
+            if log is not None:
+                log(f'uam: warning: {path}: {t}: message type {available[t]} is not installed '
+                    f'here: not published' + (' (streamed to the live view)' if view else ''))
+    shown = None
+    if view:
+        from .view import LiveView
+        shown = LiveView({t: available[t] for t in chosen}, view[0], view[1])
+        if log is not None:
+            log(f'uam replay: live view at {shown.url} (open {shown.app_url})')
     if recover and log is not None:
         log(f'uam: warning: {path}: {report.error or "incomplete file"}; replaying the '
             f'{report.message_count} messages recovered')
@@ -54,13 +71,13 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
     node = None
     try:
         node = rclpy.create_node('uam_replay')
-        pubs = {t: node.create_publisher(classes[t], t, qos) for t in chosen}
+        pubs = {t: node.create_publisher(classes[t], t, qos) for t in chosen if t in classes}
         own_clock = None if '/clock' in chosen else node.create_publisher(Clock, '/clock', qos)
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline and not all(p.get_subscription_count() for p in
                                                       pubs.values()):
             rclpy.spin_once(node, timeout_sec=0.02)
-        counts = {t: 0 for t in chosen}
+        counts = {t: 0 for t in pubs}
         start_wall, start_sim = time.monotonic(), None
         last_clock = None
         for topic, _, log_ns, data in bag.read_messages(path, chosen, recover=recover):
@@ -75,11 +92,17 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None) ->
                 msg.clock.sec, msg.clock.nanosec = divmod(log_ns, 1_000_000_000)
                 own_clock.publish(msg)
                 last_clock = log_ns
-            pubs[topic].publish(data)  # serialized bytes go out as they are
-            counts[topic] += 1
+            pub = pubs.get(topic)
+            if pub is not None:
+                pub.publish(data)  # serialized bytes go out as they are
+                counts[topic] += 1
+            if shown is not None:
+                shown.log(topic, data, log_ns)
         time.sleep(0.2)  # let reliable delivery finish before the publishers go away
         return counts
     finally:
+        if shown is not None:
+            shown.close()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -94,3 +117,10 @@ def add_arguments(sp) -> None:
     sp.add_argument('--topics', nargs='+', help='only these topics')
     sp.add_argument('--wait', type=non_negative, default=2.0,
                     help='seconds to wait for subscribers before starting')
+    from .run_commands import tcp_port
+    sp.add_argument('--view', action='store_true',
+                    help='a live Foxglove view of the replay (prints the URL to open)')
+    sp.add_argument('--view-port', type=tcp_port, default=8765, metavar='P',
+                    help='the live view\'s port (default 8765; 0: any free)')
+    sp.add_argument('--view-host', default='127.0.0.1', metavar='H',
+                    help='the interface the live view listens on (default 127.0.0.1 only)')
