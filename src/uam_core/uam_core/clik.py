@@ -27,6 +27,13 @@ from .trajectory import Helix
 
 
 class Clik:
+    """Closed-loop inverse kinematics (``uam_core.contracts.ReferenceGenerator``).
+
+    :param p: the parameters (the physical keys, ``helix.*``, ``clik.gain`` [1/s],
+        ``clik.damping``, ``clik.acceleration_filter`` [s], ``clik.rate_filter`` [s]).
+    :param period: the control period Tc [s] (> 0).
+    """
+
     def __init__(self, p: dict, period: float):
         self.period = period
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
@@ -38,6 +45,7 @@ class Clik:
         self.error = np.zeros(6)
 
     def set_params(self, p: dict) -> None:
+        """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept."""
         self.K = np.array(p['clik.gain'])
         self.mu2 = p['clik.damping'] ** 2
         self._damp = self.mu2 * np.eye(6)
@@ -45,7 +53,10 @@ class Clik:
         self._rates.set_tau(p['clik.rate_filter'])
 
     def reset(self, meas: Measurement) -> None:
-        """Start from the measured configuration; the helix starts at its end effector."""
+        """Start from the measured configuration; the helix starts at its end effector.
+
+        :param meas: the measured state whose zeta starts zeta_r.
+        """
         q8 = meas.q8()
         self.zeta_r = q8[[0, 1, 2, 3, 6, 7]].copy()
         self.helix.start(self.kin.kappa(q8))
@@ -53,11 +64,20 @@ class Clik:
         self._rates.reset()
 
     def step(self, meas: Measurement) -> References:
+        """Compute the references of t_k = ``meas.t`` and advance zeta_r by one period.
+
+        The first call starts from ``meas`` (:meth:`reset`).
+
+        :param meas: the measured state at t_k [s].
+        :return: References(t, zeta_r [m, rad], zeta_r_dot, zeta_r_ddot, kappa_d) at t_k.
+        :raises numpy.linalg.LinAlgError: if the damped least-squares system cannot be
+            solved (not positive definite: a damping of zero at a singularity).
+        """
         if self.zeta_r is None:
             self.reset(meas)
         phi, theta, _ = meas.euler
         dphi, dtheta, _ = meas.euler_rate
-        kappa_d, kappa_d_dot = self.helix(meas.t)
+        kappa_d, kappa_d_dot = self.helix.sample(meas.t)
         zr = self.zeta_r
         q8 = np.array((zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]))
         kappa_r, _, Jz, Jb = self.kin.pose_and_jacobians(q8)

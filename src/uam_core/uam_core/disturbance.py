@@ -1,7 +1,8 @@
 """Scenario disturbances: external forces on the UAV and a payload at the tip.
 
 All forces are in the world frame, sampled at each control tick t_k = k Tc and held over
-the period like the commands; ``force_world(t)`` is a function of t alone (the same value
+the period like the commands; ``sample(t)`` (``uam_core.contracts.Disturbance``; also
+``force_world(t)``) is a function of t alone (the same value
 however often and in whatever order it is asked), so batch mode and the sim node, which
 both build a ``Disturbance(p)``, apply the same force bit for bit. The sum of:
 
@@ -47,7 +48,7 @@ CHUNK = 4096  # turbulence samples drawn at a time (the stream does not depend o
 
 
 def _shape(kind: str, T: float):
-    """(A, B, C) of the unit-gain Dryden shaping filter with time constant T = L / V [s]."""
+    """Return (A, B, C) of the unit-gain Dryden filter of time constant T = L / V [s]."""
     if kind == 'u':  # 1 / (1 + T s)
         return np.array([[-1.0 / T]]), np.array([[1.0]]), np.array([[1.0 / T]])
     # (1 + sqrt(3) T s) / (1 + T s)^2, controllable canonical form
@@ -58,8 +59,13 @@ def _shape(kind: str, T: float):
 class Dryden:
     """Dryden turbulence velocities [m/s] (u, v, w) at the ticks k Tc, k = 0, 1, ...
 
-    Params: sigma (3,) [m/s], lengths (3,) [m], airspeed V [m/s] > 0, tc [s], seed (int).
     The k-th sample depends on the seed alone (drawn in order, on demand, and kept).
+
+    :param sigma: the intensities (3,) [m/s].
+    :param lengths: the scale lengths (3,) [m].
+    :param airspeed: the mean wind V [m/s] > 0 that carries the field.
+    :param tc: the sampling period [s].
+    :param seed: the random generator's seed.
     """
 
     def __init__(self, sigma, lengths, airspeed: float, tc: float, seed: int):
@@ -98,15 +104,19 @@ class Dryden:
         self.samples = np.vstack((self.samples, np.array(out) @ self.C.T))
 
     def at(self, k: int) -> np.ndarray:
-        """The turbulence velocity (u, v, w) [m/s] at tick k >= 0."""
+        """Return the turbulence velocity (u, v, w) [m/s] at tick ``k`` >= 0."""
         while k >= len(self.samples):
             self._draw()
         return self.samples[k]
 
 
 class Disturbance:
-    """The scenario's force on the UAV and its payload, from the parameters `p`. Raises
-    ParamError for Dryden turbulence without a mean wind to carry it."""
+    """The scenario's force on the UAV and its payload (``uam_core.contracts.Disturbance``).
+
+    :param p: the parameters (``scenario.*``, ``gravity``, ``rates.control`` [Hz]).
+    :raises uam_core.params.ParamError: for Dryden turbulence without a mean wind to
+        carry it, or a seed that is not a whole number.
+    """
 
     def __init__(self, p: dict):
         self.force = np.array(p['scenario.uav_force'])
@@ -139,7 +149,10 @@ class Disturbance:
         self.extra = self.has_sine or self.has_wind
 
     def wind(self, t: float) -> np.ndarray:
-        """The wind velocity [m/s], world frame, at tick time t [s] (zero before its start)."""
+        """Return the wind velocity [m/s], world frame, at tick time ``t`` [s].
+
+        Zero before ``scenario.wind.start``.
+        """
         if t < self.wind_start:
             return np.zeros(3)
         w = self.mean_wind.copy()
@@ -151,11 +164,15 @@ class Disturbance:
         return w
 
     def step_force(self, t: float) -> np.ndarray:
-        """The step scenario.uav_force [N] at tick time t [s] (zero before its start)."""
+        """Return the step scenario.uav_force [N] at tick time ``t`` [s] (0 before it)."""
         return self.force if t >= self.start else np.zeros(3)
 
-    def force_world(self, t: float) -> np.ndarray:
-        """The force on the UAV [N], world frame, at tick time t [s]."""
+    def sample(self, t: float) -> np.ndarray:
+        """Return the force on the UAV [N], world frame, at tick time ``t`` [s].
+
+        The contract's verb; the same value however often and in whatever order asked
+        (the step alone is returned as the object held: do not change it).
+        """
         step = self.step_force(t)
         if not self.extra:
             return step
@@ -166,3 +183,5 @@ class Disturbance:
             w = self.wind(t)
             f += self.k_drag * float(np.linalg.norm(w)) * w
         return f
+
+    force_world = sample  # the name of the force before the contracts (uam_core.contracts)

@@ -77,7 +77,7 @@ class Kinematics:
         return oMf.translation.copy(), oMf.rotation.copy()
 
     def kappa(self, q: np.ndarray) -> np.ndarray:
-        """kappa = [xi_T, phi_T, theta_T, psi_T] for the generalized coordinates q."""
+        """Return kappa = [xi_T, phi_T, theta_T, psi_T] [m, rad] of the coordinates q."""
         p, R = self.ee_pose(q)
         return np.array([p[0], p[1], p[2], *euler_zyx(R)])
 

@@ -31,6 +31,7 @@ def tracking_errors(p_des, eul_des, p_act, R_act) -> tuple[np.ndarray, np.ndarra
 
 
 def rmse(x) -> float:
+    """Return the root mean square of ``x`` (NaN for no samples)."""
     x = np.asarray(x, dtype=float)
     return math.sqrt(float(np.mean(x * x))) if x.size else float('nan')
 

@@ -34,6 +34,12 @@ BETA = (ITHETA, IPHI)  # [theta, phi]
 
 @dataclass(frozen=True)
 class UavParams:
+    """The UAV's parameters (the ``uav.*`` keys of config/uam.yaml).
+
+    Mass [kg], principal inertia [kg m^2], rotor arm [m], thrust and drag coefficients b
+    [N s^2] and d [N m s^2], rotor speed limits [rad/s], motor time constant [s].
+    """
+
     mass: float
     inertia: tuple[float, float, float]
     rotor_arm_length: float
@@ -46,6 +52,12 @@ class UavParams:
 
 @dataclass(frozen=True)
 class ArmParams:
+    """The arm's parameters (the ``arm.*`` keys of config/uam.yaml).
+
+    Base offset [m], joint axes and link direction (unit vectors), link mass [kg], length
+    [m], inertias [kg m^2].
+    """
+
     base_offset: tuple[float, float, float]
     joint1_axis: tuple[float, float, float]
     joint2_axis: tuple[float, float, float]
@@ -58,12 +70,15 @@ class ArmParams:
 
 @dataclass(frozen=True)
 class PhysicalParams:
+    """The vehicle's physical parameters: gravity [m/s^2], the UAV and the arm."""
+
     gravity: float
     uav: UavParams
     arm: ArmParams
 
     @classmethod
     def from_params(cls, p: dict) -> 'PhysicalParams':
+        """Build them from the flat parameters ``p`` (``gravity``, ``uav.*``, ``arm.*``)."""
         uav = UavParams(**{f: p[f'uav.{f}'] for f in UavParams.__dataclass_fields__})
         arm = ArmParams(**{f: p[f'arm.{f}'] for f in ArmParams.__dataclass_fields__})
         return cls(p['gravity'], uav, arm)

@@ -28,25 +28,29 @@ class PlantDiverged(RuntimeError):
 
 
 class Mixer:
-    """'+' layout: rotor 1 on +x_B, 2 on +y_B, 3 on -x_B, 4 on -y_B; 1 and 3 spin so that
-    their drag torque is -z_B, 2 and 4 +z_B.
+    """The rotor mixer of a '+' quadrotor: body wrench <-> rotor speeds.
+
+    Rotor 1 on +x_B, 2 on +y_B, 3 on -x_B, 4 on -y_B; 1 and 3 spin so that their drag
+    torque is -z_B, 2 and 4 +z_B::
 
         U1 = b sum(W_i^2)          U2 = b l (W2^2 - W4^2)
         U3 = b l (W3^2 - W1^2)     U4 = d (W2^2 + W4^2 - W1^2 - W3^2)
+
+    :param uav: the UAV's parameters (b, d, l, the rotor speed limits [rad/s]).
     """
 
     def __init__(self, uav: UavParams):
-        b, d, l = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
+        b, d, arm = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
         self.A = np.array([[b, b, b, b],
-                           [0.0, b * l, 0.0, -b * l],
-                           [-b * l, 0.0, b * l, 0.0],
+                           [0.0, b * arm, 0.0, -b * arm],
+                           [-b * arm, 0.0, b * arm, 0.0],
                            [-d, d, -d, d]])
         self.A_inv = np.linalg.inv(self.A)
         self._A_inv_rows = self.A_inv.tolist()
         self.w_min, self.w_max = uav.rotor_speed_min, uav.rotor_speed_max
 
     def rotor_speeds(self, wrench) -> np.ndarray:
-        """Rotor speeds [rad/s] for a wrench (U1..U4) within the speed limits.
+        """Return the rotor speeds [rad/s] for a wrench within the speed limits.
 
         When the rotors cannot give the whole wrench, it is given up in the order flight
         controller mixers use: yaw first, then roll and pitch, thrust last. With a drag
@@ -59,6 +63,9 @@ class Mixer:
         (U2, U3) are scaled by one factor, keeping the torque's direction, until every
         rotor is in range; U4 is scaled into what is left. U1 is then exact (the torque
         columns of A^-1 sum to zero over the rotors).
+
+        :param wrench: U1..U4 [N, N m, N m, N m] (a sequence or an array).
+        :return: the four rotor speeds [rad/s], a new array.
         """
         U1, U2, U3, U4 = wrench.tolist() if isinstance(wrench, np.ndarray) else map(float, wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
@@ -78,7 +85,7 @@ class Mixer:
                          for b, r in zip(base, rows)])
 
     def wrench(self, speeds) -> np.ndarray:
-        """Body wrench (U1..U4) produced by rotor speeds."""
+        """Return the body wrench U1..U4 [N, N m] that rotor ``speeds`` [rad/s] produce."""
         s = np.asarray(speeds, dtype=float)
         return self.A @ (s * s)
 
@@ -95,14 +102,24 @@ def _fit(base: list, part: list, lo: float, hi: float) -> float:
 
 
 class Plant:
-    """Common part: commands, mixer, motor lag, disturbances, RK4 stepping."""
+    """The common part of the plants: commands, mixer, motor lag, disturbance, RK4.
+
+    The block of ``uam_core.contracts.Plant``: :meth:`advance` holds the commands over a
+    control period and integrates; :meth:`set_commands` and :meth:`step` are its two
+    halves (one RK4 step each call).
+
+    :param phys: the vehicle's physical parameters.
+    :param step_size: the RK4 step h [s] (> 0).
+    :param payload_mass: a point mass at the tip [kg] the plant carries.
+    :param lock_arm: the arm's joints held at zero (a plant with six coordinates).
+    """
 
     kind = ''
 
-    def __init__(self, phys: PhysicalParams, physics_rate: float, payload_mass: float = 0.0,
+    def __init__(self, phys: PhysicalParams, step_size: float, payload_mass: float = 0.0,
                  lock_arm: bool = False):
         self.phys = phys
-        self.h = 1.0 / physics_rate
+        self.h = step_size
         self.model = UamModel(phys, payload_mass, lock_arm)
         self.lock_arm = lock_arm
         self.n = self.model.nq
@@ -116,14 +133,19 @@ class Plant:
         self._tau = np.zeros(self.n)
         self._zeros3 = np.zeros(3)
         self._lag = phys.uav.motor_time_constant
+        self._hold = (None, 0)  # (duration [s], RK4 steps in it) of the last advance()
 
     def spin_up(self) -> None:
-        """Rotors at their commanded speeds now (a start from hover, motor lag or not)."""
+        """Put the rotors at their commanded speeds now (a start from hover, lag or not)."""
         self.speeds = self.speeds_cmd.copy()
         self.wrench = self.mixer.wrench(self.speeds)
         self._on_commands()
 
     def reset(self, q0, v0=None) -> None:
+        """Set the state to ``q0`` [m, rad] and ``v0`` [m/s, rad/s] (default at rest).
+
+        Rotor speeds go to zero; the held commands are kept.
+        """
         self.x = np.zeros(2 * self.n)
         self.x[:self.n] = np.asarray(q0, dtype=float)[:self.n]
         if v0 is not None:
@@ -131,17 +153,26 @@ class Plant:
         self.speeds = np.zeros(4)
 
     def hover_wrench(self) -> np.ndarray:
-        """The wrench that holds this plant (payload included) at rest: the initial state."""
+        """Return the wrench [N] that holds this plant (payload included) at rest."""
         return np.array([self.model.total_mass * self.phys.gravity, 0.0, 0.0, 0.0])
 
     def nominal_hover_wrench(self) -> np.ndarray:
-        """Hover thrust of the vehicle as built (UAV and links), without the payload the
-        controllers do not know of: what a failsafe on board can command."""
+        """Return the hover wrench [N] of the vehicle as built (UAV and links).
+
+        Without the payload the controllers do not know of: what a failsafe on board can
+        command.
+        """
         m = self.model.total_mass - self.model.payload_mass
         return np.array([m * self.phys.gravity, 0.0, 0.0, 0.0])
 
     def set_commands(self, wrench_cmd, effort_cmd, force_world=None) -> None:
-        """Hold these commands until the next call (zero-order hold)."""
+        """Hold these commands until the next call (zero-order hold).
+
+        :param wrench_cmd: the commanded wrench U1..U4 [N, N m] (the mixer limits it).
+        :param effort_cmd: the joint torques [N m] (q1, q2).
+        :param force_world: the external force on the UAV [N], world frame; None keeps
+            the one held.
+        """
         self.speeds_cmd = self.mixer.rotor_speeds(wrench_cmd)
         if self._lag <= 0.0:
             self.speeds = self.speeds_cmd
@@ -158,13 +189,46 @@ class Plant:
             self.force_world, self._zeros3, self.effort)
         self._tau = np.concatenate(parts)
 
+    def advance(self, wrench_cmd, effort_cmd, force_world, duration: float,
+                on_hold=None) -> None:
+        """Hold the commands and integrate over ``duration`` (the contract's verb).
+
+        :meth:`set_commands`, then ``on_hold()`` if given, then ``duration / h`` calls
+        of :meth:`step`.
+
+        :param wrench_cmd: the commanded wrench U1..U4 [N, N m].
+        :param effort_cmd: the joint torques [N m] (q1, q2).
+        :param force_world: the external force on the UAV [N], world frame.
+        :param duration: the hold [s], a whole number of steps h.
+        :param on_hold: a callable run once the commands are held, before integrating.
+        :raises ValueError: if ``duration`` is not a positive whole number of steps.
+        :raises PlantDiverged: if the state stops being finite.
+        """
+        last, n = self._hold
+        if duration != last:
+            ratio = duration / self.h
+            n = round(ratio)
+            if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+                raise ValueError(f'plant: a hold of {duration} s is not a whole number of '
+                                 f'{self.h} s steps')
+            self._hold = (duration, n)
+        self.set_commands(wrench_cmd, effort_cmd, force_world)
+        if on_hold is not None:
+            on_hold()
+        for _ in range(n):
+            self.step()
+
     def step(self) -> None:
-        """One RK4 step of length h with the held commands."""
+        """Advance the state by one RK4 step of length h [s] with the held commands.
+
+        :raises PlantDiverged: if the state stops being finite.
+        """
         if self._lag > 0.0:
             # First-order lag: the wrench of the mid-step speed is held over the step (a
             # second-order accurate hold), then the speed advances exactly by h.
             gap = self.speeds - self.speeds_cmd
-            self.wrench = self.mixer.wrench(self.speeds_cmd + gap * math.exp(-0.5 * self.h / self._lag))
+            mid = self.speeds_cmd + gap * math.exp(-0.5 * self.h / self._lag)
+            self.wrench = self.mixer.wrench(mid)
             self._on_commands()
             self.speeds = self.speeds_cmd + gap * math.exp(-self.h / self._lag)
         f, h, x = self.f, self.h, self.x
@@ -178,22 +242,24 @@ class Plant:
         self.x = x
 
     def q_full(self) -> np.ndarray:
-        """Generalized coordinates padded to 8 (a locked arm reads q = 0)."""
+        """Return the generalized coordinates padded to 8 (a locked arm reads q = 0)."""
         if self.n == NQ:
             return self.x[:NQ]
         return np.concatenate((self.x[:self.n], np.zeros(NQ - self.n)))
 
     def v_full(self) -> np.ndarray:
+        """Return the generalized velocities padded to 8 (a locked arm reads 0)."""
         if self.n == NQ:
             return self.x[NQ:]
         return np.concatenate((self.x[self.n:], np.zeros(NQ - self.n)))
 
     def f(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        """Return the state derivative dx/dt of state ``x`` with the held commands."""
         raise NotImplementedError
 
 
 class MultibodyPlant(Plant):
-    """Exact coupled dynamics: Pinocchio ABA on the whole tree."""
+    """Exact coupled dynamics: Pinocchio ABA on the whole tree (parameters: Plant's)."""
 
     kind = 'multibody'
 
@@ -213,19 +279,23 @@ class MultibodyPlant(Plant):
         self._fext[self.model.body_joint] = pin.Force(np.concatenate((self._zeros2, self.wrench)))
 
     def f(self, x: np.ndarray) -> np.ndarray:
+        """Return dx/dt: ABA with the rotor wrench and the held generalized forces."""
         n = self.n
         a = pin.aba(self.model.pin, self._data, x[:n], x[n:], self._tau, self._fext)
         return np.concatenate((x[n:], a))
 
 
 class PaperPlant(Plant):
-    """Eqs. 13-18 for the UAV, the arm by RNE on the moving base (eqs. 7-12)."""
+    """Eqs. 13-18 for the UAV, the arm by RNE on the moving base (eqs. 7-12).
+
+    Parameters: those of :class:`Plant`.
+    """
 
     kind = 'paper'
 
-    def __init__(self, phys: PhysicalParams, physics_rate: float, payload_mass: float = 0.0,
+    def __init__(self, phys: PhysicalParams, step_size: float, payload_mass: float = 0.0,
                  lock_arm: bool = False):
-        super().__init__(phys, physics_rate, payload_mass, lock_arm)
+        super().__init__(phys, step_size, payload_mass, lock_arm)
         # The arm alone (massless UAV body) on the six base coordinates.
         self.arm_model = UamModel(phys, payload_mass, lock_arm, uav_body=False)
         self._data = self.arm_model.data()
@@ -234,6 +304,7 @@ class PaperPlant(Plant):
         self._eye6 = np.eye(6)
 
     def f(self, x: np.ndarray) -> np.ndarray:
+        """Return dx/dt: eqs. 13-18 with the arm's base wrench solved in one system."""
         n, uav = self.n, self.phys.uav
         q, v = x[:n], x[n:]
         _, _, _, psi, theta, phi = q[:6].tolist()
@@ -283,7 +354,17 @@ class PaperPlant(Plant):
 
 def make_plant(kind: str, phys: PhysicalParams, physics_rate: float,
                payload_mass: float = 0.0, lock_arm: bool = False) -> Plant:
+    """Build the plant ``scenario.plant`` names, from the schema's ``rates.physics``.
+
+    :param kind: ``multibody`` or ``paper``.
+    :param phys: the vehicle's physical parameters.
+    :param physics_rate: the integration rate [Hz] (the step is its inverse [s]).
+    :param payload_mass: a point mass at the tip [kg].
+    :param lock_arm: the arm's joints held at zero.
+    :return: the plant, at rest at the origin.
+    :raises ValueError: for another ``kind``.
+    """
     cls = {'multibody': MultibodyPlant, 'paper': PaperPlant}.get(kind)
     if cls is None:
         raise ValueError(f'unknown plant {kind!r} (multibody or paper)')
-    return cls(phys, physics_rate, payload_mass, lock_arm)
+    return cls(phys, 1.0 / physics_rate, payload_mass, lock_arm)

@@ -29,7 +29,10 @@ from .signals import Measurement, decode_state, encode_state
 
 
 def initial_state(p: dict) -> np.ndarray:
-    """Generalized coordinates at hover: [x y z psi 0 0 0 0]."""
+    """Return the generalized coordinates at hover, [x y z psi 0 0 0 0] [m, rad].
+
+    :param p: the parameters (``initial.position`` [m], ``initial.yaw`` [rad]).
+    """
     q = np.zeros(8)
     q[0:3] = p['initial.position']
     q[3] = p['initial.yaw']
@@ -37,6 +40,14 @@ def initial_state(p: dict) -> np.ndarray:
 
 
 def build_plant(p: dict) -> Plant:
+    """Build the scenario's plant at its initial state, rotors at hover speed.
+
+    :param p: the parameters (``scenario.plant``, ``rates.physics`` [Hz], the physical
+        keys, the scenario's payload).
+    :return: the plant, holding the hover wrench, no torque and no external force.
+    :raises ValueError: for an unknown ``scenario.plant``.
+    :raises uam_core.params.ParamError: for a disturbance that cannot be built.
+    """
     dist = Disturbance(p)
     plant = make_plant(p['scenario.plant'], PhysicalParams.from_params(p), p['rates.physics'],
                        payload_mass=dist.payload_mass)
@@ -48,7 +59,11 @@ def build_plant(p: dict) -> Plant:
 
 
 def measure(plant: Plant, t: float) -> Measurement:
-    """What the sim node publishes at t, decoded as a subscriber decodes it."""
+    """Return what the sim node publishes at ``t`` [s], decoded as a subscriber does.
+
+    :param plant: the plant whose state is measured.
+    :param t: the time stamp [s].
+    """
     odom, joints = encode_state(plant.q_full(), plant.v_full(), plant.effort)
     return decode_state(t, odom, joints)
 
@@ -73,6 +88,7 @@ class Trace:
         self._cols = {k: np.zeros((capacity, *shape)) for k, shape in self.COLUMNS.items()}
 
     def reserve(self, rows: int) -> None:
+        """Make room for ``rows`` rows in all (the rows kept are kept)."""
         cap = len(self._cols['t'])
         if rows > cap:
             for k, a in self._cols.items():
@@ -81,6 +97,7 @@ class Trace:
                 self._cols[k] = b
 
     def append(self, **row) -> None:
+        """Append one row: a value for some or all of :attr:`COLUMNS` (others stay 0)."""
         if self.n == len(self._cols['t']):
             self.reserve(2 * self.n)
         i = self.n
@@ -93,11 +110,17 @@ class Trace:
         return self._cols[name][self.n - 1]
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """Return a copy of every column's rows so far, by column name."""
         return {k: a[:self.n].copy() for k, a in self._cols.items()}
 
 
 class Simulation:
-    """One run of the whole system in-process (the same blocks the nodes wrap)."""
+    """One run of the whole system in-process (the same blocks the nodes wrap).
+
+    :param p: the run's parameters (uam_core.params).
+    :raises uam_core.params.ParamError: if ``rates.control`` does not divide
+        ``rates.physics``, or the disturbance cannot be built.
+    """
 
     def __init__(self, p: dict):
         self.p = p
@@ -119,7 +142,12 @@ class Simulation:
         self.stop_requested = False
 
     def tick(self) -> None:
-        """One control period: steps 1-4 of the schedule."""
+        """Run one control period: steps 1-4 of the schedule.
+
+        :raises BadCommand: if a controller's command is not finite.
+        :raises uam_core.plant.PlantDiverged: if the plant's state stops being finite.
+        :raises numpy.linalg.LinAlgError: if CLIK cannot invert the kinematics.
+        """
         t = self.k * self.tc  # from the tick index, never accumulated
         pl = self.plant
         odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
@@ -129,12 +157,13 @@ class Simulation:
         effort = self.arm.step(meas, ref)
         if not math.isfinite(float(wrench.sum()) + float(effort.sum())):  # inf - inf is nan
             raise BadCommand(f't={t:.4f}s: non-finite command (wrench {wrench}, effort {effort})')
-        self.plant.set_commands(wrench, effort, self.disturbance.force_world(t))
-        self._record(t, meas, ref, wrench)
-        for listener in self.listeners:  # e.g. a bag writer: sees what the topics carry
-            listener(self, t, odom, joints, ref, wrench, effort)
-        for _ in range(self.substeps):
-            self.plant.step()
+
+        def held() -> None:  # the commands are held: what the period applies
+            self._record(t, meas, ref, wrench)
+            for listener in self.listeners:  # e.g. a bag writer: sees what the topics carry
+                listener(self, t, odom, joints, ref, wrench, effort)
+
+        self.plant.advance(wrench, effort, self.disturbance.sample(t), self.tc, held)
         self.k += 1
 
     def _record(self, t, meas, ref, wrench_cmd) -> None:
@@ -151,8 +180,16 @@ class Simulation:
         return [k for loop in self._loops for k in (loop.stw.k1, loop.stw.k2)]
 
     def run(self, duration: float | None = None, progress=None) -> dict:
-        """Run to `duration` (default scenario.duration); returns metrics and timing.
-        Setting ``stop_requested`` (a signal handler may) ends the run after the tick."""
+        """Run to ``duration`` and return the metrics and timing (:func:`run_result`).
+
+        Setting ``stop_requested`` (a signal handler may) ends the run after the tick.
+
+        :param duration: the simulated time [s] (default ``scenario.duration``).
+        :param progress: called as ``progress(t, duration, wall)`` [s] about 50 times.
+        :raises uam_core.params.ParamError: for a duration under one control period or
+            over 1e10 of them.
+        :raises: what :meth:`tick` raises.
+        """
         duration = self.p['scenario.duration'] if duration is None else duration
         if not duration >= self.tc:  # (also NaN)
             raise params_mod.ParamError(f'duration {duration} s: shorter than one control '
@@ -174,6 +211,7 @@ class Simulation:
         return self.result(wall)
 
     def result(self, wall: float) -> dict:
+        """Return the metrics and timing of the ticks so far (``wall`` [s] they took)."""
         a = self.trace.arrays()
         out, _, _ = run_result(
             self.p, a['kappa_d'], a['ee_pos'], a['ee_rot'], a['wrench_cmd'], a['effort'],
@@ -183,8 +221,17 @@ class Simulation:
 
 def run_result(p: dict, kappa_d, ee_pos, ee_rot, wrench_cmd, effort, sim_time: float,
                steps: int, wall: float):
-    """(metrics and timing of a run, e_pos, e_rot): one definition for batch mode and the
-    node graph. Fig. 11 judges the controllers' action: the commanded wrench and torques."""
+    """Return (metrics and timing of a run, e_pos, e_rot), for batch mode and the graph.
+
+    Fig. 11 judges the controllers' action: the commanded wrench and torques.
+
+    :param p: the run's parameters.
+    :param kappa_d: the desired poses (n, 6) [m, rad]; ``ee_pos`` (n, 3) [m] and
+        ``ee_rot`` (n, 3, 3) the end effector's; ``wrench_cmd`` (n, 4) [N, N m] and
+        ``effort`` (n, 2) [N m] the commands.
+    :param sim_time: the simulated time [s]; ``steps`` the RK4 steps; ``wall`` [s].
+    :return: (the metrics dict, e_pos (n,) [m], e_rot (n,) [rad]).
+    """
     e_pos, e_rot = tracking_errors(kappa_d[:, :3], kappa_d[:, 3:6], ee_pos, ee_rot)
     inputs = np.hstack((wrench_cmd, effort)) if len(wrench_cmd) else np.zeros((0, 6))
     out = summary(e_pos, e_rot, inputs)

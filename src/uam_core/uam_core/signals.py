@@ -100,11 +100,18 @@ class Measurement:
         return np.array([*self.position, psi, theta, phi, *self.q])
 
     def v8(self) -> np.ndarray:
+        """Generalized velocities [m/s, rad/s] in the order of q8()."""
         dphi, dtheta, dpsi = self.euler_rate
         return np.array([*self.velocity, dpsi, dtheta, dphi, *self.dq])
 
 
 def decode_state(t: float, odom: Odometry, joints: Joints) -> Measurement:
+    """Return the Measurement at ``t`` [s] that the odometry and joint state carry.
+
+    :param t: the time stamp [s].
+    :param odom: pose [m] and body-frame twist [m/s, rad/s].
+    :param joints: joint angles [rad] and rates [rad/s].
+    """
     phi, theta, psi = euler_from_quat(*odom.orientation)
     R = _rot_rows(phi, theta, psi)
     bx, by, bz = odom.linear
@@ -143,4 +150,5 @@ def yaw_quat(psi: float) -> tuple[float, float]:
 
 
 def yaw_from_quat(z: float, w: float) -> float:
+    """Return the yaw [rad] in (-pi, pi] of a rotation about z given as (z, w)."""
     return 2.0 * math.atan2(z, w) if w >= 0.0 else 2.0 * math.atan2(-z, -w)

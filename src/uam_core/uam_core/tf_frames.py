@@ -27,6 +27,8 @@ WORLD = 'world'
 
 @dataclass(frozen=True)
 class Transform:
+    """One frame's pose in its parent: translation [m] and unit quaternion (x y z w)."""
+
     parent: str
     child: str
     translation: tuple[float, float, float]  # m, child origin in the parent frame
@@ -52,9 +54,10 @@ class TfTree:
                       urdf.unit(arm.joint2_axis, 'arm.joint2_axis'))
         tip = urdf.unit(arm.link_direction, 'arm.link_direction') * arm.link_length
         self._offsets = (tuple(float(x) for x in arm.base_offset), tuple(float(x) for x in tip))
-        l = phys.uav.rotor_arm_length
+        arm_length = phys.uav.rotor_arm_length
         identity = (0.0, 0.0, 0.0, 1.0)
-        self.static = [Transform(urdf.BASE_LINK, rotor, (cx * l, cy * l, 0.0), identity)
+        self.static = [Transform(urdf.BASE_LINK, rotor, (cx * arm_length, cy * arm_length, 0.0),
+                                 identity)
                        for rotor, (cx, cy) in zip(urdf.ROTORS, urdf.ROTOR_DIRECTIONS)]
         self.static.append(Transform(urdf.LINKS[1], urdf.END_EFFECTOR, self._offsets[1],
                                      identity))
@@ -64,8 +67,10 @@ class TfTree:
 
     def moving(self, position: Sequence[float], orientation: Sequence[float],
                joints: Sequence[float]) -> list[tuple[float, ...]]:
-        """The moving transforms as 7 floats each (translation xyz, rotation xyzw), in the
-        order of ``moving_frames``: world -> base_link, base_link -> link1, link1 -> link2.
+        """Return the moving transforms as 7 floats each (translation xyz, rotation xyzw).
+
+        In the order of ``moving_frames``: world -> base_link, base_link -> link1, link1
+        -> link2.
 
         Parameters: position [m] of base_link in the world; orientation, its unit
         quaternion xyzw (as /uam/odom carries it); joints, (q1, q2) [rad].

@@ -19,6 +19,13 @@ import numpy as np
 
 
 class Helix:
+    """The helix of the module docstring (``uam_core.contracts.Trajectory``).
+
+    :param p: the parameters ``helix.radius`` [m], ``helix.period`` [s],
+        ``helix.climb_rate`` [m/s], ``helix.ramp_time`` [s], ``helix.roll_amplitude``,
+        ``helix.pitch_amplitude``, ``helix.yaw_amplitude`` [rad].
+    """
+
     def __init__(self, p: dict):
         self.radius = p['helix.radius']
         self.omega = 2.0 * math.pi / p['helix.period']
@@ -34,7 +41,7 @@ class Helix:
         self.origin = np.asarray(kappa0, dtype=float).copy()
 
     def _ramp(self, t: float) -> tuple[float, float]:
-        """(g(t), r(t)): integral of the ramp and the ramp itself."""
+        """Return (g(t), r(t)): the integral of the ramp and the ramp itself."""
         T = self.ramp
         if t <= 0.0:
             return 0.0, 0.0
@@ -45,8 +52,12 @@ class Helix:
         g = T * u ** 4 * (2.5 - 3.0 * u + u * u)
         return g, r
 
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(kappa_d, kappa_d_dot) at time t."""
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] (the contract's verb).
+
+        kappa_d = [x y z phi theta psi] [m, rad], kappa_d_dot its rate [m/s, rad/s];
+        both new arrays.
+        """
         g, r = self._ramp(t)
         s, ds = self.omega * g, self.omega * r
         cs, ss = math.cos(s), math.sin(s)
@@ -58,3 +69,5 @@ class Helix:
                          self.a_phi * cs * ds, self.a_theta * ss * ds,
                          self.a_psi * cs * ds])
         return kappa, kdot
+
+    __call__ = sample  # helix(t), the call before the contracts (uam_core.contracts)

@@ -126,9 +126,9 @@ def _inertial(link: ET.Element, mass: float, com, inertia: np.ndarray) -> None:
     el = ET.SubElement(link, 'inertial')
     _origin(el, com)
     ET.SubElement(el, 'mass', value=_num(mass))
-    I = np.asarray(inertia, dtype=float)
-    ET.SubElement(el, 'inertia', ixx=_num(I[0, 0]), ixy=_num(I[0, 1]), ixz=_num(I[0, 2]),
-                  iyy=_num(I[1, 1]), iyz=_num(I[1, 2]), izz=_num(I[2, 2]))
+    J = np.asarray(inertia, dtype=float)
+    ET.SubElement(el, 'inertia', ixx=_num(J[0, 0]), ixy=_num(J[0, 1]), ixz=_num(J[0, 2]),
+                  iyy=_num(J[1, 1]), iyz=_num(J[1, 2]), izz=_num(J[2, 2]))
 
 
 def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz,
@@ -200,4 +200,5 @@ def robot_description(phys: 'PhysicalParams', uav_inertial: bool = True) -> str:
     """
     root = urdf_element(phys, uav_inertial)
     ET.indent(root, space='  ')
-    return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding='unicode') + '\n'
+    text = ET.tostring(root, encoding='unicode')
+    return '<?xml version="1.0" encoding="utf-8"?>\n' + text + '\n'

@@ -9,10 +9,10 @@ disturbance ``uam_core.disturbance.Disturbance(p)``, and each tick does what
    /uam/disturbance;
 2.-3. (CLIK and the controllers compute);
 4. lockstep (default): spin (callbacks keep running) until /uam/cmd/wrench and
-   /uam/cmd/arm_effort stamped t_k are both in, then ``plant.set_commands(wrench, effort,
-   disturbance.force_world(t_k))`` and integrate n = Tc / h RK4 steps. A tick not answered
-   within ``command_timeout`` wall seconds ends the run with a one-line error naming the
-   node that did not answer.
+   /uam/cmd/arm_effort stamped t_k are both in, then ``plant.advance(wrench, effort,
+   disturbance.sample(t_k), Tc)``: hold them and integrate n = Tc / h RK4 steps. A tick
+   not answered within ``command_timeout`` wall seconds ends the run with a one-line error
+   naming the node that did not answer.
 
 Real-time mode (``lockstep: false``): ticks paced on the wall clock at ``real_time_factor``;
 the latest valid commands are held; a command older than ``stale_command_age`` (sim
@@ -222,7 +222,7 @@ class SimNode(UamNode):
         if self.listened(self.pub_rotors):
             self.pub_rotors.publish(w.rotor_speeds(pl.speeds, ns))
         if self.listened(self.pub_dist):
-            self.pub_dist.publish(w.world_force(self.disturbance.force_world(k * self.tc), ns))
+            self.pub_dist.publish(w.world_force(self.disturbance.sample(k * self.tc), ns))
         stream = self.record_stream
         if stream is not None and stream.active():
             self._record_tf(stream, odom, joints, ns)
@@ -283,21 +283,22 @@ class SimNode(UamNode):
     # -- stepping ---------------------------------------------------------------------------
     def _step(self, k: int, wrench: np.ndarray, effort: np.ndarray) -> None:
         t = k * self.tc
-        force = self.disturbance.force_world(t)
+        force = self.disturbance.sample(t)
         pl = self.plant
         x = pl.x.copy()
-        pl.set_commands(wrench, effort, force)
-        tr = self.trace
-        tr['t'].append(t)
-        tr['x'].append(x)
-        tr['wrench_cmd'].append(wrench)
-        tr['wrench'].append(pl.wrench.copy())
-        tr['effort'].append(pl.effort.copy())
-        tr['rotor_speeds'].append(pl.speeds.copy())
-        tr['force'].append(np.array(force, dtype=float))
+
+        def held() -> None:  # the commands are held: what the period applies
+            tr = self.trace
+            tr['t'].append(t)
+            tr['x'].append(x)
+            tr['wrench_cmd'].append(wrench)
+            tr['wrench'].append(pl.wrench.copy())
+            tr['effort'].append(pl.effort.copy())
+            tr['rotor_speeds'].append(pl.speeds.copy())
+            tr['force'].append(np.array(force, dtype=float))
+
         try:
-            for _ in range(self.substeps):
-                pl.step()
+            pl.advance(wrench, effort, force, self.tc, held)
         except PlantDiverged as exc:
             raise NodeFailure(f'{SIM}: t={t:.4f} s: {exc}') from None
 

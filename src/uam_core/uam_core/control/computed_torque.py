@@ -20,7 +20,14 @@ from .quad import InnerLoop
 
 
 class ComputedTorque:
+    """The arm's joint torques of eq. 34 (a ``uam_core.contracts.Controller``).
+
+    :param p: the parameters (the physical keys, ``control.law``, the q1, q2 loops').
+    :param period: the control period Tc [s] (> 0).
+    """
+
     def __init__(self, p: dict, period: float):
+        self.period = period
         self.model = UamModel(PhysicalParams.from_params(p))
         self._data = self.model.data()
         self.law = p['control.law']
@@ -31,10 +38,17 @@ class ComputedTorque:
         self.nu = np.zeros(2)
 
     def set_params(self, p: dict) -> None:
+        """Take the joint loops' gains from ``p`` from the next period on."""
         for loop in self.loops:
             loop.set_params(p)
 
     def step(self, meas: Measurement, ref: References) -> np.ndarray:
+        """Compute the joint torques of this period and advance the loops' states.
+
+        :param meas: the measured state at t_k.
+        :param ref: the references of t_k (zeta_r [m, rad] and its two derivatives).
+        :return: Gamma = (tau_q1, tau_q2) [N m], a new array.
+        """
         zr, dzr, ddzr = ref.zeta, ref.zeta_dot, ref.zeta_ddot
         for i, loop in enumerate(self.loops):
             # sigma_qi = q_dot_i - q_dot_ri + lambda_i (q_i - q_ri)  (eq. 37)
@@ -49,4 +63,5 @@ class ComputedTorque:
         return tau[6:8].copy()
 
     def diagnostics(self) -> dict:
+        """Return the q1, q2 loops' diagnostics by loop name."""
         return {loop: blk.diagnostics() for loop, blk in zip(ARM_LOOPS, self.loops)}

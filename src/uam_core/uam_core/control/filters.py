@@ -6,8 +6,11 @@ import math
 class FilteredDerivative:
     """y = d/dt of a signal through a first-order low-pass of time constant tau.
 
-    tau = 0 gives the backward difference (a = 1: z is the previous sample). The first sample initialises the filter so the
-    output starts at zero instead of kicking.
+    tau = 0 gives the backward difference (a = 1: z is the previous sample). The first
+    sample initialises the filter so the output starts at zero instead of kicking.
+
+    :param tau: the time constant [s] >= 0.
+    :param period: the sampling period h [s] > 0. Works on floats and numpy arrays.
     """
 
     def __init__(self, tau: float, period: float):
@@ -16,12 +19,15 @@ class FilteredDerivative:
         self._z = None
 
     def set_tau(self, tau: float) -> None:
+        """New time constant [s]; the filter's state is kept."""
         self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
 
     def reset(self) -> None:
+        """Forget the state: the next sample initialises the filter."""
         self._z = None
 
     def __call__(self, x: float) -> float:
+        """Return the filtered derivative [x's units/s] after sample ``x``."""
         if self._z is None:
             self._z = x * 1.0  # a copy, for numpy arrays too
             return 0.0 * x
@@ -34,8 +40,9 @@ class FilteredDerivative:
 
 
 class LowPass:
-    """First-order low-pass y_dot = (x - y) / tau, discretised exactly for x held over the
-    period: y_k = y_k-1 + (1 - exp(-h/tau)) (x_k - y_k-1); the first sample sets y.
+    """First-order low-pass y_dot = (x - y) / tau, exact for x held over the period.
+
+    y_k = y_k-1 + (1 - exp(-h/tau)) (x_k - y_k-1); the first sample sets y.
 
     tau = 0 is no filter: x is returned as it is (the very same value, bit for bit), which
     is how the switches that use this filter are off.
@@ -53,9 +60,11 @@ class LowPass:
         self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
 
     def reset(self) -> None:
+        """Forget the state: the next sample sets y."""
         self._y = None
 
     def __call__(self, x):
+        """Return the filtered value after sample ``x`` (``x`` itself when tau = 0)."""
         if self.tau <= 0.0:
             return x
         if self._y is None:

@@ -6,6 +6,10 @@ class Pid:
 
     The caller passes the error rate it wants differentiated: eqs. 23-24 use -x_dot (the
     derivative on the measurement), the inner loops the error rate.
+
+    :param kp: the proportional gain; ``ki`` the integral gain [1/s]; ``kd`` the
+        derivative gain [s] (units over those of the error).
+    :param period: the control period [s].
     """
 
     def __init__(self, kp: float, ki: float, kd: float, period: float):
@@ -14,9 +18,11 @@ class Pid:
         self.integral = 0.0
 
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
+        """Change the gains; the integral is kept."""
         self.kp, self.ki, self.kd = kp, ki, kd
 
     def __call__(self, e: float, e_rate: float) -> float:
+        """Return u for error ``e`` and the rate ``e_rate`` [e's units/s]; integrate e."""
         u = self.kp * e + self.ki * self.integral + self.kd * e_rate
         self.integral += e * self.period
         return u

@@ -34,19 +34,24 @@ from .super_twisting import AdaptiveSuperTwisting, StwGains
 
 
 def stw_gains(p: dict, loop: str) -> StwGains:
+    """Return the STWCA gains of ``loop`` (``control.stwca.<loop>.*``) as StwGains."""
     k = f'control.stwca.{loop}.'
     return StwGains(p[k + 'lambda'], p[k + 'k1_0'], p[k + 'k2_0'], p[k + 'alpha'],
                     p[k + 'epsilon'], p[k + 'tau'])
 
 
 def pid_gains(p: dict, prefix: str) -> tuple[float, float, float]:
+    """Return (kp, ki, kd) of the PID whose keys start with ``prefix``."""
     return p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd']
 
 
 def model_mass(p: dict) -> float:
-    """The mass [kg] the quadrotor controller's eqs. 22 and 28 use (``control.mass_model``):
+    """Return the mass [kg] that eqs. 22 and 28 use (``control.mass_model``).
+
     UAV plus both links (default, the nominal vehicle without payload) or the UAV alone.
-    Raises ValueError for another choice."""
+
+    :raises ValueError: for another choice.
+    """
     choice = p['control.mass_model']
     if choice == 'uav_and_links':
         return p['uav.mass'] + 2.0 * p['arm.link_mass']
@@ -56,8 +61,10 @@ def model_mass(p: dict) -> float:
 
 
 def model_based(p: dict) -> bool:
-    """Whether the inner loops carry the model terms (reference accelerations, eqs. 31-33):
-    STWCA always, the PID baseline with ``control.pid.feedforward: full``."""
+    """Return whether the inner loops carry the model terms (eqs. 31-33, a_ref).
+
+    STWCA always, the PID baseline with ``control.pid.feedforward: full``.
+    """
     return p['control.law'] == 'stwca' or p['control.pid.feedforward'] == 'full'
 
 
@@ -67,6 +74,12 @@ class InnerLoop:
     STWCA: a = a_r - lambda e_dot + u with sigma = e_dot + lambda e  (eqs. 25, 28, 31-33)
     PID:   a = a_r - (kp e + ki int(e) + kd e_dot)
     where e = measured - reference.
+
+    :param law: ``stwca`` or ``pid``.
+    :param p: the parameters (``control.stwca.<loop>.*`` or ``control.pid.<loop>.*``).
+    :param loop: the loop's name (z, roll, pitch, yaw, q1, q2).
+    :param period: the control period [s].
+    :param feedforward: the PID adds the reference acceleration a_ref.
     """
 
     def __init__(self, law: str, p: dict, loop: str, period: float, feedforward: bool = True):
@@ -81,6 +94,7 @@ class InnerLoop:
         self.sigma = 0.0
 
     def set_params(self, p: dict) -> None:
+        """Take this loop's gains from ``p``; the adapted gains and integrals are kept."""
         if self.law == 'stwca':
             self.stw.set_gains(stw_gains(p, self.loop))
             self.stw.floor = p['control.stwca.gain_floor']
@@ -89,6 +103,13 @@ class InnerLoop:
             self.pid.set_gains(*pid_gains(p, f'control.pid.{self.loop}'))
 
     def __call__(self, e: float, e_dot: float, a_ref: float) -> float:
+        """Return the commanded acceleration of this period.
+
+        :param e: the error, measured - reference [m or rad].
+        :param e_dot: its rate [m/s or rad/s].
+        :param a_ref: the reference acceleration [m/s^2 or rad/s^2].
+        :return: the commanded acceleration [m/s^2 or rad/s^2].
+        """
         if self.law == 'stwca':
             lam = self.stw.gains.lam
             self.sigma = e_dot + lam * e  # eq. 25
@@ -97,13 +118,22 @@ class InnerLoop:
         return (a_ref if self.feedforward else 0.0) - self.pid(e, e_dot)
 
     def diagnostics(self) -> dict:
+        """Return sigma, K1, K2 (STWCA) or the error rate and integral (PID)."""
         if self.law == 'stwca':
             return {'sigma': self.sigma, 'k1': self.stw.k1, 'k2': self.stw.k2}
         return {'error_rate': self.sigma, 'integral': self.pid.integral}
 
 
 class QuadController:
-    """Body wrench U1..U4 from the measured state and the CLIK references."""
+    """Body wrench U1..U4 from the measured state and the CLIK references.
+
+    A ``uam_core.contracts.Controller``.
+
+    :param p: the parameters (``control.*``, ``uav.inertia`` [kg m^2], the masses [kg],
+        ``gravity`` [m/s^2]).
+    :param period: the control period Tc [s] (> 0).
+    :raises ValueError: for an unknown ``control.mass_model`` or STW discretisation.
+    """
 
     def __init__(self, p: dict, period: float):
         self.period = period
@@ -141,6 +171,12 @@ class QuadController:
             d.set_tau(p['control.attitude_reference_filter'])
 
     def step(self, meas: Measurement, ref: References) -> np.ndarray:
+        """Compute the wrench of this period (eqs. 22-33) and advance the loops' states.
+
+        :param meas: the measured state at t_k.
+        :param ref: the references of t_k (zeta_r [m, rad] and its two derivatives).
+        :return: U1..U4 [N, N m, N m, N m], a new array (before the mixer's limits).
+        """
         phi, theta, psi = meas.euler
         dphi, dtheta, dpsi = meas.euler_rate
         x, y, z = meas.position
@@ -175,6 +211,7 @@ class QuadController:
         return np.array([U1, U2, U3, U4])
 
     def diagnostics(self) -> dict:
+        """Return each inner loop's diagnostics and phi_d, theta_d [rad] of the period."""
         d = {loop: blk.diagnostics() for loop, blk in self.inner.items()}
         d['phi_d'], d['theta_d'] = self.phi_d, self.theta_d
         return d

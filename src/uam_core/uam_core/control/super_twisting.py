@@ -41,6 +41,8 @@ from .filters import FilteredDerivative
 
 @dataclass
 class StwGains:
+    """One loop's super-twisting gains (Table II; units those of its sigma)."""
+
     lam: float  # sliding surface slope lambda (eq. 25)
     k1_0: float
     k2_0: float
@@ -50,11 +52,20 @@ class StwGains:
 
 
 def _sign(x: float) -> float:
+    """Return the sign of ``x`` (0 at 0)."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 class AdaptiveSuperTwisting:
-    """One loop's super-twisting term u(sigma) with adaptive K1, K2."""
+    """One loop's super-twisting term u(sigma) with adaptive K1, K2.
+
+    :param gains: the loop's gains (K1, K2 start at k1_0, k2_0).
+    :param period: the control period h [s].
+    :param gain_floor: K1, K2 kept >= it when > 0.
+    :param gain_ceiling: K1, K2 kept <= it when > 0.
+    :param discretisation: ``explicit`` (forward Euler) or ``implicit``.
+    :raises ValueError: for another discretisation.
+    """
 
     def __init__(self, gains: StwGains, period: float, gain_floor: float = 0.0,
                  gain_ceiling: float = 0.0, discretisation: str = 'explicit'):
@@ -74,6 +85,7 @@ class AdaptiveSuperTwisting:
         self._diff.set_tau(gains.tau)
 
     def reset(self) -> None:
+        """Restart from the initial gains, v = 0 and a fresh differentiator."""
         self.k1 = self.gains.k1_0
         self.k2 = self.gains.k2_0
         self.v = 0.0
@@ -81,6 +93,11 @@ class AdaptiveSuperTwisting:
         self._diff.reset()
 
     def __call__(self, sigma: float) -> float:
+        """Return u_STW for this period's sliding variable and advance v, K1, K2.
+
+        :param sigma: the sliding variable sigma_k (eq. 25; [m/s] or [rad/s]).
+        :return: u_k [sigma's units/s] (eq. 30, or the implicit form).
+        """
         h, g = self.period, self.gains
         self.sigma_dot = self._diff(sigma)
         s = _sign(sigma)
@@ -105,6 +122,7 @@ class AdaptiveSuperTwisting:
         return u
 
     def _implicit(self, sigma: float) -> tuple[float, float]:
+        """Return (u_k, sign of s) of the implicit super-twisting step."""
         h = self.period
         target = sigma + h * self.v
         band = h * h * self.k2
