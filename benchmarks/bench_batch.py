@@ -18,7 +18,7 @@ from uam_core import params  # noqa: E402
 from uam_core.schedule import Simulation, build_plant  # noqa: E402
 
 TARGET_STEPS_PER_SECOND = 20000.0
-ROTORPY_STEPS_PER_SECOND = 550.0  # DESIGN.md section 8, quadrotor only, measured here
+ROTORPY_STEPS_PER_SECOND = 550.0  # docs/design.md section 8, quadrotor only, measured here
 
 
 def main():
@@ -54,7 +54,7 @@ def main():
           f"{plant_us['multibody']:.1f} us")
     print(f"  paper plant (eqs. 1-18) RK4 step {plant_us['paper']:.1f} us "
           f"({plant_us['paper'] / plant_us['multibody']:.1f}x the multibody step)")
-    print(f"  vs RotorPy (quadrotor only, DESIGN.md 8): {sps / ROTORPY_STEPS_PER_SECOND:.0f}x")
+    print(f"  vs RotorPy (quadrotor only, docs/design.md 8): {sps / ROTORPY_STEPS_PER_SECOND:.0f}x")
 
 
 if __name__ == '__main__':

@@ -1,4 +1,4 @@
-# Physical model of the aerial manipulator (paper section IV; DESIGN.md section 5).
+# Physical model of the aerial manipulator (paper section IV; docs/design.md section 5).
 # Read by every node (the "/**" wildcard) and by batch mode. Doubles are written with a
 # decimal point: ROS 2 refuses an integer for a double parameter.
 /**:
@@ -14,7 +14,7 @@
       rotor_speed_max: 1000.0           # rad/s (hover with the arm needs about 424 rad/s)
       motor_time_constant: 0.0          # s; 0 = no motor lag (as in the paper)
     arm:
-      # Geometry of DESIGN.md section 5: joint 1 pitches about y_B at the UAV centre of
+      # Geometry of docs/design.md section 5: joint 1 pitches about y_B at the UAV centre of
       # mass, joint 2 rolls about x of link 1, links hang along -z at q = 0.
       base_offset: [0.0, 0.0, 0.0]      # m, joint 1 in the UAV body frame
       joint1_axis: [0.0, 1.0, 0.0]

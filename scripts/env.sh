@@ -4,7 +4,7 @@ _uam_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # colcon's setup scripts read unset variables: tolerate a caller's `set -u` meanwhile.
 case $- in *u*) _uam_u=1; set +u ;; *) _uam_u= ;; esac
 
-# DDS discovery never leaves loopback (DESIGN.md section 4). A per-shell domain id keeps
+# DDS discovery never leaves loopback (docs/design.md section 4). A per-shell domain id keeps
 # parallel runs apart; 0, the default every stray ROS process uses, is avoided.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(($$ % 101 + 1))}

@@ -13,7 +13,7 @@ for pkg in ('uam_core', 'uam_runtime', 'uam_tools'):
     if path not in sys.path:
         sys.path.insert(0, path)
 
-# Any test that starts ROS processes inherits loopback-only discovery (DESIGN.md section 4).
+# Any test that starts ROS processes inherits loopback-only discovery (docs/design.md section 4).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 CONFIG = ROOT / 'config'

@@ -613,7 +613,7 @@ def test_tracking_errors_and_summary():
 # --- the schedule ----------------------------------------------------------------------------
 
 def test_schedule_measures_controls_holds_and_integrates_in_that_order(load):
-    """DESIGN.md section 6, replayed by hand with fresh blocks: at t_k the state is
+    """docs/design.md section 6, replayed by hand with fresh blocks: at t_k the state is
     measured, CLIK and both controllers compute from it, the plant holds the commands for
     n physics steps. Control at 500 Hz, physics at 1 kHz (n = 2)."""
     p = load(scenario='uav_force_x', **{'rates.control': 500.0, 'scenario.uav_force_start': 0.004})

@@ -1,7 +1,7 @@
 """Kinematics, angle conventions and the signals' frames, each against an independent
 formulation at random states (eqs. 19-20, theta_e, the odometry twist).
 
-The reference forward kinematics is written here by hand from the geometry of DESIGN.md
+The reference forward kinematics is written here by hand from the geometry of docs/design.md
 section 5 (link 1 hangs along -z_B from the UAV's centre of mass, joint 1 about y_B,
 joint 2 about x of link 1); it shares no code with Pinocchio's tree in model.py. Elementary
 rotations are built from Rodrigues' formula, quaternions by Hamilton products.
@@ -55,7 +55,7 @@ def random_q(n=8, scale=0.6):
 @pytest.fixture
 def geom(load):
     p = load()
-    # the closed form below is for the configured geometry: check it is the one of DESIGN.md
+    # the closed form below is for the configured geometry: check it is the one of docs/design.md
     assert p['arm.joint1_axis'] == (0.0, 1.0, 0.0) and p['arm.joint2_axis'] == (1.0, 0.0, 0.0)
     assert p['arm.link_direction'] == (0.0, 0.0, -1.0)
     return p

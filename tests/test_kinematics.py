@@ -65,7 +65,7 @@ def test_eq20_T_maps_euler_rates_to_angular_velocity():
 
 
 def test_at_hover_end_effector_rotation_is_Rz_psi_Ry_q1_Rx_q2(kin):
-    """DESIGN.md section 5: the arm geometry makes J_zeta well conditioned at hover."""
+    """docs/design.md section 5: the arm geometry makes J_zeta well conditioned at hover."""
     q = np.array([0, 0, 1.0, 0.4, 0, 0, 0.3, -0.2])
     _, R = kin.ee_pose(q)
     np.testing.assert_allclose(R, K.rot_zyx(-0.2, 0.3, 0.4), atol=1e-12)

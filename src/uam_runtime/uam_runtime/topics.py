@@ -1,4 +1,4 @@
-"""The graph's topics (DESIGN.md section 7) and their message contents, without rclpy.
+"""The graph's topics (docs/design.md section 7) and their message contents, without rclpy.
 
 Each ``*_msg`` function returns a message as a plain nested dict of its fields, built from
 uam_core signals: the documented contents of every message. uam_runtime.wire writes the same

@@ -1,6 +1,6 @@
 """TF and the robot description as CDR bytes: tf2_msgs/TFMessage and std_msgs/String.
 
-tf2_msgs is not among the rclpy wheels (DESIGN.md section 11), so there is no message class
+tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is no message class
 to serialize and no publisher to create: the bytes are laid out here with the project's CDR
 writer (uam_runtime.cdr) and checked against rosbags' serialization (tests/test_tf.py).
 They reach bags (batch mode; the graph's record stream when composed) and the live view.

@@ -9,7 +9,7 @@ controllers/<controller>.yaml, scenarios/<scenario>.yaml): composed in one uam_c
 process (the default, as `uam run`), or with composed:=false one process per node. The
 sim node's own settings go in a section named after it (in a container a plain dict would
 reach every node). The whole launch shuts down when the process hosting the sim node exits
-(the scenario ended or a node failed; its exit code tells which). Keep the DDS isolation of DESIGN.md section 4: export
+(the scenario ended or a node failed; its exit code tells which). Keep the DDS isolation of docs/design.md section 4: export
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of the run's own before
 launching (`uam run` does it for you where ros2 launch is not installed).
 """

@@ -2,7 +2,7 @@
 
 Thin wrapper over ``uam_core``: the plant is ``uam_core.schedule.build_plant(p)``, the
 disturbance ``uam_core.disturbance.Disturbance(p)``, and each tick does what
-``uam_core.schedule.Simulation.tick`` does, in the same order (DESIGN.md section 6):
+``uam_core.schedule.Simulation.tick`` does, in the same order (docs/design.md section 6):
 
 1. publish /clock and the state at t_k = k Tc (stamp k * round(1e9 / rates.control) ns):
    /uam/odom, /uam/joint_states (from ``encode_state``), /uam/ee_pose, /uam/rotor_speeds,

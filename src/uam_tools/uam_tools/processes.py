@@ -2,7 +2,7 @@
 
 Each process runs a colcon-installed executable (ros_ws/install/<pkg>/lib/<pkg>/<exe>) in
 its own process group, with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the run's
-ROS_DOMAIN_ID (DESIGN.md section 4), its stdout and stderr in a log file.
+ROS_DOMAIN_ID (docs/design.md section 4), its stdout and stderr in a log file.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
     path = env.get('PATH', '').split(os.pathsep)
     if str(VENV / 'bin') not in path:
         env['PATH'] = os.pathsep.join([str(VENV / 'bin')] + path)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # DESIGN.md section 4: a hard rule
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # docs/design.md section 4: a hard rule
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     env['PYTHONUNBUFFERED'] = '1'
