@@ -99,3 +99,23 @@ def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, d
                               timeout=120)
     assert analyzed.returncode == 0, analyzed.stderr
     assert 'the run it recorded was not complete' in analyzed.stderr
+
+
+def test_plots_break_lines_at_lost_data_and_number_repeated_cases():
+    import numpy as np
+
+    from uam_tools import plots
+    t = np.array([0.0, 0.001, 0.002, 0.010, 0.011])  # ticks 3-9 lost
+    y = np.arange(5.0)
+    tg, yg = plots._gapped(t, y)
+    assert np.isnan(tg[3]) and np.isnan(yg[3]) and len(tg) == 6
+    assert np.array_equal(tg[[0, 1, 2, 4, 5]], t)
+    whole = plots._gapped(t[:3], y[:3])
+    assert np.array_equal(whole[0], t[:3])  # nothing missing: unchanged
+
+    class Run:
+        def __init__(self, controller):
+            self.controller = controller
+    assert plots._labels([Run('stwca'), Run('pid')]) == ['STWCA', 'PID']
+    assert plots._labels([Run('stwca'), Run('stwca'), Run('pid')]) == [
+        'STWCA (1)', 'STWCA (2)', 'PID']

@@ -21,15 +21,43 @@ def _colour(ctrl):
     return COLOURS.get(ctrl, None)
 
 
+def _labels(runs) -> list[str]:
+    """A legend entry per run: the controller, numbered when several runs share it (two
+    bags of the same case would otherwise read as one)."""
+    base = [LABELS.get(r.controller, r.controller) for r in runs]
+    seen: dict[str, int] = {}
+    out = []
+    for b in base:
+        seen[b] = seen.get(b, 0) + 1
+        out.append(b if base.count(b) == 1 else f'{b} ({seen[b]})')
+    return out
+
+
+def _gapped(t: np.ndarray, y: np.ndarray):
+    """`t`, `y` with a NaN row wherever ticks are missing (a lost chunk of a damaged bag,
+    ticks real-time mode skipped), so that a line is broken there, not drawn straight
+    across what was never recorded."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if len(t) < 3:
+        return t, y
+    dt = np.diff(t)
+    step = np.median(dt)
+    cut = np.nonzero(dt > 1.5 * step)[0] + 1
+    if not len(cut):
+        return t, y
+    nan_row = np.full((len(cut),) + y.shape[1:], np.nan)
+    return np.insert(t, cut, np.nan), np.insert(y, cut, nan_row, axis=0)
+
+
 def trajectory_3d(runs, path):
     """Fig. 5: 3D end-effector trajectory against the desired one."""
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection='3d')
     first = runs[0]
     ax.plot(*first.kappa_d[:, :3].T, color=COLOURS['desired'], label='desired')
-    for r in runs:
-        ax.plot(*r.ee_pos.T, color=_colour(r.controller), label=LABELS.get(r.controller,
-                                                                            r.controller))
+    for r, lab in zip(runs, _labels(runs)):
+        ax.plot(*_gapped(r.t, r.ee_pos)[1].T, color=_colour(r.controller), label=lab)
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_zlabel('z [m]')
@@ -41,11 +69,10 @@ def trajectory_3d(runs, path):
 def errors_vs_time(runs, path):
     """Figs. 6, 8, 9: position and rotation error of the end effector against time."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for r in runs:
+    for r, lab in zip(runs, _labels(runs)):
         e_pos, e_rot = r.errors()
-        lab = LABELS.get(r.controller, r.controller)
-        a1.plot(r.t, e_pos, color=_colour(r.controller), label=lab)
-        a2.plot(r.t, e_rot, color=_colour(r.controller), label=lab)
+        a1.plot(*_gapped(r.t, e_pos), color=_colour(r.controller), label=lab)
+        a2.plot(*_gapped(r.t, e_rot), color=_colour(r.controller), label=lab)
     a1.set_ylabel('position error [m]')
     a2.set_ylabel('rotation error [rad]')
     a2.set_xlabel('time [s]')
@@ -57,11 +84,10 @@ def errors_vs_time(runs, path):
 def inputs_vs_time(runs, path):
     """Fig. 7: UAV force and torques, joint torques against time."""
     fig, axes = plt.subplots(3, 2, figsize=(9, 7), sharex=True)
-    for r in runs:
-        u = np.hstack((r.wrench, r.effort))
+    for r, lab in zip(runs, _labels(runs)):
+        t, u = _gapped(r.t, np.hstack((r.wrench, r.effort)))
         for i, ax in enumerate(axes.flat):
-            ax.plot(r.t, u[:, i], color=_colour(r.controller),
-                    label=LABELS.get(r.controller, r.controller), lw=0.8)
+            ax.plot(t, u[:, i], color=_colour(r.controller), label=lab, lw=0.8)
             ax.set_ylabel(INPUT_NAMES[i] + (' [N]' if i == 0 else ' [N m]'))
     axes[0, 0].legend()
     for ax in axes[-1]:
