@@ -203,11 +203,14 @@ class YamlBoundError(yaml.YAMLError):
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double.
+    """The YAML loader of the parameter files: YAML 1.2 floats, bounded, no key twice.
+
+    YAML 1.2 floats: PyYAML (YAML 1.1) reads 1.0e9 as a string, ROS 2's parser a double.
     A key given twice in one mapping is an error (PyYAML would keep the last silently).
     Nesting deeper than MAX_DEPTH, or more than MAX_NODES nodes once every alias is expanded
     (an alias "bomb": each level refers to the one below several times), is refused while
-    composing, before anything is built."""
+    composing, before anything is built.
+    """
 
     def __init__(self, stream):
         super().__init__(stream)
@@ -288,6 +291,7 @@ _Loader.add_implicit_resolver(
     |\.(?:nan|NaN|NAN))$''', re.X),
     list('-+0123456789.'))
 
+
 def _flatten(tree: dict, prefix: str = '') -> dict[str, Any]:
     """{'a': {'b': 1}} -> {'a.b': 1}; a key given both nested and dotted is an error."""
     flat = {}
@@ -303,8 +307,11 @@ def _flatten(tree: dict, prefix: str = '') -> dict[str, Any]:
 
 
 def _section(node) -> str | None:
-    """The node a section addresses: its last name ('/ns/sim_node', '/**/sim_node' ->
-    'sim_node'), None for every node ('/**', '**', '/*')."""
+    """Return the node a section addresses, or None for every node.
+
+    Its last name ('/ns/sim_node', '/**/sim_node' -> 'sim_node'); None for '/**', '**',
+    '/*'.
+    """
     last = str(node).rstrip('/').rsplit('/', 1)[-1]
     return None if last in ('**', '*', '') else last
 
@@ -315,8 +322,10 @@ _SIM, _CLIK, _QUAD, _ARM = NODE_NAMES[:4]
 
 
 def node_uses(node: str, key: str) -> bool:
-    """Whether the node `node` reads the schema key `key` (what its uam_core blocks use;
-    the nodes declare exactly these)."""
+    """Return whether the node ``node`` reads the schema key ``key``.
+
+    What its uam_core blocks use; the nodes declare exactly these.
+    """
     if key == 'gravity' or key.startswith(('uav.', 'arm.', 'rates.')):
         return True
     if node == _SIM:
@@ -336,9 +345,12 @@ def node_uses(node: str, key: str) -> bool:
 
 
 def _check_node_section(where: str, node: str, node_key: str, key: str) -> None:
-    """A node-named section may set a schema key only if that node alone reads it: batch
-    mode computes every block from one set of values, and the graph's nodes would otherwise
-    fly different models or gains (a section for quad_controller with uav.mass, say)."""
+    """Refuse a schema key in a node-named section unless that node alone reads it.
+
+    Batch mode computes every block from one set of values, and the graph's nodes would
+    otherwise fly different models or gains (a section for quad_controller with uav.mass,
+    say).
+    """
     if key not in ALL_SPECS:
         return  # the node's own settings (command_timeout, ...): its own to check
     readers = [n for n in NODE_NAMES[:4] if node_uses(n, key)]
@@ -349,8 +361,10 @@ def _check_node_section(where: str, node: str, node_key: str, key: str) -> None:
 
 
 def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
-    """The text of a parameter file, read only if it is a regular file of at most `limit`
-    bytes (a FIFO, a device such as /dev/zero or a folder would block or never end).
+    """Return the text of a parameter file, read only if that is safe.
+
+    Read only if it is a regular file of at most `limit` bytes (a FIFO, a device such as
+    /dev/zero or a folder would block or never end).
 
     path: the file. limit: bytes. Returns the text. Raises ParamError (one line naming the
     file): missing, not a regular file, larger than `limit`, unreadable, not UTF-8.
@@ -395,8 +409,9 @@ def _file_kind(mode: int) -> str:
 
 
 def parse_yaml(text: str, where: str) -> Any:
-    """One YAML document parsed within the bounds (MAX_DEPTH, MAX_NODES; the text should
-    already be at most MAX_FILE_BYTES), YAML 1.2 floats, no key twice in a mapping.
+    """Parse one YAML document within the bounds, YAML 1.2 floats, no key twice.
+
+    The bounds: MAX_DEPTH, MAX_NODES (the text should already be at most MAX_FILE_BYTES).
 
     text: the YAML. where: the file name for messages. Returns the document (None if
     empty). Raises ParamError with one line: not YAML (with its line), or past a bound.
@@ -479,7 +494,8 @@ def _check_double(key: str, value: Any, spec: Spec) -> float:
         raise ParamError(f'{key}: value {value} is not finite')
     if spec.positive and value <= 0.0:
         raise ParamError(f'{key}: value {value} must be > 0')
-    if (spec.low is not None and value < spec.low) or (spec.high is not None and value > spec.high):
+    if (spec.low is not None and value < spec.low) or (
+            spec.high is not None and value > spec.high):
         raise ParamError(f'{key}: value {value} is out of range [{spec.low}, {spec.high}]')
     return float(value)
 
@@ -499,10 +515,12 @@ def load(paths: Iterable[str | Path], node_name: str | None = None,
 
 
 def check_model(paths: Iterable[str | Path], node_name: str | None = None) -> None:
-    """The checks across keys (check_consistency: a model that cannot fly) of the files a
-    node would read, for a command line to refuse them before it starts the nodes. Files
-    whose values fail their own checks are left alone: the node that reads a value says
-    what is wrong with it, naming itself, the key and the file.
+    """Run the checks across keys of the files a node would read, before it starts.
+
+    The checks of check_consistency (a model that cannot fly), for a command line to
+    refuse the files before it starts the nodes. Files whose values fail their own checks
+    are left alone: the node that reads a value says what is wrong with it, naming
+    itself, the key and the file.
 
     paths: the parameter files, in override order. node_name: whose sections apply.
     Raises ParamError naming the file of the key at fault.
@@ -515,8 +533,10 @@ def check_model(paths: Iterable[str | Path], node_name: str | None = None) -> No
 
 
 def _values(paths, node_name, specs, strict_unknown):
-    """({key: checked value}, {key: (raw value, file)}) of the files, each value alone
-    checked (type, range, missing keys)."""
+    """Return ({key: checked value}, {key: (raw value, file)}) of the files.
+
+    Each value is checked alone (type, range, missing keys).
+    """
     specs = ALL_SPECS if specs is None else specs
     raw: dict[str, tuple[Any, str]] = {}
     paths = [Path(p) for p in paths]
@@ -568,8 +588,10 @@ def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | 
 
 
 def _check_inertia(values: dict[str, Any], where) -> None:
-    """Principal moments of a rigid body obey the triangle inequality (each at most the sum
-    of the other two: a flat plate is the limit)."""
+    """Refuse principal moments that break the triangle inequality of a rigid body.
+
+    Each at most the sum of the other two: a flat plate is the limit.
+    """
     inertia = values.get('uav.inertia')
     if inertia is None:
         return
@@ -582,9 +604,12 @@ def _check_inertia(values: dict[str, Any], where) -> None:
 
 
 def _check_lift(values: dict[str, Any], where) -> None:
-    """The four rotors at full speed must carry the vehicle: b w_max^2 each (thrust = b
-    Omega^2) against the weight of the UAV, the two links and the payload (when the values
-    hold scenario.tip_weight). Otherwise the vehicle cannot hover, whatever the control."""
+    """Refuse a vehicle that the four rotors at full speed cannot carry.
+
+    b w_max^2 each (thrust = b Omega^2) against the weight of the UAV, the two links and
+    the payload (when the values hold scenario.tip_weight). Otherwise the vehicle cannot
+    hover, whatever the control.
+    """
     need = ('gravity', 'uav.mass', 'uav.thrust_coefficient', 'uav.rotor_speed_max')
     if not all(k in values for k in need):
         return
