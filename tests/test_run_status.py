@@ -119,3 +119,12 @@ def test_plots_break_lines_at_lost_data_and_number_repeated_cases():
     assert plots._labels([Run('stwca'), Run('pid')]) == ['STWCA', 'PID']
     assert plots._labels([Run('stwca'), Run('stwca'), Run('pid')]) == [
         'STWCA (1)', 'STWCA (2)', 'PID']
+
+
+def test_fig10_keeps_a_bar_for_each_of_two_runs_of_one_case():
+    from uam_tools import plots
+    metrics = [{'scenario': 'nominal', 'controller': 'stwca'},
+               {'scenario': 'nominal', 'controller': 'stwca'},
+               {'scenario': 'nominal', 'controller': 'pid'}]
+    assert plots._run_keys(metrics) == ['stwca (1)', 'stwca (2)', 'pid']
+    assert plots._colour('stwca (2)') == plots._colour('stwca')

@@ -18,7 +18,7 @@ LABELS = {'pid': 'PID', 'stwca': 'STWCA'}
 
 
 def _colour(ctrl):
-    return COLOURS.get(ctrl, None)
+    return COLOURS.get(ctrl.split(' (')[0], None)  # ('stwca (2)': a repeated case)
 
 
 def _labels(runs) -> list[str]:
@@ -104,8 +104,10 @@ def _bars(table, ylabel, title, path):
     w = 0.8 / max(1, len(ctrls))
     fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(groups)), 4))
     for i, c in enumerate(ctrls):
+        base, _, n = c.partition(' (')
         ax.bar(x + i * w, [table[g].get(c, 0.0) for g in groups], w, color=_colour(c),
-               label=LABELS.get(c, c))
+               label=LABELS.get(base, base) + (f' ({n}' if n else ''),
+               alpha=1.0 if not n or n.startswith('1') else 0.6)
     ax.set_xticks(x + w * (len(ctrls) - 1) / 2, groups, rotation=20)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -113,12 +115,26 @@ def _bars(table, ylabel, title, path):
     return _save(fig, path)
 
 
+def _run_keys(metrics) -> list[str]:
+    """A bar key per run: its controller, numbered when one scenario has it twice (two
+    bags of the same case would otherwise leave one bar)."""
+    keys, seen = [], {}
+    for m in metrics:
+        same = sum(1 for o in metrics if (o['scenario'], o['controller'])
+                   == (m['scenario'], m['controller']))
+        n = seen[m['scenario'], m['controller']] = seen.get((m['scenario'],
+                                                             m['controller']), 0) + 1
+        keys.append(m['controller'] if same == 1 else f'{m["controller"]} ({n})')
+    return keys
+
+
 def normalised_rmse(metrics, path):
     """Fig. 10: per scenario, pos and rot RMSE divided by the largest of the controllers."""
     table = {}
+    keys = _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
         for key in ('pos_rmse', 'rot_rmse'):
-            vals = {m['controller']: m[key] for m in metrics if m['scenario'] == scen}
+            vals = {k: m[key] for k, m in zip(keys, metrics) if m['scenario'] == scen}
             table[f'{scen}\n{key[:3]}'] = normalise(vals)
     return _bars(table, 'normalised RMSE', 'End-effector normalised RMSE', path)
 
@@ -126,9 +142,10 @@ def normalised_rmse(metrics, path):
 def normalised_variation(metrics, path):
     """Fig. 11: total variation of each input, normalised across controllers."""
     table = {}
+    keys = _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
         for name in INPUT_NAMES:
-            vals = {m['controller']: m['variation'][name] for m in metrics
+            vals = {k: m['variation'][name] for k, m in zip(keys, metrics)
                     if m['scenario'] == scen}
             table[f'{scen}\n{name}'] = normalise(vals)
     return _bars(table, 'normalised variation', 'Normalised force and torque variation', path)
