@@ -5,7 +5,8 @@
 :func:`uam_runtime.composition.compose` between them). The node that drives time (the
 plant: it has ``drive(executor)``) runs the loop; without it the process spins until
 shutdown. Every error a user can cause is one line on stderr: exit 2 at start-up, 1 when a
-node fails during the run (the line names the node). UAM_TRACEBACK=1 adds the traceback.
+node fails during the run (the line names the node). UAM_DEBUG=1 (or its synonym
+UAM_TRACEBACK=1) adds the traceback (uam_core.debug).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import time
 import traceback
 from typing import Callable, Sequence
 
+from uam_core import debug
+
 from .composition import compose, in_process_topics
 from .errors import NodeFailure, StartupError, one_line
 from .executor import make_executor, set_scheduling, spin_until_shutdown
@@ -26,7 +29,8 @@ from .record_stream import TOPIC_RECORD_STREAM
 
 
 def _traceback(exc: BaseException) -> None:
-    if os.environ.get('UAM_TRACEBACK', '').strip() not in ('', '0'):
+    """Print the traceback of ``exc`` on stderr if UAM_DEBUG (or UAM_TRACEBACK) asks."""
+    if debug.requested():
         traceback.print_exception(exc, file=sys.stderr)
 
 
@@ -74,6 +78,7 @@ def _run_nodes(factories, args, label: str) -> int:
     try:
         rclpy.init(args=args)
     except Exception as exc:  # bad --ros-args, unreadable params file
+        _traceback(exc)
         print(one_line(exc), file=sys.stderr)
         return 2
     nodes: list = []
@@ -85,10 +90,10 @@ def _run_nodes(factories, args, label: str) -> int:
             nodes.append(factory())
         executor = make_executor()
     except Exception as exc:  # noqa: BLE001 - one line, no traceback, at start-up
+        _traceback(exc)
         if isinstance(exc, StartupError):
             print(str(exc), file=sys.stderr, flush=True)
         else:
-            _traceback(exc)
             name = getattr(factories[len(nodes)], 'node_name', label) \
                 if len(nodes) < len(factories) else label
             print(f'{name}: cannot start: {one_line(exc)}', file=sys.stderr, flush=True)

@@ -316,6 +316,9 @@ def _ros_env() -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
+    ap.add_argument('--debug', action='store_true',
+                    help='on an error, the full traceback instead of one line, here and in '
+                    'the node processes (as UAM_DEBUG=1; docs/contributing.md)')
     sub = ap.add_subparsers(dest='command', required=True)
     from .run_commands import DURATION
 
@@ -392,7 +395,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
+    from uam_core import debug
     args = (parser or build_parser()).parse_args(argv)
+    if args.debug:
+        debug.request()
     try:
         return args.func(args)
     except BrokenPipeError:  # `uam bag check f | head`: the reader left; not an error of ours
@@ -401,9 +407,11 @@ def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())  # the final flush must not fail again
         return 141  # as a process ended by SIGPIPE
     except (UserError, params_mod.ParamError) as exc:
+        debug.reraise(exc)
         print(f'uam: error: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:  # an output path that cannot be written, a folder that is a file
+        debug.reraise(exc)
         where = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
         print(f'uam: error: {where}{exc.strerror or exc}', file=sys.stderr)
         return 2
@@ -414,6 +422,7 @@ def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
         from uam_core.plant import PlantDiverged
         from uam_core.schedule import BadCommand
         if isinstance(exc, (PlantDiverged, BadCommand)):
+            debug.reraise(exc)
             print(f'uam: error: simulation failed: {exc}', file=sys.stderr)
             return 1
         raise

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Iterable
 
+from uam_core import debug
 from uam_core import params as params_mod
 from uam_core.params import SCENARIO_SPECS
 from uam_runtime.interfaces import SIM
@@ -212,6 +213,7 @@ def _config_dir(args) -> Path:
     return DEFAULT_CONFIG
 
 def _fail(exc: GraphError) -> int:
+    debug.reraise(exc)
     where = f' (logs: {exc.log_dir})' if exc.log_dir else ''
     print(f'uam run: {exc}{where}', file=sys.stderr)
     return exc.code
@@ -245,6 +247,7 @@ def main_run(args: argparse.Namespace) -> int:
         if record is not None:
             check_new_file('--record', record)
     except ValueError as exc:
+        debug.reraise(exc)
         print(f'uam run: {exc}', file=sys.stderr)
         return 2
     try:
@@ -289,6 +292,7 @@ def main_paper(args: argparse.Namespace) -> int:
     try:
         check_ros_domain_id()
     except ValueError as exc:
+        debug.reraise(exc)
         print(f'uam paper: {exc}', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
@@ -322,6 +326,7 @@ def main_paper(args: argparse.Namespace) -> int:
     except GraphError as exc:
         return _fail(exc)
     except (AnalysisError, BagError) as exc:
+        debug.reraise(exc)
         print(f'uam paper: {exc}', file=sys.stderr)
         return 1
     write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from uam_core import debug
 from uam_core import params as params_mod
 
 if TYPE_CHECKING:
@@ -45,6 +46,7 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     try:
         text = robot_description(physical_params(args.config_dir(args), args.params_file))
     except (params_mod.ParamError, ValueError) as exc:
+        debug.reraise(exc)
         return _error('urdf', str(exc))
     sys.stdout.write(text)
     return 0
@@ -58,6 +60,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
                           fallback_phys=lambda: physical_params(args.config_dir(args)),
                           progress=not args.no_progress)
     except (AnimationError, params_mod.ParamError) as exc:
+        debug.reraise(exc)
         return _error('animate', str(exc))
     print(f'{out.path}: {out.frames} frames, {out.sim_span:.2f} s of sim time at '
           f'{args.speed:g}x, {args.fps:g} fps')

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from uam_core import debug
+
 from ..argtypes import positive
 
 USAGE = ('uam sweep SPEC.yaml --out DIR [--resume] [--dry-run] [--engine ADDRESS] '
@@ -69,6 +71,7 @@ def main(args) -> int:
             return _error(f'unexpected argument {args.dir!r} ({USAGE.splitlines()[0]})')
         return _sweep(args)
     except (SpecError, ResultsError, EngineError, PlotError) as exc:
+        debug.reraise(exc)
         return _error(str(exc))
 
 
