@@ -22,7 +22,7 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from uam_core import params as params_mod  # noqa: E402
 from uam_core.schedule import Simulation, measure  # noqa: E402
 from uam_core.signals import encode_state  # noqa: E402
-from uam_runtime import cdr, topics as T, wire  # noqa: E402
+from uam_runtime import cdr, topics, wire  # noqa: E402
 from uam_tools.bag import typestore  # noqa: E402
 
 from test_graph import CONFIG  # noqa: E402
@@ -95,27 +95,28 @@ def tick():
 def test_written_bytes_equal_rosbags_serialization_of_the_documented_fields(tick):
     w, ns, ref = wire.Wire(), tick['ns'], tick['ref']
     base, arm = w.refs(ref, ns)
-    diag = T.diagnostics_msg(ns, 'quad_controller', tick['diagnostics'])
+    diag = topics.diagnostics_msg(ns, 'quad_controller', tick['diagnostics'])
     cases = [
-        ('/clock', w.clock(ns), T.clock_msg(ns)),
-        ('/uam/odom', w.odom(tick['odom'], ns), T.odom_msg(ns, tick['odom'])),
-        ('/uam/joint_states', w.joints(tick['joints'], ns), T.joints_msg(ns, tick['joints'])),
-        ('/uam/reference/base', base, T.reference_base_msg(ns, ref)),
-        ('/uam/reference/arm', arm, T.reference_arm_msg(ns, ref)),
-        ('/uam/ee_desired', w.pose_euler(ref.kappa_d, ns), T.ee_desired_msg(ns, ref.kappa_d)),
+        ('/clock', w.clock(ns), topics.clock_msg(ns)),
+        ('/uam/odom', w.odom(tick['odom'], ns), topics.odom_msg(ns, tick['odom'])),
+        ('/uam/joint_states', w.joints(tick['joints'], ns), topics.joints_msg(ns, tick['joints'])),
+        ('/uam/reference/base', base, topics.reference_base_msg(ns, ref)),
+        ('/uam/reference/arm', arm, topics.reference_arm_msg(ns, ref)),
+        ('/uam/ee_desired', w.pose_euler(ref.kappa_d, ns), topics.ee_desired_msg(ns, ref.kappa_d)),
         ('/uam/ee_pose', w.pose_matrix(tick['p_ee'], tick['R_ee'], ns),
-         T.ee_pose_msg(ns, tick['p_ee'], tick['R_ee'])),
-        ('/uam/cmd/wrench', w.wrench_cmd(tick['wrench'], ns), T.wrench_msg(ns, tick['wrench'])),
+         topics.ee_pose_msg(ns, tick['p_ee'], tick['R_ee'])),
+        ('/uam/cmd/wrench', w.wrench_cmd(tick['wrench'], ns),
+         topics.wrench_msg(ns, tick['wrench'])),
         ('/uam/cmd/arm_effort', w.effort_cmd(tick['effort'], ns),
-         T.effort_msg(ns, tick['effort'])),
+         topics.effort_msg(ns, tick['effort'])),
         ('/uam/rotor_speeds', w.rotor_speeds(tick['speeds'], ns),
-         T.rotor_msg(ns, tick['speeds'])),
+         topics.rotor_msg(ns, tick['speeds'])),
         ('/uam/disturbance', w.world_force([1.5, 0.0, 0.0], ns),
-         T.force_msg(ns, [1.5, 0.0, 0.0])),
+         topics.force_msg(ns, [1.5, 0.0, 0.0])),
         ('/uam/diagnostics', wire.diagnostics_bytes(diag), diag),
     ]
     for topic, data, tree in cases:
-        msgtype = T.TOPICS[topic]
+        msgtype = topics.TOPICS[topic]
         assert data == _rosbags_bytes(msgtype, tree), topic
         msg = deserialize_message(data, _msg_class(msgtype))  # rclpy reads them too
         if hasattr(msg, 'header'):

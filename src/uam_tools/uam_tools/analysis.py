@@ -22,7 +22,7 @@ from uam_core.kinematics import Kinematics, euler_zyx
 from uam_core.model import PhysicalParams, UamModel
 
 from uam_runtime import cdr
-from uam_runtime import topics as T
+from uam_runtime import topics
 
 from . import bag
 from .results import format_metrics
@@ -131,7 +131,7 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
     them, as extra 'q' and 'zeta_r', for :func:`error_split_of`); False reads only what
     the metrics need.
     """
-    topics = READ if state else NEEDED
+    wanted = READ if state else NEEDED
     path = Path(path)
     summary = bag.info(path)  # raises BagError for missing/foreign/empty files
     recover = not summary['summary_present']
@@ -146,11 +146,11 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
     status = (report.metadata if recover else summary['metadata']).get('uam_run_status', {})
     if status.get('complete') == 'false' and warn is not None:
         warn(f'{path}: the run it recorded was not complete: {status.get("problems", "")}')
-    series: dict[str, dict[int, tuple]] = {t: {} for t in topics}
+    series: dict[str, dict[int, tuple]] = {t: {} for t in wanted}
     try:
         with bag.BagReader(path, recover=recover) as reader:
-            messages = list(reader.chunk_messages(topics) if not recover
-                            else reader.messages(topics))
+            messages = list(reader.chunk_messages(wanted) if not recover
+                            else reader.messages(wanted))
     except bag.BagError as exc:
         if recover:
             raise
@@ -160,11 +160,11 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             warn(f'{exc}; analysing the {report.message_count} messages recovered')
         recover = True
         with bag.BagReader(path, recover=True) as reader:
-            messages = list(reader.messages(topics))
+            messages = list(reader.messages(wanted))
     if not recover and warn is not None:
         # the statistics are written at close: a file whose chunks hold fewer messages
         # than they say was damaged afterwards, or closed by a writer that lost some
-        read = {t: 0 for t in topics}
+        read = {t: 0 for t in wanted}
         for topic, *_ in messages:
             read[topic] += 1
         short = {t: (summary['topics'][t]['count'], n) for t, n in read.items()
@@ -175,8 +175,8 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
                  f'{f" (and {len(short) - 1} more topics differ)" if len(short) > 1 else ""}')
     raw_state: dict[str, list[bytes]] = {t: [] for t in STATE}
     for topic, msgtype, _, data in messages:
-        if msgtype != T.TOPICS[topic]:
-            raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
+        if msgtype != topics.TOPICS[topic]:
+            raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {topics.TOPICS[topic]}')
         if topic in raw_state:
             raw_state[topic].append(data)
             continue
@@ -210,10 +210,10 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             raise AnalysisError(f'{path}: {name} at t={t[bad[0]]:.4f}s: non-finite value or '
                                 f'zero quaternion')
     ee_pos = pose[:, :3]
-    ee_rot = np.array([T.rotation_from_quat(*q) for q in pose[:, 3:7]]).reshape(n, 3, 3)
+    ee_rot = np.array([topics.rotation_from_quat(*q) for q in pose[:, 3:7]]).reshape(n, 3, 3)
     kappa_d = np.zeros((n, 6))
     kappa_d[:, :3] = des[:, :3]
-    kappa_d[:, 3:] = [euler_zyx(T.rotation_from_quat(*q)) for q in des[:, 3:7]]
+    kappa_d[:, 3:] = [euler_zyx(topics.rotation_from_quat(*q)) for q in des[:, 3:7]]
     scenario = info_meta.get('scenario', path.stem)
     controller = info_meta.get('controller', '?')
     extra = {'source': info_meta.get('source', '?'), 'path': str(path),

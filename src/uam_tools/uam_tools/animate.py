@@ -27,11 +27,11 @@ from uam_core.model import PhysicalParams, UamModel
 from uam_core import urdf
 
 from uam_runtime import cdr
-from uam_runtime import topics as T
+from uam_runtime import topics
 
 from . import bag
 
-TOPICS = (T.TOPIC_ODOM, T.TOPIC_JOINTS, T.TOPIC_EE_POSE, T.TOPIC_EE_DESIRED)
+TOPICS = (topics.TOPIC_ODOM, topics.TOPIC_JOINTS, topics.TOPIC_EE_POSE, topics.TOPIC_EE_DESIRED)
 FORMATS = ('.gif', '.mp4')
 
 
@@ -59,15 +59,15 @@ class Rendered:
 
 def _decode_odom(data: bytes):
     ns, pose, _ = cdr.read_odometry(data)
-    phi, theta, psi = euler_zyx(T.rotation_from_quat(*pose[3:7]))
+    phi, theta, psi = euler_zyx(topics.rotation_from_quat(*pose[3:7]))
     return ns, (pose[0], pose[1], pose[2], psi, theta, phi)
 
 
 def _decode_joints(data: bytes):
     ns, names, position, _, _ = cdr.read_joint_state(data)
-    if tuple(names) != tuple(T.JOINTS) or len(position) != len(T.JOINTS):
+    if tuple(names) != tuple(topics.JOINTS) or len(position) != len(topics.JOINTS):
         raise ValueError(f'joints {list(names)} with {len(position)} positions, expected '
-                         f'{T.JOINTS}')
+                         f'{topics.JOINTS}')
     return ns, tuple(position)
 
 
@@ -76,8 +76,8 @@ def _decode_pose(data: bytes):
     return ns, tuple(pose[:3])
 
 
-_DECODE = {T.TOPIC_ODOM: _decode_odom, T.TOPIC_JOINTS: _decode_joints,
-           T.TOPIC_EE_POSE: _decode_pose, T.TOPIC_EE_DESIRED: _decode_pose}
+_DECODE = {topics.TOPIC_ODOM: _decode_odom, topics.TOPIC_JOINTS: _decode_joints,
+           topics.TOPIC_EE_POSE: _decode_pose, topics.TOPIC_EE_DESIRED: _decode_pose}
 
 
 def _messages(path: Path, summary: dict, warn):
@@ -115,8 +115,8 @@ def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = No
         raise AnimationError(str(exc)) from None
     series = {topic: {} for topic in TOPICS}
     for topic, msgtype, _, data in messages:
-        if msgtype != T.TOPICS[topic]:
-            raise AnimationError(f'{path}: {topic} is {msgtype}, expected {T.TOPICS[topic]}')
+        if msgtype != topics.TOPICS[topic]:
+            raise AnimationError(f'{path}: {topic} is {msgtype}, expected {topics.TOPICS[topic]}')
         try:
             ns, values = _DECODE[topic](data)
         except ValueError as exc:
@@ -129,9 +129,10 @@ def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = No
     stamps = sorted(set.intersection(*(set(s) for s in series.values())))
     if not stamps:
         raise AnimationError(f'{path}: the topics {", ".join(TOPICS)} share no time stamp')
-    q = np.array([series[T.TOPIC_ODOM][ns] + series[T.TOPIC_JOINTS][ns] for ns in stamps])
-    ee = np.array([series[T.TOPIC_EE_POSE][ns] for ns in stamps])
-    des = np.array([series[T.TOPIC_EE_DESIRED][ns] for ns in stamps])
+    odom, joints = series[topics.TOPIC_ODOM], series[topics.TOPIC_JOINTS]
+    q = np.array([odom[ns] + joints[ns] for ns in stamps])
+    ee = np.array([series[topics.TOPIC_EE_POSE][ns] for ns in stamps])
+    des = np.array([series[topics.TOPIC_EE_DESIRED][ns] for ns in stamps])
     if not (np.isfinite(q).all() and np.isfinite(ee).all() and np.isfinite(des).all()):
         raise AnimationError(f'{path}: non-finite pose or joint angle')
     meta = summary['metadata'].get('uam_run', {})

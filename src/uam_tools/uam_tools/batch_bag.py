@@ -20,7 +20,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from uam_runtime import topics as T
+from uam_runtime import topics
 from uam_runtime.wire import Wire, diagnostics_bytes
 
 from uam_core.signals import quat_from_euler
@@ -56,7 +56,7 @@ class BatchRecorder:
     def __init__(self, path, p: dict, overwrite: bool = False, visual: bool = False):
         self.writer = BagWriter(path, overwrite=overwrite,
                                 metadata={'uam_run': run_metadata(p, 'batch')})
-        for topic, msgtype in T.TOPICS.items():
+        for topic, msgtype in topics.TOPICS.items():
             self.writer.add_topic(topic, msgtype)
         self.period_ns = int(round(1e9 / p['rates.control']))
         self.k = 0
@@ -99,14 +99,14 @@ class BatchRecorder:
             write(topic, data, ns, ns)
         for node, block in (('quad_controller', sim.quad), ('arm_controller', sim.arm)):
             write('/uam/diagnostics', diagnostics_bytes(
-                T.diagnostics_msg(ns, node, block.diagnostics())), ns, ns)
+                topics.diagnostics_msg(ns, node, block.diagnostics())), ns, ns)
         if self.tf is not None:
             k = ref.kappa_d
             desired = (k[0], k[1], k[2], *quat_from_euler(k[3], k[4], k[5]))
             write(tf_wire.TOPIC_TF, self.tf.encode(ns, self.tree.moving(
                 odom.position, odom.orientation, joints.position) + [desired]), ns, ns)
             if (self.k - 1) % self.path_every == 0:
-                ahead = [sim.clik.helix(t + dt)[0][:3] for dt in PATH_AHEAD]
+                ahead = [sim.clik.helix.sample(t + dt)[0][:3] for dt in PATH_AHEAD]
                 write(tf_wire.TOPIC_DESIRED_PATH, tf_wire.path_marker(ns, ahead), ns, ns)
 
     def close(self) -> None:
