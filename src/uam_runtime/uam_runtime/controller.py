@@ -21,9 +21,11 @@ class ControllerNode(UamNode):
     """A controller node: computes its uam_core block once per tick from the inputs
     stamped t_k (uam_runtime.interfaces.INPUTS) and publishes the command stamped t_k.
 
-    A subclass provides ``make_core(p, tc)`` (the uam_core block: ``step(meas, ref)``,
-    ``set_params(p)``, ``diagnostics()``), ``encode_command(cmd, ns) -> bytes`` and
-    ``loops()`` (its InnerLoop objects, for the K1, K2 trace).
+    A subclass provides ``make_core(p, tc)`` (the uam_core block, a
+    ``uam_core.contracts.Controller`` of period ``tc`` [s]: ``step(meas, ref)``,
+    ``set_params(p)``, ``diagnostics()``; tests/test_contracts.py checks each),
+    ``encode_command(cmd, ns) -> bytes`` and ``loops()`` (its InnerLoop objects, for the
+    K1, K2 trace).
 
     :param name: the node name (uam_runtime.interfaces.QUAD or ARM).
     :param command_type: the message class of the command; ``command_topic`` its topic.
