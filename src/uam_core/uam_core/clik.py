@@ -16,6 +16,8 @@ attitude loops' chattering into zeta_r_dot and, differentiated, into zeta_r_ddot
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg.lapack import dposv
 
@@ -24,6 +26,27 @@ from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
 from .model import PhysicalParams, UamModel
 from .signals import Measurement, References
 from .trajectory import Helix
+
+
+@dataclass(frozen=True)
+class ClikParams:
+    """The CLIK gains, typed, built once from the schema's ``clik.*`` keys.
+
+    gain: K of eq. 21, diagonal (six) [1/s]; damping: mu of the damped least-squares
+    inverse; acceleration_filter: time constant of the filter on zeta_r_ddot [s];
+    rate_filter: low-pass time constant on the measured theta_dot, phi_dot [s] (0 = off).
+    """
+
+    gain: tuple[float, ...]
+    damping: float
+    acceleration_filter: float
+    rate_filter: float
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'ClikParams':
+        """Build them from the flat parameters ``p`` (checked by uam_core.params)."""
+        return cls(tuple(p['clik.gain']), p['clik.damping'], p['clik.acceleration_filter'],
+                   p['clik.rate_filter'])
 
 
 class Clik:
@@ -38,19 +61,25 @@ class Clik:
         self.period = period
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
         self.helix = Helix(p)
-        self._dd = FilteredDerivative(p['clik.acceleration_filter'], period)
-        self._rates = LowPass(p['clik.rate_filter'], period)  # [theta_dot, phi_dot]
-        self.set_params(p)
+        self.params = ClikParams.from_params(p)
+        self._dd = FilteredDerivative(self.params.acceleration_filter, period)
+        self._rates = LowPass(self.params.rate_filter, period)  # [theta_dot, phi_dot]
+        self.configure(self.params)
         self.zeta_r = None
         self.error = np.zeros(6)
 
     def set_params(self, p: dict) -> None:
         """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept."""
-        self.K = np.array(p['clik.gain'])
-        self.mu2 = p['clik.damping'] ** 2
+        self.configure(ClikParams.from_params(p))
+
+    def configure(self, params: ClikParams) -> None:
+        """Take these gains from the next step on; zeta_r and the filters' states are kept."""
+        self.params = params
+        self.K = np.array(params.gain)
+        self.mu2 = params.damping ** 2
         self._damp = self.mu2 * np.eye(6)
-        self._dd.set_tau(p['clik.acceleration_filter'])
-        self._rates.set_tau(p['clik.rate_filter'])
+        self._dd.set_tau(params.acceleration_filter)
+        self._rates.set_tau(params.rate_filter)
 
     def reset(self, meas: Measurement) -> None:
         """Start from the measured configuration; the helix starts at its end effector.
