@@ -45,8 +45,8 @@ MUTATIONS = {
         'kdot = np.array([-R * ss * ds, -R * cs * ds,',
         ['tests/test_equations_control.py::test_helix_velocity_and_acceleration_match_its_position']),
     'attitude filter tau halved': (
-        'control/quad.py', "tau = p['control.attitude_reference_filter']",
-        "tau = 0.5 * p['control.attitude_reference_filter']",
+        'control/quad.py', 'tau = params.attitude_reference_filter',
+        'tau = 0.5 * params.attitude_reference_filter',
         ['tests/test_equations_control.py::test_quad_controller_is_eqs_22_to_33_over_several_ticks']),
     'odometry twist in the world frame': (
         'signals.py', 'odom = Odometry((x, y, z), quat_from_euler(phi, theta, psi), vb, wb)',

@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from ..model import NQ, PhysicalParams, UamModel
 from ..params import ARM_LOOPS
+from .gains import arm_loops
 from ..signals import Measurement, References
 from .quad import InnerLoop
 
@@ -31,7 +32,7 @@ class ComputedTorque:
         self.model = UamModel(PhysicalParams.from_params(p))
         self._data = self.model.data()
         self.law = p['control.law']
-        self.loops = [InnerLoop(self.law, p, loop, period) for loop in ARM_LOOPS]
+        self.loops = [InnerLoop(lp, loop, period) for loop, lp in zip(ARM_LOOPS, arm_loops(p))]
         self._q = np.zeros(NQ)
         self._v = np.zeros(NQ)
         self._a = np.zeros(NQ)
@@ -39,8 +40,8 @@ class ComputedTorque:
 
     def set_params(self, p: dict) -> None:
         """Take the joint loops' gains from ``p`` from the next period on."""
-        for loop in self.loops:
-            loop.set_params(p)
+        for loop, lp in zip(self.loops, arm_loops(p, self.law)):
+            loop.configure(lp)
 
     def step(self, meas: Measurement, ref: References) -> np.ndarray:
         """Compute the joint torques of this period and advance the loops' states.

@@ -29,43 +29,9 @@ from ..kinematics import wrap_angle
 from ..params import QUAD_LOOPS
 from ..signals import Measurement, References
 from .filters import FilteredDerivative, LowPass
+from .gains import LoopParams, QuadParams, model_mass  # noqa: F401 - imported from here
 from .pid import Pid
-from .super_twisting import AdaptiveSuperTwisting, StwGains
-
-
-def stw_gains(p: dict, loop: str) -> StwGains:
-    """Return the STWCA gains of ``loop`` (``control.stwca.<loop>.*``) as StwGains."""
-    k = f'control.stwca.{loop}.'
-    return StwGains(p[k + 'lambda'], p[k + 'k1_0'], p[k + 'k2_0'], p[k + 'alpha'],
-                    p[k + 'epsilon'], p[k + 'tau'])
-
-
-def pid_gains(p: dict, prefix: str) -> tuple[float, float, float]:
-    """Return (kp, ki, kd) of the PID whose keys start with ``prefix``."""
-    return p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd']
-
-
-def model_mass(p: dict) -> float:
-    """Return the mass [kg] that eqs. 22 and 28 use (``control.mass_model``).
-
-    UAV plus both links (default, the nominal vehicle without payload) or the UAV alone.
-
-    :raises ValueError: for another choice.
-    """
-    choice = p['control.mass_model']
-    if choice == 'uav_and_links':
-        return p['uav.mass'] + 2.0 * p['arm.link_mass']
-    if choice == 'uav':
-        return p['uav.mass']
-    raise ValueError(f'control.mass_model: {choice!r} is not uav_and_links or uav')
-
-
-def model_based(p: dict) -> bool:
-    """Return whether the inner loops carry the model terms (eqs. 31-33, a_ref).
-
-    STWCA always, the PID baseline with ``control.pid.feedforward: full``.
-    """
-    return p['control.law'] == 'stwca' or p['control.pid.feedforward'] == 'full'
+from .super_twisting import AdaptiveSuperTwisting
 
 
 class InnerLoop:
@@ -75,32 +41,36 @@ class InnerLoop:
     PID:   a = a_r - (kp e + ki int(e) + kd e_dot)
     where e = measured - reference.
 
-    :param law: ``stwca`` or ``pid``.
-    :param p: the parameters (``control.stwca.<loop>.*`` or ``control.pid.<loop>.*``).
+    :param params: the loop's law and gains (``LoopParams.from_params``).
     :param loop: the loop's name (z, roll, pitch, yaw, q1, q2).
     :param period: the control period [s].
     :param feedforward: the PID adds the reference acceleration a_ref.
     """
 
-    def __init__(self, law: str, p: dict, loop: str, period: float, feedforward: bool = True):
-        self.law, self.loop = law, loop
+    def __init__(self, params: LoopParams, loop: str, period: float, feedforward: bool = True):
+        self.law, self.loop = params.law, loop
         self.feedforward = feedforward
-        if law == 'stwca':
-            self.stw = AdaptiveSuperTwisting(
-                stw_gains(p, loop), period, p['control.stwca.gain_floor'],
-                p['control.stwca.gain_ceiling'], p['control.stwca.discretisation'])
+        if self.law == 'stwca':
+            self.stw = AdaptiveSuperTwisting(params.stw, period, params.gain_floor,
+                                             params.gain_ceiling, params.discretisation)
         else:
-            self.pid = Pid(*pid_gains(p, f'control.pid.{loop}'), period)
+            g = params.pid
+            self.pid = Pid(g.kp, g.ki, g.kd, period)
         self.sigma = 0.0
 
     def set_params(self, p: dict) -> None:
         """Take this loop's gains from ``p``; the adapted gains and integrals are kept."""
+        self.configure(LoopParams.from_params(p, self.law, self.loop))
+
+    def configure(self, params: LoopParams) -> None:
+        """Take these gains (of this loop's law); the adapted gains and integrals are kept."""
         if self.law == 'stwca':
-            self.stw.set_gains(stw_gains(p, self.loop))
-            self.stw.floor = p['control.stwca.gain_floor']
-            self.stw.ceiling = p['control.stwca.gain_ceiling']
+            self.stw.set_gains(params.stw)
+            self.stw.floor = params.gain_floor
+            self.stw.ceiling = params.gain_ceiling
         else:
-            self.pid.set_gains(*pid_gains(p, f'control.pid.{self.loop}'))
+            g = params.pid
+            self.pid.set_gains(g.kp, g.ki, g.kd)
 
     def __call__(self, e: float, e_dot: float, a_ref: float) -> float:
         """Return the commanded acceleration of this period.
@@ -137,20 +107,21 @@ class QuadController:
 
     def __init__(self, p: dict, period: float):
         self.period = period
-        self.law = p['control.law']
-        inertia = p['uav.inertia']
-        self.Ixx, self.Iyy, self.Izz = inertia
-        self.mass = model_mass(p)  # nominal: no payload
-        self.g = p['gravity']
-        self.outer = {ax: Pid(*pid_gains(p, f'control.outer.{ax}'), period) for ax in 'xy'}
+        params = QuadParams.from_params(p)
+        self.params = params
+        self.law = params.law
+        self.Ixx, self.Iyy, self.Izz = params.inertia
+        self.mass = params.mass  # nominal: no payload
+        self.g = params.gravity
+        self.outer = {ax: Pid(g.kp, g.ki, g.kd, period) for ax, g in zip('xy', params.outer)}
         # The PID baseline is plain feedback (no reference feed-forward, no gyroscopic
         # compensation; gravity and tilt compensation on z only) unless its feed-forward
         # switch is on; STWCA is eqs. 28, 31-33.
-        self.model_based = model_based(p)
-        self.inner = {loop: InnerLoop(self.law, p, loop, period, self.model_based)
-                      for loop in QUAD_LOOPS}
-        self._u1 = LowPass(p['control.thrust_filter'], period)  # the U1 of eq. 22
-        tau = p['control.attitude_reference_filter']
+        self.model_based = params.model_based
+        self.inner = {loop: InnerLoop(lp, loop, period, self.model_based)
+                      for loop, lp in zip(QUAD_LOOPS, params.loops)}
+        self._u1 = LowPass(params.thrust_filter, period)  # the U1 of eq. 22
+        tau = params.attitude_reference_filter
         # phi_d, theta_d come from eq. 22 each tick; their rates and accelerations, which
         # eqs. 31-32 need, by filtered differentiation.
         self._d1 = {a: FilteredDerivative(tau, period) for a in ('phi', 'theta')}
@@ -159,16 +130,21 @@ class QuadController:
 
     def set_params(self, p: dict) -> None:
         """Live gain change: takes effect at the next tick; integrators are kept."""
-        for ax in 'xy':
-            self.outer[ax].set_gains(*pid_gains(p, f'control.outer.{ax}'))
-        self.mass = model_mass(p)
-        self.model_based = model_based(p)
-        for loop in self.inner.values():
-            loop.set_params(p)
+        self.configure(QuadParams.from_params(p, self.law))
+
+    def configure(self, params: QuadParams) -> None:
+        """Take these parameters from the next tick on (the law stays); states are kept."""
+        self.params = params
+        for ax, g in zip('xy', params.outer):
+            self.outer[ax].set_gains(g.kp, g.ki, g.kd)
+        self.mass = params.mass
+        self.model_based = params.model_based
+        for loop, lp in zip(self.inner.values(), params.loops):
+            loop.configure(lp)
             loop.feedforward = self.model_based
-        self._u1.set_tau(p['control.thrust_filter'])
+        self._u1.set_tau(params.thrust_filter)
         for d in (*self._d1.values(), *self._d2.values()):
-            d.set_tau(p['control.attitude_reference_filter'])
+            d.set_tau(params.attitude_reference_filter)
 
     def step(self, meas: Measurement, ref: References) -> np.ndarray:
         """Compute the wrench of this period (eqs. 22-33) and advance the loops' states.

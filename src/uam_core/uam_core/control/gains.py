@@ -1,0 +1,120 @@
+"""The controllers' parameters, typed, built once from the schema's ``control.*`` keys.
+
+The schema (uam_core.params) checks every value and names the file and key of a bad one;
+these objects only gather the checked values so that the control blocks read fields, not
+keys built from strings. Only the selected law's gain group is read (the other one need
+not be in the files).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..params import ARM_LOOPS, QUAD_LOOPS
+from .super_twisting import StwGains
+
+
+def model_mass(p: dict) -> float:
+    """Return the mass [kg] that eqs. 22 and 28 use (``control.mass_model``).
+
+    UAV plus both links (default, the nominal vehicle without payload) or the UAV alone.
+
+    :raises ValueError: for another choice.
+    """
+    choice = p['control.mass_model']
+    if choice == 'uav_and_links':
+        return p['uav.mass'] + 2.0 * p['arm.link_mass']
+    if choice == 'uav':
+        return p['uav.mass']
+    raise ValueError(f'control.mass_model: {choice!r} is not uav_and_links or uav')
+
+
+def model_based(p: dict) -> bool:
+    """Return whether the inner loops carry the model terms (eqs. 31-33, a_ref).
+
+    STWCA always, the PID baseline with ``control.pid.feedforward: full``.
+    """
+    return p['control.law'] == 'stwca' or p['control.pid.feedforward'] == 'full'
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """One PID's gains: kp, ki [1/s], kd [s] (over the units of its error)."""
+
+    kp: float
+    ki: float
+    kd: float
+
+    @classmethod
+    def from_params(cls, p: dict, prefix: str) -> 'PidGains':
+        """Build them from ``<prefix>.kp``, ``.ki``, ``.kd`` of the parameters ``p``."""
+        return cls(p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd'])
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    """One inner loop's law and that law's gains.
+
+    law: ``stwca`` or ``pid``; stw: the STWCA gains (stwca only); pid: the PID gains (pid
+    only); gain_floor, gain_ceiling: the bounds on K1, K2 (0 = off; stwca only);
+    discretisation: ``explicit`` or ``implicit`` (stwca only).
+    """
+
+    law: str
+    stw: StwGains | None = None
+    pid: PidGains | None = None
+    gain_floor: float = 0.0
+    gain_ceiling: float = 0.0
+    discretisation: str = 'explicit'
+
+    @classmethod
+    def from_params(cls, p: dict, law: str, loop: str) -> 'LoopParams':
+        """Build them for ``loop`` (z, roll, pitch, yaw, q1, q2) under ``law``."""
+        if law == 'stwca':
+            k = f'control.stwca.{loop}.'
+            gains = StwGains(p[k + 'lambda'], p[k + 'k1_0'], p[k + 'k2_0'], p[k + 'alpha'],
+                             p[k + 'epsilon'], p[k + 'tau'])
+            return cls(law, stw=gains, gain_floor=p['control.stwca.gain_floor'],
+                       gain_ceiling=p['control.stwca.gain_ceiling'],
+                       discretisation=p['control.stwca.discretisation'])
+        return cls(law, pid=PidGains.from_params(p, f'control.pid.{loop}'))
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """The quadrotor controller's parameters (eqs. 22-33).
+
+    law: the inner loops' law; mass [kg] (``control.mass_model``); gravity [m/s^2];
+    inertia (Ixx, Iyy, Izz) [kg m^2]; model_based: the inner loops carry the model terms;
+    thrust_filter, attitude_reference_filter: time constants [s]; outer: the x and y PIDs
+    (eqs. 23-24); loops: the inner loops' parameters in the order of QUAD_LOOPS.
+    """
+
+    law: str
+    mass: float
+    gravity: float
+    inertia: tuple[float, float, float]
+    model_based: bool
+    thrust_filter: float
+    attitude_reference_filter: float
+    outer: tuple[PidGains, PidGains]
+    loops: tuple[LoopParams, ...]
+
+    @classmethod
+    def from_params(cls, p: dict, law: str | None = None) -> 'QuadParams':
+        """Build them from ``p``; ``law`` (default ``control.law``) selects the gains read.
+
+        :raises ValueError: for an unknown ``control.mass_model``.
+        """
+        law = p['control.law'] if law is None else law
+        ix, iy, iz = p['uav.inertia']
+        return cls(law, model_mass(p), p['gravity'], (ix, iy, iz), model_based(p),
+                   p['control.thrust_filter'], p['control.attitude_reference_filter'],
+                   tuple(PidGains.from_params(p, f'control.outer.{ax}') for ax in 'xy'),
+                   tuple(LoopParams.from_params(p, law, loop) for loop in QUAD_LOOPS))
+
+
+def arm_loops(p: dict, law: str | None = None) -> tuple[LoopParams, ...]:
+    """Return the arm's joint loops' parameters (q1, q2) under ``law`` (default the file's)."""
+    law = p['control.law'] if law is None else law
+    return tuple(LoopParams.from_params(p, law, loop) for loop in ARM_LOOPS)
