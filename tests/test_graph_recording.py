@@ -46,7 +46,9 @@ def test_nothing_published_is_missing(recorded):
     assert set(published) == set(topics.TOPICS)
     assert published == recorded_counts
     in_bag = dict(bag.check(path).messages)
-    in_bag.pop('/parameter_events', None)  # the nodes' parameters, beside the graph's topics
+    # beside the graph's topics: the nodes' parameters, and (composed) TF and the URDF
+    for extra in ('/parameter_events', '/tf', '/tf_static', '/robot_description'):
+        in_bag.pop(extra, None)
     assert in_bag == recorded_counts
     assert result['status'] == 'ok' and result['problems'] == []
     assert bag.check(path).metadata['uam_run_status'] == {'complete': 'true', 'problems': '[]'}

@@ -33,7 +33,8 @@ def test_batches_carry_every_message_in_order_and_flush_at_their_size():
     assert got == messages
     # the batch is a std_msgs/UInt8MultiArray: encapsulation, no dims, data_offset, length
     assert sent[0][:4] == b'\x00\x01\x00\x00' and sent[0][4:8] == b'\x00\x00\x00\x00'
-    assert STREAM_TOPICS == tuple(TOPICS) and BATCH_BYTES > 0
+    assert STREAM_TOPICS[:len(TOPICS)] == tuple(TOPICS) and BATCH_BYTES > 0
+    assert STREAM_TOPICS[len(TOPICS):] == ('/tf', '/tf_static', '/robot_description')
 
 
 def test_a_batch_decodes_with_rclpy_as_uint8multiarray():

@@ -20,13 +20,13 @@ import struct
 from typing import Iterator
 
 from .topics import TOPICS
-from .visual import VISUAL_TOPICS
+from .visual import TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC
 
 TOPIC_RECORD_STREAM = '/uam/record_stream'
 STREAM_TYPE = 'std_msgs/msg/UInt8MultiArray'
 # index -> topic: the graph's topics, then what only the record stream carries (TF and the
 # robot description: tf2_msgs has no message class here to publish them with)
-STREAM_TOPICS = tuple(TOPICS) + tuple(t for t in VISUAL_TOPICS if t not in TOPICS)
+STREAM_TOPICS = tuple(TOPICS) + (TOPIC_TF, TOPIC_TF_STATIC, TOPIC_ROBOT_DESCRIPTION)
 STREAM_INDEX = {topic: i for i, topic in enumerate(STREAM_TOPICS)}
 
 _FRAME = struct.Struct('<HI')
