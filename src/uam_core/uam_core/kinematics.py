@@ -17,7 +17,7 @@ from .model import BETA, ZETA, UamModel
 
 
 def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R = Rz(psi) Ry(theta) Rx(phi)."""
+    """Return R = Rz(psi) Ry(theta) Rx(phi) (3x3) of ZYX Euler angles [rad]."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -46,14 +46,14 @@ def euler_rate_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def body_rates_from_euler(phi, theta, psi, dphi, dtheta, dpsi) -> tuple[float, float, float]:
-    """Body angular velocity omega_B from ZYX Euler rates."""
+    """Return the body angular velocity omega_B [rad/s] of ZYX angles [rad] and rates [rad/s]."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     return (dphi - dpsi * st, dtheta * cf + dpsi * ct * sf, -dtheta * sf + dpsi * ct * cf)
 
 
 def euler_rates_from_body(phi, theta, omega) -> tuple[float, float, float]:
-    """(phi_dot, theta_dot, psi_dot) from body angular velocity (inverse of the above)."""
+    """Return (phi_dot, theta_dot, psi_dot) [rad/s] of angles [rad] and omega_B [rad/s]."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, tt = math.cos(theta), math.tan(theta)
     p, q, r = omega
@@ -70,7 +70,7 @@ class Kinematics:
         self._beta = np.array(BETA)
 
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """End-effector position and rotation matrix in the world frame."""
+        """Return the end effector's position [m] and rotation matrix, world frame, at q."""
         m, d = self.model.pin, self._data
         pin.framesForwardKinematics(m, d, q)
         oMf = d.oMf[self.model.ee_frame]
@@ -82,13 +82,13 @@ class Kinematics:
         return np.array([p[0], p[1], p[2], *euler_zyx(R)])
 
     def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(J_zeta 6x6, J_beta 6x2) of eq. 19 at q, after the last kinematics call."""
+        """Return (J_zeta 6x6, J_beta 6x2) of eq. 19 at q [m, rad] (after the FK of q)."""
         m, d = self.model.pin, self._data
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         return J.take(self._zeta, axis=1), J.take(self._beta, axis=1)
 
     def pose_and_jacobians(self, q: np.ndarray):
-        """kappa, R_T, J_zeta and J_beta in one pass (computeFrameJacobian runs the FK)."""
+        """Return kappa [m, rad], R_T, J_zeta and J_beta at q in one pass (with the FK)."""
         m, d = self.model.pin, self._data
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         pin.updateFramePlacement(m, d, self.model.ee_frame)
@@ -108,7 +108,7 @@ def kappa_dot(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
+    """Return the angle ``a`` [rad] wrapped into (-pi, pi]."""
     return math.atan2(math.sin(a), math.cos(a))
 
 

@@ -37,13 +37,17 @@ def rmse(x) -> float:
 
 
 def total_variation(u) -> np.ndarray:
-    """Sum over time of |u_k+1 - u_k|, per column."""
+    """Return the sum over time of |u_k+1 - u_k| of ``u`` (n, m), per column (m,)."""
     u = np.asarray(u, dtype=float)
     return np.abs(np.diff(u, axis=0)).sum(axis=0) if len(u) > 1 else np.zeros(u.shape[1:])
 
 
 def summary(e_pos, e_rot, inputs) -> dict:
-    """The metrics of one run as plain floats."""
+    """Return the metrics of one run as plain floats.
+
+    :param e_pos: the position errors [m] (n,); ``e_rot`` the rotation errors [rad] (n,).
+    :param inputs: the control inputs (n, 6): U1..U4 [N, N m], tau_q1, tau_q2 [N m].
+    """
     tv = total_variation(inputs)
     return {'pos_rmse': rmse(e_pos), 'rot_rmse': rmse(e_rot),
             'pos_max': float(np.max(e_pos)) if len(e_pos) else float('nan'),

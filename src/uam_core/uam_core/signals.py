@@ -18,7 +18,7 @@ from .kinematics import body_rates_from_euler, euler_rates_from_body
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi)."""
+    """Return the quaternion (x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi), angles [rad]."""
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)
     ct, st = math.cos(theta / 2), math.sin(theta / 2)
     cp, sp = math.cos(psi / 2), math.sin(psi / 2)
@@ -27,7 +27,7 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float,
 
 
 def euler_from_quat(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
-    """(phi, theta, psi) of a unit quaternion, ZYX."""
+    """Return the ZYX angles (phi, theta, psi) [rad] of a unit quaternion (x, y, z, w)."""
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     theta = math.atan2(s, math.sqrt(1.0 - s * s))  # asin loses precision near +-pi/2
@@ -145,7 +145,7 @@ class References:
 
 
 def yaw_quat(psi: float) -> tuple[float, float]:
-    """(z, w) of a rotation about z (x = y = 0)."""
+    """Return (z, w) of the quaternion of a rotation by ``psi`` [rad] about z (x = y = 0)."""
     return math.sin(psi / 2.0), math.cos(psi / 2.0)
 
 
