@@ -1,6 +1,6 @@
 """The contracts between the blocks of a run, one ``typing.Protocol`` per kind of block.
 
-A run is five kinds of block wired in the order of DESIGN.md section 6 (batch mode in
+A run is five kinds of block wired in the order of docs/design.md section 6 (batch mode in
 ``uam_core.schedule.Simulation.tick``, the node graph in the node packages); each kind has
 one verb with one signature, and every time is in seconds:
 

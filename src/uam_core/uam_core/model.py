@@ -5,7 +5,7 @@ controller) creates its own mutable ``pinocchio.Data`` workspace with :meth:`Uam
 
 The floating base is written as six one-axis joints, PX PY PZ RZ RY RX, so that Pinocchio's
 generalized coordinates are exactly the paper's: ``[x y z psi theta phi q1 q2]`` with ZYX
-Euler angles (R = Rz(psi) Ry(theta) Rx(phi), DESIGN.md section 5) and their time
+Euler angles (R = Rz(psi) Ry(theta) Rx(phi), docs/design.md section 5) and their time
 derivatives as velocities. The five intermediate bodies are massless; the UAV body sits on
 the RX joint, whose frame is the body frame. Then ABA gives the exact coupled dynamics and
 the frame Jacobian's columns are J_zeta (x y z psi q1 q2) and J_beta (theta phi) of eq. 19.
@@ -95,7 +95,7 @@ def _revolute(axis: np.ndarray):
 
 
 def _rod_inertia(mass, length, inertia_joint, inertia_axial, direction) -> pin.Inertia:
-    """A link as a rod from its joint along `direction`: CoM at L/2 (DESIGN.md section 5)."""
+    """A link as a rod from its joint along `direction`: CoM at L/2 (docs/design.md section 5)."""
     com, rot = urdf.rod_inertia(mass, length, inertia_joint, inertia_axial, direction)
     return pin.Inertia(mass, com, rot)
 

@@ -636,7 +636,7 @@ def _check_lift(values: dict[str, Any], where) -> None:
 
 
 def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None) -> None:
-    """Tc must be an integer number of physics steps (DESIGN.md section 6)."""
+    """Tc must be an integer number of physics steps (docs/design.md section 6)."""
     if 'rates.physics' not in values or 'rates.control' not in values:
         return
     where = raw['rates.control'][1] + ': ' if raw and 'rates.control' in raw else ''

@@ -1,4 +1,4 @@
-"""Batch mode: the discrete-time schedule of DESIGN.md section 6, run in-process.
+"""Batch mode: the discrete-time schedule of docs/design.md section 6, run in-process.
 
 At each tick t_k = k Tc:
   1. the plant's state at t_k is published (encoded as the messages carry it);

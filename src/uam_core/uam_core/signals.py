@@ -4,7 +4,7 @@ Plant -> odometry (position, quaternion, body-frame twist, as nav_msgs/Odometry)
 states; CLIK -> references (a yaw as a quaternion, as in MultiDOFJointTrajectory);
 controllers -> wrench and joint efforts. Batch mode passes every signal through the same
 encode/decode functions as the nodes do, so a lockstep graph run and a batch run compute
-with bit-identical inputs (DESIGN.md section 6).
+with bit-identical inputs (docs/design.md section 6).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ Tree::
 
 Joint names equal the JointState names of /uam/joint_states (q1, q2) and the link names
 the rotor names of /uam/rotor_speeds (rotor1..rotor4). Each link is a rod from its joint
-along ``arm.link_direction`` with its centre of mass at half its length (DESIGN.md
+along ``arm.link_direction`` with its centre of mass at half its length (docs/design.md
 section 5). The geometry (box, cylinders, sphere: no meshes) is for display only and is
 sized from the rotor arm and link lengths; only the inertial elements carry dynamics.
 Numbers are written with Python's shortest round-trip repr, so a parser reads back the
@@ -66,7 +66,7 @@ def unit(v, name: str) -> np.ndarray:
 
 def rod_inertia(mass: float, length: float, inertia_joint: float, inertia_axial: float,
                 direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A link as a rod from its joint along `direction` (DESIGN.md section 5).
+    """A link as a rod from its joint along `direction` (docs/design.md section 5).
 
     Parameters: mass [kg]; length [m]; inertia_joint [kg m^2], about an axis through the
     joint normal to the rod; inertia_axial [kg m^2], about the rod's own axis; direction,
