@@ -114,7 +114,8 @@ def _verdict(fault: str, reported: str, ok: bool, path: Path, published: dict,
         return (not ok), 'no bag'
     report = bag.check(path)
     status = report.metadata.get('uam_run_status', {})
-    graph_msgs = {t: n for t, n in report.messages.items() if t != '/parameter_events'}
+    # the graph's topics (the bag has /parameter_events, and composed /tf and the URDF, too)
+    graph_msgs = {t: report.messages.get(t, 0) for t in published}
     if fault == 'flip a byte':
         if not report.readable:
             return True, f'bag check: {report.error[:90]}'
@@ -171,6 +172,8 @@ def one_run(i: int, rng: random.Random, duration: float, tmp: Path) -> bool:
             reported = 'ok' if ok else 'degraded: ' + '; '.join(r['problems'])
             if r.get('foreign_publishers'):
                 reported += f' (foreign publishers named: {r["foreign_publishers"]})'
+        except graph.GraphInterrupted:
+            raise KeyboardInterrupt from None  # Ctrl-C ends the chaos run, not one run
         except graph.GraphError as exc:
             ok, reported = False, f'failed: {exc}'
         finally:
@@ -198,7 +201,11 @@ def main() -> int:
     args = ap.parse_args()
     rng = random.Random(args.seed)
     with tempfile.TemporaryDirectory(prefix='uam-chaos-') as tmp:
-        results = [one_run(i, rng, args.duration, Path(tmp)) for i in range(args.runs)]
+        try:
+            results = [one_run(i, rng, args.duration, Path(tmp)) for i in range(args.runs)]
+        except KeyboardInterrupt:
+            print('chaos: interrupted', file=sys.stderr)
+            return 130
     bad = results.count(False)
     print(f'{len(results) - bad} of {len(results)} runs consistent')
     return 1 if bad else 0

@@ -298,8 +298,9 @@ _LEASES = []  # domain ids this process holds until it exits
 
 
 def _ros_env() -> None:
-    """Loopback-only discovery for anything this process starts (DESIGN.md section 4), and a
-    domain id: the caller's ROS_DOMAIN_ID, else a fresh one no other run holds (said)."""
+    """Loopback-only discovery for anything this process starts (docs/design.md section
+    4), and a domain id: the caller's ROS_DOMAIN_ID, else a fresh one no other run holds
+    (said)."""
     import os
     from .run_commands import check_ros_domain_id
     try:
