@@ -12,6 +12,8 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 from uam_tools import results  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def _realtime(**kw):
     r = {'mode': 'graph-realtime', 'ticks': 3000, 'steps': 15000, 'failsafe_ticks': 0,
@@ -128,3 +130,46 @@ def test_fig10_keeps_a_bar_for_each_of_two_runs_of_one_case():
                {'scenario': 'nominal', 'controller': 'pid'}]
     assert plots._run_keys(metrics) == ['stwca (1)', 'stwca (2)', 'pid']
     assert plots._colour('stwca (2)') == plots._colour('stwca')
+
+
+def test_a_recorder_stalled_past_the_end_makes_the_run_degraded(tmp_path, domain):
+    """The recorder stopped (SIGSTOP) from the first ticks to after the graph has gone
+    (UAM_ACK_BUDGET=1: the nodes wait 1 s for its acknowledgements, not 30): what it never
+    took is lost, and the run says so: degraded, the bag marked incomplete, the loss named."""
+    import signal
+    import threading
+    import time
+
+    from uam_tools import bag, graph
+
+    def stall(procs, domain_id):
+        rec, driver = procs['recorder'], procs['sim_node']
+
+        def later():
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and 'tick 0 answered' not in (
+                    driver.log.read_text(errors='replace') if driver.log.exists() else ''):
+                time.sleep(0.01)
+            rec.signal(signal.SIGSTOP)  # uam's stop sends SIGCONT with its SIGINT
+        threading.Thread(target=later, daemon=True).start()
+
+    path = tmp_path / 'stalled.mcap'
+    old = os.environ.get('UAM_ACK_BUDGET')
+    os.environ['UAM_ACK_BUDGET'] = '1'
+    try:
+        r = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=3.0,
+                            progress=False, domain_id=domain, json_out=None, record=path,
+                            isolated=True, on_started=stall, timeout=120)
+    finally:
+        if old is None:
+            os.environ.pop('UAM_ACK_BUDGET')
+        else:
+            os.environ['UAM_ACK_BUDGET'] = old
+    lost = {t: (r['recorded'].get(t, 0), n) for t, n in r['published'].items()
+            if r['recorded'].get(t, 0) != n}
+    assert lost, 'nothing was lost: the stall did not outlast the graph'
+    assert r['status'] == 'degraded'
+    assert any(p.startswith('recorded ') and ' of ' in p for p in r['problems']), r['problems']
+    report = bag.check(path)
+    status = report.metadata['uam_run_status']
+    assert status['complete'] == 'false' and 'recorded ' in status['problems']

@@ -173,13 +173,23 @@ def check_params_files(argv) -> str:
     return ''
 
 
-def _await_acknowledgements(nodes, budget: float = 30.0) -> None:
+def _ack_budget() -> float:
+    """Seconds to wait for the readers' acknowledgements: UAM_ACK_BUDGET, default 30."""
+    try:
+        value = float(os.environ.get('UAM_ACK_BUDGET', '30'))
+    except ValueError:
+        return 30.0
+    return value if 0.0 <= value <= 3600.0 else 30.0
+
+
+def _await_acknowledgements(nodes, budget: float | None = None) -> None:
     """Before the nodes go: until every reliable reader (the recorder) has acknowledged
     every message they published, at most `budget` seconds in all. A writer that goes away
     takes what it has not delivered yet with it (a composed run's recorder was 1-2 s behind
     at the end). Says which topics were still unacknowledged."""
     from rclpy.duration import Duration
 
+    budget = _ack_budget() if budget is None else budget
     deadline = time.monotonic() + budget
     late = []
     for node in nodes:
