@@ -221,3 +221,21 @@ def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
     result = json.loads(r.stdout.strip().splitlines()[-1])
     assert 1 <= result['domain_id'] <= 232
     np.testing.assert_allclose(result['sim_time'], 0.2)
+
+
+def test_compare_marks_a_damaged_run(bags, tmp_path):
+    """A bag that lost a chunk is marked in the table (and carries its warnings in --json),
+    its neighbour not."""
+    _, runs = bags
+    good, src = runs['stwca'][0], runs['pid'][0]
+    data = bytearray(src.read_bytes())
+    data[len(data) // 3] ^= 0xFF  # inside a chunk: its CRC fails
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(bytes(data))
+    r = uam('compare', str(good), str(cut))
+    assert r.returncode == 0, r.stderr
+    head = r.stdout.splitlines()[0]
+    assert 'nominal/pid (!)' in head and 'nominal/stwca (!)' not in head
+    assert '(!) damaged bag or incomplete run' in r.stdout and str(cut) in r.stderr
+    j = json.loads(uam('compare', str(good), str(cut), '--json').stdout)
+    assert 'warnings' not in j[0] and j[1]['warnings']

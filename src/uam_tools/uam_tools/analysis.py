@@ -156,8 +156,9 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             raise
         # a corrupt chunk in a complete file: what the other chunks hold is still analysed
         report = bag.check(path)
-        if warn is not None:
-            warn(f'{exc}; analysing the {report.message_count} messages recovered')
+        if warn is not None:  # every damaged record, as bag check names them
+            warn(f'{path}: {report.error or exc}; analysing the {report.message_count} '
+                 f'messages recovered')
         recover = True
         with bag.BagReader(path, recover=True) as reader:
             messages = list(reader.messages(wanted))
@@ -301,7 +302,7 @@ def format_analysis(m: dict) -> str:
 
 def compare_table(metrics: list[dict]) -> str:
     """Side-by-side metrics of several runs."""
-    names = [f"{m['scenario']}/{m['controller']}" for m in metrics]
+    names = [m.get('label') or f"{m['scenario']}/{m['controller']}" for m in metrics]
     width = max(14, *(len(n) for n in names)) + 2
     rows = [' ' * 22 + ''.join(f'{n:>{width}}' for n in names)]
 

@@ -233,11 +233,24 @@ def cmd_plot(args) -> int:
 
 def cmd_compare(args) -> int:
     from .analysis import compare_table, metrics_of
+    metrics = []
     try:
-        metrics = [metrics_of(f, _warn) for f in (args.a, args.b, *args.more)]
+        for f in (args.a, args.b, *args.more):
+            said: list[str] = []
+
+            def warn(message, _said=said):
+                _said.append(message)
+                _warn(message)
+            m = metrics_of(f, warn)
+            if said:  # a damaged bag or an incomplete run: marked in the table and the JSON
+                m['warnings'] = said
+                m['label'] = f"{m['scenario']}/{m['controller']} (!)"
+            metrics.append(m)
     except _bag_errors() as exc:
         raise UserError(str(exc)) from None
     print(json.dumps(metrics) if args.json else compare_table(metrics))
+    if any('warnings' in m for m in metrics) and not args.json:
+        print('(!) damaged bag or incomplete run: see the warnings above')
     return 0
 
 
