@@ -21,7 +21,7 @@ from uam_tools import bag, graph  # noqa: E402
 
 from test_graph import CONFIG, _rclpy_context  # noqa: E402
 
-DURATION = 4.0  # s: the intruder is discovered during the run, not before it
+DURATION = 10.0  # s: the intruder is discovered during the run (in 0.5-2 s), not before it
 INTRUDER = 'uam_intruder'
 
 
