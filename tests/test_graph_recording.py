@@ -126,3 +126,6 @@ def test_recorder_killed_mid_run(tmp_path, sig):
         assert report.readable and report.summary_present  # finalised on SIGTERM
     else:
         assert not report.readable and report.message_count > 0  # prefix survives SIGKILL
+        # no run status (the recorder never closed the bag): bag check says so
+        from uam_tools.cli import run_status_line
+        assert run_status_line(report.metadata).startswith('run: UNKNOWN: ')

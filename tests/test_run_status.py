@@ -173,3 +173,71 @@ def test_a_recorder_stalled_past_the_end_makes_the_run_degraded(tmp_path, domain
     report = bag.check(path)
     status = report.metadata['uam_run_status']
     assert status['complete'] == 'false' and 'recorded ' in status['problems']
+
+
+def test_a_stopped_graph_process_ends_the_run_naming_it(tmp_path, domain):
+    """SIGSTOP of the container holds the whole lockstep graph and nothing inside it can
+    say so: after UAM_STOPPED_LIMIT seconds `uam` ends the run, naming the process."""
+    import signal
+    import threading
+    import time
+
+    import pytest
+
+    from uam_tools import graph
+
+    def stop(procs, domain_id):
+        driver = procs['uam_container']
+
+        def later():
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and 'tick 0 answered' not in (
+                    driver.log.read_text(errors='replace') if driver.log.exists() else ''):
+                time.sleep(0.01)
+            driver.signal(signal.SIGSTOP)
+        threading.Thread(target=later, daemon=True).start()
+
+    old = os.environ.get('UAM_STOPPED_LIMIT')
+    os.environ['UAM_STOPPED_LIMIT'] = '2'
+    started = time.monotonic()
+    try:
+        with pytest.raises(graph.GraphError) as err:
+            graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=60.0,
+                            progress=False, domain_id=domain, json_out=None,
+                            record=tmp_path / 'stopped.mcap', on_started=stop, timeout=120)
+    finally:
+        if old is None:
+            os.environ.pop('UAM_STOPPED_LIMIT')
+        else:
+            os.environ['UAM_STOPPED_LIMIT'] = old
+    assert str(err.value).startswith('uam_container is stopped (SIGSTOP) for more than 2 s')
+    assert time.monotonic() - started < 60
+
+
+def test_a_file_that_would_block_is_not_a_parameter_file(tmp_path, monkeypatch):
+    """/proc/kmsg is a 'regular' file whose non-blocking read returns nothing (None):
+    one line, no traceback."""
+    from uam_core import params
+
+    f = tmp_path / 'looks_regular.yaml'
+    f.write_text('/**: {}\n')
+
+    class WouldBlock:
+        def __init__(self, fd, mode):
+            self._f = open(fd, mode)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self._f.close()
+
+        def fileno(self):
+            return self._f.fileno()
+
+        def read(self, n):
+            return None  # what a non-blocking read of /proc/kmsg gives
+    monkeypatch.setattr(params.os, 'fdopen', WouldBlock)
+    import pytest
+    with pytest.raises(params.ParamError, match='not readable without waiting'):
+        params.read_text_file(f)

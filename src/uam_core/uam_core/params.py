@@ -391,6 +391,8 @@ def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
             data = f.read(limit + 1)
     except OSError as exc:
         raise ParamError(f'{where}: cannot read ({exc.strerror})') from None
+    if data is None:  # a "regular" file that would block (/proc/kmsg): not a parameter file
+        raise ParamError(f'{where}: not readable without waiting (not a parameter file)')
     if len(data) > limit:
         raise ParamError(f'{where}: more than the {limit} bytes a parameter file may have')
     try:

@@ -146,6 +146,8 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
     status = (report.metadata if recover else summary['metadata']).get('uam_run_status', {})
     if status.get('complete') == 'false' and warn is not None:
         warn(f'{path}: the run it recorded was not complete: {status.get("problems", "")}')
+    elif not status and info_meta.get('source') == 'graph' and warn is not None:
+        warn(f'{path}: no run status: the recorder did not finish this bag')
     series: dict[str, dict[int, tuple]] = {t: {} for t in wanted}
     try:
         with bag.BagReader(path, recover=recover) as reader:

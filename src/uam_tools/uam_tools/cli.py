@@ -280,6 +280,9 @@ def run_status_line(metadata: dict) -> str:
     recorder): '' for a bag without it (batch bags, older bags)."""
     status = metadata.get('uam_run_status')
     if not status:
+        if metadata.get('uam_run', {}).get('source') == 'graph':  # the recorder never closed it
+            return ('run: UNKNOWN: the bag has no run status (the recorder did not finish it: '
+                    'killed, or the file cut short)')
         return ''
     if status.get('complete') == 'true':
         return 'run: complete (everything published was recorded, nothing went wrong)'

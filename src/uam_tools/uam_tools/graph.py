@@ -387,12 +387,45 @@ def _culprit(line: str) -> str | None:
     return min(hits)[1] if hits else SIM
 
 
+def _stopped_limit() -> float:
+    """Seconds a process of the run may stay stopped: UAM_STOPPED_LIMIT, default 30."""
+    try:
+        value = float(os.environ.get('UAM_STOPPED_LIMIT', '30'))
+    except ValueError:
+        return 30.0
+    return value if 0.0 < value <= 86400.0 else 30.0
+
+
+def _stopped(pid: int) -> bool:
+    """Whether process `pid` is stopped by a signal (state T in /proc; a debugger's
+    tracing stop, t, is not counted)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] == 'T'
+    except (OSError, IndexError):
+        return False
+
+
 def _monitor(procs: dict, driver: NodeProcess, prog: GraphProgress, wall0: float, timeout,
              run_dir: Path) -> None:
     """Until the driver (the process hosting the sim node) exits: any other process that
     stops ends the run, naming it (and the node its last line names)."""
+    stopped_since: dict[str, float] = {}
+    limit = _stopped_limit()
     while driver.poll() is None:
+        now = time.monotonic()
         for name, proc in procs.items():
+            # A process stopped (SIGSTOP, a terminal's Ctrl-Z) holds the whole lockstep
+            # graph, and nothing inside it can say so: after `limit` s, this does.
+            if _stopped(proc.pid):
+                since = stopped_since.setdefault(name, now)
+                if now - since > limit:
+                    raise GraphError(f'{name} is stopped (SIGSTOP) for more than {limit:g} s '
+                                     f'at sim t={prog.t:.3f} s: the run cannot go on',
+                                     name if name in NODES or name == RECORDER else SIM,
+                                     str(run_dir))
+            else:
+                stopped_since.pop(name, None)
             if proc is driver:
                 continue
             rc = proc.poll()

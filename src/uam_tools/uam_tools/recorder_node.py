@@ -219,15 +219,20 @@ class Recorder(Node):
         return bag_status(self.status_file, self.writer.counts(), self.unreadable)
 
     def close(self) -> dict:
-        """Stop the live view, if any, and finish the bag; returns the messages per graph topic (what the run compares with
-        what was published; /parameter_events is extra)."""
+        """Finish the bag; returns the messages per graph topic (what the run compares with
+        what was published; /parameter_events is extra). The live view is stopped after,
+        by :meth:`close_view` (a client that stopped reading can hold its server's stop)."""
         status = self.run_status()
         if status is not None:
             self.writer.add_metadata('uam_run_status', status)
-        if self.view is not None:
-            self.view.close()
         self.writer.close()
         return {t: n for t, n in self.writer.counts().items() if t in TOPICS}
+
+    def close_view(self) -> None:
+        """Stop the live view's server, if any (after the bag is finished and counted)."""
+        if self.view is not None:
+            view, self.view = self.view, None
+            view.close()
 
 
 
@@ -290,6 +295,7 @@ def main(argv=None) -> int:
                 idle += 0.01
         counts = node.close()
         print('recorder: counts ' + json.dumps(counts), flush=True)
+        node.close_view()
         return 0
     except (BagError, ViewError) as exc:
         print(f'recorder: error: {exc}', file=sys.stderr, flush=True)
