@@ -237,7 +237,8 @@ def test_a_file_that_would_block_is_not_a_parameter_file(tmp_path, monkeypatch):
 
         def read(self, n):
             return None  # what a non-blocking read of /proc/kmsg gives
-    monkeypatch.setattr(params.os, 'fdopen', WouldBlock)
+    from uam_core import param_files
+    monkeypatch.setattr(param_files.os, 'fdopen', WouldBlock)
     import pytest
     with pytest.raises(params.ParamError, match='not readable without waiting'):
         params.read_text_file(f)
