@@ -6,6 +6,7 @@ receives the vehicle's transforms while the run goes on. The composed graph's ba
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import re
@@ -50,34 +51,40 @@ async def _tf_messages(url: str, want: int) -> tuple[list[str], list[tuple[int, 
         return topics, got
 
 
+@contextlib.contextmanager
+def _serving(argv, domain, err: Path):
+    """`argv` (a uam command with --view) in a session of its own; yields (process, the
+    ws:// URL it printed on stderr); ends it with SIGINT (SIGKILL if it hangs)."""
+    with open(err, 'w') as stderr:
+        proc = subprocess.Popen(argv, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
+                                stdout=subprocess.DEVNULL, stderr=stderr, text=True,
+                                start_new_session=True)
+    try:
+        deadline, url = time.monotonic() + 60, None
+        while url is None and time.monotonic() < deadline and proc.poll() is None:
+            found = re.search(r'live view at (ws://[^ ]+)', err.read_text())
+            url = found.group(1) if found else None
+            time.sleep(0.1)
+        assert url, err.read_text()
+        yield proc, url
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
 @pytest.fixture
 def viewed_run(tmp_path, domain):
     bag = tmp_path / 'view.mcap'
     argv = [str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view', '--view-port', '0',
             '--duration', '60', '--no-progress', '--record', str(bag),
             '--out', str(tmp_path / 'view.csv')]
-    err = tmp_path / 'stderr.txt'
-    with open(err, 'w') as stderr:
-        uam = subprocess.Popen(argv, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
-                               stdout=subprocess.DEVNULL, stderr=stderr, text=True,
-                               start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        url = None
-        while url is None and time.monotonic() < deadline and uam.poll() is None:
-            found = re.search(r'live view at (ws://[^ ]+)', err.read_text())
-            url = found.group(1) if found else None
-            time.sleep(0.1)
-        assert url, err.read_text()
+    with _serving(argv, domain, tmp_path / 'stderr.txt') as (uam, url):
         yield url, bag, uam
-    finally:
-        if uam.poll() is None:
-            os.killpg(uam.pid, signal.SIGINT)
-            try:
-                uam.wait(30)
-            except subprocess.TimeoutExpired:
-                os.killpg(uam.pid, signal.SIGKILL)
-                uam.wait()
 
 
 def test_a_foxglove_client_gets_tf_while_the_run_goes_on(viewed_run):
@@ -132,28 +139,10 @@ def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
     graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=2.0, progress=False,
                     domain_id=domain, json_out=None, record=path)
     err = tmp_path / 'replay.txt'
-    with open(err, 'w') as stderr:
-        rep = subprocess.Popen([str(ROOT / '.venv' / 'bin' / 'uam'), 'replay', str(path),
-                                '--rate', '0.1', '--wait', '0', '--view', '--view-port', '0'],
-                               env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
-                               stdout=subprocess.DEVNULL, stderr=stderr, text=True,
-                               start_new_session=True)
-    try:
-        deadline, url = time.monotonic() + 60, None
-        while url is None and time.monotonic() < deadline and rep.poll() is None:
-            found = re.search(r'live view at (ws://[^ ]+)', err.read_text())
-            url = found.group(1) if found else None
-            time.sleep(0.1)
-        assert url, err.read_text()
+    argv = [str(ROOT / '.venv' / 'bin' / 'uam'), 'replay', str(path), '--rate', '0.1',
+            '--wait', '0', '--view', '--view-port', '0']
+    with _serving(argv, domain, err) as (rep, url):
         topics, got = asyncio.run(_tf_messages(url, 20))
         assert rep.poll() is None and '/tf' in topics
         assert 'tf2_msgs/msg/TFMessage is not installed here: not published' in \
             err.read_text()
-    finally:
-        if rep.poll() is None:
-            os.killpg(rep.pid, signal.SIGINT)
-            try:
-                rep.wait(30)
-            except subprocess.TimeoutExpired:
-                os.killpg(rep.pid, signal.SIGKILL)
-                rep.wait()
