@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError,  # noqa: F401
+from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError, _Loader,  # noqa: F401,E501
                           YamlBoundError, parse_yaml, read_text_file)
 
 
