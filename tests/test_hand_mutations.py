@@ -1,5 +1,6 @@
-"""The plausible bugs of issue 14 that once passed every test: each is put into a scratch
-copy of uam_core and the unit tests named for it must fail there.
+"""The plausible bugs of issue 14 (ten that once passed every test, ten more the weak tests
+it lists would have missed): each is put into a scratch copy of uam_core and the unit
+tests named for it must fail there.
 
 Each mutation is a text replacement that must match the source exactly once, so a change
 of the code shows here as a failure to apply (update the mutation, do not drop it).
@@ -16,6 +17,7 @@ import pytest
 from conftest import ROOT
 
 CORE = 'src/uam_core/uam_core'
+HL = 'tests/test_equations_control.py::test_helix_'
 
 # name: (file under uam_core, original text, mutated text, tests that must catch it)
 MUTATIONS = {
@@ -63,6 +65,44 @@ MUTATIONS = {
         'h * g.alpha / (abs(sigma) + g.epsilon)',
         ['tests/test_control.py::test_K1_adapts_on_sigma_dot_not_on_sigma',
          'tests/test_equations_control.py::test_eq38_K1_grows_as_alpha_over_sigma_dot_plus_epsilon']),
+    # The issue counts twenty bugs and describes the ten above. The other ten: bugs that the
+    # weak tests it lists, and the README's promises about the helix, the quaternion and the
+    # metrics, would have let through.
+    'filtered derivative ignores tau': (
+        'control/filters.py', 'step = self._a * (x - self._z)', 'step = x - self._z',
+        ['tests/test_control.py::test_filtered_derivative_returns_a_ramps_slope',
+         'tests/test_equations_control.py::test_eq40_filtered_differentiator_on_a_ramp_is_a_first_order_lag']),
+    'eq30 integral of sigma, not of its sign': (
+        'control/super_twisting.py', 'self.v -= h * self.k2 * s', 'self.v -= h * self.k2 * sigma',
+        ['tests/test_equations_control.py::test_eq30_super_twisting_with_fixed_gains_in_closed_form',
+         'tests/test_control.py::test_fixed_gain_super_twisting_converges_in_finite_time_to_order_h2']),
+    'quaternion of the XYZ order': (
+        'signals.py', 'sf * ct * cp - cf * st * sp,', 'sf * ct * cp + cf * st * sp,',
+        ['tests/test_equations_kinematics.py::test_odometry_orientation_is_Rz_Ry_Rx_as_a_quaternion',
+         'tests/test_kinematics.py::test_quaternion_and_state_encoding_round_trip']),
+    'helix centred on the hover pose': (
+        'trajectory.py', 'o[0] - R + R * cs', 'o[0] + R * cs',
+        [HL + 'radius_period_climb_and_amplitudes', HL + 'ramp_starts_at_rest_from_the_hover_pose']),
+    'helix period read as 1/omega': (
+        'trajectory.py', "2.0 * math.pi / p['helix.period']", "1.0 / p['helix.period']",
+        [HL + 'radius_period_climb_and_amplitudes']),
+    'helix climbs without the ramp': (
+        'trajectory.py', 'o[2] + self.climb * g', 'o[2] + self.climb * t',
+        [HL + 'velocity_and_acceleration_match_its_position',
+         HL + 'ramp_starts_at_rest_from_the_hover_pose']),
+    'helix phase of a linear ramp': (
+        'trajectory.py', 'g = T * u ** 4 * (2.5 - 3.0 * u + u * u)', 'g = 0.5 * T * u * u',
+        [HL + 'velocity_and_acceleration_match_its_position']),
+    'RMSE without the root': (
+        'metrics.py', 'math.sqrt(float(np.mean(x * x)))', 'float(np.mean(x * x))',
+        ['tests/test_equations_control.py::test_rmse_and_variation_definitions']),
+    'variation across the inputs, not over time': (
+        'metrics.py', 'np.abs(np.diff(u, axis=0))', 'np.abs(np.diff(u, axis=1))',
+        ['tests/test_equations_control.py::test_rmse_and_variation_definitions',
+         'tests/test_equations_control.py::test_tracking_errors_and_summary']),
+    'mixer yaw with the spin directions swapped': (
+        'plant.py', '[-d, d, -d, d]])', '[d, -d, d, -d]])',
+        ['tests/test_equations_plant.py::test_mixer_wrench_from_rotor_positions_and_spin_directions']),
 }
 
 
