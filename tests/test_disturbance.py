@@ -1,6 +1,7 @@
 """Disturbances beyond the step (issue 9, item 4): Dryden turbulence (variance and
 correlation time), the 1-cosine gust and the sinusoidal force (shape), seeding, and the
-same force in batch mode and on the node graph, bit for bit."""
+same force and run (a payload picked up in flight too; its physics in
+tests/test_payload_pickup.py) in batch mode and on the node graph, bit for bit."""
 
 import math
 import os
@@ -124,7 +125,7 @@ def test_no_further_disturbance_is_the_step_as_before(load):
     assert d.force_world(5.0).tolist() == [1.5, 0.0, 0.0]
 
 
-def test_wind_gust_and_sine_in_batch_equal_the_graph_bit_for_bit(tmp_path, domain):
+def test_wind_gust_sine_and_pickup_in_batch_equal_the_graph_bit_for_bit(tmp_path, domain):
     from uam_tools import graph
     from uam_tools.results import load_trace
     config = Path(__file__).resolve().parents[1] / 'config'
@@ -133,6 +134,8 @@ def test_wind_gust_and_sine_in_batch_equal_the_graph_bit_for_bit(tmp_path, domai
         /**:
           ros__parameters:
             scenario:
+              tip_weight: 1.3
+              tip_weight_start: 0.8
               wind:
                 start: 0.2
               gust:
@@ -153,6 +156,7 @@ def test_wind_gust_and_sine_in_batch_equal_the_graph_bit_for_bit(tmp_path, domai
     batch = sim.trace.arrays()
     force = np.array([sim.disturbance.force_world(k * sim.tc) for k in range(sim.k)])
     assert np.ptp(force, axis=0).min() > 0.1  # every axis disturbed, not a constant
+    assert sim.plant.model.payload_mass == pytest.approx(1.3 / sim.p['gravity'])  # picked up
     trace = tmp_path / 'trace.npz'
     graph.run_graph(config, 'nominal', 'stwca', duration=duration, progress=False,
                     json_out=None, trace_file=trace, domain_id=domain,

@@ -8,6 +8,7 @@
       uav_force: [1.5, 0.0, 0.0]        # N, external force on the UAV, world frame
       uav_force_start: 5.0              # s, applied from this time on (while tracking, as in IV-B1)
       tip_weight: 0.0                   # N, payload weight at the end effector (unknown to the controllers)
+      tip_weight_start: 0.0             # s, picked up (at rest) at this time; 0: carried from the start
       # further disturbances (uam_core/disturbance.py, docs/sweeps.md); zeros = off
       sine_force:
         amplitude: [0.0, 0.0, 0.0]      # N, world frame: amplitude sin(2 pi frequency (t - start))

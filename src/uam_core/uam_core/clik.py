@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dposv
 
+from . import kernels
 from .control.filters import FilteredDerivative, LowPass
 from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
 from .model import PhysicalParams, UamModel
@@ -67,6 +68,10 @@ class Clik:
         self.configure(self.params)
         self.zeta_r = None
         self.error = np.zeros(6)
+        self._fast = None  # the compiled rate (uam_core.kernels.clik_fast), when enabled
+        if kernels.ENABLED:
+            from .kernels.clik_fast import ClikRate
+            self._fast = ClikRate(self.kin)
 
     def set_params(self, p: dict) -> None:
         """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept."""
@@ -109,21 +114,34 @@ class Clik:
         kappa_d, kappa_d_dot = self.helix.sample(meas.t)
         zr = self.zeta_r
         q8 = np.array((zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]))
-        kappa_r, _, Jz, Jb = self.kin.pose_and_jacobians(q8)
-        e = kappa_d - kappa_r
-        e[3:] = [wrap_angle(a) for a in e[3:].tolist()]
+        rates = self._rates(np.array((dtheta, dphi)))
+        rate = self._rate if self._fast is None else self._fast  # the same numbers
+        e, zeta_dot = rate(q8, kappa_d, kappa_d_dot, self.K, self.mu2, rates)
         self.error = e
-        w = kappa_d_dot + self.K * e
-        # T multiplies the rates in the order psi, theta, phi; kappa holds phi, theta, psi.
-        T = euler_rate_matrix(kappa_r[3], kappa_r[4], kappa_r[5])
-        twist = np.concatenate((w[:3], T @ w[5:2:-1]))
-        b = twist - Jb @ self._rates(np.array((dtheta, dphi)))
-        # J^+ b = J^T (J J^T + mu^2 I)^-1 b; the matrix is symmetric positive definite.
-        _, y, info = dposv(Jz @ Jz.T + self._damp, b)
-        if info != 0:
-            raise np.linalg.LinAlgError(f'CLIK: damped least squares failed (info {info})')
-        zeta_dot = Jz.T @ y
         zeta_ddot = self._dd(zeta_dot)
         ref = References(meas.t, zr, zeta_dot, zeta_ddot, kappa_d)
         self.zeta_r = zr + self.period * zeta_dot
         return ref
+
+    def _rate(self, q8, kappa_d, kappa_d_dot, K, mu2, rates):
+        """Return (e, zeta_r_dot) of eq. 21 at q8 = [zeta_r, theta, phi] (the reference).
+
+        :param q8: the coordinates [m, rad] of the forward kinematics, kappa_r.
+        :param kappa_d: the desired pose (6,) [m, rad]; ``kappa_d_dot`` its rate.
+        :param K: the gain (6,) [1/s]; ``mu2`` the damping squared (in ``self._damp``).
+        :param rates: the measured [theta_dot, phi_dot] [rad/s], filtered.
+        :raises numpy.linalg.LinAlgError: when the damped system is not positive definite.
+        """
+        kappa_r, _, Jz, Jb = self.kin.pose_and_jacobians(q8)
+        e = kappa_d - kappa_r
+        e[3:] = [wrap_angle(a) for a in e[3:].tolist()]
+        w = kappa_d_dot + K * e
+        # T multiplies the rates in the order psi, theta, phi; kappa holds phi, theta, psi.
+        T = euler_rate_matrix(kappa_r[3], kappa_r[4], kappa_r[5])
+        twist = np.concatenate((w[:3], T @ w[5:2:-1]))
+        b = twist - Jb @ rates
+        # J^+ b = J^T (J J^T + mu^2 I)^-1 b; the matrix is symmetric positive definite.
+        _, y, info = dposv(Jz @ Jz.T + self._damp, b)
+        if info != 0:
+            raise np.linalg.LinAlgError(f'CLIK: damped least squares failed (info {info})')
+        return e, Jz.T @ y

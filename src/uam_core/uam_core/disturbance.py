@@ -33,7 +33,9 @@ for t0 <= t <= t0 + T, A = ``scenario.gust.amplitude`` [m/s] (world frame), t0 =
 ``scenario.gust.start``, T = ``scenario.gust.length`` [s].
 
 The payload (``scenario.tip_weight`` newtons) is a point mass in the plant's model only:
-the controllers do not know it.
+the controllers do not know it. It is carried from ``scenario.tip_weight_start`` [s] on (0:
+from the start): a payload picked up in flight, at rest, at the first tick at or after that
+time (``payload_at``; the plant's ``carry`` keeps the momentum, so the velocity jumps).
 """
 
 from __future__ import annotations
@@ -122,6 +124,7 @@ class Disturbance:
         self.force = np.array(p['scenario.uav_force'])
         self.start = p['scenario.uav_force_start']
         self.payload_mass = p['scenario.tip_weight'] / p['gravity'] if p['gravity'] > 0 else 0.0
+        self.payload_start = p['scenario.tip_weight_start']
         self.tc = 1.0 / p['rates.control']
         self.sine = np.array(p['scenario.sine_force.amplitude'])
         self.sine_f = p['scenario.sine_force.frequency']
@@ -162,6 +165,13 @@ class Disturbance:
             w += 0.5 * self.gust * (1.0 - math.cos(2.0 * math.pi * (t - self.gust_start)
                                                    / self.gust_length))
         return w
+
+    def payload_at(self, t: float) -> float:
+        """Return the tip mass [kg] carried over the period from tick time ``t`` [s].
+
+        ``scenario.tip_weight`` / g from ``scenario.tip_weight_start`` on, 0 before it.
+        """
+        return self.payload_mass if t >= self.payload_start else 0.0
 
     def step_force(self, t: float) -> np.ndarray:
         """Return the step scenario.uav_force [N] at tick time ``t`` [s] (0 before it)."""

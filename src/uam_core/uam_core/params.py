@@ -97,6 +97,8 @@ SCENARIO_SPECS: dict[str, Spec] = {
     'scenario.uav_force': _a('external force on the UAV, world frame [N]', 3, -1e3, 1e3, _SCEN),
     'scenario.uav_force_start': _d('time the UAV force starts [s]', 0.0, 1e6, _SCEN),
     'scenario.tip_weight': _d('payload weight at the end effector [N]', 0.0, 1e3, _SCEN),
+    'scenario.tip_weight_start': _d('time the payload is picked up, at rest [s] (0: carried '
+                                    'from the start)', 0.0, 1e6, _SCEN),
     # further disturbances (uam_core/disturbance.py); zero amplitudes and intensities = off
     'scenario.sine_force.amplitude': _a('sinusoidal force on the UAV, world frame [N]', 3,
                                         -1e3, 1e3, _SCEN),

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .model import NQ, PhysicalParams, UamModel, UavParams
 
 
@@ -88,6 +89,12 @@ class Mixer:
         """Return the body wrench U1..U4 [N, N m] that rotor ``speeds`` [rad/s] produce."""
         s = np.asarray(speeds, dtype=float)
         return self.A @ (s * s)
+
+
+def _mass_matrix(model: UamModel, q: np.ndarray) -> np.ndarray:
+    """Return the joint-space mass matrix M(q) of ``model``, both triangles filled."""
+    M = pin.crba(model.pin, model.data(), q)
+    return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
 
 
 def _fit(base: list, part: list, lo: float, hi: float) -> float:
@@ -165,6 +172,35 @@ class Plant:
         m = self.model.total_mass - self.model.payload_mass
         return np.array([m * self.phys.gravity, 0.0, 0.0, 0.0])
 
+    def carry(self, payload_mass: float) -> None:
+        """Carry a point mass of ``payload_mass`` [kg] at the tip from now on (0: none).
+
+        A payload picked up at rest: the tip grabs it in an instant (a perfectly inelastic
+        impact), so the generalized momentum is kept, M_new(q) v+ = M_old(q) v- (the
+        payload's own momentum is zero before), and the position does not jump. So the
+        vehicle's linear momentum is shared with the payload (the system slows, its centre
+        of mass velocity scaled by m_old / m_new), and kinetic energy is lost to the impact.
+        A smaller mass (a payload dropped) keeps the velocity: the mass released leaves with
+        it. The same mass as carried does nothing (this is asked at every tick).
+
+        :param payload_mass: the tip mass [kg] >= 0.
+        """
+        mass = float(payload_mass)
+        old = self.model
+        if mass == old.payload_mass:
+            return
+        new = UamModel(self.phys, mass, self.lock_arm)
+        if mass > old.payload_mass:
+            n = self.n
+            q, v = self.x[:n], self.x[n:]
+            M_old, M_new = _mass_matrix(old, q), _mass_matrix(new, q)
+            self.x = np.concatenate((q, np.linalg.solve(M_new, M_old @ v)))
+        self.model = new
+        self._on_model()
+
+    def _on_model(self) -> None:
+        """The model changed (:meth:`carry`): rebuild what depends on it."""
+
     def set_commands(self, wrench_cmd, effort_cmd, force_world=None) -> None:
         """Hold these commands until the next call (zero-order hold).
 
@@ -224,13 +260,7 @@ class Plant:
         :raises PlantDiverged: if the state stops being finite.
         """
         if self._lag > 0.0:
-            # First-order lag: the wrench of the mid-step speed is held over the step (a
-            # second-order accurate hold), then the speed advances exactly by h.
-            gap = self.speeds - self.speeds_cmd
-            mid = self.speeds_cmd + gap * math.exp(-0.5 * self.h / self._lag)
-            self.wrench = self.mixer.wrench(mid)
-            self._on_commands()
-            self.speeds = self.speeds_cmd + gap * math.exp(-self.h / self._lag)
+            self._motor_lag()
         f, h, x = self.f, self.h, self.x
         k1 = f(x)
         k2 = f(x + (0.5 * h) * k1)
@@ -240,6 +270,15 @@ class Plant:
         if not np.isfinite(x).all():
             raise PlantDiverged(f'{self.kind} plant state is no longer finite')
         self.x = x
+
+    def _motor_lag(self) -> None:
+        # First-order lag: the wrench of the mid-step speed is held over the step (a
+        # second-order accurate hold), then the speed advances exactly by h.
+        gap = self.speeds - self.speeds_cmd
+        mid = self.speeds_cmd + gap * math.exp(-0.5 * self.h / self._lag)
+        self.wrench = self.mixer.wrench(mid)
+        self._on_commands()
+        self.speeds = self.speeds_cmd + gap * math.exp(-self.h / self._lag)
 
     def q_full(self) -> np.ndarray:
         """Return the generalized coordinates padded to 8 (a locked arm reads q = 0)."""
@@ -270,6 +309,15 @@ class MultibodyPlant(Plant):
         self._zeros2 = np.zeros(2)
         for _ in range(self.model.pin.njoints):
             self._fext.append(pin.Force.Zero())
+        self._rk4 = None  # the compiled RK4 bookkeeping (uam_core.kernels), when enabled
+        if kernels.ENABLED:
+            from .kernels import rk4_fast
+            self._rk4 = (rk4_fast.stage, rk4_fast.finish)
+            self._K = np.zeros((4, 2 * self.n))
+            self._xs = np.zeros(2 * self.n)
+
+    def _on_model(self) -> None:
+        self._data = self.model.data()
 
     def _on_commands(self) -> None:
         super()._on_commands()
@@ -277,6 +325,31 @@ class MultibodyPlant(Plant):
         # external forces in each joint's local frame: the RX joint's frame is the body.
         # [f; m] = [0, 0, U1, U2, U3, U4]
         self._fext[self.model.body_joint] = pin.Force(np.concatenate((self._zeros2, self.wrench)))
+
+    def step(self) -> None:
+        """One RK4 step as :meth:`Plant.step`, its bookkeeping compiled when enabled.
+
+        The same arithmetic in the same order (uam_core.kernels.rk4_fast): the same state
+        bit for bit.
+
+        :raises PlantDiverged: if the state stops being finite.
+        """
+        if self._rk4 is None:
+            return super().step()
+        if self._lag > 0.0:
+            self._motor_lag()
+        stage, finish = self._rk4
+        m, d, tau, fext, n, h = self.model.pin, self._data, self._tau, self._fext, self.n, self.h
+        x, K, xs = self.x, self._K, self._xs
+        half = 0.5 * h
+        stage(x, K, 0, pin.aba(m, d, x[:n], x[n:], tau, fext), half, xs)
+        stage(x, K, 1, pin.aba(m, d, xs[:n], xs[n:], tau, fext), half, xs)
+        stage(x, K, 2, pin.aba(m, d, xs[:n], xs[n:], tau, fext), h, xs)
+        stage(x, K, 3, pin.aba(m, d, xs[:n], xs[n:], tau, fext), 0.0, xs)
+        new = np.empty(2 * n)
+        if not finish(x, K, h / 6.0, new):
+            raise PlantDiverged(f'{self.kind} plant state is no longer finite')
+        self.x = new
 
     def f(self, x: np.ndarray) -> np.ndarray:
         """Return dx/dt: ABA with the rotor wrench and the held generalized forces."""
@@ -297,11 +370,16 @@ class PaperPlant(Plant):
                  lock_arm: bool = False):
         super().__init__(phys, step_size, payload_mass, lock_arm)
         # The arm alone (massless UAV body) on the six base coordinates.
-        self.arm_model = UamModel(phys, payload_mass, lock_arm, uav_body=False)
-        self._data = self.arm_model.data()
+        self._on_model()
         self._I = tuple(float(i) for i in phys.uav.inertia)
         self._upper = np.triu(np.ones((self.n, self.n), dtype=bool))
         self._eye6 = np.eye(6)
+
+    def _on_model(self) -> None:
+        # The arm alone (massless UAV body) on the six base coordinates, the payload with it.
+        self.arm_model = UamModel(self.phys, self.model.payload_mass, self.lock_arm,
+                                  uav_body=False)
+        self._data = self.arm_model.data()
 
     def f(self, x: np.ndarray) -> np.ndarray:
         """Return dx/dt: eqs. 13-18 with the arm's base wrench solved in one system."""

@@ -50,7 +50,7 @@ def build_plant(p: dict) -> Plant:
     """
     dist = Disturbance(p)
     plant = make_plant(p['scenario.plant'], PhysicalParams.from_params(p), p['rates.physics'],
-                       payload_mass=dist.payload_mass)
+                       payload_mass=dist.payload_at(0.0))
     plant.reset(initial_state(p))
     # Start from hover thrust so t = 0 is a rest state rather than a free fall.
     plant.set_commands(plant.hover_wrench(), np.zeros(2), np.zeros(3))
@@ -163,6 +163,7 @@ class Simulation:
             for listener in self.listeners:  # e.g. a bag writer: sees what the topics carry
                 listener(self, t, odom, joints, ref, wrench, effort)
 
+        self.plant.carry(self.disturbance.payload_at(t))  # a payload picked up at t
         self.plant.advance(wrench, effort, self.disturbance.sample(t), self.tc, held)
         self.k += 1
 

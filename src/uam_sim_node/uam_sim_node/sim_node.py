@@ -297,6 +297,7 @@ class SimNode(UamNode):
             tr['rotor_speeds'].append(pl.speeds.copy())
             tr['force'].append(np.array(force, dtype=float))
 
+        pl.carry(self.disturbance.payload_at(t))  # a payload picked up at t (as batch)
         try:
             pl.advance(wrench, effort, force, self.tc, held)
         except PlantDiverged as exc:

@@ -1,0 +1,39 @@
+"""Compiled kernels of the per-tick scalar code (numba), beside the readable Python.
+
+Batch mode's tick is a few Pinocchio calls and a great many small numpy operations and
+Python calls on six- and eight-element vectors; those cost far more than the arithmetic in
+them. The kernels here do that arithmetic in one compiled call each: the CLIK's
+damped least-squares rate (:mod:`.clik_fast`), the RK4 stages of the multibody plant
+(:mod:`.rk4_fast`). The readable Python in clik.py and plant.py stays the reference; the
+blocks take a kernel when :data:`ENABLED` is true at their construction, and
+tests/test_kernels.py checks that the two agree over whole runs. The node graph builds the
+same blocks, so graph and batch still compute the same numbers bit for bit.
+
+``UAM_KERNELS=0`` in the environment turns the kernels off (the reference runs); so does a
+missing numba. Compiled code is cached (numba ``cache=True``) beside these files in
+``__pycache__``, or, where that is not writable, in numba's user-wide cache
+(``NUMBA_CACHE_DIR`` overrides both): the first run of a fresh clone compiles them once
+(about a second each, docs/sweeps.md), every later process loads them from the cache.
+"""
+
+from __future__ import annotations
+
+import os
+
+try:  # numba is a pinned requirement; without it the reference Python runs
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    _numba = None
+
+ENABLED = _numba is not None and os.environ.get('UAM_KERNELS', '1') != '0'
+
+
+def jit(fn):
+    """Compile ``fn`` with numba (no fast-math: IEEE arithmetic, no reassociation), cached.
+
+    :param fn: a function of floats and float64 arrays.
+    :return: the compiled dispatcher, or ``fn`` itself without numba.
+    """
+    if _numba is None:  # pragma: no cover
+        return fn
+    return _numba.njit(cache=True, nogil=True, error_model='numpy')(fn)
