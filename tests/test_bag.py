@@ -121,13 +121,19 @@ def assert_same(orig, other, where="msg"):
         assert orig == other, f"{where}: {orig!r} != {other!r}"
 
 
-def write_sample(path, n=20, **kwargs):
+def publish_offset(engine):
+    """How much earlier than its log time write_sample says a message was published (the
+    rust engine files a message under one time)."""
+    return 500 if engine == "python" else 0
+
+
+def write_sample(path, n=20, engine="python", **kwargs):
     """A bag with ``n`` messages on each of TOPICS, 10 ms apart, topics interleaved.
     Returns ``{topic: [(t_ns, msg), ...]}``."""
     written = {topic: [] for topic in TOPICS}
     t0 = 1_700_000_000_000_000_000
     with bag.BagWriter(path, metadata={"uam_run": {"scenario": "nominal", "git_rev": "abc123"}},
-                       **kwargs) as writer:
+                       engine=engine, **kwargs) as writer:
         for topic, msgtype in TOPICS.items():
             writer.add_topic(topic, msgtype,
                              qos={"reliability": "best_effort", "depth": 1}
@@ -136,17 +142,23 @@ def write_sample(path, n=20, **kwargs):
             for k, (topic, msgtype) in enumerate(TOPICS.items()):
                 t = t0 + i * 10_000_000 + k * 1000
                 msg = make(msgtype, i, t)
-                writer.write_msg(topic, msg, t, publish_time_ns=t - 500)
+                writer.write_msg(topic, msg, t, publish_time_ns=t - publish_offset(engine))
                 written[topic].append((t, msg))
         writer.add_attachment("scenario.yaml", b"name: nominal\n", "text/yaml")
         assert writer.counts() == {topic: n for topic in TOPICS}
     return written
 
 
+@pytest.fixture(params=["python", "rust"])
+def engine(request):
+    """Both of BagWriter's engines: mcap-python and foxglove-sdk's Rust writer."""
+    return request.param
+
+
 @pytest.fixture
-def sample(tmp_path):
+def sample(tmp_path, engine):
     path = tmp_path / "runs" / "sample.mcap"
-    return path, write_sample(path)
+    return path, write_sample(path, engine=engine)
 
 
 # --- independent readers --------------------------------------------------------------------
@@ -180,7 +192,7 @@ def test_anyreader_reads_every_message(sample):
     assert seen == {topic: len(msgs) for topic, msgs in written.items()}
 
 
-def test_mcap_ros2_decodes_with_the_schema_text(sample):
+def test_mcap_ros2_decodes_with_the_schema_text(sample, engine):
     # mcap_ros2.reader.read_ros2_messages is deprecated in mcap-ros2-support 0.6 in favour of
     # this, which is what it does: mcap's reader with mcap_ros2's decoder.
     from mcap_ros2.decoder import DecoderFactory
@@ -193,7 +205,7 @@ def test_mcap_ros2_decodes_with_the_schema_text(sample):
             topic = channel.topic
             assert schema.name == TOPICS[topic] and schema.encoding == "ros2msg"
             t, orig = written[topic][seen[topic]]
-            assert message.log_time == t and message.publish_time == t - 500
+            assert message.log_time == t and message.publish_time == t - publish_offset(engine)
             assert_same(orig, decoded, topic)
             seen[topic] += 1
     assert seen == {topic: len(msgs) for topic, msgs in written.items()}
@@ -217,12 +229,13 @@ def test_own_reader_and_deserialize(sample):
 
 # --- what the file holds, compared with what rosbag2 writes ---------------------------------
 
-def test_header_schemas_channels(sample):
+def test_header_schemas_channels(sample, engine):
     path, written = sample
     with open(path, "rb") as f:
         reader = make_reader(f)
         hdr = reader.get_header()
-        assert hdr.profile == "ros2" and hdr.library.startswith("uam_tools.bag")
+        assert hdr.profile == "ros2" and hdr.library.startswith(
+            "uam_tools.bag" if engine == "python" else "foxglove-sdk")
         summary = reader.get_summary()
         assert summary.statistics.message_count == sum(len(v) for v in written.values())
         assert summary.chunk_indexes and all(ci.compression == "zstd"
@@ -694,11 +707,15 @@ def test_writer_refuses_overwrite_and_creates_dirs(tmp_path):
     assert bag.info(path)["topics"].keys() == {"/c2"}
 
 
-def test_writer_errors(tmp_path):
-    w = bag.BagWriter(tmp_path / "e.mcap")
+def test_writer_errors(tmp_path, engine):
+    w = bag.BagWriter(tmp_path / "e.mcap", engine=engine)
     w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
     clock = make("rosgraph_msgs/msg/Clock", 0, 5)
-    bad = [  # (call, what the one-line reason must say)
+    clock_cdr = bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock"))
+    bad = [
+        (lambda: bag.BagWriter(tmp_path / "e.mcap", engine="c++"), "engine 'c++' is not 'python' or 'rust'"),
+        (lambda: w.write("/clock", clock_cdr, 1, publish_time_ns=True),
+         "/clock: publish_time_ns must be an int of nanoseconds in [0, 2**64), not True"),  # (call, what the one-line reason must say)
         (lambda: w.add_topic("relative", "rosgraph_msgs/msg/Clock"), "'relative' must be an absolute name"),
         (lambda: w.add_topic("/x", "no_such_msgs/msg/Thing"), "'no_such_msgs/msg/Thing' is not in the rosbags Jazzy typestore"),
         (lambda: w.add_topic("/x", "Odometry"), "'Odometry' is not of the form 'pkg/msg/Type'"),
@@ -716,6 +733,10 @@ def test_writer_errors(tmp_path):
         (lambda: w.add_metadata("rosbag2", {"a": "b"}), "metadata name 'rosbag2' is reserved"),
         (lambda: w.add_metadata("run", {"n": 3}), "metadata 'run': keys and values must be str"),
     ]
+    if engine == "rust":  # one time per message
+        bad.append((lambda: w.write("/clock", clock_cdr, 7, publish_time_ns=6),
+                    "/clock: publish_time_ns 6 != log_time_ns 7: engine 'rust' files a "
+                    "message under one time"))
     for call, reason in bad:
         with pytest.raises(bag.BagError) as err:
             call()
@@ -745,7 +766,7 @@ def test_context_manager_closes_on_exception(tmp_path):
     assert bag.check(path).readable and bag.info(path)["message_count"] == 1
 
 
-def test_flush_makes_messages_survive_a_kill(tmp_path):
+def test_flush_makes_messages_survive_a_kill(tmp_path, engine):
     """A writer process killed with SIGKILL: what was flushed (and every finished chunk)
     survives; check() and recover=True find it."""
     path = tmp_path / "killed.mcap"
@@ -754,7 +775,8 @@ def test_flush_makes_messages_survive_a_kill(tmp_path):
         sys.path.insert(0, {str(ROOT / "src" / "uam_tools")!r})
         from uam_tools import bag
         ts = bag.typestore()
-        w = bag.BagWriter({str(path)!r}, metadata={{"uam_run": {{"scenario": "k"}}}})
+        w = bag.BagWriter({str(path)!r}, metadata={{"uam_run": {{"scenario": "k"}}}},
+                          engine={engine!r})
         w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
         Clock, Time = ts.types["rosgraph_msgs/msg/Clock"], ts.types["builtin_interfaces/msg/Time"]
         for i in range(1000):

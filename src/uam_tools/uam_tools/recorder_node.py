@@ -77,7 +77,7 @@ class Recorder(Node):
             raise BagError(f'recorder: metadata_file {meta_file}: {exc}') from None
         meta = {str(k): (v if isinstance(v, str) else json.dumps(v)) for k, v in meta.items()}
         self.writer = BagWriter(path, overwrite=True, chunk_size=int(
-            self.get_parameter('chunk_size').value), metadata={'uam_run': meta})
+            self.get_parameter('chunk_size').value), metadata={'uam_run': meta}, engine='rust')
         self._write = self.writer.write
         self.view = None
         port = int(self.declare_parameter('view_port', -1).value)

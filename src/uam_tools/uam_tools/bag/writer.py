@@ -40,6 +40,9 @@ class _UnbufferedSink:
     def tell(self) -> int:
         return self._raw.tell()
 
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._raw.seek(offset, whence)
+
     def flush(self) -> None:
         pass
 
@@ -87,7 +90,9 @@ class BagWriter:
     per chunk.  ``compression``: ``"zstd"`` (default, as rosbag2's ``zstd_*`` presets),
     ``"lz4"`` or ``"none"``.  ``metadata``: ``{name: {str: str}}``, each written at once as an
     MCAP Metadata record (e.g. ``{"uam_run": {"scenario": ..., "git_rev": ...}}``), so it is
-    in the file even if the writer never closes.
+    in the file even if the writer never closes.  ``engine``: ``"python"`` (mcap-python, the
+    default) or ``"rust"`` (foxglove-sdk's writer, 3-5x cheaper a message, for recorders; a
+    message's publish time must equal its log time, see :mod:`.rust_writer`).
 
     Thread-safe; use as a context manager or call :meth:`close` (idempotent).  Closing writes
     the rosbag2 metadata record and the summary; a file that was never closed has neither
@@ -102,6 +107,7 @@ class BagWriter:
         compression: Optional[str] = "zstd",
         metadata: Optional[Mapping[str, Mapping[str, str]]] = None,
         overwrite: bool = False,
+        engine: str = "python",
     ):
         self.path = Path(path)
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size <= 0:
@@ -111,6 +117,9 @@ class BagWriter:
             raise _err(self.path, f"compression {compression!r} is not 'zstd', 'lz4' or 'none'")
         if metadata is not None and not isinstance(metadata, Mapping):
             raise _err(self.path, "metadata must be a dict {name: {str: str}}")
+        if engine not in ("python", "rust"):
+            raise _err(self.path, f"engine {engine!r} is not 'python' or 'rust'")
+        self._one_time = engine == "rust"
         extra = {}
         for name, data in (metadata or {}).items():
             extra[name] = self._metadata_args(name, data)
@@ -130,22 +139,27 @@ class BagWriter:
         except OSError as exc:
             raise _err(self.path, f"cannot create: {_exc_text(exc)}") from None
         try:
-            self._writer = _McapWriter(
-                _UnbufferedSink(self._file),
-                chunk_size=chunk_size,
-                compression=_COMPRESSION[key],
-                # Everything rosbag2's defaults write: message indexes (ros2 bag play reads in
-                # log-time order only when they exist), chunk/metadata/attachment indexes,
-                # statistics (ros2 bag info's counts), repeated schemas/channels, summary
-                # offsets and CRCs.
-                index_types=IndexType.ALL,
-                repeat_channels=True,
-                repeat_schemas=True,
-                use_chunking=True,
-                use_statistics=True,
-                use_summary_offsets=True,
-                enable_crcs=True,
-            )
+            if engine == "rust":
+                from .rust_writer import RustMcapWriter
+                self._writer = RustMcapWriter(_UnbufferedSink(self._file), chunk_size=chunk_size,
+                                              compression=key or "none")
+            else:
+                self._writer = _McapWriter(
+                    _UnbufferedSink(self._file),
+                    chunk_size=chunk_size,
+                    compression=_COMPRESSION[key],
+                    # Everything rosbag2's defaults write: message indexes (ros2 bag play
+                    # reads in log-time order only when they exist), chunk/metadata/attachment
+                    # indexes, statistics (ros2 bag info's counts), repeated schemas/channels,
+                    # summary offsets and CRCs.
+                    index_types=IndexType.ALL,
+                    repeat_channels=True,
+                    repeat_schemas=True,
+                    use_chunking=True,
+                    use_statistics=True,
+                    use_summary_offsets=True,
+                    enable_crcs=True,
+                )
             self._writer.start(profile="ros2", library=LIBRARY)
             for name, data in extra.items():
                 self._writer.add_metadata(name, data)
@@ -232,37 +246,58 @@ class BagWriter:
         recv_timestamp, the time ``ros2 bag play`` replays by); ``publish_time_ns``: when it was
         sent (default: the log time)."""
         with self._lock:
-            self._check_open()
             entry = self._topics.get(topic)
-            if entry is None:
-                raise _err(self.path, f"topic {topic!r} was not added (call add_topic first)")
-            if not isinstance(cdr_bytes, (bytes, bytearray, memoryview)):
-                raise _err(self.path, f"{topic}: data must be bytes, not "
-                                      f"{type(cdr_bytes).__name__}")
-            try:
-                log_time = _check_time("log_time_ns", log_time_ns)
-                publish_time = log_time if publish_time_ns is None else _check_time(
-                    "publish_time_ns", publish_time_ns)
-            except BagError as exc:
-                raise _err(self.path, f"{topic}: {exc}") from None
+            # The checks of every message, in their cheapest form (a recorder writes about
+            # 12 000 messages a second); :meth:`_refuse` says what is wrong.
+            if (self._closed or entry is None
+                    or type(log_time_ns) is not int or not 0 <= log_time_ns < _U64
+                    or not (publish_time_ns is None
+                            or (type(publish_time_ns) is int and 0 <= publish_time_ns < _U64))
+                    or not isinstance(cdr_bytes, (bytes, bytearray, memoryview))
+                    or (self._one_time and publish_time_ns is not None
+                        and publish_time_ns != log_time_ns)):
+                self._refuse(topic, entry, cdr_bytes, log_time_ns, publish_time_ns)
             data = bytes(cdr_bytes)
             if len(data) < 4 or data[0] != 0 or data[1] > 3:
                 raise _err(self.path, f"{topic}: data is not CDR (no encapsulation header)")
+            log_time = log_time_ns
+            count = entry.count + 1
             try:
                 self._writer.add_message(
                     channel_id=entry.channel_id,
                     log_time=log_time,
                     data=data,
-                    publish_time=publish_time,
+                    publish_time=log_time if publish_time_ns is None else publish_time_ns,
                     # Per-topic counter, like a publisher's sequence number; 0 means unset in
                     # MCAP, so the first message is 1.
-                    sequence=(entry.count + 1) % (1 << 32),
+                    sequence=count % (1 << 32),
                 )
             except Exception as exc:
                 raise _err(self.path, f"cannot write to {topic}: {_exc_text(exc)}") from None
-            entry.count += 1
-            self._start = log_time if self._start is None else min(self._start, log_time)
-            self._end = log_time if self._end is None else max(self._end, log_time)
+            entry.count = count
+            if self._start is None:
+                self._start = self._end = log_time
+            elif log_time < self._start:
+                self._start = log_time
+            elif log_time > self._end:
+                self._end = log_time
+
+    def _refuse(self, topic, entry, cdr_bytes, log_time_ns, publish_time_ns) -> None:
+        """Raise the BagError that says why :meth:`write` cannot take this message."""
+        self._check_open()
+        if entry is None:
+            raise _err(self.path, f"topic {topic!r} was not added (call add_topic first)")
+        if not isinstance(cdr_bytes, (bytes, bytearray, memoryview)):
+            raise _err(self.path, f"{topic}: data must be bytes, not "
+                                  f"{type(cdr_bytes).__name__}")
+        try:
+            _check_time("log_time_ns", log_time_ns)
+            if publish_time_ns is not None:
+                _check_time("publish_time_ns", publish_time_ns)
+        except BagError as exc:
+            raise _err(self.path, f"{topic}: {exc}") from None
+        raise _err(self.path, f"{topic}: publish_time_ns {publish_time_ns} != log_time_ns "
+                              f"{log_time_ns}: engine 'rust' files a message under one time")
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int,
                   publish_time_ns: Optional[int] = None) -> None:
