@@ -13,7 +13,14 @@
 #
 # Environment: MUTATION_WORKDIR (scratch folder, default ${TMPDIR:-/tmp}/uam-mutation,
 # emptied first), MUTATION_JOBS (default 2), MUTATION_CODECS (codec files to mutate besides
-# uam_core, default: cdr.py and wire.py of uam_runtime if present, else of uam_tools).
+# uam_core, default: cdr.py and wire.py of uam_runtime if present, else of uam_tools),
+# MUTATION_REV (a git revision, e.g. HEAD: mutate that commit's code and tests instead of
+# the working tree's, which others may be editing), MUTATION_WRITE=1 (rewrite
+# tests/MUTATION_SURVIVORS.md: this run's survivors under the reasons of the entries they
+# match, new ones as open; scripts/mutation_report.py says how they are matched),
+# MUTATION_RECHECK=1 (no new run: re-test the last run's survivors in MUTATION_WORKDIR
+# with the tests written to kill them, tests/test_mutation_kills.py, and report again;
+# scripts/mutation_recheck.py).
 set -eo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -27,14 +34,30 @@ unset PYTHONPATH
 work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
 jobs=${MUTATION_JOBS:-2}
 case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be outside the repository" >&2; exit 2 ;; esac
+if [ "${MUTATION_RECHECK:-}" = 1 ]; then
+  cd "$work" 2>/dev/null || { echo "mutation.sh: no run in $work to re-check" >&2; exit 2; }
+  nice -n 19 "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
+    "$root/tests/test_mutation_kills.py"
+  wall=$(( $(stat -c %Y mutmut-results.txt) - $(stat -c %Y setup.cfg) ))
+  exec "$root/.venv/bin/python" "$root/scripts/mutation_report.py" \
+    "$root/tests/MUTATION_SURVIVORS.md" "$wall" ${MUTATION_WRITE:+--write}
+fi
 rm -rf "$work"
 mkdir -p "$work/src"
 
 # The packages the tests import, as src/<package> (mutmut derives module names from paths).
+tree=.
+if [ -n "${MUTATION_REV:-}" ]; then
+  tree="$work/rev"
+  mkdir -p "$tree"
+  git archive "$MUTATION_REV" src tests config | tar -x -C "$tree"
+  echo "mutation.sh: the code and tests of $(git rev-parse --short "$MUTATION_REV")"
+fi
 for pkg in uam_core uam_tools uam_runtime; do
-  [ -d "src/$pkg/$pkg" ] && cp -r "src/$pkg/$pkg" "$work/src/$pkg"
+  [ -d "$tree/src/$pkg/$pkg" ] && cp -r "$tree/src/$pkg/$pkg" "$work/src/$pkg"
 done
-cp -r tests config "$work/"
+cp -r "$tree/tests" "$tree/config" "$work/"
+rm -rf "$work/rev"
 find "$work" -name __pycache__ -prune -exec rm -rf {} +
 
 # The codecs: wherever they are today (they are moving from uam_tools to uam_runtime).
@@ -49,12 +72,21 @@ fi
 
 # The fast unit tests: no node processes, no CLI subprocesses, none longer than a second
 # (test_reproduction's 12 s flights and the 5 s hover flights of test_plant run in
-# scripts/test.sh; here each surviving mutant would pay for them).
+# scripts/test.sh; here each surviving mutant would pay for them). The files' tests that
+# start processes or fly whole runs are left out by name (slow below).
 tests=
 for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
-         tests/test_plant.py tests/test_params.py tests/test_cdr.py; do
-  [ -f "$t" ] && tests="$tests $t"
+         tests/test_plant.py tests/test_params.py tests/test_cdr.py tests/test_contracts.py \
+         tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
+         tests/test_control_switches.py tests/test_debug.py tests/test_mutation_kills.py; do
+  [ -f "$work/$t" ] && tests="$tests $t"
 done
+slow='test_hover_holds test_hover_recovers equal_the_graph test_uam_ test_nominal_run_parts
+      test_a_bag_gives figure_is_drawn test_tf_chain_equals test_visual_topics_schemas
+      test_plain_batch_bags test_each_switch_changes_a_run test_a_bad_config
+      test_debug_re_raises test_node_processes'
+select=$(printf ' and not %s' $slow)
+select=${select# and }
 case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; esac
 
 {
@@ -64,7 +96,7 @@ case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; e
   echo "    src/uam_core/*"
   for f in $MUTATION_CODECS; do echo "    $f"; done
   echo "also_copy = config"
-  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -k\n    not test_hover_holds and not test_hover_recovers\n'
+  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -k\n    %s\n' "$select"
   echo "pytest_add_cli_args_test_selection ="
   for t in $tests; do echo "    $t"; done
 } > "$work/setup.cfg"
@@ -79,39 +111,6 @@ tail -n 5 mutmut-run.log | tr '\r' '\n' | tail -n 3
 "$root/.venv/bin/mutmut" export-cicd-stats > /dev/null
 "$root/.venv/bin/mutmut" results > mutmut-results.txt || true
 wall=$(( $(date +%s) - start ))
-"$root/.venv/bin/python" - "$root/tests/MUTATION_SURVIVORS.md" "$wall" <<'EOF'
-import json, re, sys
-from pathlib import Path
-s = json.loads(Path('mutants/mutmut-cicd-stats.json').read_text())
-listed = Path(sys.argv[1]).read_text() if Path(sys.argv[1]).exists() else ''
-undetected = ('survived', 'no tests', 'suspicious')
-survivors = [ln.split(':')[0].strip() for ln in Path('mutmut-results.txt').read_text().splitlines()
-             if ln.strip() and ln.rsplit(':', 1)[-1].strip() in undetected]
-def status(name):
-    m = re.search(rf'`{re.escape(name)}`[^\n]*?\*\*(\w+)\*\*', listed)
-    return m.group(1) if m else None
-equivalent = [n for n in survivors if status(n) == 'equivalent']
-unlisted = [n for n in survivors if status(n) is None]
-core = [n for n in survivors if n.startswith('uam_core.')]
-detected = s['killed'] + s['timeout'] + s['segfault']
-tested = detected + s['survived'] + s['no_tests'] + s['suspicious']
-print(f"killed {s['killed']}, survived {s['survived']}, timed out {s['timeout']}, "
-      f"no tests {s['no_tests']}, suspicious {s['suspicious']}, segfault {s['segfault']} "
-      f"(of {s['total']} mutants; wall {int(sys.argv[2]) // 60} min {int(sys.argv[2]) % 60} s)")
-print(f"score: {detected}/{tested} = {100.0 * detected / max(tested, 1):.1f}% of all mutants detected")
-print(f"not detected: {len(survivors)} ({len(core)} in uam_core); listed as equivalent in "
-      f"tests/MUTATION_SURVIVORS.md: {len(equivalent)}")
-non_eq = tested - len(equivalent)
-print(f"score without the equivalent mutants: {detected}/{non_eq} = {100.0 * detected / max(non_eq, 1):.1f}%")
-n_core = sum(len(__import__('json').loads(p.read_text())['exit_code_by_key'])
-             for p in Path('mutants/src/uam_core').rglob('*.meta'))
-core_eq = [n for n in equivalent if n.startswith('uam_core.')]
-print(f"uam_core: {n_core - len(core)}/{n_core - len(core_eq)} = "
-      f"{100.0 * (n_core - len(core)) / max(n_core - len(core_eq), 1):.1f}% of its non-equivalent mutants killed")
-if unlisted:
-    print(f"{len(unlisted)} not detected and not in tests/MUTATION_SURVIVORS.md "
-          f"(see {Path.cwd()}/mutmut-results.txt; `cd {Path.cwd()} && mutmut show NAME`):")
-    for n in unlisted:
-        print('   ', n)
-EOF
+"$root/.venv/bin/python" "$root/scripts/mutation_report.py" "$root/tests/MUTATION_SURVIVORS.md" \
+  "$wall" ${MUTATION_WRITE:+--write}
 exit "$rc"

@@ -1,0 +1,92 @@
+"""Re-test the survivors of the last mutmut run with tests written since (issue 14).
+
+Run by ``MUTATION_RECHECK=1 scripts/mutation.sh`` in the run's work folder:
+
+    python mutation_recheck.py TEST_FILE...
+
+A full run takes tens of minutes; a test written to kill some survivors should not need
+another. This copies the TEST_FILEs (paths in the repository) into the run's
+``mutants/tests``, runs them in this one process once unmutated (they must pass), then
+once per survivor of ``mutmut-results.txt`` with that mutant switched on, the way mutmut
+switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call), and
+writes ``mutants/rechecked.json``: {mutant: 'killed' | 'survived'}, which
+scripts/mutation_report.py counts. Prints a line per killed mutant and the totals.
+
+Exit status 0; 2 with one line if the run folder is missing or the unmutated tests fail.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import signal
+import sys
+from pathlib import Path
+
+UNDETECTED = ('survived', 'no tests', 'suspicious')
+
+
+class _TimedOut(Exception):
+    """A mutant ran longer than TIMEOUT."""
+
+
+TIMEOUT = 120  # s for one mutant's run of the tests (a mutant may loop for ever)
+
+
+def _alarm(signum, frame):
+    raise _TimedOut()
+
+
+def _pytest(tests: list[str]) -> int:
+    """Return pytest's exit code for ``tests`` (its output swallowed); 3 on a time-out."""
+    import pytest
+    signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(TIMEOUT)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):
+            return int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
+    except _TimedOut:
+        return 3
+    finally:
+        signal.alarm(0)
+
+
+def main(argv: list[str]) -> int:
+    """Re-test the survivors with the test files ``argv`` (repository paths)."""
+    run = Path.cwd()
+    results = run / 'mutmut-results.txt'
+    if not results.exists() or not (run / 'mutants').is_dir():
+        print(f'mutation_recheck: no finished run in {run} (run scripts/mutation.sh first)',
+              file=sys.stderr)
+        return 2
+    survivors = [ln.split(':')[0].strip() for ln in results.read_text().splitlines()
+                 if ln.strip() and ln.rsplit(':', 1)[-1].strip() in UNDETECTED]
+    tests = []
+    for f in argv:
+        shutil.copy(f, run / 'mutants' / 'tests' / Path(f).name)
+        tests.append(str(Path('tests') / Path(f).name))
+    os.chdir(run / 'mutants')
+    sys.path[:0] = ['src', 'tests']
+    os.environ['MUTANT_UNDER_TEST'] = ''
+    if _pytest(tests) != 0:
+        print(f'mutation_recheck: {" ".join(tests)} fail without a mutant', file=sys.stderr)
+        return 2
+    verdict = {}
+    for name in survivors:
+        os.environ['MUTANT_UNDER_TEST'] = name
+        verdict[name] = 'killed' if _pytest(tests) != 0 else 'survived'
+        if verdict[name] == 'killed':
+            print('   killed', name)
+    os.environ['MUTANT_UNDER_TEST'] = ''
+    Path('rechecked.json').write_text(json.dumps(verdict, indent=1))
+    killed = sum(v == 'killed' for v in verdict.values())
+    print(f'mutation_recheck: {killed} of {len(survivors)} survivors killed by {" ".join(argv)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,316 @@
+"""What the mutants that survived scripts/mutation.sh changed, pinned (issue 14).
+
+Each test checks a behaviour the other fast unit tests left free: the codecs on layouts
+other than the graph's own (long sequences, empty and non-UTF-8 names, stamps past one
+second, truncated strings), the helpers that run once at import (decoders' cache,
+readers' error wrapper) called again here, and the parts of uam_core that only the
+integration tests reached. tests/MUTATION_SURVIVORS.md lists what still survives, and why.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+
+import numpy as np
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from uam_runtime import cdr, wire  # noqa: E402
+
+NS = 7_250_000_003  # a stamp past one second: sec 7, nanosec 250000003
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+# -- codecs: writing ---------------------------------------------------------------------
+
+def test_template_stamps_and_long_sequences_read_back_by_rclpy():
+    """A stamp is split at 10^9 ns; a block of ten or more doubles (no precompiled struct)
+    and a one-element sequence are slots like any other; the frame is empty by default."""
+    from sensor_msgs.msg import JointState
+
+    names = [f'j{i}' for i in range(12)]
+    for n in (1, 9, 10, 12):
+        t = cdr.joint_state(names[:n], position=n)
+        values = tuple(0.5 * i - 1.0 for i in range(n))
+        m = deserialize_message(t.encode(NS, values), JointState)
+        assert _stamp(m) == NS and m.header.frame_id == ''
+        assert list(m.name) == names[:n] and tuple(m.position) == values
+        assert t.match(t.encode(NS, values)) == (NS, [values])
+
+
+def test_world_force_and_diagnostics_carry_every_component_and_the_stamp():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+
+    m = deserialize_message(wire.Wire().world_force((1.0, 2.0, 3.0), NS), WrenchStamped)
+    assert _stamp(m) == NS
+    assert (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z) == (1.0, 2.0, 3.0)
+    tree = {'header': {'stamp': {'sec': 7, 'nanosec': 250_000_003}, 'frame_id': 'f'},
+            'status': [{'level': 1, 'name': 'n', 'message': 'm', 'hardware_id': 'h',
+                        'values': [{'key': 'k', 'value': 'v'}]}]}
+    d = deserialize_message(wire.diagnostics_bytes(tree), DiagnosticArray)
+    assert _stamp(d) == NS and d.header.frame_id == 'f'
+    assert d.status[0].values[0].key == 'k' and d.status[0].name == 'n'
+    assert cdr.stamp_ns(wire.diagnostics_bytes(tree)) == NS
+
+
+# -- codecs: reading ---------------------------------------------------------------------
+
+def test_readers_take_long_sequences_empty_and_undecodable_names():
+    """A reader takes any valid layout: more than ten values in a sequence, an empty name
+    before others (its NUL is skipped), a name that is not UTF-8 (replaced, not refused)."""
+    from sensor_msgs.msg import JointState
+
+    pos = [0.25 * i for i in range(12)]
+    data = serialize_message(JointState(name=['', 'b', 'c'], position=pos,
+                                        velocity=[1.0] * 10, effort=[2.0] * 9))
+    ns, names, p, v, e = cdr.read_joint_state(data)
+    assert names == ('', 'b', 'c') and list(p) == pos
+    assert list(v) == [1.0] * 10 and list(e) == [2.0] * 9
+    raw = bytearray(serialize_message(JointState(name=['ab'], position=[1.0])))
+    at = raw.index(b'ab\x00')
+    raw[at:at + 2] = b'\xff\xfe'
+    assert cdr.read_joint_state(bytes(raw))[1] == ('\ufffd\ufffd',)
+
+
+def test_a_string_longer_than_the_message_is_refused():
+    from sensor_msgs.msg import JointState
+
+    raw = bytearray(serialize_message(JointState(name=['abc'])))
+    at = raw.index(b'abc\x00') - 4
+    raw[at:at + 4] = (1000).to_bytes(4, 'little')
+    with pytest.raises(ValueError, match='exceeds'):
+        cdr.read_joint_state(bytes(raw))
+
+
+def test_the_graphs_own_layouts_decode_by_their_fast_path():
+    """Bytes the graph's Wire writes are read by Template.match (the same values)."""
+    w = wire.Wire()
+    assert wire.effort_cmd_from_bytes(w.effort_cmd((1.5, -2.0), NS)).tolist() == [1.5, -2.0]
+    assert wire.wrench_cmd_from_bytes(w.wrench_cmd((20.0, 0.1, -0.2, 0.3), NS)).tolist() == \
+        [20.0, 0.1, -0.2, 0.3]
+
+
+def test_references_keep_their_time_and_a_nan_kappa():
+    from uam_core.signals import References
+
+    ref = References(0.25, np.arange(6.0), np.arange(6.0) + 1, np.arange(6.0) + 2,
+                     np.zeros(6))
+    back = wire.refs_from_bytes(0.25, *wire.Wire().refs(ref, NS))
+    assert back.t == 0.25
+    assert back.kappa_d.dtype == float and back.kappa_d.shape == (6,)
+    assert np.isnan(back.kappa_d).all()
+
+
+def test_decoded_once_caches_the_last_object_only():
+    calls = []
+
+    def decode(data):
+        """doc"""
+        calls.append(data)
+        return ('out', data)
+    once = wire._decoded_once(decode)
+    assert once.__name__ == 'decode' and once.__doc__ == 'doc'
+    a, b = bytes([1, 2]), bytes([3, 4])
+    assert once(a) == ('out', a) and once(a) == ('out', a)
+    assert len(calls) == 1
+    assert once(b) == ('out', b) and once(a) == ('out', a)
+    assert calls == [a, b, a]
+
+
+def test_reader_wrapper_reads_from_the_payload_and_turns_struct_errors_into_value_error():
+    def first_u32(r):
+        """doc"""
+        return r.u32()
+    read = cdr._reader(first_u32)
+    assert read.__name__ == 'first_u32' and read.__doc__ == 'doc'
+    assert read(b'\x00\x01\x00\x00' + struct.pack('<I', 42) + bytes(8)) == 42
+
+    def past_the_end(r):
+        r.o = len(r.b)
+        return r.u32()
+    with pytest.raises(ValueError, match='truncated'):
+        cdr._reader(past_the_end)(b'\x00\x01\x00\x00' + bytes(8))
+
+
+def test_a_lateral_force_of_nan_is_refused():
+    from geometry_msgs.msg import WrenchStamped
+
+    m = WrenchStamped()
+    m.wrench.force.z, m.wrench.force.y = 20.0, math.nan
+    with pytest.raises(ValueError, match='lateral'):
+        wire.wrench_cmd_from_bytes(serialize_message(m))
+
+
+def test_template_match_reads_its_own_layout_only():
+    t = wire.Wire()._wrench
+    data = t.encode(NS, (0.0, 0.0, 20.0, 0.1, 0.2, 0.3))
+    assert t.match(data) == (NS, [(0.0, 0.0, 20.0, 0.1, 0.2, 0.3)])
+    other = bytearray(data)
+    other[13] ^= 0xFF  # a byte of the frame id
+    assert t.match(bytes(other)) is None and t.match(data + bytes(8)) is None
+
+
+def test_malformed_effort_and_arm_reference_name_the_reason():
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    w = wire.Wire()
+    with pytest.raises(ValueError, match='non-finite effort'):
+        wire.effort_cmd_from_bytes(w.effort_cmd((math.nan, 0.0), NS))
+    arm = JointTrajectory(joint_names=['q1', 'q2'],
+                          points=[JointTrajectoryPoint(positions=[0.1], velocities=[0.3],
+                                                       accelerations=[0.5])])
+    with pytest.raises(ValueError, match='arm reference needs one point with 2 positions'):
+        wire.refs_from_bytes(0.0, None, serialize_message(arm))
+    assert cdr.read_joint_state(serialize_message(JointState()))[1] == ()
+
+
+# -- uam_core ----------------------------------------------------------------------------
+
+def test_reference_configuration_of_integer_configurations_is_float():
+    from uam_core import error_split as S
+
+    q = np.arange(8)[None, :]  # integers, as a hand-written configuration may be
+    zeta_r = np.array([[0.5, 1.5, 2.5, 0.25, 0.75, -0.5]])
+    np.testing.assert_array_equal(S.reference_configuration(q, zeta_r),
+                                  [[0.5, 1.5, 2.5, 0.25, 4.0, 5.0, 0.75, -0.5]])
+
+
+@pytest.fixture
+def kin(load):
+    from uam_core.kinematics import Kinematics
+    from uam_core.model import PhysicalParams, UamModel
+    return Kinematics(UamModel(PhysicalParams.from_params(load())))
+
+
+def test_split_takes_integer_inputs_and_refuses_each_wrong_shape(kin):
+    from uam_core import error_split as S
+
+    q = [[0, 0, 1, 0, 0, 0, 0, 0]]
+    q_ref = [[0, 0, 1, 1, 0, 0, 0, 0]]
+    p_des = [[0, 0, 1]]
+    ints = S.split_position_error(kin, q, q_ref, p_des)
+    floats = S.split_position_error(kin, np.array(q, float), np.array(q_ref, float),
+                                    np.array(p_des, float))
+    assert set(ints) == {*S.PARTS, 'total', 'residual'}
+    for k in ints:
+        np.testing.assert_array_equal(ints[k], floats[k])
+    good = (np.zeros((2, 8)), np.zeros((2, 8)), np.zeros((2, 3)))
+    for i, bad in ((0, np.zeros((2, 7))), (1, np.zeros((3, 8))), (2, np.zeros((2, 2)))):
+        args = list(good)
+        args[i] = bad
+        with pytest.raises(ValueError, match=r'expected q, q_ref N x 8 and p_des N x 3, got'):
+            S.split_position_error(kin, *args)
+
+
+def _parts(scale, n=40, seed=8):
+    from uam_core import error_split as S
+    rng = np.random.default_rng(seed)
+    parts = {k: scale * rng.normal(size=(n, 3)) for k in (*S.PARTS, 'residual')}
+    parts['total'] = sum(parts.values())
+    return parts
+
+
+def test_summary_of_small_zero_and_empty_errors():
+    """Errors of millimetres (MSE far below 1) have shares and a relative residual; a zero
+    error or no samples give NaN without a warning; the UAV position part is split into its
+    horizontal and vertical RMS."""
+    import warnings
+    from uam_core import error_split as S
+
+    parts = _parts(1e-3)
+    s = S.summarise(parts)
+    assert math.isclose(sum(s['share'][k] for k in (*S.PARTS, 'residual')), 1.0, rel_tol=1e-12)
+    assert math.isclose(s['relative_residual'], s['rms']['residual'] / s['rms']['total'])
+    pos = parts['uav_position']
+    assert math.isclose(s['uav_position_rms']['xy'],
+                        math.sqrt(np.mean(pos[:, 0] ** 2 + pos[:, 1] ** 2)))
+    assert math.isclose(s['uav_position_rms']['z'], math.sqrt(np.mean(pos[:, 2] ** 2)))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        zero = S.summarise({k: np.zeros((5, 3)) for k in parts})
+        empty = S.summarise({k: np.zeros((0, 3)) for k in parts})
+    assert zero['rms']['total'] == 0.0 and zero['samples'] == 5
+    assert all(math.isnan(v) for v in zero['share'].values())
+    assert math.isnan(zero['relative_residual'])
+    assert empty['samples'] == 0
+    for figure in (empty['rms'], empty['share'], empty['uav_position_rms']):
+        assert all(math.isnan(v) for v in figure.values())
+    assert math.isnan(empty['relative_residual'])
+
+
+def test_split_table_names_each_source():
+    from uam_core import error_split as S
+
+    s = S.summarise(_parts(1e-2))
+    lines = S.format_split(s).split('\n')
+    assert lines[0] == ('  position error by source (first order, eq. 19)   RMS [m]   share of '
+                        'MSE')
+    labels = ['UAV position', 'UAV attitude', 'joint angles', 'CLIK reference', 'residual',
+              'total']
+    assert [ln[4:50].rstrip() for ln in lines[1:7]] == labels
+    assert lines[7].startswith('    (UAV position: x/y ') and len(lines) == 8
+
+
+def test_request_sets_uam_debug_to_one(monkeypatch):
+    from uam_core import debug
+
+    for name in debug.SYNONYMS:
+        monkeypatch.delenv(name, raising=False)
+    assert not debug.requested()
+    debug.request()
+    assert os.environ['UAM_DEBUG'] == '1' and debug.requested()
+
+
+@pytest.mark.parametrize('law,key', [('stwca', 'control.stwca.roll.lambda'),
+                                     ('pid', 'control.pid.roll.kp')])
+def test_inner_loop_set_params_takes_the_new_gains(load, law, key):
+    from uam_core.control.quad import InnerLoop, LoopParams
+
+    p = load(controller=law)
+    p2 = dict(p, **{key: 2.0 * p[key]})
+    live = InnerLoop(LoopParams.from_params(p, law, 'roll'), 'roll', 0.001)
+    live.set_params(p2)
+    fresh = InnerLoop(LoopParams.from_params(p2, law, 'roll'), 'roll', 0.001)
+    for e, e_dot in ((0.1, -0.2), (0.05, 0.3), (-0.2, 0.0)):
+        assert live(e, e_dot, 0.5) == fresh(e, e_dot, 0.5)
+    assert live.diagnostics() == fresh.diagnostics()
+
+
+def test_check_model_refuses_a_model_that_cannot_fly_and_leaves_the_rest_to_the_nodes(tmp_path):
+    from uam_core import params
+    from conftest import CONFIG
+
+    base = list(params.config_files(CONFIG, 'nominal', 'stwca'))
+    f = tmp_path / 'slow.yaml'
+    # an unknown key is the node's to refuse; the model's check still runs
+    f.write_text('/**:\n  ros__parameters:\n    uav:\n      rotor_speed_min: 2000.0\n'
+                 '    no_such_key: 1.0\n')
+    for node in ('sim_node', None):
+        with pytest.raises(params.ParamError) as err:
+            params.check_model([*base, f], node)
+        assert str(err.value) == (f'{f}: uav.rotor_speed_min: 2000.0 is above '
+                                  'uav.rotor_speed_max 1000.0')
+    params.check_model(base, 'sim_node')
+    bad = tmp_path / 'bad.yaml'  # a value its own check refuses: left to the node
+    bad.write_text('/**:\n  ros__parameters:\n    uav:\n      rotor_speed_min: -1.0\n')
+    params.check_model([*base, f, bad], 'sim_node')
+
+
+def test_a_parameter_path_that_is_no_file_is_named_by_its_kind():
+    import stat
+    from uam_core import param_files
+
+    for mode, kind in ((stat.S_IFDIR, 'a folder'), (stat.S_IFIFO, 'a FIFO'),
+                       (stat.S_IFCHR, 'a character device'), (stat.S_IFBLK, 'a block device'),
+                       (stat.S_IFSOCK, 'a socket'), (stat.S_IFLNK, 'not a file')):
+        assert param_files._file_kind(mode | 0o644) == kind
