@@ -37,6 +37,8 @@ def test_every_topic_every_tick(batch_bag):
     ticks = sim.k
     for topic in topics.TOPICS:
         expected = 2 * ticks if topic == '/uam/diagnostics' else ticks
+        if topic == topics.TOPIC_DESIRED_PATH:  # every 0.5 s of sim time, from t = 0
+            expected = (ticks - 1) // int(round(0.5 * sim.p['rates.control'])) + 1
         assert counts[topic] == expected, topic
 
 

@@ -81,6 +81,13 @@ def _matrix(tr):
 def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
     """Composed from the recorded /tf and /tf_static (decoded by rosbags, not by us)."""
     path, sim = visual_bag
+    assert_tf_chain(path, sim.k)
+
+
+def assert_tf_chain(path, ticks: int) -> None:
+    """The bag at `path` has /tf at each of its `ticks` stamps (in one message or several)
+    whose chain world -> base_link -> link1 -> link2 -> end_effector (with /tf_static)
+    equals /uam/ee_pose to 1e-9, and world -> end_effector_desired /uam/ee_desired."""
     static, moving, ee, desired = {}, {}, {}, {}
     for topic, msgtype, _, data in bag.read_messages(path, ['/tf', '/tf_static',
                                                             '/uam/ee_pose', '/uam/ee_desired']):
@@ -99,9 +106,11 @@ def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
             if topic == '/tf_static':
                 static[key] = _matrix(t.transform)
             else:
-                moving.setdefault(ns, {})[key] = _matrix(t.transform)
+                frames = moving.setdefault(ns, {})
+                assert key not in frames, f'{key} twice at {ns} ns'
+                frames[key] = _matrix(t.transform)
     assert set(static) == {('base_link', r) for r in urdf.ROTORS} | {('link2', 'end_effector')}
-    assert len(moving) == sim.k and set(moving) == set(ee)
+    assert len(moving) == ticks and set(moving) == set(ee)
     worst = 0.0
     for ns, frames in moving.items():
         assert set(frames) == {('world', 'base_link'), ('base_link', 'link1'),

@@ -9,7 +9,12 @@ Inputs and outputs travel as serialized messages (uam_runtime.wire). Publishes, 
 * /uam/reference/base  trajectory_msgs/MultiDOFJointTrajectory: x y z, yaw as a quaternion,
   their rates (linear, angular.z) and accelerations;
 * /uam/reference/arm   trajectory_msgs/JointTrajectory: q_r, qdot_r, qddot_r;
-* /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d (while someone subscribes).
+* /uam/ee_desired      geometry_msgs/PoseStamped: kappa_d (while someone subscribes);
+* /uam/desired_path    visualization_msgs/Marker: a line strip through the desired
+  end-effector positions of the next 10 s, every 0.5 s of sim time (while someone
+  subscribes: the recorder does);
+* composed, to the record stream (for the bag and the live view; tf2_msgs has no message
+  class here to publish it with): /tf world -> end_effector_desired, kappa_d, every tick.
 
 With ``trace_file`` set it writes kappa_d and zeta_r (as published) of every tick, exact
 float64, to an
@@ -20,16 +25,22 @@ from __future__ import annotations
 
 from geometry_msgs.msg import PoseStamped
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from visualization_msgs.msg import Marker
 
 from uam_core.clik import Clik
-from uam_core.signals import decode_state
+from uam_core.signals import decode_state, quat_from_euler
+from uam_core.tf_frames import WORLD
 from uam_runtime import wire
 from uam_runtime.interfaces import CLIK, QOS_PUB
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import main as run_node
 from uam_runtime.ticks import period_ns, save_timing, save_trace
-from uam_runtime.topics import TOPIC_EE_DESIRED, TOPIC_REF_ARM, TOPIC_REF_BASE
+from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_REF_ARM,
+                                TOPIC_REF_BASE)
+from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TOPIC_TF,
+                                MarkerTemplate, TfTemplate, enabled as visual_enabled,
+                                path_ahead)
 
 
 class ClikNode(UamNode):
@@ -46,6 +57,11 @@ class ClikNode(UamNode):
         self.pub_base = self.create_publisher(MultiDOFJointTrajectory, TOPIC_REF_BASE, QOS_PUB)
         self.pub_arm = self.create_publisher(JointTrajectory, TOPIC_REF_ARM, QOS_PUB)
         self.pub_des = self.create_publisher(PoseStamped, TOPIC_EE_DESIRED, QOS_PUB)
+        self.pub_path = self.create_publisher(Marker, TOPIC_DESIRED_PATH, QOS_PUB)
+        self.path_every = max(1, int(round(PATH_PERIOD * rate)))  # ticks between markers
+        self.marker = MarkerTemplate(len(PATH_AHEAD))
+        self.tf_desired = TfTemplate([(WORLD, DESIRED_FRAME)])
+        self.visual = visual_enabled()  # the desired frame and path (UAM_VISUAL)
         self.wire = wire.Wire()
         self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
         self.sync = self.subscribe_ticks(CLIK, self.per_ns, self.tc, self._compute,
@@ -71,6 +87,8 @@ class ClikNode(UamNode):
         base, arm = self.wire.refs(ref, ns)
         self.out = (base, arm, self.wire.pose_euler(ref.kappa_d, ns))
         self._publish()
+        if self.visual:
+            self._visual(k, ns, ref.kappa_d)
         self.last_k = k
         if self.trace is not None:
             # zeta_r as published and computed with (psi_r after its quaternion), as batch
@@ -83,6 +101,18 @@ class ClikNode(UamNode):
         self.pub_arm.publish(arm)
         if self.listened(self.pub_des):  # no cost when nobody listens
             self.pub_des.publish(desired)
+
+    def _visual(self, k: int, ns: int, kappa_d) -> None:
+        """The desired end-effector frame in /tf (to the record stream, composed) and, every
+        path_every ticks, the desired path ahead; only when someone takes them."""
+        stream = self.record_stream
+        if stream is not None and stream.active():
+            x = kappa_d
+            stream.add(TOPIC_TF, self.tf_desired.encode(
+                ns, [(x[0], x[1], x[2], *quat_from_euler(x[3], x[4], x[5]))]))
+        if k % self.path_every == 0 and self.listened(self.pub_path):
+            self.pub_path.publish(self.marker.encode(ns, path_ahead(self.clik.helix,
+                                                                    k * self.tc)))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

@@ -17,9 +17,9 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from uam_core import params as uam_params
 from uam_core.signals import Joints
 
-from .topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_DIAGNOSTICS,
-                     TOPIC_DISTURBANCE, TOPIC_EE_DESIRED, TOPIC_EE_POSE, TOPIC_JOINTS,
-                     TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE, TOPIC_ROTORS)
+from .topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_DESIRED_PATH,
+                     TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_DESIRED, TOPIC_EE_POSE,
+                     TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE, TOPIC_ROTORS)
 
 SIM, CLIK, QUAD, ARM, RECORDER = uam_params.NODE_NAMES
 NODES = (SIM, CLIK, QUAD, ARM)
@@ -44,7 +44,7 @@ INPUTS = {
 OUTPUTS = {
     SIM: (TOPIC_CLOCK, TOPIC_ODOM, TOPIC_JOINTS, TOPIC_EE_POSE, TOPIC_ROTORS, TOPIC_DISTURBANCE,
           TOPIC_DIAGNOSTICS),
-    CLIK: (TOPIC_REF_BASE, TOPIC_REF_ARM, TOPIC_EE_DESIRED),
+    CLIK: (TOPIC_REF_BASE, TOPIC_REF_ARM, TOPIC_EE_DESIRED, TOPIC_DESIRED_PATH),
     QUAD: (TOPIC_CMD_WRENCH, TOPIC_DIAGNOSTICS),
     ARM: (TOPIC_CMD_EFFORT, TOPIC_DIAGNOSTICS),
 }
@@ -65,3 +65,8 @@ QOS_PUB = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPoli
 # CLIK from silent controllers when a tick times out: the newest one is enough.
 QOS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE)
+# /robot_description as robot_state_publisher offers it (uam_runtime.visual.LATCHED_QOS):
+# a reader that joins later (a viewer opened mid-run) still gets the last message.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -26,6 +26,7 @@ from .errors import NodeFailure, StartupError, one_line
 from .executor import make_executor, set_scheduling, spin_until_shutdown
 from .node import set_in_process_topics
 from .record_stream import TOPIC_RECORD_STREAM
+from .visual import TOPIC_ROBOT_DESCRIPTION
 
 
 def _traceback(exc: BaseException) -> None:
@@ -222,8 +223,10 @@ def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int
     deadline = []  # one settle budget for the whole node, set at its first publish
     for pub in list(node.publishers):
         topic = pub.topic_name
-        if topic in ('/rosout', '/parameter_events', TOPIC_RECORD_STREAM):
-            continue  # rclpy's own; the record stream carries the counted messages
+        if topic in ('/rosout', '/parameter_events', TOPIC_RECORD_STREAM,
+                     TOPIC_ROBOT_DESCRIPTION):
+            continue  # rclpy's own; the record stream carries the counted messages; the
+            # description goes out once, at the sim node's construction (transient local)
         counts.setdefault(topic, 0)
 
         def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):

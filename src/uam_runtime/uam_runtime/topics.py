@@ -24,6 +24,8 @@ TOPIC_CMD_EFFORT = '/uam/cmd/arm_effort'
 TOPIC_ROTORS = '/uam/rotor_speeds'
 TOPIC_DISTURBANCE = '/uam/disturbance'
 TOPIC_DIAGNOSTICS = '/uam/diagnostics'
+# the desired end-effector path ahead, a line strip for 3D viewers (uam_runtime.visual)
+TOPIC_DESIRED_PATH = '/uam/desired_path'
 
 # topic -> message type
 TOPICS = {
@@ -39,6 +41,7 @@ TOPICS = {
     TOPIC_ROTORS: 'sensor_msgs/msg/JointState',
     TOPIC_DISTURBANCE: 'geometry_msgs/msg/WrenchStamped',
     TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    TOPIC_DESIRED_PATH: 'visualization_msgs/msg/Marker',
 }
 WORLD, BASE = 'world', 'base_link'
 JOINTS = ['q1', 'q2']

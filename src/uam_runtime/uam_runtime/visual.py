@@ -4,6 +4,9 @@ tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is 
 to serialize and no publisher to create: the bytes are laid out here with the project's CDR
 writer (uam_runtime.cdr) and checked against rosbags' serialization (tests/test_tf.py).
 They reach bags (batch mode; the graph's record stream when composed) and the live view.
+The desired path (visualization_msgs/Marker, an ordinary type) is laid out here too, by
+:class:`MarkerTemplate`, because rosbags' serializer takes 7 ms for one, too long for a
+node's tick; its bytes equal rosbags' (tests/test_visual_graph.py).
 
     TFMessage: uint32 n, then n x TransformStamped:
         header (int32 sec, uint32 nanosec, string frame_id), string child_frame_id,
@@ -12,15 +15,16 @@ They reach bags (batch mode; the graph's record stream when composed) and the li
 
 from __future__ import annotations
 
+import os
 import struct
 from typing import Sequence
 
 from . import cdr
+from .topics import TOPIC_DESIRED_PATH
 
 TOPIC_TF = '/tf'
 TOPIC_TF_STATIC = '/tf_static'
 TOPIC_ROBOT_DESCRIPTION = '/robot_description'
-TOPIC_DESIRED_PATH = '/uam/desired_path'
 MARKER_TYPE = 'visualization_msgs/msg/Marker'
 DESIRED_FRAME = 'end_effector_desired'  # kappa_d, in /tf under world
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
@@ -37,6 +41,11 @@ VISUAL_TOPICS = {TOPIC_TF: (TF_TYPE, TF_QOS), TOPIC_TF_STATIC: (TF_TYPE, LATCHED
 
 _STAMP = struct.Struct('<iI')
 _SEVEN = struct.Struct('<7d')
+# Marker.LINE_STRIP, Marker.ADD
+LINE_STRIP, ADD = 4, 0
+PATH_PERIOD = 0.5  # s of sim time between two desired-path markers (2 Hz)
+PATH_AHEAD = tuple(0.05 * i for i in range(201))  # s: the next 10 s of the trajectory
+PATH_COLOR = (0.12, 0.47, 0.71, 1.0)  # rgba, the animation's desired-path blue
 
 
 class TfTemplate:
@@ -83,3 +92,80 @@ def string_message(text: str) -> bytes:
     out = cdr._Out()
     out.string(text)
     return bytes(out.buf)
+
+
+class MarkerTemplate:
+    """visualization_msgs/Marker: a LINE_STRIP of a fixed number of points, id 0 of
+    namespace 'uam' (each one replaces the last), identity pose, never expiring.
+
+    :param n_points: how many points every message has.
+    :param frame: the frame the points are in (REP-105: 'world').
+    :param width: the line width [m] (scale.x).
+    :param rgba: the colour, four floats in 0..1.
+    """
+
+    def __init__(self, n_points: int, frame: str = 'world', width: float = 0.01,
+                 rgba=PATH_COLOR):
+        out = cdr._Out()
+        out.header(frame)
+        out.string('uam')
+        for value in (0, LINE_STRIP, ADD):  # id, type, action (int32)
+            out.u32(value)
+        out.align(8)
+        out.buf += struct.pack('<7d', 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # pose
+        out.buf += struct.pack('<3d', width, 0.0, 0.0)  # scale
+        out.align(4)
+        out.buf += struct.pack('<4f', *rgba)
+        out.buf += struct.pack('<iI', 0, 0)  # lifetime: forever
+        out.buf += b'\x00'  # frame_locked
+        out.u32(n_points)
+        out.align(8)
+        self._points = len(out.buf)
+        out.buf += bytes(24 * n_points)
+        out.u32(0)  # colors
+        out.string('')  # texture_resource
+        out.header('')  # texture (sensor_msgs/CompressedImage): header, format, data
+        out.string('')
+        out.u32(0)
+        out.u32(0)  # uv_coordinates
+        out.string('')  # text
+        out.string('')  # mesh_resource
+        out.string('')  # mesh_file.filename
+        out.u32(0)  # mesh_file.data
+        out.buf += b'\x00'  # mesh_use_embedded_materials
+        self._buf = out.buf
+        self.n_points = n_points
+
+    def encode(self, ns: int, points) -> bytes:
+        """The marker stamped `ns` [ns] through `points` (n_points x 3 [m]).
+
+        :raises ValueError: `points` is not n_points x 3.
+        """
+        import numpy as np
+        xyz = np.ascontiguousarray(points, dtype='<f8')
+        if xyz.shape != (self.n_points, 3):
+            raise ValueError(f'{xyz.shape} points for a marker of {self.n_points} x 3')
+        b = self._buf
+        _STAMP.pack_into(b, 4, *divmod(int(ns), 1_000_000_000))
+        b[self._points:self._points + xyz.nbytes] = xyz.tobytes()
+        return bytes(b)
+
+
+def path_ahead(trajectory, t: float):
+    """The desired end-effector positions over the next 10 s (PATH_AHEAD) from time `t`
+    [s] of `trajectory` (a uam_core Trajectory: ``sample(t)`` gives kappa_d first), as a
+    len(PATH_AHEAD) x 3 list [m]."""
+    return [trajectory.sample(t + dt)[0][:3] for dt in PATH_AHEAD]
+
+
+def enabled() -> bool:
+    """Whether the nodes produce the visual topics (/tf, /tf_static, /robot_description to the
+    record stream; /uam/desired_path): the environment variable UAM_VISUAL, '1' (the default)
+    or '0' (off: for measuring their cost, benchmarks/bench_visual.py).
+
+    :raises ValueError: UAM_VISUAL is set to anything else.
+    """
+    value = os.environ.get('UAM_VISUAL', '1')
+    if value not in ('0', '1'):
+        raise ValueError(f'UAM_VISUAL={value!r}: must be 0 or 1')
+    return value == '1'

@@ -53,14 +53,15 @@ from uam_core.signals import decode_state, encode_state
 from uam_runtime import interfaces as graph, wire
 from uam_runtime.diagnostics import diagnostics_bytes
 from uam_runtime.errors import NodeFailure
-from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
+from uam_runtime.interfaces import ARM, CLIK, LATCHED_QOS, QOS_PUB, QOS_WATCH, QUAD, SIM
 from uam_runtime.intruders import PublisherWatch
 from uam_runtime.node import UamNode, in_process_topics
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.record_stream import TOPIC_RECORD_STREAM
 from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC,
-                                TfTemplate, string_message, tf_message)
+                                TfTemplate, enabled as visual_enabled, string_message,
+                                tf_message)
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
@@ -113,6 +114,8 @@ class SimNode(UamNode):
         self.pub_dist = self.create_publisher(WrenchStamped, TOPIC_DISTURBANCE, QOS_PUB)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
         self.wire = wire.Wire()
+        self.pub_description = self._publish_description(p)
+        self.visual = visual_enabled()  # /tf to the record stream (UAM_VISUAL)
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
@@ -146,6 +149,18 @@ class SimNode(UamNode):
         self.watch: PublisherWatch | None = None  # foreign publishers, from tick 0 on
         self._tf = None  # the /tf template, made at the first tick recorded (composed)
         self.resends = 0
+
+    def _publish_description(self, p: dict):
+        """/robot_description (std_msgs/String, the URDF of the run's parameters), once, as
+        robot_state_publisher offers it: reliable, transient local, depth 1, so that a viewer
+        that subscribes later still gets it. Published here, before the node's publishers
+        are counted (uam_runtime.process) and, composed, routed: the bag's copy comes from
+        the record stream (_record_tf), this one is for DDS readers."""
+        from std_msgs.msg import String
+        from uam_core.urdf import robot_description
+        pub = self.create_publisher(String, TOPIC_ROBOT_DESCRIPTION, LATCHED_QOS)
+        pub.publish(String(data=robot_description(PhysicalParams.from_params(p))))
+        return pub
 
     # -- parameters ---------------------------------------------------------------------
     def _on_change(self, p, keys) -> None:
@@ -224,7 +239,7 @@ class SimNode(UamNode):
         if self.listened(self.pub_dist):
             self.pub_dist.publish(w.world_force(self.disturbance.sample(k * self.tc), ns))
         stream = self.record_stream
-        if stream is not None and stream.active():
+        if self.visual and stream is not None and stream.active():
             self._record_tf(stream, odom, joints, ns)
 
     def _record_tf(self, stream, odom, joints, ns: int) -> None:

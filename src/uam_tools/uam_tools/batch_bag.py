@@ -2,16 +2,17 @@
 
 The messages are the bytes the nodes publish (uam_runtime.wire, equal to rosbags'
 serialization of the topics.py field descriptions: tests/test_cdr.py), so analysis reads a
-batch bag and a graph bag alike. Log times are sim time, as in the graph recorder.
+batch bag and a graph bag alike. Log times are sim time, as in the graph recorder. Like the
+CLIK node, the bag has /uam/desired_path, a visualization_msgs/Marker line strip through
+the next 10 s of the helix, every PATH_PERIOD (uam_runtime.visual).
 
 With ``visual=True`` the bag also holds what a 3D viewer (Foxglove, RViz) needs to show the
 vehicle: /robot_description (the URDF of uam_core.urdf, std_msgs/String) and /tf_static
 (rotors, end effector), both once at t = 0 and transient local, as robot_state_publisher
-offers them, /tf (world -> base_link -> link1 -> link2, and world ->
+offers them, and /tf (world -> base_link -> link1 -> link2, and world ->
 end_effector_desired, kappa_d) at every control tick (uam_core.tf_frames, bytes by
-uam_tools.tf_wire), and /uam/desired_path, a visualization_msgs/Marker line strip through
-the next 10 s of the helix, every PATH_PERIOD. Off by default: `uam replay` of all
-topics needs a message class per topic and tf2_msgs is not among the rclpy wheels.
+uam_tools.tf_wire). Off by default: `uam replay` of all topics needs a message class per
+topic and tf2_msgs is not among the rclpy wheels.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import subprocess
 from pathlib import Path
 
 from uam_runtime import topics
+from uam_runtime.visual import PATH_AHEAD, PATH_PERIOD, MarkerTemplate, path_ahead
 from uam_runtime.wire import Wire, diagnostics_bytes
 
 from uam_core.signals import quat_from_euler
@@ -28,9 +30,6 @@ from uam_core.tf_frames import WORLD
 
 from . import tf_wire
 from .bag import BagWriter
-
-PATH_PERIOD = 0.5  # s between two /uam/desired_path markers
-PATH_AHEAD = [0.05 * i for i in range(201)]  # s: the next 10 s of the helix
 
 
 def git_revision(root: Path | None = None) -> str:
@@ -61,6 +60,8 @@ class BatchRecorder:
         self.period_ns = int(round(1e9 / p['rates.control']))
         self.k = 0
         self.wire = Wire()
+        self.marker = MarkerTemplate(len(PATH_AHEAD))
+        self.path_every = max(1, int(round(PATH_PERIOD * p['rates.control'])))
         self.tf = None
         if visual:
             self._add_visual(p)
@@ -71,11 +72,11 @@ class BatchRecorder:
         from uam_core.urdf import robot_description
         phys = PhysicalParams.from_params(p)
         for topic, (msgtype, qos) in tf_wire.VISUAL_TOPICS.items():
-            self.writer.add_topic(topic, msgtype, qos)
+            if topic not in topics.TOPICS:  # (the desired path is always there)
+                self.writer.add_topic(topic, msgtype, qos)
         self.tree = TfTree(phys)
         self.tf = tf_wire.TfTemplate(self.tree.moving_frames
                                      + ((WORLD, tf_wire.DESIRED_FRAME),))
-        self.path_every = max(1, int(round(PATH_PERIOD * p['rates.control'])))
         self.writer.write(tf_wire.TOPIC_ROBOT_DESCRIPTION,
                           tf_wire.string_message(robot_description(phys)), 0, 0)
         self.writer.write(tf_wire.TOPIC_TF_STATIC, tf_wire.tf_message(0, self.tree.static), 0, 0)
@@ -105,9 +106,9 @@ class BatchRecorder:
             desired = (k[0], k[1], k[2], *quat_from_euler(k[3], k[4], k[5]))
             write(tf_wire.TOPIC_TF, self.tf.encode(ns, self.tree.moving(
                 odom.position, odom.orientation, joints.position) + [desired]), ns, ns)
-            if (self.k - 1) % self.path_every == 0:
-                ahead = [sim.clik.helix.sample(t + dt)[0][:3] for dt in PATH_AHEAD]
-                write(tf_wire.TOPIC_DESIRED_PATH, tf_wire.path_marker(ns, ahead), ns, ns)
+        if (self.k - 1) % self.path_every == 0:  # as the CLIK node (t = k Tc)
+            write(tf_wire.TOPIC_DESIRED_PATH, self.marker.encode(
+                ns, path_ahead(sim.clik.helix, t)), ns, ns)
 
     def close(self) -> None:
         self.writer.close()
