@@ -4,6 +4,9 @@ Prints steps per second and the real-time factor of the coupled simulation (plan
 RK4, CLIK, quadrotor and arm controllers, the encode/decode of every signal and the
 recording of the time series), and the plant step alone for comparison. Run pinned to one
 core, as the target says:  taskset -c 0 .venv/bin/python benchmarks/bench_batch.py
+(UAM_KERNELS=0 in front: the same with the reference Python instead of uam_core.kernels;
+--reference: both, alternated, and their ratio). The CPU time of the process is printed
+beside the wall time: on a shared machine the wall time holds other processes' turns too.
 """
 
 import argparse
@@ -14,11 +17,26 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'src' / 'uam_core')]
 
-from uam_core import params  # noqa: E402
+from uam_core import kernels, params  # noqa: E402
 from uam_core.schedule import Simulation, build_plant  # noqa: E402
 
 TARGET_STEPS_PER_SECOND = 20000.0
 ROTORPY_STEPS_PER_SECOND = 550.0  # docs/design.md section 8, quadrotor only, measured here
+COMPILED = kernels.ENABLED  # as the environment says (UAM_KERNELS)
+
+
+def timed_run(p: dict, duration: float, compiled: bool) -> tuple[dict, float]:
+    """One batch run with the kernels on or off: (its result, this process's CPU time [s])."""
+    kernels.ENABLED = compiled  # read when the blocks are built
+    try:
+        sim = Simulation(p)
+        sim.run(0.01)  # the kernels compiled or loaded from their cache before the clock
+        sim = Simulation(p)
+        c0 = time.process_time()
+        r = sim.run(duration)
+        return r, time.process_time() - c0
+    finally:
+        kernels.ENABLED = COMPILED
 
 
 def main():
@@ -26,15 +44,20 @@ def main():
     ap.add_argument('--duration', type=float, default=30.0)
     ap.add_argument('--controller', default='stwca')
     ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--reference', action='store_true',
+                    help='also time the reference Python (kernels off), alternated with '
+                         'the kernels, and print the ratio')
     args = ap.parse_args()
     p = params.load(params.config_files(ROOT / 'config', 'nominal', args.controller))
     p['rates.physics'] = p['rates.control'] = 1000.0
-    best = None
+    modes = [COMPILED] + ([False] if args.reference and COMPILED else [])
+    best, cpu = {}, {}
     for _ in range(args.repeat):
-        sim = Simulation(p)
-        r = sim.run(args.duration)
-        if best is None or r['wall_time'] < best['wall_time']:
-            best = r
+        for mode in modes:  # alternated: the same moments of the machine's other load
+            r, c = timed_run(p, args.duration, mode)
+            if mode not in best or r['wall_time'] < best[mode]['wall_time']:
+                best[mode] = r
+            cpu[mode] = min(cpu.get(mode, c), c)
     # The plant step alone, same machine, same moment: the ratio is what is comparable.
     plant_us = {}
     for kind in ('multibody', 'paper'):
@@ -44,17 +67,30 @@ def main():
         for _ in range(n):
             plant.step()
         plant_us[kind] = (time.perf_counter() - t0) / n * 1e6
-    sps = best['steps_per_second']
-    print(f"nominal helix, {args.controller}, {best['sim_time']:.0f} s at 1 kHz physics and control")
-    print(f"  wall time            {best['wall_time']:.3f} s (best of {args.repeat})")
+    b = best[COMPILED]
+    sps = b['steps_per_second']
+    print(f"nominal helix, {args.controller}, {b['sim_time']:.0f} s at 1 kHz physics and control")
+    print(f"  kernels              {'compiled (uam_core.kernels)' if COMPILED else 'off: the reference Python (UAM_KERNELS=0 or no numba)'}")
+    print(f"  wall time            {b['wall_time']:.3f} s (best of {args.repeat})")
     print(f"  coupled steps/s      {sps:.0f}   (target {TARGET_STEPS_PER_SECOND:.0f}; "
           f"{sps / TARGET_STEPS_PER_SECOND:.2f} of it)")
-    print(f"  real-time factor     {best['real_time_factor']:.1f}x   (target 20x)")
+    print(f"  real-time factor     {b['real_time_factor']:.1f}x   (target 20x)")
+    # This process's own CPU time: what the run takes when nothing else wants core 0
+    # (on a shared, loaded machine the wall time also holds the other processes' turns).
+    c = cpu[COMPILED]
+    print(f"  CPU time             {c:.3f} s (best): {b['steps'] / c:.0f} steps/s, "
+          f"{b['sim_time'] / c:.1f}x real time, {1e6 * c / b['steps']:.1f} us a tick")
     print(f"  per tick             {1e6 / sps:.1f} us, of which plant RK4 step "
           f"{plant_us['multibody']:.1f} us")
     print(f"  paper plant (eqs. 1-18) RK4 step {plant_us['paper']:.1f} us "
           f"({plant_us['paper'] / plant_us['multibody']:.1f}x the multibody step)")
     print(f"  vs RotorPy (quadrotor only, docs/design.md 8): {sps / ROTORPY_STEPS_PER_SECOND:.0f}x")
+    if False in best and COMPILED:
+        ref = best[False]
+        print(f"  reference Python     wall {ref['wall_time']:.3f} s, CPU {cpu[False]:.3f} s "
+              f"({ref['steps'] / cpu[False]:.0f} steps/s): the kernels take "
+              f"{ref['wall_time'] / b['wall_time']:.2f}x less wall time, "
+              f"{cpu[False] / c:.2f}x less CPU time")
 
 
 if __name__ == '__main__':

@@ -72,8 +72,8 @@ class Kinematics:
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return the end effector's position [m] and rotation matrix, world frame, at q."""
         m, d = self.model.pin, self._data
-        pin.framesForwardKinematics(m, d, q)
-        oMf = d.oMf[self.model.ee_frame]
+        pin.forwardKinematics(m, d, q)  # and the one frame: framesForwardKinematics does all
+        oMf = pin.updateFramePlacement(m, d, self.model.ee_frame)
         return oMf.translation.copy(), oMf.rotation.copy()
 
     def kappa(self, q: np.ndarray) -> np.ndarray:

@@ -138,7 +138,6 @@ class Plant:
         self.effort = np.zeros(2)  # joint torques applied
         self.force_world = np.zeros(3)  # external force on the UAV, world frame
         self._tau = np.zeros(self.n)
-        self._zeros3 = np.zeros(3)
         self._lag = phys.uav.motor_time_constant
         self._hold = (None, 0)  # (duration [s], RK4 steps in it) of the last advance()
 
@@ -221,9 +220,10 @@ class Plant:
     def _on_commands(self) -> None:
         # Generalized forces held over the step: the world force on the three translations
         # (their axes are the world axes), the joint torques on the arm joints.
-        parts = (self.force_world, self._zeros3) if self.lock_arm else (
-            self.force_world, self._zeros3, self.effort)
-        self._tau = np.concatenate(parts)
+        # (written in place: the rotational entries stay 0)
+        self._tau[:3] = self.force_world
+        if not self.lock_arm:
+            self._tau[6:8] = self.effort
 
     def advance(self, wrench_cmd, effort_cmd, force_world, duration: float,
                 on_hold=None) -> None:
@@ -306,7 +306,7 @@ class MultibodyPlant(Plant):
         super().__init__(*args, **kwargs)
         self._data = self.model.data()
         self._fext = pin.StdVec_Force()
-        self._zeros2 = np.zeros(2)
+        self._f6 = np.zeros(6)  # the rotor wrench as a spatial force [0, 0, U1, U2, U3, U4]
         for _ in range(self.model.pin.njoints):
             self._fext.append(pin.Force.Zero())
         self._rk4 = None  # the compiled RK4 bookkeeping (uam_core.kernels), when enabled
@@ -324,7 +324,9 @@ class MultibodyPlant(Plant):
         # The rotor wrench is constant in the body frame during a step, and ABA takes
         # external forces in each joint's local frame: the RX joint's frame is the body.
         # [f; m] = [0, 0, U1, U2, U3, U4]
-        self._fext[self.model.body_joint] = pin.Force(np.concatenate((self._zeros2, self.wrench)))
+        f6 = self._f6
+        f6[2:] = self.wrench
+        self._fext[self.model.body_joint] = pin.Force(f6)  # (a copy of f6)
 
     def step(self) -> None:
         """One RK4 step as :meth:`Plant.step`, its bookkeeping compiled when enabled.

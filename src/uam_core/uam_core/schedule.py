@@ -155,7 +155,7 @@ class Simulation:
         ref = self.clik.step(meas).wire()
         wrench = self.quad.step(meas, ref)
         effort = self.arm.step(meas, ref)
-        if not math.isfinite(float(wrench.sum()) + float(effort.sum())):  # inf - inf is nan
+        if not math.isfinite(sum(wrench.tolist()) + sum(effort.tolist())):  # inf - inf is nan
             raise BadCommand(f't={t:.4f}s: non-finite command (wrench {wrench}, effort {effort})')
 
         def held() -> None:  # the commands are held: what the period applies

@@ -12,20 +12,25 @@ same blocks, so graph and batch still compute the same numbers bit for bit.
 ``UAM_KERNELS=0`` in the environment turns the kernels off (the reference runs); so does a
 missing numba. Compiled code is cached (numba ``cache=True``) beside these files in
 ``__pycache__``, or, where that is not writable, in numba's user-wide cache
-(``NUMBA_CACHE_DIR`` overrides both): the first run of a fresh clone compiles them once
-(about a second each, docs/sweeps.md), every later process loads them from the cache.
+(``NUMBA_CACHE_DIR`` overrides both): the first run of a fresh clone compiles them once,
+every later process loads them from the cache. Measured (CPU time of the process, so
+without the other load of a shared machine): importing numba 0.55 s, compiling the kernels
+2.3 s (the first run only), loading them from the cache 0.5 s (every process that builds
+a block; docs/sweeps.md).
 """
 
 from __future__ import annotations
 
 import os
 
-try:  # numba is a pinned requirement; without it the reference Python runs
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    _numba = None
+_numba = None
+if os.environ.get('UAM_KERNELS', '1') != '0':  # off: numba is not even imported (0.5 s)
+    try:  # numba is a pinned requirement; without it the reference Python runs
+        import numba as _numba
+    except ImportError:  # pragma: no cover - exercised only without numba
+        _numba = None
 
-ENABLED = _numba is not None and os.environ.get('UAM_KERNELS', '1') != '0'
+ENABLED = _numba is not None
 
 
 def jit(fn):
