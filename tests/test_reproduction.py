@@ -12,24 +12,50 @@ Position RMSE is printed but not asserted: with the paper's gains our PID wins o
 in the disturbed scenarios (see README), and a test must not pretend otherwise.
 """
 
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
 import pytest
 
 from uam_core.schedule import Simulation
 
+from conftest import CONFIG, ROOT
+
 DURATION = 30.0  # s: the README's runs
 PAPER_STWCA_ROT = {'nominal': 6.8767e-4, 'uav_force_x': 0.0011, 'tip_mass': 7.1349e-4}
+
+# One run in a process of its own: the six are independent, two at a time on two cores.
+# The metrics come back as JSON, whose floats are Python's repr: the same numbers bit for
+# bit as a run in this process (test_runs_are_deterministic checks a run is repeatable).
+RUN = """
+import json, sys
+from pathlib import Path
+from uam_core import params
+from uam_core.schedule import Simulation
+config, scen, ctrl, duration = Path(sys.argv[1]), sys.argv[2], sys.argv[3], float(sys.argv[4])
+p = params.load(params.config_files(config, scen, ctrl))
+print(json.dumps(Simulation(p).run(duration)))
+"""
+
+
+def _run(case, duration=DURATION):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT / 'src' / 'uam_core'), os.environ.get('PYTHONPATH', '')]))
+    r = subprocess.run([sys.executable, '-c', RUN, str(CONFIG), *case, str(duration)],
+                       capture_output=True, text=True, env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.splitlines()[-1])
 
 
 @pytest.fixture(scope='module')
 def results():
-    from uam_core import params
-    from conftest import CONFIG
-    out = {}
-    for scen in ('nominal', 'uav_force_x', 'tip_mass'):
-        for ctrl in ('stwca', 'pid'):
-            p = params.load(params.config_files(CONFIG, scen, ctrl))
-            out[scen, ctrl] = Simulation(p).run(DURATION)
-    return out
+    cases = [(scen, ctrl) for scen in ('nominal', 'uav_force_x', 'tip_mass')
+             for ctrl in ('stwca', 'pid')]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(cases, pool.map(_run, cases)))
 
 
 @pytest.mark.parametrize('scenario', ['nominal', 'uav_force_x', 'tip_mass'])
@@ -66,3 +92,6 @@ def test_runs_are_deterministic(load):
     a = Simulation(load()).run(1.0)
     b = Simulation(load()).run(1.0)
     assert a['pos_rmse'] == b['pos_rmse'] and a['rot_rmse'] == b['rot_rmse']
+    c = _run(('nominal', 'stwca'), 1.0)  # a run of its own process, as results' are
+    assert c['pos_rmse'] == a['pos_rmse'] and c['rot_rmse'] == a['rot_rmse']
+    assert c['variation'] == a['variation']
