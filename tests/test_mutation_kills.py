@@ -314,3 +314,83 @@ def test_a_parameter_path_that_is_no_file_is_named_by_its_kind():
                        (stat.S_IFCHR, 'a character device'), (stat.S_IFBLK, 'a block device'),
                        (stat.S_IFSOCK, 'a socket'), (stat.S_IFLNK, 'not a file')):
         assert param_files._file_kind(mode | 0o644) == kind
+
+
+@pytest.mark.parametrize('key,readers', [
+    ('gravity', 'sim clik quad arm'), ('uav.mass', 'sim clik quad arm'),
+    ('arm.link_mass', 'sim clik quad arm'), ('rates.physics', 'sim clik quad arm'),
+    ('initial.x', 'sim'), ('scenario.uav_force_start', 'sim'),
+    ('helix.radius', 'clik'), ('clik.damping', 'clik'),
+    ('control.law', 'quad arm'), ('control.thrust_filter', 'quad'),
+    ('control.stwca.gain_floor', 'quad arm'), ('control.pid.feedforward', 'quad'),
+    ('control.stwca.roll.lambda', 'quad'), ('control.pid.z.kp', 'quad'),
+    ('control.stwca.q1.lambda', 'arm'), ('control.pid.q2.kp', 'arm'),
+    ('control.outer.x.kp', 'quad')])
+def test_which_node_reads_a_key(key, readers):
+    """The node sections' rule (params.node_uses): the model and rates for every node, the
+    scenario for the sim, the trajectory for CLIK, the loops' gains for the controller of
+    those loops, the shared STWCA options and the law for both controllers."""
+    from uam_core import params
+
+    short = {'sim': 'sim_node', 'clik': 'clik_node', 'quad': 'quad_controller',
+             'arm': 'arm_controller'}
+    for name, node in short.items():
+        assert params.node_uses(node, key) == (name in readers.split()), (node, key)
+    assert params.node_uses('recorder', key) == key.startswith(('gravity', 'uav.', 'arm.',
+                                                                 'rates.'))
+
+
+def test_tf_tree_frames_and_rotor_transforms(load):
+    from uam_core import urdf
+    from uam_core.model import PhysicalParams
+    from uam_core.tf_frames import TfTree
+
+    phys = PhysicalParams.from_params(load())
+    tree = TfTree(phys)
+    frames = (('world', 'base_link'), ('base_link', 'link1'), ('link1', 'link2'))
+    assert tree.moving_frames == frames
+    got = tree.transforms((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), (0.3, -0.4))
+    assert [(t.parent, t.child) for t in got] == list(frames)
+    arm = phys.uav.rotor_arm_length
+    rotors = [(t.parent, t.child, t.translation, t.rotation) for t in tree.static[:4]]
+    assert rotors == [('base_link', f'rotor{i}', (cx * arm, cy * arm, 0.0), (0.0, 0.0, 0.0, 1.0))
+                      for i, (cx, cy) in zip(range(1, 5), urdf.ROTOR_DIRECTIONS)]
+    assert urdf.ROTOR_DIRECTIONS == ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+
+
+@pytest.mark.parametrize('key', ['joint1_axis', 'joint2_axis', 'link_direction'])
+def test_a_zero_axis_is_refused_naming_its_key(load, key):
+    import dataclasses
+    from uam_core.model import PhysicalParams, UamModel
+    from uam_core.tf_frames import TfTree
+
+    phys = PhysicalParams.from_params(load())
+    bad = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm, **{key: (0.0, 0.0, 0.0)}))
+    with pytest.raises(ValueError, match=f'^arm.{key}: axis must not be zero$'):
+        TfTree(bad)
+    for source in ('urdf', 'hand'):
+        with pytest.raises(ValueError, match=f'^arm.{key}: axis must not be zero$'):
+            UamModel(bad, source=source)
+
+
+def test_reraise_shows_every_link_that_from_none_hid(monkeypatch):
+    from uam_core import debug
+
+    def fail():
+        try:
+            try:
+                {}['uav.mass']
+            except KeyError:
+                raise LookupError('no mass') from None
+        except LookupError:
+            raise ValueError('bad configuration') from None
+
+    monkeypatch.setenv('UAM_DEBUG', '1')
+    with pytest.raises(ValueError) as info:
+        try:
+            fail()
+        except ValueError as exc:
+            debug.reraise(exc)
+    middle = info.value.__context__
+    assert isinstance(middle, LookupError) and not middle.__suppress_context__
+    assert isinstance(middle.__context__, KeyError)
