@@ -31,3 +31,14 @@ def non_negative(text: str) -> float:
     if value < 0.0:
         raise argparse.ArgumentTypeError(f'{text}: must be >= 0')
     return value
+
+
+def count(text: str) -> int:
+    """A whole number >= 1 (how many runs at once)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text}: must be >= 1')
+    return value

@@ -102,10 +102,12 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               on_started=None, nodes: Iterable[str] = NODES, plant: str | None = None,
               csv_out: str | os.PathLike | None = None, keep_run: dict | None = None,
               record: str | os.PathLike | None = None, isolated: bool = False,
-              view: tuple[str, int] | None = None) -> dict:
+              view: tuple[str, int] | None = None, stop=None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
     isolated: one process per node (default: the nodes composed in one uam_container).
+    stop: a threading.Event; set, the run stops as on Ctrl-C (GraphInterrupted): for runs
+    driven from a thread, which no signal reaches.
     view: (host, port) of a live Foxglove view served by the recorder (uam_tools.view; needs
     `record`); the recorder's line with the URL goes to stderr.
     extra_params: params files after the standard four, for every
@@ -208,7 +210,7 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
         prog = GraphProgress(driver.popen.stdout, progress)
         if on_started is not None:
             on_started(procs, domain_id)
-        _monitor(procs, driver, prog, wall0, timeout, run_dir)
+        _monitor(procs, driver, prog, wall0, timeout, run_dir, stop)
         rc = driver.poll()
         prog.finish()
         if rc != 0:
@@ -407,12 +409,15 @@ def _stopped(pid: int) -> bool:
 
 
 def _monitor(procs: dict, driver: NodeProcess, prog: GraphProgress, wall0: float, timeout,
-             run_dir: Path) -> None:
+             run_dir: Path, stop=None) -> None:
     """Until the driver (the process hosting the sim node) exits: any other process that
-    stops ends the run, naming it (and the node its last line names)."""
+    stops ends the run, naming it (and the node its last line names); `stop` set
+    (a threading.Event) ends it as Ctrl-C does."""
     stopped_since: dict[str, float] = {}
     limit = _stopped_limit()
     while driver.poll() is None:
+        if stop is not None and stop.is_set():
+            raise KeyboardInterrupt
         now = time.monotonic()
         for name, proc in procs.items():
             # A process stopped (SIGSTOP, a terminal's Ctrl-Z) holds the whole lockstep
