@@ -336,8 +336,8 @@ def test_which_node_reads_a_key(key, readers):
              'arm': 'arm_controller'}
     for name, node in short.items():
         assert params.node_uses(node, key) == (name in readers.split()), (node, key)
-    assert params.node_uses('recorder', key) == key.startswith(('gravity', 'uav.', 'arm.',
-                                                                 'rates.'))
+    model_key = key.startswith(('gravity', 'uav.', 'arm.', 'rates.'))
+    assert params.node_uses('recorder', key) == model_key
 
 
 def test_tf_tree_frames_and_rotor_transforms(load):
@@ -394,3 +394,26 @@ def test_reraise_shows_every_link_that_from_none_hid(monkeypatch):
     middle = info.value.__context__
     assert isinstance(middle, LookupError) and not middle.__suppress_context__
     assert isinstance(middle.__context__, KeyError)
+
+
+def test_a_shared_key_in_a_node_section_names_every_node_that_reads_it(tmp_path):
+    from uam_core import params
+
+    f = tmp_path / 'f.yaml'
+    f.write_text('sim_node:\n  ros__parameters:\n    gravity: 1.0\n')
+    with pytest.raises(params.ParamError) as err:
+        params.read_yaml_params(f, 'sim_node')
+    assert str(err.value) == (
+        f'{f}: sim_node: gravity is read by sim_node, clik_node, quad_controller, '
+        'arm_controller: set it under /** (a value for sim_node alone would make the '
+        "graph's nodes disagree, and batch mode could not follow)")
+
+
+@pytest.mark.parametrize('value,on', [('', False), ('0', False), (' 0 ', False), ('1', True),
+                                      ('yes', True)])
+def test_uam_debug_of_zero_or_empty_is_off(monkeypatch, value, on):
+    from uam_core import debug
+
+    monkeypatch.delenv('UAM_TRACEBACK', raising=False)
+    monkeypatch.setenv('UAM_DEBUG', value)
+    assert debug.requested() is on
