@@ -314,7 +314,7 @@ class MultibodyPlant(Plant):
             from .kernels import rk4_fast
             self._rk4 = (rk4_fast.stage, rk4_fast.finish)
             self._K = np.zeros((4, 2 * self.n))
-            self._xs = np.zeros(2 * self.n)
+            self._qs, self._vs = np.zeros(self.n), np.zeros(self.n)
 
     def _on_model(self) -> None:
         self._data = self.model.data()
@@ -342,12 +342,12 @@ class MultibodyPlant(Plant):
             self._motor_lag()
         stage, finish = self._rk4
         m, d, tau, fext, n, h = self.model.pin, self._data, self._tau, self._fext, self.n, self.h
-        x, K, xs = self.x, self._K, self._xs
+        x, K, qs, vs = self.x, self._K, self._qs, self._vs
         half = 0.5 * h
-        stage(x, K, 0, pin.aba(m, d, x[:n], x[n:], tau, fext), half, xs)
-        stage(x, K, 1, pin.aba(m, d, xs[:n], xs[n:], tau, fext), half, xs)
-        stage(x, K, 2, pin.aba(m, d, xs[:n], xs[n:], tau, fext), h, xs)
-        stage(x, K, 3, pin.aba(m, d, xs[:n], xs[n:], tau, fext), 0.0, xs)
+        stage(x, K, 0, pin.aba(m, d, x[:n], x[n:], tau, fext), half, qs, vs)
+        stage(x, K, 1, pin.aba(m, d, qs, vs, tau, fext), half, qs, vs)
+        stage(x, K, 2, pin.aba(m, d, qs, vs, tau, fext), h, qs, vs)
+        stage(x, K, 3, pin.aba(m, d, qs, vs, tau, fext), 0.0, qs, vs)
         new = np.empty(2 * n)
         if not finish(x, K, h / 6.0, new):
             raise PlantDiverged(f'{self.kind} plant state is no longer finite')

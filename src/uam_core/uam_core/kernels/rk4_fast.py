@@ -16,22 +16,23 @@ from . import jit
 
 
 @jit
-def stage(x, K, i, a, c, out):
-    """Store k_i = [v_i, a] and write the next stage's state out = x + c k_i.
+def stage(x, K, i, a, c, qs, vs):
+    """Store k_i = [v_i, a] and write the next stage's state [qs, vs] = x + c k_i.
 
     :param x: the state at the step's start [q, v] (2n,).
     :param K: the scratch array (4, 2n); row i gets k_i.
-    :param i: the stage 0..3; v_i is x's velocity for i = 0, else the previous ``out``'s.
+    :param i: the stage 0..3; v_i is x's velocity for i = 0, else the previous ``vs``.
     :param a: the accelerations a_i = ABA at the stage's state (n,).
     :param c: the stage's step [s] (h/2, h/2, h; unused after the last stage).
-    :param out: the next stage's state (2n,), overwritten.
+    :param qs: the next stage's coordinates (n,), overwritten; ``vs`` its velocities.
     """
     n = a.shape[0]
     for j in range(n):
-        K[i, j] = x[n + j] if i == 0 else out[n + j]
+        K[i, j] = x[n + j] if i == 0 else vs[j]
         K[i, n + j] = a[j]
-    for j in range(2 * n):
-        out[j] = x[j] + c * K[i, j]
+    for j in range(n):  # (two arrays of their own: Pinocchio takes them faster than views)
+        qs[j] = x[j] + c * K[i, j]
+        vs[j] = x[n + j] + c * K[i, n + j]
 
 
 @jit
