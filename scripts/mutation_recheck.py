@@ -8,8 +8,9 @@ A full run takes tens of minutes; a test written to kill some survivors should n
 another. This copies the TEST_FILEs (paths in the repository) into the run's
 ``mutants/tests``, runs them in this one process once unmutated (they must pass), then
 once per survivor of ``mutmut-results.txt`` with that mutant switched on, the way mutmut
-switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call), and
-writes ``mutants/rechecked.json``: {mutant: 'killed' | 'survived'}, which
+switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
+the tests that call the mutated function (found as mutmut finds them), and writes
+``mutants/rechecked.json``: {mutant: 'killed' | 'survived'}, which
 scripts/mutation_report.py counts. Prints a line per killed mutant and the totals.
 
 Exit status 0; 2 with one line if the run folder is missing or the unmutated tests fail.
@@ -21,6 +22,7 @@ import contextlib
 import io
 import json
 import os
+import re
 import shutil
 import signal
 import sys
@@ -55,6 +57,47 @@ def _pytest(tests: list[str]) -> int:
         signal.alarm(0)
 
 
+class _Hits:
+    """A pytest plugin: which mutated functions each test calls (mutmut's "stats" mode).
+
+    mutmut's trampolines report every call of a mutated function while the mutant under
+    test is ``stats``; the report goes to the hook replaced here, as mutmut's own stats
+    collection records it.
+    """
+
+    def __init__(self):
+        self.now: set[str] = set()
+        self.by_test: dict[str, set[str]] = {}
+
+    def hit(self, name: str, caller: str | None = None) -> None:
+        self.now.add(name)
+
+    def pytest_runtest_call(self, item):
+        self.now = set()
+
+    def pytest_runtest_teardown(self, item):
+        self.by_test[item.nodeid] = self.now
+
+
+def _tests_by_function(tests: list[str]) -> dict[str, list[str]] | None:
+    """Return {mutated function: [test node ids calling it]}, or None if a test fails."""
+    import pytest
+    from mutmut.mutation import trampoline
+    hits = _Hits()
+    trampoline.record_trampoline_hit = hits.hit
+    os.environ['MUTANT_UNDER_TEST'] = 'stats'
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        rc = pytest.main(['-q', '-p', 'no:cacheprovider', *tests], plugins=[hits])
+    os.environ['MUTANT_UNDER_TEST'] = ''
+    if rc != 0:
+        return None
+    out: dict[str, list[str]] = {}
+    for test, funcs in hits.by_test.items():
+        for f in funcs:
+            out.setdefault(f, []).append(test)
+    return out
+
+
 def main(argv: list[str]) -> int:
     """Re-test the survivors with the test files ``argv`` (repository paths)."""
     run = Path.cwd()
@@ -71,14 +114,15 @@ def main(argv: list[str]) -> int:
         tests.append(str(Path('tests') / Path(f).name))
     os.chdir(run / 'mutants')
     sys.path[:0] = ['src', 'tests']
-    os.environ['MUTANT_UNDER_TEST'] = ''
-    if _pytest(tests) != 0:
+    by_function = _tests_by_function(tests)
+    if by_function is None:
         print(f'mutation_recheck: {" ".join(tests)} fail without a mutant', file=sys.stderr)
         return 2
     verdict = {}
     for name in survivors:
+        calling = by_function.get(re.sub(r'__mutmut_\d+$', '', name), [])
         os.environ['MUTANT_UNDER_TEST'] = name
-        verdict[name] = 'killed' if _pytest(tests) != 0 else 'survived'
+        verdict[name] = 'killed' if calling and _pytest(calling) != 0 else 'survived'
         if verdict[name] == 'killed':
             print('   killed', name)
     os.environ['MUTANT_UNDER_TEST'] = ''

@@ -161,8 +161,12 @@ def main(argv: list[str]) -> int:
     non_eq = tested - len(equivalent)
     print(f'score without the equivalent mutants: {detected}/{non_eq} = '
           f'{100.0 * detected / max(non_eq, 1):.1f}%')
-    n_core = sum(len(json.loads(p.read_text())['exit_code_by_key'])
-                 for p in Path('mutants/src/uam_core').rglob('*.meta'))
+    codes = [c for p in Path('mutants/src/uam_core').rglob('*.meta')
+             for c in json.loads(p.read_text())['exit_code_by_key'].values()]
+    n_core = sum(c is not None for c in codes)  # the mutants tested (an interrupted run)
+    if n_core < len(codes):
+        print(f'not tested (the run was interrupted): {len(codes) - n_core} of the '
+              f'{len(codes)} mutants of uam_core, {s["total"] - tested} in all')
     core_eq = [n for n in equivalent if n.startswith('uam_core.')]
     print(f'uam_core: {n_core - len(core)}/{n_core - len(core_eq)} = '
           f'{100.0 * (n_core - len(core)) / max(n_core - len(core_eq), 1):.1f}% '
