@@ -7,6 +7,9 @@
     initial:
       position: [0.0, 0.0, 1.0]         # m, UAV hover position
       yaw: 0.0                          # rad
+    # The desired end-effector trajectory: helix (below), or lemniscate or pick_and_place
+    # (config/trajectories/<name>.yaml, read after this file: uam batch|run --trajectory NAME).
+    trajectory: helix
     helix:
       # kappa_d: the end effector circles about a vertical axis while climbing, and all
       # three of its Euler angles oscillate at the same time. Starts from the hover pose

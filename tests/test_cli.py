@@ -47,7 +47,8 @@ def test_paper_batch_writes_table_and_figures(tmp_path):
     assert 'paper' in r.stdout and 'tip_mass' in r.stdout
     runs = json.loads((tmp_path / 'metrics.json').read_text())
     assert [(m['scenario'], m['controller']) for m in runs] == [
-        (s, c) for s in ('nominal', 'uav_force_x', 'tip_mass') for c in ('stwca', 'pid')]
+        (s, c) for s in ('nominal', 'uav_force_x', 'tip_mass')
+        for c in ('stwca', 'pid', 'implicit_stw')]
     # the metrics are those of the in-process runs of the same configs
     for m in runs:
         p = params.load(params.config_files(CONFIG, m['scenario'], m['controller']))
@@ -62,13 +63,14 @@ def test_paper_batch_writes_table_and_figures(tmp_path):
              ('tip_mass', 'stwca'): (0.1187, 7.1349e-4), ('tip_mass', 'pid'): (0.1519, 3.5637)}
     rows = [ln.split() for ln in (tmp_path / 'rmse_table.txt').read_text().splitlines()
             if len(ln.split()) == 6 and ln.split()[0] in ('nominal', 'uav_force_x', 'tip_mass')]
-    assert len(rows) == 6
+    assert len(rows) == 9  # the paper's two controllers and ours (no paper figures: nan)
     for (scen, ctrl, pos, pos_paper, rot, rot_paper), m in zip(rows, runs):
         assert (scen, ctrl) == (m['scenario'], m['controller'])
         assert float(pos) == pytest.approx(m['pos_rmse'], abs=5e-5)
         assert float(rot) == pytest.approx(m['rot_rmse'], rel=1e-3)
-        assert float(pos_paper) == pytest.approx(paper[scen, ctrl][0], rel=1e-3)
-        assert float(rot_paper) == pytest.approx(paper[scen, ctrl][1], rel=1e-3)
+        want = paper.get((scen, ctrl), (float('nan'),) * 2)
+        assert float(pos_paper) == pytest.approx(want[0], rel=1e-3, nan_ok=True)
+        assert float(rot_paper) == pytest.approx(want[1], rel=1e-3, nan_ok=True)
     for name in ('fig5_trajectory_nominal.png', 'fig6_errors_nominal.png',
                  'fig7_inputs_nominal.png', 'fig8_errors_uav_force_x.png',
                  'fig9_errors_tip_mass.png', 'fig10_normalised_rmse.png',

@@ -18,7 +18,7 @@ from uam_core.model import PhysicalParams
 from uam_core.plant import MultibodyPlant, PaperPlant, make_plant
 from uam_core.schedule import build_plant, measure
 from uam_core.signals import References
-from uam_core.trajectory import Helix
+from uam_core.trajectory import Helix, Lemniscate, PickAndPlace
 
 TC = 0.01  # [s]
 
@@ -109,8 +109,8 @@ def check_plant(plant, twin):
         plant.advance(wrench, effort, force, 0.0025)
 
 
-@pytest.mark.parametrize('law', ['stwca', 'pid'])
-def test_both_controllers_meet_the_controller_contract(load, law):
+@pytest.mark.parametrize('law', ['stwca', 'pid', 'implicit_stw'])
+def test_every_controller_meets_the_controller_contract(load, law):
     p = load(controller=law)
     meas, ref = _inputs(p)
     check_controller(QuadController(p, TC), meas, ref, 4)
@@ -139,6 +139,13 @@ def test_both_plants_meet_the_plant_contract(load, cls):
 
 def test_the_helix_meets_the_trajectory_contract(load):
     check_trajectory(Helix(load()))
+
+
+@pytest.mark.parametrize('kind,cls', [('lemniscate', Lemniscate), ('pick_and_place', PickAndPlace)])
+def test_the_other_trajectories_meet_the_trajectory_contract(kind, cls):
+    from uam_core import params
+    from conftest import CONFIG
+    check_trajectory(cls(params.load(params.config_files(CONFIG, 'nominal', 'pid', kind))))
 
 
 @pytest.mark.parametrize('scenario,extra', [

@@ -94,8 +94,8 @@ def test_clik_converges_to_a_fixed_desired_pose(load):
     meas = measure(plant, 0.0)
     clik.reset(meas)
     # Desired pose away from the start: CLIK's zeta_r must bring kappa_r onto it.
-    target = clik.helix.origin + np.array([0.3, -0.2, 0.1, 0.2, -0.15, 0.3])
-    clik.helix.start(target)
+    target = clik.trajectory.origin + np.array([0.3, -0.2, 0.1, 0.2, -0.15, 0.3])
+    clik.trajectory.start(target)
     for k in range(1000):
         ref = clik.step(measure(plant, k * tc))
     assert np.abs(clik.error).max() < 1e-6

@@ -145,7 +145,7 @@ def test_control_schema_ranges_and_homes():
     assert specs == params.CONTROL_SPECS
     home = 'config/controllers/<law>.yaml'
     assert all(s.home == home for s in specs.values())
-    assert specs['control.law'].choices == ('stwca', 'pid')
+    assert specs['control.law'].choices == ('stwca', 'pid', 'implicit_stw')
     assert specs['control.stwca.discretisation'].choices == ('explicit', 'implicit')
     arf = specs['control.attitude_reference_filter']
     assert (arf.kind, arf.low, arf.high) == ('double', 0.0, 10.0)
@@ -274,7 +274,7 @@ def test_load_checks_the_law_and_names_its_file(tmp_path):
     files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
     with pytest.raises(params.ParamError) as err:
         params.load(files)
-    assert str(err.value) == f"{f}: control.law: 'lqr' is not one of stwca, pid"
+    assert str(err.value) == f"{f}: control.law: 'lqr' is not one of stwca, pid, implicit_stw"
     # a schema without control.law (a node's own) does not check it
     p = params.load(files, specs=params.MODEL_SPECS, strict_unknown=False)
     assert set(p) == set(params.MODEL_SPECS)
@@ -331,7 +331,7 @@ def test_config_files_order_and_errors(tmp_path):
         params.config_files(tmp_path, 'nominal', 'pid')
     with pytest.raises(params.ParamError) as err:
         params.config_files(CONFIG, 'nominal', 'lqr')
-    assert str(err.value).endswith('no such controller "lqr" (choices: pid, stwca)')
+    assert str(err.value).endswith('no such controller "lqr" (choices: implicit_stw, pid, stwca)')
     with pytest.raises(params.ParamError) as err:
         params.config_files(CONFIG, 'storm', 'pid')
     assert str(err.value).endswith('no such scenario "storm" (choices: nominal, tip_mass, uav_force_x)')

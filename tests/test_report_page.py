@@ -66,7 +66,12 @@ def test_uam_paper_writes_a_self_contained_page(tmp_path):
     assert all((out / name).is_file() for name in page.links)
     # the table: ours beside the paper's, one row per run
     rows = {(row[0], row[1]): row[2:] for row in page.rows if len(row) == 6}
+    ours = {(row[0], row[1]): row[2:] for row in page.rows if len(row) == 4}
     for m in metrics:
+        if (m['scenario'], m['controller']) not in PAPER_RMSE:  # ours: paper cells empty
+            assert ours[m['scenario'], m['controller']] == [
+                f"{m['pos_rmse']:.4f}", f"{m['rot_rmse']:.3g}"]
+            continue
         ours_pos, paper_pos, ours_rot, paper_rot = rows[m['scenario'], m['controller']]
         assert float(ours_pos) == round(m['pos_rmse'], 4)
         assert float(ours_rot) == float(f"{m['rot_rmse']:.3g}")

@@ -26,7 +26,7 @@ from .control.filters import FilteredDerivative, LowPass
 from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
 from .model import PhysicalParams, UamModel
 from .signals import Measurement, References
-from .trajectory import Helix
+from .trajectory import make_trajectory
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,8 @@ class ClikParams:
 class Clik:
     """Closed-loop inverse kinematics (``uam_core.contracts.ReferenceGenerator``).
 
-    :param p: the parameters (the physical keys, ``helix.*``, ``clik.gain`` [1/s],
+    :param p: the parameters (the physical keys, ``trajectory`` and its group (``helix.*``,
+        ...; uam_core.trajectory.make_trajectory), ``clik.gain`` [1/s],
         ``clik.damping``, ``clik.acceleration_filter`` [s], ``clik.rate_filter`` [s]).
     :param period: the control period Tc [s] (> 0).
     """
@@ -61,7 +62,7 @@ class Clik:
     def __init__(self, p: dict, period: float):
         self.period = period
         self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
-        self.helix = Helix(p)
+        self.trajectory = make_trajectory(p)  # kappa_d(t)
         self.params = ClikParams.from_params(p)
         self._dd = FilteredDerivative(self.params.acceleration_filter, period)
         self._rates = LowPass(self.params.rate_filter, period)  # [theta_dot, phi_dot]
@@ -72,6 +73,11 @@ class Clik:
         if kernels.ENABLED:
             from .kernels.clik_fast import ClikRate
             self._fast = ClikRate(self.kin)
+
+    @property
+    def helix(self):
+        """The trajectory (its name from when the helix was the only one)."""
+        return self.trajectory
 
     def set_params(self, p: dict) -> None:
         """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept."""
@@ -87,13 +93,13 @@ class Clik:
         self._rates.set_tau(params.rate_filter)
 
     def reset(self, meas: Measurement) -> None:
-        """Start from the measured configuration; the helix starts at its end effector.
+        """Start from the measured configuration; the trajectory starts at its end effector.
 
         :param meas: the measured state whose zeta starts zeta_r.
         """
         q8 = meas.q8()
         self.zeta_r = q8[[0, 1, 2, 3, 6, 7]].copy()
-        self.helix.start(self.kin.kappa(q8))
+        self.trajectory.start(self.kin.kappa(q8))
         self._dd.reset()
         self._rates.reset()
 
@@ -111,7 +117,7 @@ class Clik:
             self.reset(meas)
         phi, theta, _ = meas.euler
         dphi, dtheta, _ = meas.euler_rate
-        kappa_d, kappa_d_dot = self.helix.sample(meas.t)
+        kappa_d, kappa_d_dot = self.trajectory.sample(meas.t)
         zr = self.zeta_r
         q8 = np.array((zr[0], zr[1], zr[2], zr[3], theta, phi, zr[4], zr[5]))
         rates = self._rates(np.array((dtheta, dphi)))

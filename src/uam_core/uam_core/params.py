@@ -10,7 +10,6 @@ file and the key.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -18,26 +17,8 @@ from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError, _Loa
                           YamlBoundError, parse_yaml, read_text_file)
 
 
-@dataclass(frozen=True)
-class Spec:
-    """One parameter: its ROS type, bounds, meaning and the file it belongs in."""
-
-    kind: str  # 'double', 'double_array', 'string'
-    description: str
-    low: float | None = None  # inclusive bounds, like ROS FloatingPointRange
-    high: float | None = None
-    size: int | None = None  # array length
-    choices: tuple[str, ...] = ()
-    home: str = ''  # the config file where the key is expected
-    positive: bool = False  # strictly > 0 (ROS ranges are inclusive, so checked here)
-
-
-def _d(desc, low=None, high=None, home='', positive=False):
-    return Spec('double', desc, low, high, home=home, positive=positive)
-
-
-def _a(desc, size, low=None, high=None, home=''):
-    return Spec('double_array', desc, low, high, size=size, home=home)
+from .spec_groups import (LAWS, TRAJECTORIES, TRAJECTORY_SPECS, Spec, array as _a,  # noqa: F401
+                          check_waypoints, double as _d, implicit_stw_specs)
 
 
 _UAM = 'config/uam.yaml'
@@ -81,6 +62,7 @@ MISSION_SPECS: dict[str, Spec] = {
     'helix.roll_amplitude': _d('end-effector roll amplitude [rad]', 0.0, 1.2, _MISSION),
     'helix.pitch_amplitude': _d('end-effector pitch amplitude [rad]', 0.0, 1.2, _MISSION),
     'helix.yaw_amplitude': _d('end-effector yaw amplitude [rad]', 0.0, math.pi, _MISSION),
+    **TRAJECTORY_SPECS,  # 'trajectory' selects; the others in config/trajectories/
     'clik.gain': _a('CLIK gain K of eq. 21, diagonal [1/s]', 6, 0.0, 1e4, _MISSION),
     'clik.damping': _d('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION,
                        positive=True),
@@ -131,7 +113,7 @@ ARM_LOOPS = ('q1', 'q2')
 def _control_specs() -> dict[str, Spec]:
     specs = {
         'control.law': Spec('string', 'control law of the inner loops and the arm',
-                            choices=('stwca', 'pid'), home=_CTRL),
+                            choices=LAWS, home=_CTRL),
         'control.attitude_reference_filter': _d(
             'time constant of the filtered derivative of phi_d, theta_d [s]', 0.0, 10.0, _CTRL),
         'control.mass_model': Spec('string', 'mass of eqs. 22 and 28: UAV and arm links, or '
@@ -162,6 +144,8 @@ def _control_specs() -> dict[str, Spec]:
         specs[f'control.stwca.{loop}.tau'] = _d(
             f'differentiator time constant for sigma_dot of {loop} (eq. 40) [s]', 0.0, 10.0,
             _CTRL)
+    for loop in QUAD_LOOPS + ARM_LOOPS:
+        specs.update(implicit_stw_specs(loop))
     specs['control.stwca.gain_floor'] = _d('lower bound on K1, K2 (0 = off)', 0.0, 1e6, _CTRL)
     specs['control.stwca.gain_ceiling'] = _d('upper bound on K1, K2 (0 = off)', 0.0, 1e7, _CTRL)
     specs['control.stwca.discretisation'] = Spec(
@@ -173,13 +157,18 @@ CONTROL_SPECS = _control_specs()
 ALL_SPECS: dict[str, Spec] = {**MODEL_SPECS, **MISSION_SPECS, **SCENARIO_SPECS, **CONTROL_SPECS}
 
 
-def active_specs(specs: dict[str, Spec], law: str | None) -> dict[str, Spec]:
-    """The specs in force: only the gain group of the selected control law is required."""
-    other = {'pid': 'control.stwca.', 'stwca': 'control.pid.'}.get(law or '', None)
-    if other is None:
-        return {k: s for k, s in specs.items()
-                if not k.startswith(('control.stwca.', 'control.pid.'))}
-    return {k: s for k, s in specs.items() if not k.startswith(other)}
+def active_specs(specs: dict[str, Spec], law: str | None,
+                 trajectory: str | None = None) -> dict[str, Spec]:
+    """The specs in force: only the selected control law's and trajectory's groups.
+
+    :param specs: the specs to choose from.
+    :param law: ``control.law`` (None or unknown: no law's gain group).
+    :param trajectory: ``trajectory`` (None or unknown: no trajectory's group).
+    :return: the specs of ``specs`` outside every other law's and trajectory's group.
+    """
+    others = tuple(f'control.{name}.' for name in LAWS if name != law)
+    others += tuple(f'{name}.' for name in TRAJECTORIES if name != trajectory)
+    return {k: s for k, s in specs.items() if not k.startswith(others)}
 
 
 # ---------------------------------------------------------------------------------------
@@ -225,11 +214,11 @@ def node_uses(node: str, key: str) -> bool:
     if node == _SIM:
         return key.startswith(('initial.', 'scenario.'))
     if node == _CLIK:
-        return key.startswith(('helix.', 'clik.'))
+        return key == 'trajectory' or key.startswith(('clik.', *(f'{t}.' for t in TRAJECTORIES)))
     if not key.startswith('control.'):
         return False
     parts = key.split('.')
-    loop = parts[2] if len(parts) == 4 and parts[1] in ('stwca', 'pid') else None
+    loop = parts[2] if len(parts) == 4 and parts[1] in LAWS else None
     if node == _QUAD:
         return loop not in ARM_LOOPS
     if node == _ARM:
@@ -374,7 +363,10 @@ def _values(paths, node_name, specs, strict_unknown):
             check_value('control.law', law, specs['control.law'])
         except ParamError as exc:
             raise ParamError(f'{law_entry[1]}: {exc}') from None
-    active = active_specs(specs, law if isinstance(law, str) else None)
+    traj_entry = raw.get('trajectory')
+    traj = traj_entry[0] if traj_entry else None
+    active = active_specs(specs, law if isinstance(law, str) else None,
+                          traj if isinstance(traj, str) else None)
     values: dict[str, Any] = {}
     for key, (value, where) in raw.items():
         spec = active.get(key)
@@ -410,6 +402,9 @@ def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | 
                              f'whose centre of mass is at L/2)')
     _check_inertia(values, where)
     _check_lift(values, where)
+    problem = check_waypoints(values, where)
+    if problem:
+        raise ParamError(problem)
 
 
 def _check_inertia(values: dict[str, Any], where) -> None:
@@ -480,17 +475,24 @@ def substeps(physics_rate: float, control_rate: float) -> int | None:
     return n
 
 
-def config_files(config_dir: str | Path, scenario: str, controller: str) -> list[Path]:
-    """The files of one run, in override order (the nodes get the same list)."""
+def config_files(config_dir: str | Path, scenario: str, controller: str,
+                 trajectory: str | None = None) -> list[Path]:
+    """The files of one run, in override order (the nodes get the same list).
+
+    ``trajectory``: a file of trajectories/ read after mission.yaml (None: mission.yaml's,
+    the helix). Raises ParamError for a folder without uam.yaml or a missing file.
+    """
     root = Path(config_dir)
     if not (root / 'uam.yaml').is_file():
         raise ParamError(f'{root}: not a config folder (no uam.yaml in it)')
     files = [root / 'uam.yaml', root / 'mission.yaml',
              root / 'controllers' / f'{controller}.yaml',
              root / 'scenarios' / f'{scenario}.yaml']
+    if trajectory is not None:
+        files.insert(2, root / 'trajectories' / f'{trajectory}.yaml')
     for f in files[2:]:
         if not f.exists():
-            kind = 'controller' if 'controllers' in f.parts else 'scenario'
+            kind = f.parent.name[:-1] if f.parent.name != 'trajectories' else 'trajectory'
             choices = sorted(p.stem for p in f.parent.glob('*.yaml'))
             raise ParamError(f'{f}: no such {kind} "{f.stem}" (choices: {", ".join(choices)})')
     return files

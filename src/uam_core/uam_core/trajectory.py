@@ -1,4 +1,11 @@
-"""Desired end-effector trajectory kappa_d(t): a helix with all three angles moving.
+"""Desired end-effector trajectories kappa_d(t) (``uam_core.contracts.Trajectory``).
+
+Three kinds, chosen by the parameter ``trajectory`` (config/mission.yaml selects the helix;
+config/trajectories/<name>.yaml the others; :func:`make_trajectory`): the helix below, the
+lemniscate and the pick-and-place further down. Each is anchored at the
+end effector's hover pose and starts from rest with continuous velocity and acceleration.
+
+The helix, with all three angles moving:
 
 The phase angle s(t) = w g(t), w = 2 pi / period, where g is the integral of a quintic
 ramp r(t) = 10 u^3 - 15 u^4 + 6 u^5 (u = t / ramp_time) from 0 to 1: the end effector
@@ -16,6 +23,40 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+
+def ramped_phase(t: float, ramp_time: float) -> tuple[float, float]:
+    """Return (g(t), r(t)): a quintic ramp r from 0 to 1 and its integral g.
+
+    r = 10 u^3 - 15 u^4 + 6 u^5 with u = t / ramp_time (r = 1 after it): a phase
+    s = w g(t) starts at rest with zero acceleration and reaches the speed w smoothly.
+
+    :param t: the time [s] (0 before 0).
+    :param ramp_time: the ramp's duration [s] (0: none, r = 1 from t = 0).
+    :return: (g [s], r [1]).
+    """
+    T = ramp_time
+    if t <= 0.0:
+        return 0.0, 0.0
+    if T <= 0.0 or t >= T:
+        return t - 0.5 * T, 1.0
+    u = t / T
+    r, _ = minimum_jerk(u)
+    g = T * u ** 4 * (2.5 - 3.0 * u + u * u)
+    return g, r
+
+
+def minimum_jerk(u: float) -> tuple[float, float]:
+    """Return (m(u), m'(u)) of the minimum-jerk profile m = 10 u^3 - 15 u^4 + 6 u^5.
+
+    From 0 at u = 0 to 1 at u = 1 with zero first and second derivatives at both ends
+    (Flash and Hogan 1985); u is clamped to [0, 1].
+
+    :param u: the normalised time [1].
+    :return: (m [1], dm/du [1]).
+    """
+    u = min(max(u, 0.0), 1.0)
+    return u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2
 
 
 class Helix:
@@ -42,15 +83,7 @@ class Helix:
 
     def _ramp(self, t: float) -> tuple[float, float]:
         """Return (g(t), r(t)): the integral of the ramp and the ramp itself."""
-        T = self.ramp
-        if t <= 0.0:
-            return 0.0, 0.0
-        if T <= 0.0 or t >= T:
-            return t - 0.5 * T, 1.0
-        u = t / T
-        r = u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
-        g = T * u ** 4 * (2.5 - 3.0 * u + u * u)
-        return g, r
+        return ramped_phase(t, self.ramp)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return (kappa_d, kappa_d_dot) at time ``t`` [s] (the contract's verb).
@@ -71,3 +104,98 @@ class Helix:
         return kappa, kdot
 
     __call__ = sample  # helix(t), the call before the contracts (uam_core.contracts)
+
+
+class Anchored:
+    """The anchoring of a trajectory at the end effector's pose of t = 0 (``start``)."""
+
+    origin = np.zeros(6)  # kappa at t = 0 [m, rad], set by start()
+
+    def start(self, kappa0: np.ndarray) -> None:
+        """Anchor the trajectory at the end effector's hover pose ``kappa0`` [m, rad]."""
+        self.origin = np.asarray(kappa0, dtype=float).copy()
+
+
+class Lemniscate(Anchored):
+    """A figure eight (lemniscate of Gerono) with varying yaw (a ``Trajectory``).
+
+    With the phase s(t) = w g(t) of the helix (quintic ramp of the speed, w = 2 pi /
+    period):
+
+        x = x0 + A sin s,   y = y0 + B sin 2s,   z = z0 + a_z (1 - cos s)
+        phi_T = phi0,       theta_T = theta0,    psi_T = psi0 + a_psi sin s
+
+    :param p: ``lemniscate.length`` A [m], ``.width`` B [m], ``.period`` [s],
+        ``.ramp_time`` [s], ``.yaw_amplitude`` a_psi [rad], ``.height_amplitude`` a_z [m].
+    """
+
+    def __init__(self, p: dict):
+        self.a_x = p['lemniscate.length']
+        self.a_y = p['lemniscate.width']
+        self.omega = 2.0 * math.pi / p['lemniscate.period']
+        self.ramp = p['lemniscate.ramp_time']
+        self.a_psi = p['lemniscate.yaw_amplitude']
+        self.a_z = p['lemniscate.height_amplitude']
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
+        g, r = ramped_phase(t, self.ramp)
+        s, ds = self.omega * g, self.omega * r
+        ss, cs, s2, c2 = math.sin(s), math.cos(s), math.sin(2.0 * s), math.cos(2.0 * s)
+        o = self.origin
+        kappa = np.array([o[0] + self.a_x * ss, o[1] + self.a_y * s2,
+                          o[2] + self.a_z * (1.0 - cs), o[3], o[4], o[5] + self.a_psi * ss])
+        kdot = np.array([self.a_x * cs, 2.0 * self.a_y * c2, self.a_z * ss, 0.0, 0.0,
+                         self.a_psi * cs]) * ds
+        return kappa, kdot
+
+
+class PickAndPlace(Anchored):
+    """Minimum-jerk moves between waypoints with holds (a ``Trajectory``).
+
+    The end effector holds its start pose for ``hold_time``, then moves to each waypoint
+    in turn in ``move_time`` along the minimum-jerk profile (:func:`minimum_jerk`: rest to
+    rest, zero acceleration at both ends) and holds there ``hold_time``; it stays at the
+    last one. Waypoints are offsets [dx dy dz dyaw] from the start pose; roll and pitch
+    stay those of the start.
+
+    :param p: ``pick_and_place.waypoints`` (4 numbers per waypoint: [m, m, m, rad]),
+        ``.move_time`` [s] (> 0), ``.hold_time`` [s].
+    :raises ValueError: if the waypoints are not a positive multiple of four numbers.
+    """
+
+    def __init__(self, p: dict):
+        flat = p['pick_and_place.waypoints']
+        if not flat or len(flat) % 4:
+            raise ValueError(f'pick_and_place.waypoints: {len(flat)} numbers, not a positive '
+                             f'multiple of 4 (dx dy dz dyaw per waypoint)')
+        points = np.zeros((len(flat) // 4 + 1, 6))
+        points[1:, [0, 1, 2, 5]] = np.reshape(flat, (-1, 4))
+        self.offsets = points  # row 0: the start pose (no offset)
+        self.move = p['pick_and_place.move_time']
+        self.hold = p['pick_and_place.hold_time']
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
+        leg = self.move + self.hold
+        i = int(max(t - self.hold, 0.0) // leg) if leg > 0.0 else 0
+        last = len(self.offsets) - 1
+        if i >= last:
+            return self.origin + self.offsets[last], np.zeros(6)
+        a, b = self.offsets[i], self.offsets[i + 1]
+        m, dm = minimum_jerk((t - self.hold - i * leg) / self.move)
+        return self.origin + a + m * (b - a), (dm / self.move) * (b - a)
+
+
+def make_trajectory(p: dict):
+    """Return the trajectory the parameter ``trajectory`` names, built from ``p``.
+
+    :param p: the parameters (``trajectory`` and that trajectory's group).
+    :return: a ``uam_core.contracts.Trajectory`` (not yet anchored: call ``start``).
+    :raises ValueError: for an unknown ``trajectory``.
+    """
+    kinds = {'helix': Helix, 'lemniscate': Lemniscate, 'pick_and_place': PickAndPlace}
+    name = p['trajectory']
+    if name not in kinds:
+        raise ValueError(f'trajectory: {name!r} is not one of {", ".join(kinds)}')
+    return kinds[name](p)

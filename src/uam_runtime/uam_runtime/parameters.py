@@ -191,7 +191,10 @@ class NodeConfig:
                 raise StartupError(f'{name}: missing parameter control.law (expected in '
                                    f'{uam_params.ALL_SPECS["control.law"].home})')
             law = _py(overrides['control.law'])
-        active = uam_params.active_specs(uam_params.ALL_SPECS, law if isinstance(law, str) else None)
+        traj = _py(overrides['trajectory']) if _uses(name, 'trajectory') and (
+            'trajectory' in overrides) else None  # the selected trajectory's group
+        active = uam_params.active_specs(uam_params.ALL_SPECS, law if isinstance(law, str) else None,
+                                         traj if isinstance(traj, str) else None)
         self.specs = {k: s for k, s in active.items() if _uses(name, k)}
         for key, spec in self.specs.items():
             if key not in overrides:

@@ -36,7 +36,8 @@ def repo_config_dir() -> Path:
 
 def load_params(args) -> tuple[dict, list[Path]]:
     config = Path(args.config) if args.config else repo_config_dir()
-    files = params_mod.config_files(config, args.scenario, args.controller)
+    files = params_mod.config_files(config, args.scenario, args.controller,
+                                    getattr(args, 'trajectory', None))
     files += [Path(f) for f in getattr(args, 'params_file', None) or []]
     p = params_mod.load(files)
     if getattr(args, 'plant', None):
@@ -349,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument('--scenario', default='nominal', help=f'one of {", ".join(SCENARIOS)}')
             sp.add_argument('--controller', default='stwca',
                             help=f'one of {", ".join(CONTROLLERS)}')
+            sp.add_argument('--trajectory', default=None, metavar='NAME',
+                            help='a file of config/trajectories (default: the helix of '
+                            'config/mission.yaml)')
 
     b = sub.add_parser('batch', help='run one scenario in-process (deterministic, fast)')
     common(b)

@@ -11,7 +11,7 @@ SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
 STAMP = 'paper.json'
 
 
-CONTROLLERS = ('stwca', 'pid')
+CONTROLLERS = ('stwca', 'pid', 'implicit_stw')  # the paper's two, then ours (issue 11)
 
 
 # Section IV of the paper: end-effector position [m] and rotation RMSE.

@@ -13,8 +13,9 @@ import numpy as np  # noqa: E402
 from uam_core.metrics import INPUT_NAMES, normalise  # noqa: E402
 
 # The paper's colours: desired blue, PID yellow, STWCA green.
-COLOURS = {'desired': 'tab:blue', 'pid': 'goldenrod', 'stwca': 'tab:green'}
-LABELS = {'pid': 'PID', 'stwca': 'STWCA'}
+COLOURS = {'desired': 'tab:blue', 'pid': 'goldenrod', 'stwca': 'tab:green',
+           'implicit_stw': 'tab:purple'}
+LABELS = {'pid': 'PID', 'stwca': 'STWCA', 'implicit_stw': 'implicit STW'}
 
 
 def _colour(ctrl):

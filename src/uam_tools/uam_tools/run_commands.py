@@ -125,6 +125,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                         help='scenario file in config/scenarios (default: nominal)')
     parser.add_argument('--controller', default='stwca',
                         help='controller file in config/controllers (default: stwca)')
+    parser.add_argument('--trajectory', default=None, metavar='NAME',
+                        help='trajectory file in config/trajectories (default: the helix '
+                        'of config/mission.yaml)')
     _common_arguments(parser)
     parser.add_argument('--json', action='store_true',
                         help='print the metrics as one JSON object')
@@ -199,10 +202,23 @@ def _run_kwargs(args) -> dict:
         sim['real_time_factor'] = float(args.rtf)
     if getattr(args, 'command_timeout', None) is not None:
         sim['command_timeout'] = float(args.command_timeout)
+    extra = [*trajectory_files(args), *(getattr(args, 'params_file', None) or [])]
     return dict(duration=args.duration, lockstep=not getattr(args, 'realtime', False),
-                extra_params=list(getattr(args, 'params_file', None) or []) or None,
+                extra_params=extra or None,
                 progress=not getattr(args, 'no_progress', False), node_params={SIM: sim},
                 plant=getattr(args, 'plant', None), isolated=getattr(args, 'isolated', False))
+
+def trajectory_files(args) -> list[Path]:
+    """The file of ``--trajectory`` (none without it), read after the config's own.
+
+    Raises ParamError (one line) for a trajectory with no file in config/trajectories.
+    """
+    name = getattr(args, 'trajectory', None)
+    if name is None:
+        return []
+    return [params_mod.config_files(_config_dir(args), args.scenario, args.controller,
+                                    name)[2]]
+
 
 def _config_dir(args) -> Path:
     if getattr(args, 'config', None):
@@ -240,7 +256,8 @@ def main_run(args: argparse.Namespace) -> int:
         check_ros_domain_id()
         # a model that cannot fly is refused here, as batch mode refuses it (the sim node
         # would refuse it too, but only once every process has started)
-        files = params_mod.config_files(_config_dir(args), args.scenario, args.controller)
+        files = params_mod.config_files(_config_dir(args), args.scenario, args.controller,
+                                        getattr(args, 'trajectory', None))
         params_mod.check_model([*files, *(Path(f) for f in args.params_file or ())], SIM)
         for option, path in (('--out', out), ('--trace', getattr(args, 'trace', None))):
             check_output_kind(option, path)

@@ -11,7 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..params import ARM_LOOPS, QUAD_LOOPS
+from .implicit_stw import ImplicitStwGains
 from .super_twisting import StwGains
+
+#: The laws whose inner loops are super-twisting with the model terms of eqs. 28, 31-37.
+STW_LAWS = ('stwca', 'implicit_stw')
 
 
 def model_mass(p: dict) -> float:
@@ -34,7 +38,7 @@ def model_based(p: dict) -> bool:
 
     STWCA always, the PID baseline with ``control.pid.feedforward: full``.
     """
-    return p['control.law'] == 'stwca' or p['control.pid.feedforward'] == 'full'
+    return p['control.law'] in STW_LAWS or p['control.pid.feedforward'] == 'full'
 
 
 @dataclass(frozen=True)
@@ -55,8 +59,9 @@ class PidGains:
 class LoopParams:
     """One inner loop's law and that law's gains.
 
-    law: ``stwca`` or ``pid``; stw: the STWCA gains (stwca only); pid: the PID gains (pid
-    only); gain_floor, gain_ceiling: the bounds on K1, K2 (0 = off; stwca only);
+    law: ``stwca``, ``implicit_stw`` or ``pid``; stw: the super-twisting gains (StwGains
+    for stwca, ImplicitStwGains for implicit_stw); pid: the PID gains (pid only);
+    gain_floor, gain_ceiling: the bounds on K1, K2 (0 = off; stwca only);
     discretisation: ``explicit`` or ``implicit`` (stwca only).
     """
 
@@ -77,6 +82,11 @@ class LoopParams:
             return cls(law, stw=gains, gain_floor=p['control.stwca.gain_floor'],
                        gain_ceiling=p['control.stwca.gain_ceiling'],
                        discretisation=p['control.stwca.discretisation'])
+        if law == 'implicit_stw':
+            k = f'control.implicit_stw.{loop}.'
+            names = ('lambda', 'horizon', 'k1_0', 'k1_min', 'k1_max', 'rate', 'band',
+                     'epsilon', 'beta_0')
+            return cls(law, stw=ImplicitStwGains(*(p[k + n] for n in names)))
         return cls(law, pid=PidGains.from_params(p, f'control.pid.{loop}'))
 
 

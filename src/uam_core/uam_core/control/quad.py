@@ -29,7 +29,8 @@ from ..kinematics import wrap_angle
 from ..params import QUAD_LOOPS
 from ..signals import Measurement, References
 from .filters import FilteredDerivative, LowPass
-from .gains import LoopParams, QuadParams, model_mass  # noqa: F401 - imported from here
+from .gains import STW_LAWS, LoopParams, QuadParams, model_mass  # noqa: F401 - imported from here
+from .implicit_stw import ImplicitAdaptiveSuperTwisting
 from .pid import Pid
 from .super_twisting import AdaptiveSuperTwisting
 
@@ -53,6 +54,8 @@ class InnerLoop:
         if self.law == 'stwca':
             self.stw = AdaptiveSuperTwisting(params.stw, period, params.gain_floor,
                                              params.gain_ceiling, params.discretisation)
+        elif self.law == 'implicit_stw':
+            self.stw = ImplicitAdaptiveSuperTwisting(params.stw, period)
         else:
             g = params.pid
             self.pid = Pid(g.kp, g.ki, g.kd, period)
@@ -68,6 +71,8 @@ class InnerLoop:
             self.stw.set_gains(params.stw)
             self.stw.floor = params.gain_floor
             self.stw.ceiling = params.gain_ceiling
+        elif self.law == 'implicit_stw':
+            self.stw.set_gains(params.stw)
         else:
             g = params.pid
             self.pid.set_gains(g.kp, g.ki, g.kd)
@@ -80,7 +85,7 @@ class InnerLoop:
         :param a_ref: the reference acceleration [m/s^2 or rad/s^2].
         :return: the commanded acceleration [m/s^2 or rad/s^2].
         """
-        if self.law == 'stwca':
+        if self.law in STW_LAWS:
             lam = self.stw.gains.lam
             self.sigma = e_dot + lam * e  # eq. 25
             return a_ref - lam * e_dot + self.stw(self.sigma)
@@ -89,7 +94,7 @@ class InnerLoop:
 
     def diagnostics(self) -> dict:
         """Return sigma, K1, K2 (STWCA) or the error rate and integral (PID)."""
-        if self.law == 'stwca':
+        if self.law in STW_LAWS:
             return {'sigma': self.sigma, 'k1': self.stw.k1, 'k2': self.stw.k2}
         return {'error_rate': self.sigma, 'integral': self.pid.integral}
 

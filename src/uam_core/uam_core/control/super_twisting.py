@@ -123,16 +123,29 @@ class AdaptiveSuperTwisting:
 
     def _implicit(self, sigma: float) -> tuple[float, float]:
         """Return (u_k, sign of s) of the implicit super-twisting step."""
-        h = self.period
-        target = sigma + h * self.v
-        band = h * h * self.k2
-        if abs(target) <= band:
-            s_next = 0.0
-            sgn = target / band if band > 0.0 else 0.0
-        else:
-            # r = |s_next|^(1/2) solves r^2 + h K1 r + h^2 K2 - |target| = 0, r >= 0.
-            b = h * self.k1
-            r = 0.5 * (-b + math.sqrt(b * b + 4.0 * (abs(target) - band)))
-            sgn = _sign(target)
-            s_next = sgn * r * r
-        return (s_next - sigma) / h, sgn
+        return implicit_step(sigma, self.v, self.k1, self.k2, self.period)
+
+
+def implicit_step(sigma: float, v: float, k1: float, k2: float,
+                  h: float) -> tuple[float, float]:
+    """One implicit (backward Euler) super-twisting step (module docstring).
+
+    :param sigma: the sliding variable sigma_k.
+    :param v: the integral term v_k [sigma's units/s].
+    :param k1: K1; ``k2``: K2 (>= 0).
+    :param h: the period [s] (> 0).
+    :return: (u_k, the sign of s in [-1, 1]: set-valued inside the band); the caller
+        advances v_k+1 = v_k - h K2 sign.
+    """
+    target = sigma + h * v
+    band = h * h * k2
+    if abs(target) <= band:
+        s_next = 0.0
+        sgn = target / band if band > 0.0 else 0.0
+    else:
+        # r = |s_next|^(1/2) solves r^2 + h K1 r + h^2 K2 - |target| = 0, r >= 0.
+        b = h * k1
+        r = 0.5 * (-b + math.sqrt(b * b + 4.0 * (abs(target) - band)))
+        sgn = _sign(target)
+        s_next = sgn * r * r
+    return (s_next - sigma) / h, sgn
