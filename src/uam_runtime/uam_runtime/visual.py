@@ -44,6 +44,9 @@ _SEVEN = struct.Struct('<7d')
 # Marker.LINE_STRIP, Marker.ADD
 LINE_STRIP, ADD = 4, 0
 PATH_PERIOD = 0.5  # s of sim time between two desired-path markers (2 Hz)
+# s of sim time between two /tf of the desired end-effector frame from the CLIK node (50 Hz:
+# a viewer interpolates; /uam/ee_desired has every tick)
+DESIRED_TF_PERIOD = 0.02
 PATH_AHEAD = tuple(0.05 * i for i in range(201))  # s: the next 10 s of the trajectory
 PATH_COLOR = (0.12, 0.47, 0.71, 1.0)  # rgba, the animation's desired-path blue
 

@@ -141,6 +141,25 @@ def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = No
                   f'{meta.get("scenario", path.stem)} / {meta.get("controller", "?")}')
 
 
+def flight_of_run(run) -> Flight:
+    """The flight of a run in memory (uam_tools.runs.RunData of `uam batch` or `uam paper`):
+    its state ``extra['q']`` and parameters ``extra['parameters']``, or else the bag it was
+    read from (``extra['path']``).
+
+    :raises AnimationError: the run has neither (one line naming the run).
+    """
+    label = f'{run.scenario} / {run.controller}'
+    q, p = run.extra.get('q'), run.extra.get('parameters')
+    if q is not None and p is not None:
+        return Flight(np.asarray(run.t, dtype=float), np.asarray(q, dtype=float),
+                      np.asarray(run.ee_pos, dtype=float),
+                      np.asarray(run.kappa_d, dtype=float)[:, :3],
+                      PhysicalParams.from_params(p), label)
+    if run.extra.get('path'):
+        return read_flight(run.extra['path'])
+    raise AnimationError(f'{label}: no state and no bag to animate it from')
+
+
 def _physical(path: Path, meta: dict, fallback) -> PhysicalParams:
     try:
         return PhysicalParams.from_params(json.loads(meta['parameters']))

@@ -194,7 +194,7 @@ def cmd_paper(args) -> int:
             runs.append(run)
             metrics.append(result)
     write_paper_outputs(runs, metrics, out, f'table and time series in {out}/ '
-                        f'({time.perf_counter() - start:.1f} s)')
+                        f'({time.perf_counter() - start:.1f} s)', not args.no_progress)
     return 0
 
 

@@ -39,18 +39,43 @@ def paper_table(metrics: list[dict]) -> str:
                 wins.append(f"{scen} {key[:3]}: STWCA {'<' if ok else '>='} PID")
     return '\n'.join(rows + ([''] + wins if wins else []))
 
-def write_paper_outputs(runs, metrics, out: Path, what: str) -> None:
-    """The RMSE table, metrics.json, the figures and the page (index.html) of a `uam paper`
-    run, and a summary."""
+
+# The animations `uam paper` writes beside its figures, one per run: 4 frames per second at
+# 3x real time (a 30 s run: 41 frames, about 3 s to render here), against `uam animate`'s
+# 20 fps in real time (600 frames, 40 s), so that six of them cost well under the runs.
+ANIMATION_FPS = 4.0
+ANIMATION_SPEED = 3.0
+
+
+def write_animations(runs, out: Path, progress: bool = True) -> list[Path]:
+    """`out`/<scenario>-<controller>.gif for each run (uam_tools.animate, at ANIMATION_FPS
+    and ANIMATION_SPEED), with a progress bar on a terminal unless `progress` is false.
+
+    :return: the files written. :raises AnimationError: a run cannot be animated.
+    """
+    from .animate import flight_of_run, progress_bar, render
+    files = []
+    for run in runs:
+        name = f'{run.scenario}-{run.controller}.gif'
+        bar = progress_bar(f'uam paper: animating {name}') if progress else None
+        files.append(render(flight_of_run(run), out / name, ANIMATION_FPS, ANIMATION_SPEED,
+                            bar).path)
+    return files
+
+
+def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = True) -> None:
+    """The RMSE table, metrics.json, the figures, one animation per run and the page
+    (index.html, with interactive figures) of a `uam paper` run, and a summary."""
     from .plots import paper_figures
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
     figs = paper_figures(runs, out)
+    animations = write_animations(runs, out, progress)
     from .report_page import write_report
-    page = write_report(out, metrics, PAPER_RMSE, figs)
+    page = write_report(out, metrics, PAPER_RMSE, figs, runs=runs)
     print(table)
-    print(f'\n{len(figs)} figures, {what}; the page: {page}')
+    print(f'\n{len(figs)} figures, {len(animations)} animations, {what}; the page: {page}')
 
 
 def default_out(duration: float | None) -> Path:

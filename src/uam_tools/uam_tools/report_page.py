@@ -2,8 +2,10 @@
 
 The page holds the RMSE table beside the paper's (section IV), the input variations, the
 figures `uam paper` wrote (embedded as data: URIs, so the page needs no other file and no
-network), any animations in the folder (`uam animate` GIFs, embedded too) and relative
-links to the folder's bags, CSVs and text outputs. No JavaScript.
+network), the animations in the folder (the GIFs `uam paper` and `uam animate` write,
+embedded too), interactive versions of Figs. 5-11 (uam_tools.interactive: plotly, its
+bundled JavaScript inlined once, no network) and relative links to the folder's bags, CSVs
+and text outputs.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ th { background: #eee; } td.name { text-align: left; }
 figure { display: inline-block; margin: 0.5em; vertical-align: top; }
 figure img { max-width: 34em; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #555; }
+div.plot { border: 1px solid #ddd; margin: 0.5em 0; }
 """
 
 
@@ -60,13 +63,16 @@ def _table(head: list[str], rows: list[list[str]], names: int) -> str:
 
 
 def render_page(metrics: list[dict], paper: dict, figures: Iterable[Path],
-                animations: Iterable[Path], links: Iterable[Path], title: str) -> str:
+                animations: Iterable[Path], links: Iterable[Path], title: str,
+                interactive: Iterable[str] = (), script: str = '') -> str:
     """The HTML text of the page.
 
     Parameters: metrics, one dict per run (uam_core.metrics.summary plus scenario and
     controller); paper, the paper's RMSE as :func:`rmse_rows` takes it; figures, PNG
     files to embed; animations, GIF files to embed; links, files to link to by name
-    (relative to the page's folder); title, the heading.
+    (relative to the page's folder); title, the heading; interactive, the HTML of each
+    interactive figure (uam_tools.interactive.figure_div); script, the JavaScript they
+    need (plotly.js), inlined once before them.
     Returns: the page. Raises OSError if a figure or animation cannot be read.
     """
     parts = ['<!DOCTYPE html>', '<html lang="en"><head><meta charset="utf-8">',
@@ -89,6 +95,15 @@ def render_page(metrics: list[dict], paper: dict, figures: Iterable[Path],
             name = html.escape(f.name)
             parts.append(f'<figure><img src="{_data_uri(f, mime)}" alt="{name}">'
                          f'<figcaption>{name}</figcaption></figure>')
+    interactive = list(interactive)
+    if interactive:
+        parts.append('<h2>Interactive figures</h2>')
+        parts.append('<p>Zoom and pan with the mouse, hover for values, click a legend '
+                     'entry to hide a run (lines thinned to at most '
+                     f'{_max_points()} points; the figures above keep every tick).</p>')
+        if script:
+            parts.append(f'<script>{script}</script>')
+        parts += [f'<div class="plot">{div}</div>' for div in interactive]
     links = list(links)
     if links:
         parts.append('<h2>Files</h2><ul>')
@@ -99,18 +114,30 @@ def render_page(metrics: list[dict], paper: dict, figures: Iterable[Path],
     return '\n'.join(parts) + '\n'
 
 
+def _max_points() -> int:
+    from .interactive import MAX_POINTS
+    return MAX_POINTS
+
+
 def write_report(out: Path, metrics: list[dict], paper: dict, figures: Iterable[Path],
-                 title: str = 'UAM SIL: the paper\'s experiment') -> Path:
+                 title: str = 'UAM SIL: the paper\'s experiment', runs=None) -> Path:
     """Write `out`/index.html for a `uam paper` folder: the RMSE table beside `paper`'s
     (see :func:`rmse_rows`), `figures` (PNG files) embedded, every `*.gif` of the folder
-    embedded, its bags, CSVs, table and metrics linked.
+    embedded, interactive Figs. 5-11 of `runs` (uam_tools.runs.RunData, in the order of
+    `metrics`; none without), its bags, CSVs, table and metrics linked.
 
     Returns: the page's path. Raises OSError if the folder cannot be written or read.
     """
     out = Path(out)
     links = sorted({f for pattern in _LINKED for f in out.glob(pattern) if f.is_file()})
-    page = render_page(metrics, paper, [Path(f) for f in figures], sorted(out.glob('*.gif')), links,
-                       title)
+    divs, script = [], ''
+    if runs:
+        from . import interactive
+        divs = [interactive.figure_div(fig, f'plot-{name}')
+                for name, fig in interactive.paper_figures(runs, metrics)]
+        script = interactive.plotly_script()
+    page = render_page(metrics, paper, [Path(f) for f in figures], sorted(out.glob('*.gif')),
+                       links, title, divs, script)
     path = out / PAGE
     path.write_text(page, encoding='utf-8')
     return path

@@ -347,7 +347,7 @@ def main_paper(args: argparse.Namespace) -> int:
         print(f'uam paper: {exc}', file=sys.stderr)
         return 1
     write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '
-                        f'(node graph, {time.monotonic() - start:.1f} s)')
+                        f'(node graph, {time.monotonic() - start:.1f} s)', kwargs['progress'])
     for line in degraded:
         print(f'uam paper: {line}', file=sys.stderr)
     return 1 if degraded else 0
