@@ -359,11 +359,17 @@ def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
     assert live_run['get']['good'] == NEW_LAMBDA
     tr = live_run['trace']
     p = _params()
-    plain = _batch(p, LIVE_DURATION).trace.arrays()
-    diff = np.abs(tr['q'] - plain['q']).max(axis=1)
-    changed = np.nonzero(diff > 0.0)[0]
-    assert len(changed), 'the new gain had no effect'
-    first = int(changed[0])  # the first state integrated with the new gain's command
+    # the first state integrated with the new gain's command: where a batch run without
+    # the change first departs from the graph's (stepped only that far; the rest of it
+    # would not be read)
+    plain, first = Simulation(p), None
+    for _ in range(len(tr['q'])):
+        plain.tick()
+        row = plain.trace.n - 1
+        if np.abs(tr['q'][row] - plain.trace.last('q')).max() > 0.0:
+            first = row
+            break
+    assert first is not None, 'the new gain had no effect'
     assert first > 50
     # A batch run that changes the gain between ticks first-1 and first gives exactly the
     # graph's trajectory: the change took effect at one tick boundary, in full.
