@@ -169,9 +169,10 @@ def cmd_paper(args) -> int:
     out = Path(args.out) if args.out else default_out(args.duration)
     args.out = str(out)
     try:
-        from .run_commands import check_paper_models, check_ros_domain_id
+        from .run_commands import check_paper_models, check_ros_domain_id, paper_jobs
         if not args.batch:
             check_ros_domain_id()  # before the folder is claimed
+            paper_jobs(args.jobs)
         check_paper_models(args)  # every model can fly, before anything is written
         claim_out_dir(out, args.duration, 'batch' if args.batch else 'graph', args.force)
     except ValueError as exc:
@@ -339,6 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
                     'the node processes (as UAM_DEBUG=1; docs/contributing.md)')
     sub = ap.add_subparsers(dest='command', required=True)
     from .run_commands import DURATION
+    from . import argtypes
 
     def common(sp, scenario=True):
         sp.add_argument('--config', help='config folder (default: ./config of the checkout)')
@@ -373,6 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument('--no-progress', action='store_true', help='no progress on stderr')
     pp.add_argument('--isolated', action='store_true',
                     help='on the node graph, one process per node (default: composed)')
+    pp.add_argument('--jobs', type=argtypes.count, default=None, metavar='N',
+                    help='on the node graph, runs at a time (default: 2 on a machine with 2 '
+                    'cores or more unless ROS_DOMAIN_ID is set, else 1; lockstep runs give '
+                    'the same table either way)')
     pp.set_defaults(func=cmd_paper)
 
     an = sub.add_parser('analyze', help='metrics of a recorded run (MCAP)')

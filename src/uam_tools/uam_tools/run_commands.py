@@ -296,47 +296,48 @@ def check_paper_models(args: argparse.Namespace) -> None:
             files = params_mod.config_files(_config_dir(args), scen, ctrl)
             params_mod.check_model([*files, *extra], SIM)
 
+def paper_jobs(requested: int | None) -> int:
+    """How many graph runs `uam paper` runs at once: --jobs, else 2 where this process may
+    use 2 cores or more (uam_tools.paper_runs says why) and 1 otherwise. Runs side by side
+    need a domain id each, so a ROS_DOMAIN_ID of the user's (used as it is) means one.
+
+    :raises ValueError: --jobs above 1 with ROS_DOMAIN_ID set.
+    """
+    own_domain = bool(os.environ.get('ROS_DOMAIN_ID', '').strip())
+    if requested is not None:
+        if requested > 1 and own_domain:
+            raise ValueError(f'--jobs {requested}: runs side by side need a domain id each; '
+                             'unset ROS_DOMAIN_ID (each run then takes a free one) or use '
+                             '--jobs 1')
+        return requested
+    return 2 if len(os.sched_getaffinity(0)) >= 2 and not own_domain else 1
+
+
 def main_paper(args: argparse.Namespace) -> int:
     """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a recorded
     `uam run`. The table, metrics.json and figures are made from the six MCAP files by the
     offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
-    from .analysis import AnalysisError, read_run
+    from .analysis import AnalysisError
     from .bag import BagError
     from .paper import CONTROLLERS, SCENARIOS, write_paper_outputs
-    from .runs import write_csv
+    from .paper_runs import run_paper_graph
 
     out = Path(getattr(args, 'out', None) or 'out/paper')
     try:
         check_ros_domain_id()
+        jobs = paper_jobs(getattr(args, 'jobs', None))
     except ValueError as exc:
         debug.reraise(exc)
         print(f'uam paper: {exc}', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    runs, metrics, degraded = [], [], []
     start = time.monotonic()
     kwargs = _run_kwargs(args)
     try:
         with Signals():
-            for scen in SCENARIOS:
-                for ctrl in CONTROLLERS:
-                    if kwargs['progress']:
-                        print(f'uam paper: {scen}/{ctrl} on the node graph', file=sys.stderr)
-                    keep: dict = {}
-                    bag_path = out / f'{scen}-{ctrl}.mcap'
-                    m = run_graph(_config_dir(args), scen, ctrl, json_out=None,
-                                  keep_run=keep, record=bag_path, **kwargs)
-                    write_csv(keep['run'], out / f'{scen}-{ctrl}.csv')
-                    run = read_run(bag_path)
-                    runs.append(run)
-                    # metrics from the file; timing and recording counts from the run
-                    mm = run.metrics()
-                    mm.update({k: m[k] for k in ('plant', 'wall_time', 'steps_per_second',
-                                                 'real_time_factor', 'bag', 'recorded',
-                                                 'published') if k in m})
-                    metrics.append(mm)
-                    if degraded_line(m):
-                        degraded.append(f'{scen}/{ctrl}: {degraded_line(m)}')
+            runs, metrics, degraded = run_paper_graph(
+                _config_dir(args), [(s, c) for s in SCENARIOS for c in CONTROLLERS], out,
+                kwargs, jobs)
     except (GraphInterrupted, KeyboardInterrupt):
         print('uam paper: interrupted; all nodes stopped', file=sys.stderr)
         return 130
