@@ -417,3 +417,83 @@ def test_uam_debug_of_zero_or_empty_is_off(monkeypatch, value, on):
     monkeypatch.delenv('UAM_TRACEBACK', raising=False)
     monkeypatch.setenv('UAM_DEBUG', value)
     assert debug.requested() is on
+
+
+def test_wind_is_the_mean_plus_turbulence_plus_gust_from_its_start(load):
+    """The wind's three parts add (none replaces another), the mean wind blows from
+    scenario.wind.start itself, the turbulence is the Dryden sample of the tick, and a gust
+    of any length rises as 1 - cos over that length."""
+    from uam_core.disturbance import Disturbance
+
+    p = dict(load(), **{'scenario.wind.speed': 4.0, 'scenario.wind.drag_coefficient': 0.05,
+                        'scenario.wind.start': 1.0,
+                        'scenario.dryden.intensity': (1.0, 1.0, 0.5),
+                        'scenario.dryden.scale_length': (2.0, 2.0, 1.0),
+                        'scenario.gust.amplitude': (0.0, 3.0, 0.0),
+                        'scenario.gust.start': 2.0, 'scenario.gust.length': 4.0})
+    d = Disturbance(p)
+    assert np.array_equal(d.wind(0.999), np.zeros(3))
+    for t, gust in ((1.0, 0.0), (1.5, 0.0), (3.0, 1.5), (4.0, 3.0), (5.0, 1.5)):
+        expected = np.array([4.0, gust, 0.0]) + d.dryden.at(int(round(t / d.tc)))
+        np.testing.assert_allclose(d.wind(t), expected, rtol=0, atol=1e-12)
+
+
+def test_controller_set_params_is_a_controller_built_with_them(load):
+    """A live change gives the same commands as a controller built with the new values:
+    the model terms stay on for STWCA and for PID with feed-forward."""
+    from uam_core.control.quad import QuadController
+    from uam_core.signals import References
+    from uam_core.schedule import Simulation, measure
+
+    for law, key in (('stwca', 'control.stwca.roll.lambda'), ('pid', 'control.pid.roll.kp')):
+        p = dict(load(controller=law), **{'control.pid.feedforward': 'full'})
+        p2 = dict(p, **{key: 1.5 * p[key]})
+        sim = Simulation(p)
+        for _ in range(30):
+            sim.tick()
+        live, fresh = QuadController(p, sim.tc), QuadController(p2, sim.tc)
+        live.set_params(p2)
+        ref = References(0.03, np.array([0.1, -0.1, 1.2, 0.2, 0.3, -0.2]),
+                         np.array([0.2, 0.1, -0.3, 0.4, 0.0, 0.1]),
+                         np.array([1.0, -2.0, 0.5, 3.0, 0.2, -0.1]), np.zeros(6))
+        meas = measure(sim.plant, 0.03)
+        for _ in range(3):
+            np.testing.assert_array_equal(live.step(meas, ref), fresh.step(meas, ref))
+
+
+def test_violations_name_every_missing_uncallable_or_over_demanding_member():
+    from uam_core import contracts
+
+    class Proto:
+        rate: float
+
+        def first(self, x):
+            ...
+
+        def second(self, y, z):
+            ...
+
+    class Empty:
+        pass
+
+    class Uncallable:
+        rate = 1.0
+        first = 3.0
+
+        def second(self, y, z):
+            pass
+
+    class Extra:
+        rate = 1.0
+
+        def first(self, x, w):
+            pass
+
+        def second(self, y, z, k=0, *args, **kwargs):
+            pass
+
+    assert contracts.violations(Empty(), Proto) == [
+        "Empty: no attribute 'rate'", 'Empty: no method first()', 'Empty: no method second()']
+    assert contracts.violations(Uncallable(), Proto) == ['Uncallable: no method first()']
+    assert contracts.violations(Extra(), Proto) == ["Extra.first: extra required parameters "
+                                                    "['w']"]
