@@ -315,6 +315,10 @@ class MultibodyPlant(Plant):
             self._rk4 = (rk4_fast.stage, rk4_fast.finish)
             self._K = np.zeros((4, 2 * self.n))
             self._qs, self._vs = np.zeros(self.n), np.zeros(self.n)
+            # Compiled (or loaded from the cache) now, not at the first step: a node's first
+            # tick in real-time mode must not wait for it.
+            rk4_fast.stage(self.x, self._K, 0, np.zeros(self.n), 0.0, self._qs, self._vs)
+            rk4_fast.finish(self.x, self._K, 0.0, np.empty(2 * self.n))
 
     def _on_model(self) -> None:
         self._data = self.model.data()

@@ -119,6 +119,10 @@ class ClikRate:
 
     def __init__(self, kin):
         self.m, self.d, self.frame = kin.model.pin, kin._data, kin.model.ee_frame
+        # Compile the kernel (or load it from the cache) now, with the argument types of the
+        # ticks, not at the first tick: in real-time mode that tick must not wait for it.
+        z6 = np.zeros(6)
+        self(np.zeros(8), z6, z6, z6, 1.0, np.zeros(2))
 
     def __call__(self, q8, kappa_d, kappa_d_dot, K, mu2, rates):
         """Return (e, zeta_r_dot) (6,) each; see :func:`clik_rate` for the arguments.
