@@ -96,9 +96,12 @@ def test_a_foxglove_client_gets_tf_while_the_run_goes_on(viewed_run):
     assert {'/tf', '/tf_static', '/robot_description', '/uam/odom'} <= set(topics)
     stamps = [t for t, _ in got]
     assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
-    msg = deserialize('tf2_msgs/msg/TFMessage', got[-1][1])
-    frames = [(x.header.frame_id, x.child_frame_id) for x in msg.transforms]
-    assert frames[0] == ('world', 'base_link') and len(frames) == 3
+    # the plant's (the CLIK sends world -> end_effector_desired in a message of its own)
+    msgs = [deserialize('tf2_msgs/msg/TFMessage', data) for _, data in got]
+    frames = [[(x.header.frame_id, x.child_frame_id) for x in m.transforms] for m in msgs]
+    assert [('world', 'end_effector_desired')] in frames
+    assert [f for f in frames if f[0] == ('world', 'base_link')][-1] == [
+        ('world', 'base_link'), ('base_link', 'link1'), ('link1', 'link2')]
 
 
 def test_a_composed_bag_holds_tf_that_follows_the_odometry(tmp_path, domain):
@@ -109,9 +112,13 @@ def test_a_composed_bag_holds_tf_that_follows_the_odometry(tmp_path, domain):
     assert r['status'] == 'ok'
     by_t: dict[int, dict] = {}
     for topic, msgtype, t, data in bag.read_messages(path, ['/tf', '/uam/odom']):
-        by_t.setdefault(t, {})[topic] = bag.deserialize(msgtype, data)
+        msg = bag.deserialize(msgtype, data)
+        if topic == '/uam/odom' or msg.transforms[0].child_frame_id == 'base_link':
+            by_t.setdefault(t, {})[topic] = msg  # (the plant's /tf, not the CLIK's)
     assert len(by_t) == 500
-    for t, m in by_t.items():
+    with_tf = {t: m for t, m in by_t.items() if '/tf' in m}
+    assert sorted(with_tf) == sorted(by_t)[::10]  # 100 Hz: every 10th tick
+    for t, m in with_tf.items():
         base = m['/tf'].transforms[0]
         p, o = m['/uam/odom'].pose.pose.position, m['/uam/odom'].pose.pose.orientation
         assert base.header.stamp.sec * 10**9 + base.header.stamp.nanosec == t

@@ -84,11 +84,11 @@ def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
     assert_tf_chain(path, sim.k)
 
 
-def assert_tf_chain(path, ticks: int, desired_every: int = 1) -> None:
-    """The bag at `path` has /tf at each of its `ticks` stamps (in one message or several)
-    whose chain world -> base_link -> link1 -> link2 -> end_effector (with /tf_static)
-    equals /uam/ee_pose to 1e-9, and world -> end_effector_desired, at every
-    `desired_every`-th stamp from the first, /uam/ee_desired."""
+def assert_tf_chain(path, ticks: int, every: int = 1) -> None:
+    """The bag at `path` has /uam/ee_pose at `ticks` stamps and /tf (in one message or
+    several) at every `every`-th of them from the first, whose chain world -> base_link ->
+    link1 -> link2 -> end_effector (with /tf_static) equals /uam/ee_pose to 1e-9, and whose
+    world -> end_effector_desired is /uam/ee_desired."""
     static, moving, ee, desired = {}, {}, {}, {}
     for topic, msgtype, _, data in bag.read_messages(path, ['/tf', '/tf_static',
                                                             '/uam/ee_pose', '/uam/ee_desired']):
@@ -111,19 +111,17 @@ def assert_tf_chain(path, ticks: int, desired_every: int = 1) -> None:
                 assert key not in frames, f'{key} twice at {ns} ns'
                 frames[key] = _matrix(t.transform)
     assert set(static) == {('base_link', r) for r in urdf.ROTORS} | {('link2', 'end_effector')}
-    assert len(moving) == ticks and set(moving) == set(ee)
+    assert len(ee) == ticks and sorted(moving) == sorted(ee)[::every]
     worst = 0.0
     chain = {('world', 'base_link'), ('base_link', 'link1'), ('link1', 'link2')}
-    for i, (ns, frames) in enumerate(sorted(moving.items())):
-        with_desired = i % desired_every == 0
-        assert set(frames) == chain | ({('world', 'end_effector_desired')} if with_desired
-                                       else set()), ns
+    for ns, frames in moving.items():
+        assert set(frames) == chain | {('world', 'end_effector_desired')}, ns
         M = (frames['world', 'base_link'] @ frames['base_link', 'link1']
              @ frames['link1', 'link2'] @ static['link2', 'end_effector'])
         worst = max(worst, np.abs(M - ee[ns]).max())
-        if with_desired:  # the desired end-effector frame is kappa_d as /uam/ee_desired has it
-            np.testing.assert_allclose(frames['world', 'end_effector_desired'], desired[ns],
-                                       atol=1e-15)
+        # the desired end-effector frame is kappa_d as /uam/ee_desired carries it
+        np.testing.assert_allclose(frames['world', 'end_effector_desired'], desired[ns],
+                                   atol=1e-15)
     assert worst < 1e-9
 
 

@@ -116,13 +116,13 @@ def composed_bag(tmp_path_factory):
 
 
 def test_graph_bag_tf_chain_equals_ee_pose(composed_bag):
-    """The plant's /tf, composed (rosbags decodes it), equals /uam/ee_pose at every one of
-    the 1200 stamps; the CLIK's world -> end_effector_desired (50 Hz: every 20th tick) is
-    /uam/ee_desired."""
+    """The plant's /tf (100 Hz: every 10th of the 1200 ticks), composed (rosbags decodes
+    it), equals /uam/ee_pose at each of its stamps, and the CLIK's world ->
+    end_effector_desired of the same stamps /uam/ee_desired."""
     from test_tf import assert_tf_chain
     path, r = composed_bag
     assert r['status'] == 'ok', r['problems']
-    assert_tf_chain(path, 1200, desired_every=20)
+    assert_tf_chain(path, 1200, every=10)
 
 
 def test_graph_bag_holds_the_desired_path(composed_bag):

@@ -15,7 +15,7 @@ Inputs and outputs travel as serialized messages (uam_runtime.wire). Publishes, 
   subscribes: the recorder does);
 * composed, to the record stream (for the bag and the live view; tf2_msgs has no message
   class here to publish it with): /tf world -> end_effector_desired, kappa_d, every
-  0.02 s of sim time (50 Hz; uam_runtime.visual.DESIRED_TF_PERIOD).
+  0.01 s of sim time (100 Hz, as the plant's /tf; uam_runtime.visual.TF_PERIOD).
 
 With ``trace_file`` set it writes kappa_d and zeta_r (as published) of every tick, exact
 float64, to an
@@ -39,7 +39,7 @@ from uam_runtime.process import main as run_node
 from uam_runtime.ticks import period_ns, save_timing, save_trace
 from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_REF_ARM,
                                 TOPIC_REF_BASE)
-from uam_runtime.visual import (DESIRED_FRAME, DESIRED_TF_PERIOD, PATH_AHEAD, PATH_PERIOD,
+from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TF_PERIOD,
                                 TOPIC_TF,
                                 MarkerTemplate, TfTemplate, enabled as visual_enabled,
                                 path_ahead)
@@ -61,7 +61,7 @@ class ClikNode(UamNode):
         self.pub_des = self.create_publisher(PoseStamped, TOPIC_EE_DESIRED, QOS_PUB)
         self.pub_path = self.create_publisher(Marker, TOPIC_DESIRED_PATH, QOS_PUB)
         self.path_every = max(1, int(round(PATH_PERIOD * rate)))  # ticks between markers
-        self.desired_every = max(1, int(round(DESIRED_TF_PERIOD * rate)))  # and frames
+        self.tf_every = max(1, int(round(TF_PERIOD * rate)))  # and between frames
         self.marker = MarkerTemplate(len(PATH_AHEAD))
         self.tf_desired = TfTemplate([(WORLD, DESIRED_FRAME)])
         self.visual = visual_enabled()  # the desired frame and path (UAM_VISUAL)
@@ -106,11 +106,11 @@ class ClikNode(UamNode):
             self.pub_des.publish(desired)
 
     def _visual(self, k: int, ns: int, kappa_d) -> None:
-        """The desired end-effector frame in /tf every desired_every ticks (to the record
+        """The desired end-effector frame in /tf every tf_every ticks (to the record
         stream, composed) and the desired path ahead every path_every ticks; only when
         someone takes them."""
         stream = self.record_stream
-        if k % self.desired_every == 0 and stream is not None and stream.active():
+        if k % self.tf_every == 0 and stream is not None and stream.active():
             x = kappa_d
             stream.add(TOPIC_TF, self.tf_desired.encode(
                 ns, [(x[0], x[1], x[2], *quat_from_euler(x[3], x[4], x[5]))]))

@@ -44,9 +44,10 @@ _SEVEN = struct.Struct('<7d')
 # Marker.LINE_STRIP, Marker.ADD
 LINE_STRIP, ADD = 4, 0
 PATH_PERIOD = 0.5  # s of sim time between two desired-path markers (2 Hz)
-# s of sim time between two /tf of the desired end-effector frame from the CLIK node (50 Hz:
-# a viewer interpolates; /uam/ee_desired has every tick)
-DESIRED_TF_PERIOD = 0.02
+# s of sim time between two /tf messages of the graph's nodes (100 Hz, every 10th tick at the
+# default 1 kHz: more than a viewer draws, and a tenth of the cost; /uam/odom, /uam/ee_pose,
+# /uam/ee_desired have every tick). Batch bags (--visual) have /tf at every tick.
+TF_PERIOD = 0.01
 PATH_AHEAD = tuple(0.05 * i for i in range(201))  # s: the next 10 s of the trajectory
 PATH_COLOR = (0.12, 0.47, 0.71, 1.0)  # rgba, the animation's desired-path blue
 

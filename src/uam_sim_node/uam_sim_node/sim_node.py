@@ -60,8 +60,8 @@ from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
 from uam_runtime.record_stream import TOPIC_RECORD_STREAM
 from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC,
-                                TfTemplate, enabled as visual_enabled, string_message,
-                                tf_message)
+                                TF_PERIOD, TfTemplate, enabled as visual_enabled,
+                                string_message, tf_message)
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
 from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
@@ -116,6 +116,7 @@ class SimNode(UamNode):
         self.wire = wire.Wire()
         self.pub_description = self._publish_description(p)
         self.visual = visual_enabled()  # /tf to the record stream (UAM_VISUAL)
+        self.tf_every = max(1, int(round(TF_PERIOD * rate)))  # ticks between two /tf
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
@@ -239,7 +240,7 @@ class SimNode(UamNode):
         if self.listened(self.pub_dist):
             self.pub_dist.publish(w.world_force(self.disturbance.sample(k * self.tc), ns))
         stream = self.record_stream
-        if self.visual and stream is not None and stream.active():
+        if self.visual and k % self.tf_every == 0 and stream is not None and stream.active():
             self._record_tf(stream, odom, joints, ns)
 
     def _record_tf(self, stream, odom, joints, ns: int) -> None:
