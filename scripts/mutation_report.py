@@ -38,7 +38,13 @@ def function_of(name: str) -> str:
 
 
 def _def_block(lines: list[str], name: str) -> list[str] | None:
-    """Return the lines of ``def name(`` up to the next line indented as little, or None."""
+    """Return the lines of ``def name(`` up to the next line indented as little, or None.
+
+    mutmut's name of the copy (``x_f__mutmut_3``, ``xǁCǁm__mutmut_orig``) reads as the
+    function's own (``f``, ``m``) in the ``def`` line.
+    """
+    own = re.sub(r'__mutmut_\w+$', '', name).split('ǁ')[-1]
+    own = own[2:] if own.startswith('x_') and 'ǁ' not in name else own
     pat = re.compile(rf'^(\s*)def {re.escape(name)}\(')
     for i, ln in enumerate(lines):
         m = pat.match(ln)
@@ -48,7 +54,7 @@ def _def_block(lines: list[str], name: str) -> list[str] | None:
             while j < len(lines) and (not lines[j].strip()
                                       or len(lines[j]) - len(lines[j].lstrip()) > ind):
                 j += 1
-            return lines[i + 1:j]
+            return [ln.replace(name, own) for ln in lines[i:j]]
     return None
 
 

@@ -157,6 +157,9 @@ def test_template_match_reads_its_own_layout_only():
     other = bytearray(data)
     other[13] ^= 0xFF  # a byte of the frame id
     assert t.match(bytes(other)) is None and t.match(data + bytes(8)) is None
+    other = bytearray(data)
+    other[0] = 1  # the encapsulation's first byte: another representation
+    assert t.match(bytes(other)) is None
 
 
 def test_malformed_effort_and_arm_reference_name_the_reason():
@@ -497,3 +500,18 @@ def test_violations_name_every_missing_uncallable_or_over_demanding_member():
     assert contracts.violations(Uncallable(), Proto) == ['Uncallable: no method first()']
     assert contracts.violations(Extra(), Proto) == ["Extra.first: extra required parameters "
                                                     "['w']"]
+
+
+@pytest.mark.parametrize('T', [0.7, 2.5])
+def test_dryden_filters_are_the_documented_transfer_functions(T):
+    """H_u = 1 / (1 + T s) and H_v = H_w = (1 + sqrt(3) T s) / (1 + T s)^2 (unit gain,
+    before the scaling to the intensities), at a few frequencies."""
+    from uam_core.disturbance import _shape
+
+    for w in (0.3, 1.0, 4.0):
+        s = 1j * w
+        for kind, want in (('u', 1.0 / (1.0 + T * s)),
+                           ('v', (1.0 + math.sqrt(3.0) * T * s) / (1.0 + T * s) ** 2)):
+            A, B, C = _shape(kind, T)
+            H = (C @ np.linalg.solve(s * np.eye(len(A)) - A, B))[0, 0]
+            assert abs(H - want) < 1e-12, (kind, w)
