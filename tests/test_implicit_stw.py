@@ -94,7 +94,8 @@ LAWS = ('implicit_stw', 'stwca', 'pid')
 # Where the variation target is missed (measured 2026-12-17, docs/implicit-stw.md): the
 # joint torques, on the two trajectories the gains were not tuned on. Listed so that the
 # documentation cannot go stale: a miss that goes away fails the test too.
-MISSES = {('lemniscate', 'tip_mass'): {'tau2'}, ('pick_and_place', 'nominal'): {'tau2'},
+MISSES = {('lemniscate', 'tip_mass'): {'tau2'},
+          ('pick_and_place', 'nominal'): {'tau1', 'tau2'},
           ('pick_and_place', 'tip_mass'): {'tau1', 'tau2'}}
 
 

@@ -11,8 +11,8 @@
       mass_model: uav_and_links         # mass of eqs. 22, 28: uav_and_links (2.2 kg) | uav (2 kg)
       thrust_filter: 0.0                # s, low-pass on the U1 of eq. 22; 0 = off
       outer:                            # eqs. 23-24
-        x: {kp: 11.0, ki: 6.42, kd: 2.6}
-        y: {kp: 11.0, ki: 6.42, kd: 2.6}
+        x: {kp: 11.0, ki: 12.0, kd: 2.0}
+        y: {kp: 11.0, ki: 12.0, kd: 2.0}
       implicit_stw:
         # lambda: sliding surface slope (eq. 25) [1/s]; horizon: step H [s] of the implicit
         # discretisation (the control period: Brogliato et al.'s scheme; longer: the gain
