@@ -515,3 +515,16 @@ def test_dryden_filters_are_the_documented_transfer_functions(T):
             A, B, C = _shape(kind, T)
             H = (C @ np.linalg.solve(s * np.eye(len(A)) - A, B))[0, 0]
             assert abs(H - want) < 1e-12, (kind, w)
+
+
+def test_dryden_starts_from_its_stationary_state():
+    """Sample 0 is the output of the initial state drawn from the stationary distribution
+    (not a zero row before it), and sample k is the k-th step of the recursion."""
+    from uam_core.disturbance import Dryden
+
+    d = Dryden((1.0, 1.0, 0.5), (2.0, 2.0, 1.0), 4.0, 0.001, 7)
+    x0 = d.x.copy()
+    first = d.at(0)
+    assert np.any(first != 0.0)
+    np.testing.assert_allclose(first, d.C @ x0, rtol=1e-12, atol=1e-15)
+    assert d.samples.shape[1] == 3 and len(d.samples) >= 1
