@@ -35,10 +35,15 @@ work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
 jobs=${MUTATION_JOBS:-2}
 case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be outside the repository" >&2; exit 2 ;; esac
 if [ "${MUTATION_RECHECK:-}" = 1 ]; then
-  cd "$work" 2>/dev/null || { echo "mutation.sh: no run in $work to re-check" >&2; exit 2; }
+  cd "$work" 2>/dev/null && [ -d mutants ] || { echo "mutation.sh: no run in $work to re-check" >&2; exit 2; }
+  # the results so far (also of a run that was stopped before its end)
+  "$root/.venv/bin/mutmut" export-cicd-stats > /dev/null
+  "$root/.venv/bin/mutmut" results > mutmut-results.txt || true
   nice -n 19 "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
     "$root/tests/test_mutation_kills.py"
-  wall=$(( $(stat -c %Y mutmut-results.txt) - $(stat -c %Y setup.cfg) ))
+  # the run's wall time: from its set-up to the last mutant's result
+  last=$(find mutants -name '*.meta' -printf '%T@\n' | sort -n | tail -n 1)
+  wall=$(( ${last%.*} - $(stat -c %Y setup.cfg) ))
   exec "$root/.venv/bin/python" "$root/scripts/mutation_report.py" \
     "$root/tests/MUTATION_SURVIVORS.md" "$wall" ${MUTATION_WRITE:+--write}
 fi
