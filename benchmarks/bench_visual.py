@@ -92,6 +92,12 @@ def main(argv=None) -> int:
     diff = med[True] / med[False] - 1.0
     print(f'real-time factor with the visual topics / without: {med[True] / med[False]:.3f} '
           f'({diff * 100:+.1f}%; target: within 5%)')
+    # each pair's two runs ran back to back: their ratio is less at the mercy of a load
+    # that changes over minutes than the medians are
+    ratios = [on['real_time_factor'] / off['real_time_factor']
+              for on, off in zip(runs[True], runs[False])]
+    print(f'per pair, with / without: {", ".join(f"{x:.3f}" for x in ratios)}; median '
+          f'{statistics.median(ratios):.3f}')
     return 0
 
 
