@@ -170,7 +170,7 @@ def test_visual_topics_schemas_qos_and_description(visual_bag, load):
         assert m.type == m.LINE_STRIP and m.header.frame_id == 'world' and m.scale.x > 0
         pts = np.array([(p.x, p.y, p.z) for p in m.points])
         ahead = np.array([sim.clik.helix(ns * 1e-9 + 0.05 * i)[0][:3] for i in range(201)])
-        np.testing.assert_array_equal(pts, ahead)
+        np.testing.assert_allclose(pts, ahead, rtol=0, atol=1e-12)  # (on a 0.05 s grid)
     for topic in ('/tf_static', '/robot_description'):
         assert 'transient_local' in str(tops[topic]['qos']), tops[topic]['qos']
     assert 'volatile' in str(tops['/tf']['qos'])

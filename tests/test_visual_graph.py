@@ -38,6 +38,32 @@ def test_marker_bytes_are_rosbags_serialization(n, frame):
         t.encode(0, np.zeros((n + 1, 3)))
 
 
+def test_the_path_ahead_samples_each_point_once(load):
+    """Consecutive markers (every 0.5 s) share 191 of their 201 points: sampled once each,
+    the same as sampling every point anew; a new trajectory starts afresh."""
+    from uam_core.clik import Clik
+
+    class Counted:
+        def __init__(self, trajectory):
+            self.trajectory, self.calls = trajectory, 0
+
+        def sample(self, t):
+            self.calls += 1
+            return self.trajectory.sample(t)
+
+    helix = Clik(load(), 0.001).helix
+    counted, ahead = Counted(helix), visual.PathAhead()
+    for m in range(4):
+        t = 500 * m * 0.001  # the CLIK's t_k of every 500th tick
+        pts = np.array(ahead(counted, t))
+        direct = np.array([helix.sample(t + dt)[0][:3] for dt in visual.PATH_AHEAD])
+        np.testing.assert_allclose(pts, direct, rtol=0, atol=1e-12)
+    assert counted.calls == 201 + 3 * 10
+    other = Counted(helix)
+    ahead(other, 1.5)
+    assert other.calls == 201
+
+
 def _context(domain_id):
     import rclpy
     ctx = rclpy.Context()

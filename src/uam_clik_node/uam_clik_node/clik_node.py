@@ -42,7 +42,7 @@ from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_REF_
 from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TF_PERIOD,
                                 TOPIC_TF,
                                 MarkerTemplate, TfTemplate, enabled as visual_enabled,
-                                path_ahead)
+                                PathAhead)
 
 
 class ClikNode(UamNode):
@@ -63,6 +63,7 @@ class ClikNode(UamNode):
         self.path_every = max(1, int(round(PATH_PERIOD * rate)))  # ticks between markers
         self.tf_every = max(1, int(round(TF_PERIOD * rate)))  # and between frames
         self.marker = MarkerTemplate(len(PATH_AHEAD))
+        self.path_ahead = PathAhead()
         self.tf_desired = TfTemplate([(WORLD, DESIRED_FRAME)])
         self.visual = visual_enabled()  # the desired frame and path (UAM_VISUAL)
         self.wire = wire.Wire()
@@ -115,8 +116,8 @@ class ClikNode(UamNode):
             stream.add(TOPIC_TF, self.tf_desired.encode(
                 ns, [(x[0], x[1], x[2], *quat_from_euler(x[3], x[4], x[5]))]))
         if k % self.path_every == 0 and self.listened(self.pub_path):
-            self.pub_path.publish(self.marker.encode(ns, path_ahead(self.clik.helix,
-                                                                    k * self.tc)))
+            self.pub_path.publish(self.marker.encode(ns, self.path_ahead(self.clik.helix,
+                                                                         k * self.tc)))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

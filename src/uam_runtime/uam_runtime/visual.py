@@ -48,7 +48,8 @@ PATH_PERIOD = 0.5  # s of sim time between two desired-path markers (2 Hz)
 # default 1 kHz: more than a viewer draws, and a tenth of the cost; /uam/odom, /uam/ee_pose,
 # /uam/ee_desired have every tick). Batch bags (--visual) have /tf at every tick.
 TF_PERIOD = 0.01
-PATH_AHEAD = tuple(0.05 * i for i in range(201))  # s: the next 10 s of the trajectory
+PATH_STEP = 0.05  # s between two points of the desired path
+PATH_AHEAD = tuple(PATH_STEP * i for i in range(201))  # s: the next 10 s of the trajectory
 PATH_COLOR = (0.12, 0.47, 0.71, 1.0)  # rgba, the animation's desired-path blue
 
 
@@ -155,11 +156,34 @@ class MarkerTemplate:
         return bytes(b)
 
 
-def path_ahead(trajectory, t: float):
-    """The desired end-effector positions over the next 10 s (PATH_AHEAD) from time `t`
-    [s] of `trajectory` (a uam_core Trajectory: ``sample(t)`` gives kappa_d first), as a
-    len(PATH_AHEAD) x 3 list [m]."""
-    return [trajectory.sample(t + dt)[0][:3] for dt in PATH_AHEAD]
+class PathAhead:
+    """The desired end-effector positions over the next 10 s, for the desired-path marker.
+
+    The points lie on a grid of PATH_STEP seconds from t = 0 (point n at n PATH_STEP), so
+    that consecutive markers share all but PATH_PERIOD / PATH_STEP of their points: each is
+    sampled once (10 samples a marker instead of 201; a sample of the helix costs 5-50 us).
+    """
+
+    def __init__(self):
+        self._trajectory = None
+        self._points: dict[int, object] = {}
+
+    def __call__(self, trajectory, t: float) -> list:
+        """len(PATH_AHEAD) x 3 positions [m] of `trajectory` (a uam_core Trajectory:
+        ``sample(t)`` gives kappa_d first) from the grid point nearest `t` [s] on."""
+        if trajectory is not self._trajectory:  # a new one (its parameters changed)
+            self._trajectory, self._points = trajectory, {}
+        first = int(round(t / PATH_STEP))
+        points = self._points
+        for n in [n for n in points if n < first]:
+            del points[n]
+        out = []
+        for n in range(first, first + len(PATH_AHEAD)):
+            p = points.get(n)
+            if p is None:
+                p = points[n] = trajectory.sample(n * PATH_STEP)[0][:3]
+            out.append(p)
+        return out
 
 
 def enabled() -> bool:

@@ -22,7 +22,7 @@ import subprocess
 from pathlib import Path
 
 from uam_runtime import topics
-from uam_runtime.visual import PATH_AHEAD, PATH_PERIOD, MarkerTemplate, path_ahead
+from uam_runtime.visual import PATH_AHEAD, PATH_PERIOD, MarkerTemplate, PathAhead
 from uam_runtime.wire import Wire, diagnostics_bytes
 
 from uam_core.signals import quat_from_euler
@@ -61,6 +61,7 @@ class BatchRecorder:
         self.k = 0
         self.wire = Wire()
         self.marker = MarkerTemplate(len(PATH_AHEAD))
+        self.path_ahead = PathAhead()
         self.path_every = max(1, int(round(PATH_PERIOD * p['rates.control'])))
         self.tf = None
         if visual:
@@ -108,7 +109,7 @@ class BatchRecorder:
                 odom.position, odom.orientation, joints.position) + [desired]), ns, ns)
         if (self.k - 1) % self.path_every == 0:  # as the CLIK node (t = k Tc)
             write(tf_wire.TOPIC_DESIRED_PATH, self.marker.encode(
-                ns, path_ahead(sim.clik.helix, t)), ns, ns)
+                ns, self.path_ahead(sim.clik.helix, t)), ns, ns)
 
     def close(self) -> None:
         self.writer.close()
