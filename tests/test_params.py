@@ -157,6 +157,9 @@ def test_control_schema_ranges_and_homes():
     expected |= {f'control.pid.{lp}.{g}' for lp in loops for g in ('kp', 'ki', 'kd')}
     expected |= {f'control.stwca.{lp}.{g}' for lp in loops
                  for g in ('lambda', 'k1_0', 'k2_0', 'alpha', 'epsilon', 'tau')}
+    expected |= {f'control.implicit_stw.{lp}.{g}' for lp in loops  # issue 11's own law
+                 for g in ('lambda', 'horizon', 'k1_0', 'k1_min', 'k1_max', 'rate', 'band',
+                           'epsilon', 'beta_0')}
     assert set(specs) == expected
     ranges = {'kp': (0.0, 1e5), 'ki': (0.0, 1e5), 'kd': (0.0, 1e5), 'lambda': (0.0, 1e5),
               'k1_0': (0.0, 1e6), 'k2_0': (0.0, 1e6), 'alpha': (0.0, 1e7),

@@ -97,7 +97,7 @@ def implicit_stw_specs(loop: str) -> dict[str, Spec]:
         k + 'band': double(f'band mu on |sigma| of {loop}: K1 grows outside, decays inside',
                            0.0, 1e3, _CTRL, positive=True),
         k + 'epsilon': double(f'epsilon of K2 = 2 epsilon K1 + beta_0 + 4 epsilon^2 of {loop}',
-                              0.0, 1e3, _CTRL),
+                              0.0, 1e3, _CTRL, positive=True),
         k + 'beta_0': double(f'beta_0 of K2 = 2 epsilon K1 + beta_0 + 4 epsilon^2 of {loop}',
                              0.0, 1e6, _CTRL),
     }
