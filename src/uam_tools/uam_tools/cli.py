@@ -189,7 +189,7 @@ def cmd_paper(args) -> int:
             try:
                 sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}', not args.no_progress)
             except Interrupted:
-                raise KeyboardInterrupt from None  # the table needs all six runs
+                raise KeyboardInterrupt from None  # the table needs every run
             run = from_simulation(sim)
             write_csv(run, out / f'{scen}-{ctrl}.csv')
             runs.append(run)
@@ -365,7 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
                    'and /robot_description, for 3D viewers (docs/visualization.md)')
     b.set_defaults(func=cmd_batch)
 
-    pp = sub.add_parser('paper', help='3 scenarios x 2 controllers: RMSE table and figures')
+    pp = sub.add_parser('paper', help="3 scenarios x 3 controllers (the paper's two and "
+                        "ours): RMSE table and figures")
     common(pp, scenario=False)
     pp.add_argument('--batch', action='store_true', help='in-process instead of the node graph')
     pp.add_argument('--out', default=None,

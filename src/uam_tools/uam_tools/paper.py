@@ -23,12 +23,12 @@ PAPER_RMSE = {
 
 
 def paper_table(metrics: list[dict]) -> str:
-    """Our RMSE beside the paper's (section IV)."""
-    rows = ['scenario      controller   pos RMSE [m]          rot RMSE [rad]',
-            '                           ours      paper       ours        paper']
+    """Our RMSE beside the paper's (section IV; nan for a controller the paper has not)."""
+    rows = ['scenario      controller     pos RMSE [m]          rot RMSE [rad]',
+            '                             ours      paper       ours        paper']
     for m in metrics:
         pp = PAPER_RMSE.get((m['scenario'], m['controller']), (float('nan'),) * 2)
-        rows.append(f"{m['scenario']:<13} {m['controller']:<10} {m['pos_rmse']:<9.4f} "
+        rows.append(f"{m['scenario']:<13} {m['controller']:<12} {m['pos_rmse']:<9.4f} "
                     f"{pp[0]:<11.4f} {m['rot_rmse']:<11.4g} {pp[1]:.4g}")
     wins = []
     for scen in dict.fromkeys(m['scenario'] for m in metrics):

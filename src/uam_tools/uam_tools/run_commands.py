@@ -314,9 +314,9 @@ def paper_jobs(requested: int | None) -> int:
 
 
 def main_paper(args: argparse.Namespace) -> int:
-    """`uam paper` on the node graph: the 3 scenarios x 2 controllers, each a recorded
-    `uam run`. The table, metrics.json and figures are made from the six MCAP files by the
-    offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
+    """`uam paper` on the node graph: each scenario with each controller (uam_tools.paper),
+    a recorded `uam run`. The table, metrics.json and figures are made from the MCAP files
+    by the offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
     from .analysis import AnalysisError
     from .bag import BagError
     from .paper import CONTROLLERS, SCENARIOS, write_paper_outputs
@@ -347,7 +347,8 @@ def main_paper(args: argparse.Namespace) -> int:
         debug.reraise(exc)
         print(f'uam paper: {exc}', file=sys.stderr)
         return 1
-    write_paper_outputs(runs, metrics, out, f'table, six bags and time series in {out}/ '
+    write_paper_outputs(runs, metrics, out, f'table, {len(runs)} bags and time series in '
+                        f'{out}/ '
                         f'(node graph, {time.monotonic() - start:.1f} s)', kwargs['progress'])
     for line in degraded:
         print(f'uam paper: {line}', file=sys.stderr)
