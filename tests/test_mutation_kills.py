@@ -268,7 +268,10 @@ def test_request_sets_uam_debug_to_one(monkeypatch):
     from uam_core import debug
 
     for name in debug.SYNONYMS:
-        monkeypatch.delenv(name, raising=False)
+        # setenv first: then the teardown restores the variable's absence, and the
+        # UAM_DEBUG that request() sets does not leak into the tests after this one
+        monkeypatch.setenv(name, '')
+        monkeypatch.delenv(name)
     assert not debug.requested()
     debug.request()
     assert os.environ['UAM_DEBUG'] == '1' and debug.requested()
