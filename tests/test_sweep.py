@@ -296,6 +296,8 @@ def test_a_non_finite_state_is_diverged_not_a_crash(load, monkeypatch):
         calls.append(1)
         return real(self, x) * (math.nan if len(calls) > 200 else 1.0)
     monkeypatch.setattr(plant_mod.MultibodyPlant, 'f', f)
+    # the reference step, which calls f (the compiled RK4 bookkeeping calls ABA itself)
+    monkeypatch.setattr(plant_mod.kernels, 'ENABLED', False)
     out = run_one({'run_id': 'x', 'params': load(), 'duration': 1.0, 'bound': 1.0})
     assert out['status'] == 'diverged'
     assert out['reason'] == 'PlantDiverged: multibody plant state is no longer finite'
