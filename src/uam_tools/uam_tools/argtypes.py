@@ -34,7 +34,7 @@ def non_negative(text: str) -> float:
 
 
 def count(text: str) -> int:
-    """A whole number >= 1 (how many runs at once)."""
+    """A whole number >= 1 (how many runs or workers at once)."""
     try:
         value = int(text)
     except ValueError:

@@ -10,20 +10,10 @@ from pathlib import Path
 
 from uam_core import debug
 
-from ..argtypes import positive
+from ..argtypes import count, positive
 
 USAGE = ('uam sweep SPEC.yaml --out DIR [--resume] [--dry-run] [--engine ADDRESS] '
          '[--workers N]\n       uam sweep plot DIR [--metric NAME]')
-
-
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f'{text}: must be >= 1')
-    return n
 
 
 def add_sweep_parser(sub, config_locator) -> argparse.ArgumentParser:
@@ -39,7 +29,7 @@ def add_sweep_parser(sub, config_locator) -> argparse.ArgumentParser:
     sp.add_argument('--dry-run', action='store_true', help='list the runs, run nothing')
     sp.add_argument('--engine', metavar='ADDRESS',
                     help='a Dask scheduler (tcp://HOST:PORT; default: a local pool)')
-    sp.add_argument('--workers', type=_count, metavar='N',
+    sp.add_argument('--workers', type=count, metavar='N',
                     help='local pool size (default: the cores of this machine)')
     sp.add_argument('--config', metavar='DIR', help="config folder (default: the checkout's)")
     sp.add_argument('--metric', help='metric of the figures (default: the spec\'s, pos_rmse)')
