@@ -666,9 +666,12 @@ def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
     assert r['real_time_factor'] == pytest.approx(0.5, rel=0.1)
     tick_ms = 5.0 / 0.5  # a 5 ms control period at half real time: 10 ms of wall time
     lat = r['command_latency_ms']
-    # a sample per command received: the arm controller's 400, the quad controller's until
-    # it was stopped
-    assert 500 < lat['samples'] < 800
+    # a sample per command received: at most the arm controller's 400 and the quad
+    # controller's until it was stopped (fewer when a loaded machine makes a controller
+    # answer only the newest of several states)
+    got = r['commands_received']
+    assert lat['samples'] == got['wrench'] + got['effort']
+    assert 100 < got['effort'] <= 400 and 0 < got['wrench'] < 350
     assert 0.0 < lat['p50'] <= lat['p95'] <= lat['max']
     assert lat['p50'] < tick_ms  # commands come within a tick of their state
     assert 0.0 < lat['jitter'] < tick_ms  # the spread is measured, and below a tick

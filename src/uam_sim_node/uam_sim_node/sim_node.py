@@ -85,6 +85,7 @@ class _Command:
         self.k_valid = -1
         self.rejected = 0
         self.off_grid = 0
+        self.received = 0  # new ticks answered (valid or rejected): one latency sample each
         self.last_error = ''
 
 
@@ -196,6 +197,7 @@ class SimNode(UamNode):
             cmd.value = value
             cmd.k_valid = k
         cmd.k = max(cmd.k, k)
+        cmd.received += 1
         sent = self.pub_wall.get(k)
         if sent is not None:
             self.latency.append(time.monotonic() - sent)
@@ -577,6 +579,8 @@ class SimNode(UamNode):
                 'target_real_time_factor': self.cfg.p['real_time_factor'],
                 'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
                 'failsafe_ticks': self.failsafe_ticks, 'missed_ticks': self.missed_ticks,
+                'received_wrench': self.wrench.received,
+                'received_effort': self.effort.received,
                 'resends': self.resends,
                 **self._foreign(),
                 **self.latency_stats()}

@@ -88,6 +88,8 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
     if not meta['lockstep']:
         out['failsafe_ticks'] = meta['failsafe_ticks']
         out['missed_ticks'] = meta.get('missed_ticks', 0)
+        out['commands_received'] = {'wrench': meta.get('received_wrench', 0),
+                                    'effort': meta.get('received_effort', 0)}
         out['command_latency_ms'] = {k[len('latency_'):-3]: v for k, v in meta.items()
                                      if k.startswith('latency_') and k.endswith('_ms')}
         out['command_latency_ms']['samples'] = meta.get('latency_samples', 0)
