@@ -28,10 +28,14 @@ cd "$root"
 .venv/bin/python -m pip install -q --disable-pip-version-check -r requirements-dev.txt \
   2> >(grep -v "^WARNING: Location" >&2)
 . scripts/env.sh
-# Only the mutants may be imported: no workspace install of the original packages.
-unset PYTHONPATH
+# Only the mutants may be imported: no workspace install of the original packages. A
+# UAM_DEBUG of the caller's shell would turn the one-line errors the tests expect into
+# tracebacks (mutmut's clean run failed on that once; uam_core.debug).
+unset PYTHONPATH UAM_DEBUG UAM_TRACEBACK
 
 work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
+# mutmut's messages when a step before or during the mutants fails (mutmut 3.8's wording)
+mutmut_failures='Failed to run clean test|failed to collect stats|Failed to collect list of tests|Unable to force test failures|Stopping early|Stopping\.\.\.|Error|Exception'
 jobs=${MUTATION_JOBS:-2}
 case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be outside the repository" >&2; exit 2 ;; esac
 if [ "${MUTATION_RECHECK:-}" = 1 ]; then
@@ -40,7 +44,9 @@ if [ "${MUTATION_RECHECK:-}" = 1 ]; then
   "$root/.venv/bin/mutmut" export-cicd-stats > /dev/null
   "$root/.venv/bin/mutmut" results > mutmut-results.txt || true
   nice -n 19 "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
-    "$root/tests/test_mutation_kills.py"
+    "$root/tests/test_mutation_kills.py" || {
+    echo "mutation.sh: the re-check failed (exit $?, its line above): tests/MUTATION_SURVIVORS.md left as it is" >&2
+    exit 2; }
   # the run's wall time: from its set-up to the last mutant's result
   last=$(find mutants -name '*.meta' -printf '%T@\n' | sort -n | tail -n 1)
   wall=$(( ${last%.*} - $(stat -c %Y setup.cfg) ))
@@ -63,6 +69,8 @@ for pkg in uam_core uam_tools uam_runtime; do
 done
 cp -r "$tree/tests" "$tree/config" "$work/"
 rm -rf "$work/rev"
+# each mutant's tests fastest first (its first failing test ends it; scripts/mutation_order.py)
+cp "$root/scripts/mutation_order.py" "$work/"
 find "$work" -name __pycache__ -prune -exec rm -rf {} +
 
 # The codecs: wherever they are today (they are moving from uam_tools to uam_runtime).
@@ -100,8 +108,8 @@ case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; e
   echo "only_mutate ="
   echo "    src/uam_core/*"
   for f in $MUTATION_CODECS; do echo "    $f"; done
-  echo "also_copy = config"
-  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -k\n    %s\n' "$select"
+  printf 'also_copy =\n    config\n    mutation_order.py\n'
+  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -p\n    mutation_order\n    -k\n    %s\n' "$select"
   echo "pytest_add_cli_args_test_selection ="
   for t in $tests; do echo "    $t"; done
 } > "$work/setup.cfg"
@@ -113,9 +121,18 @@ cd "$work"
 rc=0
 nice -n 19 "$root/.venv/bin/mutmut" run --max-children "$jobs" "$@" > mutmut-run.log 2>&1 || rc=$?
 tail -n 5 mutmut-run.log | tr '\r' '\n' | tail -n 3
+if [ "$rc" -ne 0 ]; then
+  # mutmut's own last words (which step failed) and the tests that failed, if any
+  why=$(tr '\r' '\n' < mutmut-run.log | { grep -E "$mutmut_failures" || true; } | tail -n 1)
+  echo "mutation.sh: mutmut failed (exit $rc): ${why:-see the log}; log: $work/mutmut-run.log" >&2
+  tr '\r' '\n' < mutmut-run.log | { grep -E '^(FAILED|ERROR) ' || true; } | head -n 10 | sed 's/^/    /' >&2
+  echo "mutation.sh: tests/MUTATION_SURVIVORS.md left as it is (no report of a failed run)" >&2
+  exit "$rc"
+fi
 "$root/.venv/bin/mutmut" export-cicd-stats > /dev/null
 "$root/.venv/bin/mutmut" results > mutmut-results.txt || true
 wall=$(( $(date +%s) - start ))
-"$root/.venv/bin/python" "$root/scripts/mutation_report.py" "$root/tests/MUTATION_SURVIVORS.md" \
+# a run of some mutants only (name globs) is no list of all survivors: never written
+[ $# -eq 0 ] || { [ -z "${MUTATION_WRITE:-}" ] || echo "mutation.sh: only some mutants run: tests/MUTATION_SURVIVORS.md not rewritten" >&2; MUTATION_WRITE=; }
+exec "$root/.venv/bin/python" "$root/scripts/mutation_report.py" "$root/tests/MUTATION_SURVIVORS.md" \
   "$wall" ${MUTATION_WRITE:+--write}
-exit "$rc"

@@ -11,7 +11,9 @@ function renumbers them), by its function and its ``before -> after`` text. ``--
 regenerates LIST: every survivor of this run under the heading of the entry it matched
 (its reason kept), new survivors under "open: not analysed yet".
 
-Exit status 0; a missing or unreadable run folder is one line and exit 2.
+Exit status 0; a missing or unreadable run folder is one line and exit 2; ``--write`` after
+a run that left mutants untested (it failed, was stopped, or ran some mutants only) writes
+nothing and exits 3 with one line.
 """
 
 from __future__ import annotations
@@ -111,8 +113,15 @@ def read_list(path: Path) -> tuple[str, list]:
 
 
 def match(name: str, before: str, after: str, entries: list) -> dict | None:
-    """Return the list's entry of a survivor: by name if it names this very change, else
-    by the same function with the same ``before -> after`` text; None if neither."""
+    """Return the list's entry of a survivor, or None.
+
+    :param name: the survivor's mutmut name.
+    :param before: its original line(s).
+    :param after: its mutated line(s).
+    :param entries: the list's entries (:func:`read_list`).
+    :return: the entry of this very change by name, else one of the same function with the
+        same ``before -> after`` text; None if neither.
+    """
     changed = [e for e in entries if e['before'] == before and e['after'] == after]
     for e in changed:
         if e['name'] == name:
@@ -182,6 +191,13 @@ def main(argv: list[str]) -> int:
               f'(see {Path.cwd()}/mutmut-results.txt; `cd {Path.cwd()} && mutmut show NAME`):')
         for n in unlisted:
             print('   ', n)
+    untested = s['total'] - tested
+    if write and (untested or not tested):
+        # the list holds every survivor of a whole run: the survivors of part of one would
+        # drop the entries (and reasons) of the mutants not run
+        print(f'mutation_report: {listing} not rewritten: {untested} of the {s["total"]} '
+              'mutants not tested (the run failed or was stopped)', file=sys.stderr)
+        return 3
     if write:
         listing.write_text(render(header, found))
         print(f'mutation_report: {listing} rewritten ({len(survivors)} survivors)')

@@ -38,3 +38,18 @@ def domain():
 
     with graph.allocate_domain_id() as lease:
         yield lease.domain_id
+
+
+@pytest.fixture(autouse=True)
+def _no_traceback_request(monkeypatch):
+    """Every test starts without UAM_DEBUG / UAM_TRACEBACK and leaves neither behind.
+
+    With either set, the places that print a one-line error re-raise instead
+    (uam_core.debug), so the one-line-error tests would fail: under a caller's
+    ``UAM_DEBUG=1``, or after a test whose code called ``debug.request()`` (``uam --debug``
+    in process), which sets ``os.environ`` itself. ``setenv`` first records the variable's
+    state before the test (set or absent), which the teardown restores whatever the test did.
+    """
+    for name in ('UAM_DEBUG', 'UAM_TRACEBACK'):
+        monkeypatch.setenv(name, '')
+        monkeypatch.delenv(name)
