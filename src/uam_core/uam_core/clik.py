@@ -24,7 +24,8 @@ from scipy.linalg.lapack import dposv
 from . import kernels
 from .control.filters import FilteredDerivative, LowPass
 from .kinematics import Kinematics, euler_rate_matrix, wrap_angle
-from .model import PhysicalParams, UamModel
+from .model import UamModel
+from .physical import PhysicalParams
 from .signals import Measurement, References
 from .trajectory import make_trajectory
 
@@ -57,12 +58,19 @@ class Clik:
         ...; uam_core.trajectory.make_trajectory), ``clik.gain`` [1/s],
         ``clik.damping``, ``clik.acceleration_filter`` [s], ``clik.rate_filter`` [s]).
     :param period: the control period Tc [s] (> 0).
+    :param model: the nominal model, immutable, shared with the run's other blocks
+        (default: built from ``p``); CLIK makes its own workspace of it.
+    :param trajectory_params: the trajectory's typed parameters, built once
+        (``uam_core.mission.MissionParams.path``; default: built from ``p``).
+    :raises ValueError: for an unknown ``trajectory``.
     """
 
-    def __init__(self, p: dict, period: float):
+    def __init__(self, p: dict, period: float, model: UamModel | None = None,
+                 trajectory_params=None):
         self.period = period
-        self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
-        self.trajectory = make_trajectory(p)  # kappa_d(t)
+        model = UamModel(PhysicalParams.from_params(p)) if model is None else model
+        self.kin = Kinematics(model)
+        self.trajectory = make_trajectory(p, trajectory_params)  # kappa_d(t)
         self.params = ClikParams.from_params(p)
         self._dd = FilteredDerivative(self.params.acceleration_filter, period)
         self._rates = LowPass(self.params.rate_filter, period)  # [theta_dot, phi_dot]

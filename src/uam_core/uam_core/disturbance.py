@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from .params import ParamError
+from .scenario import ScenarioParams
 
 CHUNK = 4096  # turbulence samples drawn at a time (the stream does not depend on it)
 
@@ -116,37 +117,41 @@ class Disturbance:
     """The scenario's force on the UAV and its payload (``uam_core.contracts.Disturbance``).
 
     :param p: the parameters (``scenario.*``, ``gravity``, ``rates.control`` [Hz]).
+    :param scenario: the ``scenario.*`` values as a typed object built once (default:
+        built from ``p``; uam_core.scenario.ScenarioParams).
     :raises uam_core.params.ParamError: for Dryden turbulence without a mean wind to
         carry it, or a seed that is not a whole number.
     """
 
-    def __init__(self, p: dict):
-        self.force = np.array(p['scenario.uav_force'])
-        self.start = p['scenario.uav_force_start']
-        self.payload_mass = p['scenario.tip_weight'] / p['gravity'] if p['gravity'] > 0 else 0.0
-        self.payload_start = p['scenario.tip_weight_start']
+    def __init__(self, p: dict, scenario: ScenarioParams | None = None):
+        s = ScenarioParams.from_params(p) if scenario is None else scenario
+        self.scenario = s
+        self.force = np.array(s.uav_force)
+        self.start = s.uav_force_start
+        self.payload_mass = s.tip_weight / p['gravity'] if p['gravity'] > 0 else 0.0
+        self.payload_start = s.tip_weight_start
         self.tc = 1.0 / p['rates.control']
-        self.sine = np.array(p['scenario.sine_force.amplitude'])
-        self.sine_f = p['scenario.sine_force.frequency']
-        self.sine_start = p['scenario.sine_force.start']
+        self.sine = np.array(s.sine.amplitude)
+        self.sine_f = s.sine.frequency
+        self.sine_start = s.sine.start
         self.has_sine = bool(self.sine.any()) and self.sine_f > 0.0
-        self.k_drag = p['scenario.wind.drag_coefficient']
-        self.wind_start = p['scenario.wind.start']
-        self.mean_wind = np.array([p['scenario.wind.speed'], 0.0, 0.0])
-        self.gust = np.array(p['scenario.gust.amplitude'])
-        self.gust_start = p['scenario.gust.start']
-        self.gust_length = p['scenario.gust.length']
-        sigma = p['scenario.dryden.intensity']
+        self.k_drag = s.wind.drag_coefficient
+        self.wind_start = s.wind.start
+        self.mean_wind = np.array([s.wind.speed, 0.0, 0.0])
+        self.gust = np.array(s.gust.amplitude)
+        self.gust_start = s.gust.start
+        self.gust_length = s.gust.length
+        sigma = s.dryden.intensity
         self.dryden = None
         if any(sigma):
-            if p['scenario.wind.speed'] <= 0.0:
+            if s.wind.speed <= 0.0:
                 raise ParamError('scenario.wind.speed: must be > 0 with Dryden turbulence '
                                  '(scenario.dryden.intensity): the mean wind carries it')
-            seed = p['scenario.dryden.seed']
+            seed = s.dryden.seed
             if seed != math.floor(seed):
                 raise ParamError(f'scenario.dryden.seed: {seed} is not a whole number')
-            self.dryden = Dryden(sigma, p['scenario.dryden.scale_length'],
-                                 p['scenario.wind.speed'], self.tc, int(seed))
+            self.dryden = Dryden(sigma, s.dryden.scale_length, s.wind.speed, self.tc,
+                                 int(seed))
         self.has_wind = self.k_drag > 0.0 and (
             self.dryden is not None or bool(self.mean_wind.any()) or bool(self.gust.any()))
         self.extra = self.has_sine or self.has_wind

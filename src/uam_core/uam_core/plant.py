@@ -21,7 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from . import kernels
-from .model import NQ, PhysicalParams, UamModel, UavParams
+from .model import NQ, UamModel
+from .physical import PhysicalParams, UavParams
 
 
 class PlantDiverged(RuntimeError):

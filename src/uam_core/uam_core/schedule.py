@@ -23,8 +23,11 @@ from .control.quad import QuadController
 from .disturbance import Disturbance
 from .kinematics import Kinematics
 from .metrics import summary, tracking_errors
-from .model import PhysicalParams, UamModel
+from .mission import InitialPose, MissionParams, Rates
+from .model import UamModel
+from .physical import PhysicalParams
 from .plant import Plant, make_plant
+from .scenario import ScenarioParams
 from .signals import Measurement, decode_state, encode_state
 
 
@@ -32,26 +35,33 @@ def initial_state(p: dict) -> np.ndarray:
     """Return the generalized coordinates at hover, [x y z psi 0 0 0 0] [m, rad].
 
     :param p: the parameters (``initial.position`` [m], ``initial.yaw`` [rad]).
+    :return: the coordinates (8,).
     """
-    q = np.zeros(8)
-    q[0:3] = p['initial.position']
-    q[3] = p['initial.yaw']
-    return q
+    return InitialPose.from_params(p).q()
 
 
-def build_plant(p: dict) -> Plant:
+def build_plant(p: dict, disturbance: Disturbance | None = None,
+                mission: MissionParams | None = None) -> Plant:
     """Build the scenario's plant at its initial state, rotors at hover speed.
 
-    :param p: the parameters (``scenario.plant``, ``rates.physics`` [Hz], the physical
-        keys, the scenario's payload).
+    :param p: the parameters (the physical keys; without ``disturbance`` and ``mission``
+        also ``scenario.*``, ``rates.*`` and ``initial.*``).
+    :param disturbance: the run's disturbance, whose scenario gives the plant's kind and
+        payload (default: built from ``p``).
+    :param mission: the run's mission, whose rates and initial hover are used (default:
+        read from ``p``).
     :return: the plant, holding the hover wrench, no torque and no external force.
     :raises ValueError: for an unknown ``scenario.plant``.
     :raises uam_core.params.ParamError: for a disturbance that cannot be built.
     """
-    dist = Disturbance(p)
-    plant = make_plant(p['scenario.plant'], PhysicalParams.from_params(p), p['rates.physics'],
+    dist = Disturbance(p) if disturbance is None else disturbance
+    if mission is None:
+        rates, initial = Rates(p['rates.physics'], p['rates.control']), InitialPose.from_params(p)
+    else:
+        rates, initial = mission.rates, mission.initial
+    plant = make_plant(dist.scenario.plant, PhysicalParams.from_params(p), rates.physics,
                        payload_mass=dist.payload_at(0.0))
-    plant.reset(initial_state(p))
+    plant.reset(initial.q())
     # Start from hover thrust so t = 0 is a rest state rather than a free fall.
     plant.set_commands(plant.hover_wrench(), np.zeros(2), np.zeros(3))
     plant.spin_up()
@@ -117,6 +127,12 @@ class Trace:
 class Simulation:
     """One run of the whole system in-process (the same blocks the nodes wrap).
 
+    The parameters are gathered once into typed objects (``mission``, ``scenario``; the
+    controllers' and CLIK's are built by the blocks), and the controllers' nominal model
+    ``model`` is built once and shared: CLIK, the arm's controller and the recorded
+    kinematics each make their own workspace of it (``UamModel.data``), as Pinocchio's
+    model and ``createData()``. The plant has a model of its own, with the payload.
+
     :param p: the run's parameters (uam_core.params).
     :raises uam_core.params.ParamError: if ``rates.control`` does not divide
         ``rates.physics``, or the disturbance cannot be built.
@@ -124,16 +140,20 @@ class Simulation:
 
     def __init__(self, p: dict):
         self.p = p
-        self.tc = 1.0 / p['rates.control']
-        self.substeps = params_mod.substeps(p['rates.physics'], p['rates.control'])
+        self.mission = MissionParams.from_params(p)
+        self.scenario = ScenarioParams.from_params(p)
+        rates = self.mission.rates
+        self.tc = rates.control_period
+        self.substeps = params_mod.substeps(rates.physics, rates.control)
         if self.substeps is None:
             raise params_mod.ParamError('rates.control: does not divide rates.physics')
-        self.plant = build_plant(p)
-        self.clik = Clik(p, self.tc)
+        self.model = UamModel(PhysicalParams.from_params(p))  # immutable, shared
+        self.disturbance = Disturbance(p, self.scenario)
+        self.plant = build_plant(p, self.disturbance, self.mission)
+        self.clik = Clik(p, self.tc, model=self.model, trajectory_params=self.mission.path)
         self.quad = QuadController(p, self.tc)
-        self.arm = ComputedTorque(p, self.tc)
-        self.disturbance = Disturbance(p)
-        self.kin = Kinematics(UamModel(PhysicalParams.from_params(p)))
+        self.arm = ComputedTorque(p, self.tc, model=self.model)
+        self.kin = Kinematics(self.model)
         self.k = 0
         self.trace = Trace()
         self._loops = (*self.quad.inner.values(), *self.arm.loops)
@@ -191,7 +211,7 @@ class Simulation:
             over 1e10 of them.
         :raises: what :meth:`tick` raises.
         """
-        duration = self.p['scenario.duration'] if duration is None else duration
+        duration = self.scenario.duration if duration is None else duration
         if not duration >= self.tc:  # (also NaN)
             raise params_mod.ParamError(f'duration {duration} s: shorter than one control '
                                         f'period ({self.tc} s)')

@@ -13,14 +13,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from . import urdf
-
-if TYPE_CHECKING:
-    from .model import PhysicalParams
+from .physical import PhysicalParams
 
 WORLD = 'world'
 
@@ -44,7 +42,7 @@ def axis_angle_quat(axis: np.ndarray, angle: float) -> tuple[float, float, float
 class TfTree:
     """The transforms of one vehicle (its geometry from the physical parameters).
 
-    Parameters: phys, uam_core.model.PhysicalParams. Raises ValueError naming the key for
+    Parameters: phys, uam_core.physical.PhysicalParams. Raises ValueError naming the key for
     a zero joint axis or link direction.
     """
 

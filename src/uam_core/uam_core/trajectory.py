@@ -21,8 +21,86 @@ UAV's reference has no higher harmonics.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class HelixParams:
+    """The helix's parameters, typed (the ``helix.*`` keys of config/mission.yaml).
+
+    radius [m]; period: time per turn once ramped up [s]; climb_rate [m/s]; ramp_time
+    [s]; roll_amplitude, pitch_amplitude, yaw_amplitude [rad].
+    """
+
+    radius: float
+    period: float
+    climb_rate: float
+    ramp_time: float
+    roll_amplitude: float
+    pitch_amplitude: float
+    yaw_amplitude: float
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'HelixParams':
+        """Build them from the checked flat parameters ``p`` (``helix.*``).
+
+        :param p: the parameters (``uam_core.params.load``).
+        :return: the helix's parameters.
+        :raises KeyError: for a ``helix.*`` key missing from ``p``.
+        """
+        return cls(*(p[f'helix.{f}'] for f in cls.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class LemniscateParams:
+    """The lemniscate's parameters, typed (config/trajectories/lemniscate.yaml).
+
+    length A and width B [m]; period [s]; ramp_time [s]; yaw_amplitude a_psi [rad];
+    height_amplitude a_z [m].
+    """
+
+    length: float
+    width: float
+    period: float
+    ramp_time: float
+    yaw_amplitude: float
+    height_amplitude: float
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'LemniscateParams':
+        """Build them from the checked flat parameters ``p`` (``lemniscate.*``).
+
+        :param p: the parameters (``uam_core.params.load``).
+        :return: the lemniscate's parameters.
+        :raises KeyError: for a ``lemniscate.*`` key missing from ``p``.
+        """
+        return cls(*(p[f'lemniscate.{f}'] for f in cls.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class PickAndPlaceParams:
+    """The pick-and-place's parameters, typed (config/trajectories/pick_and_place.yaml).
+
+    waypoints: four numbers per waypoint, offsets [m, m, m, rad] from the start pose;
+    move_time [s] (> 0); hold_time [s].
+    """
+
+    waypoints: tuple[float, ...]
+    move_time: float
+    hold_time: float
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'PickAndPlaceParams':
+        """Build them from the checked flat parameters ``p`` (``pick_and_place.*``).
+
+        :param p: the parameters (``uam_core.params.load``).
+        :return: the pick-and-place's parameters.
+        :raises KeyError: for a ``pick_and_place.*`` key missing from ``p``.
+        """
+        return cls(tuple(p['pick_and_place.waypoints']), p['pick_and_place.move_time'],
+                   p['pick_and_place.hold_time'])
 
 
 def ramped_phase(t: float, ramp_time: float) -> tuple[float, float]:
@@ -64,17 +142,19 @@ class Helix:
 
     :param p: the parameters ``helix.radius`` [m], ``helix.period`` [s],
         ``helix.climb_rate`` [m/s], ``helix.ramp_time`` [s], ``helix.roll_amplitude``,
-        ``helix.pitch_amplitude``, ``helix.yaw_amplitude`` [rad].
+        ``helix.pitch_amplitude``, ``helix.yaw_amplitude`` [rad] (None with ``params``).
+    :param params: the same as a typed object built once (default: built from ``p``).
     """
 
-    def __init__(self, p: dict):
-        self.radius = p['helix.radius']
-        self.omega = 2.0 * math.pi / p['helix.period']
-        self.climb = p['helix.climb_rate']
-        self.ramp = p['helix.ramp_time']
-        self.a_phi = p['helix.roll_amplitude']
-        self.a_theta = p['helix.pitch_amplitude']
-        self.a_psi = p['helix.yaw_amplitude']
+    def __init__(self, p: dict | None = None, params: HelixParams | None = None):
+        self.params = params = HelixParams.from_params(p) if params is None else params
+        self.radius = params.radius
+        self.omega = 2.0 * math.pi / params.period
+        self.climb = params.climb_rate
+        self.ramp = params.ramp_time
+        self.a_phi = params.roll_amplitude
+        self.a_theta = params.pitch_amplitude
+        self.a_psi = params.yaw_amplitude
         self.origin = np.zeros(6)  # kappa at t = 0, set by start()
 
     def start(self, kappa0: np.ndarray) -> None:
@@ -126,16 +206,19 @@ class Lemniscate(Anchored):
         phi_T = phi0,       theta_T = theta0,    psi_T = psi0 + a_psi sin s
 
     :param p: ``lemniscate.length`` A [m], ``.width`` B [m], ``.period`` [s],
-        ``.ramp_time`` [s], ``.yaw_amplitude`` a_psi [rad], ``.height_amplitude`` a_z [m].
+        ``.ramp_time`` [s], ``.yaw_amplitude`` a_psi [rad], ``.height_amplitude`` a_z [m]
+        (None with ``params``).
+    :param params: the same as a typed object built once (default: built from ``p``).
     """
 
-    def __init__(self, p: dict):
-        self.a_x = p['lemniscate.length']
-        self.a_y = p['lemniscate.width']
-        self.omega = 2.0 * math.pi / p['lemniscate.period']
-        self.ramp = p['lemniscate.ramp_time']
-        self.a_psi = p['lemniscate.yaw_amplitude']
-        self.a_z = p['lemniscate.height_amplitude']
+    def __init__(self, p: dict | None = None, params: LemniscateParams | None = None):
+        self.params = params = LemniscateParams.from_params(p) if params is None else params
+        self.a_x = params.length
+        self.a_y = params.width
+        self.omega = 2.0 * math.pi / params.period
+        self.ramp = params.ramp_time
+        self.a_psi = params.yaw_amplitude
+        self.a_z = params.height_amplitude
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
@@ -160,20 +243,22 @@ class PickAndPlace(Anchored):
     stay those of the start.
 
     :param p: ``pick_and_place.waypoints`` (4 numbers per waypoint: [m, m, m, rad]),
-        ``.move_time`` [s] (> 0), ``.hold_time`` [s].
+        ``.move_time`` [s] (> 0), ``.hold_time`` [s] (None with ``params``).
+    :param params: the same as a typed object built once (default: built from ``p``).
     :raises ValueError: if the waypoints are not a positive multiple of four numbers.
     """
 
-    def __init__(self, p: dict):
-        flat = p['pick_and_place.waypoints']
+    def __init__(self, p: dict | None = None, params: PickAndPlaceParams | None = None):
+        self.params = params = PickAndPlaceParams.from_params(p) if params is None else params
+        flat = params.waypoints
         if not flat or len(flat) % 4:
             raise ValueError(f'pick_and_place.waypoints: {len(flat)} numbers, not a positive '
                              f'multiple of 4 (dx dy dz dyaw per waypoint)')
         points = np.zeros((len(flat) // 4 + 1, 6))
         points[1:, [0, 1, 2, 5]] = np.reshape(flat, (-1, 4))
         self.offsets = points  # row 0: the start pose (no offset)
-        self.move = p['pick_and_place.move_time']
-        self.hold = p['pick_and_place.hold_time']
+        self.move = params.move_time
+        self.hold = params.hold_time
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
@@ -187,15 +272,37 @@ class PickAndPlace(Anchored):
         return self.origin + a + m * (b - a), (dm / self.move) * (b - a)
 
 
-def make_trajectory(p: dict):
-    """Return the trajectory the parameter ``trajectory`` names, built from ``p``.
+#: The trajectories by the name the parameter ``trajectory`` gives: (class, parameters).
+KINDS = {'helix': (Helix, HelixParams), 'lemniscate': (Lemniscate, LemniscateParams),
+         'pick_and_place': (PickAndPlace, PickAndPlaceParams)}
+
+
+def trajectory_params(p: dict):
+    """Return the typed parameters of the trajectory the parameter ``trajectory`` names.
 
     :param p: the parameters (``trajectory`` and that trajectory's group).
+    :return: a HelixParams, LemniscateParams or PickAndPlaceParams.
+    :raises ValueError: for an unknown ``trajectory``.
+    """
+    name = p['trajectory']
+    if name not in KINDS:
+        raise ValueError(f'trajectory: {name!r} is not one of {", ".join(KINDS)}')
+    return KINDS[name][1].from_params(p)
+
+
+def make_trajectory(p: dict | None = None, params=None):
+    """Return the trajectory the parameter ``trajectory`` names, built from ``p``.
+
+    :param p: the parameters (``trajectory`` and that trajectory's group); None with
+        ``params``.
+    :param params: the trajectory's typed parameters, built once (:func:`trajectory_params`,
+        ``uam_core.mission.MissionParams.path``); they select the trajectory.
     :return: a ``uam_core.contracts.Trajectory`` (not yet anchored: call ``start``).
     :raises ValueError: for an unknown ``trajectory``.
     """
-    kinds = {'helix': Helix, 'lemniscate': Lemniscate, 'pick_and_place': PickAndPlace}
-    name = p['trajectory']
-    if name not in kinds:
-        raise ValueError(f'trajectory: {name!r} is not one of {", ".join(kinds)}')
-    return kinds[name](p)
+    params = trajectory_params(p) if params is None else params
+    for cls, kind in KINDS.values():
+        if isinstance(params, kind):
+            return cls(params=params)
+    raise ValueError(f'trajectory parameters {type(params).__name__}: not those of '
+                     f'{", ".join(KINDS)}')

@@ -27,12 +27,10 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # model.py imports this module; the type only for annotations
-    from .model import PhysicalParams
+from .physical import PhysicalParams
 
 BASE_LINK = 'base_link'
 JOINTS = ('q1', 'q2')
@@ -143,11 +141,11 @@ def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz
                       effort=_num(UNLIMITED), velocity=_num(UNLIMITED))
 
 
-def urdf_element(phys: 'PhysicalParams', uav_inertial: bool = True,
+def urdf_element(phys: PhysicalParams, uav_inertial: bool = True,
                  name: str = 'uam') -> ET.Element:
     """The robot description as an ElementTree ``<robot>`` element.
 
-    Parameters: phys, the physical parameters (uam_core.model.PhysicalParams);
+    Parameters: phys, the physical parameters (uam_core.physical.PhysicalParams);
     uav_inertial, False to leave base_link without its inertial element (the arm alone on
     a moving base, as the paper plant's coupling needs it); name, the robot's name.
     Returns: the ``<robot>`` element. Raises ValueError naming the parameter for a zero
@@ -193,7 +191,7 @@ def urdf_element(phys: 'PhysicalParams', uav_inertial: bool = True,
     return robot
 
 
-def robot_description(phys: 'PhysicalParams', uav_inertial: bool = True) -> str:
+def robot_description(phys: PhysicalParams, uav_inertial: bool = True) -> str:
     """The URDF text (UTF-8, with an XML declaration), as /robot_description carries it.
 
     Parameters and errors as :func:`urdf_element`. Returns: the document as a string.

@@ -19,7 +19,8 @@ import numpy as np
 
 from uam_core import error_split
 from uam_core.kinematics import Kinematics, euler_zyx
-from uam_core.model import PhysicalParams, UamModel
+from uam_core.model import UamModel
+from uam_core.physical import PhysicalParams
 
 from uam_runtime import cdr
 from uam_runtime import topics

@@ -23,7 +23,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from uam_core.kinematics import euler_zyx
-from uam_core.model import PhysicalParams, UamModel
+from uam_core.model import UamModel
+from uam_core.physical import PhysicalParams
 from uam_core import urdf
 
 from uam_runtime import cdr

@@ -68,7 +68,7 @@ class BatchRecorder:
             self._add_visual(p)
 
     def _add_visual(self, p: dict) -> None:
-        from uam_core.model import PhysicalParams
+        from uam_core.physical import PhysicalParams
         from uam_core.tf_frames import TfTree
         from uam_core.urdf import robot_description
         phys = PhysicalParams.from_params(p)

@@ -42,7 +42,8 @@ def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
     hold NaN.
     """
     from uam_core.kinematics import Kinematics
-    from uam_core.model import PhysicalParams, UamModel
+    from uam_core.model import UamModel
+    from uam_core.physical import PhysicalParams
 
     from .runs import RunData
 

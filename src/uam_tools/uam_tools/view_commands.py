@@ -15,7 +15,7 @@ from uam_core import debug
 from uam_core import params as params_mod
 
 if TYPE_CHECKING:
-    from uam_core.model import PhysicalParams
+    from uam_core.physical import PhysicalParams
 
 from .argtypes import positive
 
@@ -31,7 +31,7 @@ def physical_params(root: Path, extra_files=()) -> PhysicalParams:
 
     Raises params.ParamError naming the file and key of a bad value or a missing file.
     """
-    from uam_core.model import PhysicalParams
+    from uam_core.physical import PhysicalParams
     root = Path(root)
     files = [root / 'uam.yaml', *(Path(f) for f in extra_files or [])]
     for f in files:

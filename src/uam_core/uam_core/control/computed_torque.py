@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..model import NQ, PhysicalParams, UamModel
+from ..model import NQ, UamModel
+from ..physical import PhysicalParams
 from ..params import ARM_LOOPS
 from .gains import arm_loops
 from ..signals import Measurement, References
@@ -25,11 +26,13 @@ class ComputedTorque:
 
     :param p: the parameters (the physical keys, ``control.law``, the q1, q2 loops').
     :param period: the control period Tc [s] (> 0).
+    :param model: the nominal model (no payload), immutable, shared with the run's other
+        blocks (default: built from ``p``); the controller makes its own workspace of it.
     """
 
-    def __init__(self, p: dict, period: float):
+    def __init__(self, p: dict, period: float, model: UamModel | None = None):
         self.period = period
-        self.model = UamModel(PhysicalParams.from_params(p))
+        self.model = UamModel(PhysicalParams.from_params(p)) if model is None else model
         self._data = self.model.data()
         self.law = p['control.law']
         self.loops = [InnerLoop(lp, loop, period) for loop, lp in zip(ARM_LOOPS, arm_loops(p))]
