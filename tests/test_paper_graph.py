@@ -1,5 +1,6 @@
 """`uam paper` on the node graph with runs side by side (uam_tools.paper_runs): the same
-numbers as batch mode, a domain id per run, and a signal that stops every run."""
+numbers as batch mode, a domain id per run, and a signal that stops every run and leaves
+the folder's paper as it was (the runs write into a staging folder beside it)."""
 
 from __future__ import annotations
 
@@ -42,7 +43,11 @@ def test_two_runs_at_a_time_give_batch_modes_numbers(tmp_path):
             # the graph's from its bag (rotations re-read from quaternions), batch's from
             # the simulation: the same flight to the last bits
             assert abs(g[key] - m[key]) <= 1e-12 * abs(m[key]) + 1e-15, (g, m, key)
-        assert (graph_out / f"{g['scenario']}-{g['controller']}.mcap").stat().st_size > 0
+        bag = graph_out / f"{g['scenario']}-{g['controller']}.mcap"
+        assert bag.stat().st_size > 0 and g['bag'] == str(bag)  # where the bag is now
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['batch', 'graph']  # none staged
+    page = (graph_out / 'index.html').read_text()
+    assert 'href="nominal-stwca.mcap"' in page  # the page links the bags beside it
     # both ran at once: a second run started before the first had finished
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith('uam paper: ')]
     first_done = next(i for i, ln in enumerate(lines) if ' done in ' in ln)
@@ -65,6 +70,8 @@ def test_more_than_one_run_at_a_time_refuses_a_users_domain_id(tmp_path, domain)
 
 def test_a_signal_stops_both_runs_with_no_process_left(tmp_path):
     out = tmp_path / 'p'
+    out.mkdir()
+    (out / 'nominal-stwca.mcap').write_bytes(b'the bag of an earlier paper')
     uam = subprocess.Popen([UAM, 'paper', '--duration', '30', '--jobs', '2', '--out', str(out)],
                            env=_env_without_domain(), stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -74,7 +81,7 @@ def test_a_signal_stops_both_runs_with_no_process_left(tmp_path):
         # both runs' containers and recorders, and both of them ticking (bytes in the bags)
         while time.monotonic() < deadline:
             seen |= _descendants(uam.pid)
-            bags = list(out.glob('*.mcap'))
+            bags = list(tmp_path.glob('p.partial-*/*.mcap'))  # the staging folder's
             if len(seen) >= 4 and len(bags) == 2 and all(b.stat().st_size > 0 for b in bags):
                 break
             time.sleep(0.2)
@@ -94,10 +101,15 @@ def test_a_signal_stops_both_runs_with_no_process_left(tmp_path):
         time.sleep(0.1)
     assert not [p for p in seen if _alive(p)], 'processes left behind'
     from uam_tools import bag as bag_mod
-    bags = sorted(out.glob('*.mcap'))
+    # the folder's paper as it was; the interrupted runs in the staging folder, said
+    assert [p.name for p in out.iterdir()] == ['nominal-stwca.mcap']
+    assert (out / 'nominal-stwca.mcap').read_bytes() == b'the bag of an earlier paper'
+    staging, = tmp_path.glob('p.partial-*')
+    assert f'{out} is as it was; the runs done so far are in {staging}' in err
+    bags = sorted(staging.glob('*.mcap'))
     assert len(bags) == 2, bags  # the queued runs never started
     for path in bags:  # each interrupted run closed its bag, marked as not finished
         report = bag_mod.check(path)
         assert report.readable and report.summary_present, (path, report.error)
         assert report.metadata['uam_run_status']['complete'] == 'false'
-    assert not (out / 'metrics.json').exists()
+    assert not (out / 'metrics.json').exists() and not (staging / 'metrics.json').exists()

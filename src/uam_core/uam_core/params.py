@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError, _Loader,  # noqa: F401,E501
                           YamlBoundError, parse_yaml, read_text_file)
@@ -315,16 +315,26 @@ def _check_double(key: str, value: Any, spec: Spec) -> float:
 
 
 def load(paths: Iterable[str | Path], node_name: str | None = None,
-         specs: dict[str, Spec] | None = None, strict_unknown: bool = True) -> dict[str, Any]:
+         specs: dict[str, Spec] | None = None, strict_unknown: bool = True,
+         node_setting: Callable[[str], bool] | None = None) -> dict[str, Any]:
     """Load and validate parameter files (later files override earlier ones).
 
-    Returns the flat {key: value} of every active spec. Raises ParamError naming the file
-    and key of the first problem: unknown key, wrong type, non-finite or out-of-range
-    value, missing key, or rates that do not divide.
+    :param paths: the files, in override order.
+    :param node_name: whose node-named sections apply (None: every section).
+    :param specs: the schema to check against (default ALL_SPECS).
+    :param strict_unknown: refuse a key the schema does not know.
+    :param node_setting: a key for which it is true is a node's own setting (not the
+        schema's, as ``command_timeout``): accepted and left out of the values, for the
+        caller to check (``uam run`` checks the nodes' files before they start).
+    :return: the flat {key: value} of every active spec.
+    :raises ParamError: naming the file and key of the first problem: unknown key, wrong
+        type, non-finite or out-of-range value, missing key, rates that do not divide,
+        values that together describe no vehicle (:func:`check_consistency`).
     """
-    values, raw = _values(paths, node_name, specs, strict_unknown)
-    check_rates(values, raw)
-    check_consistency(values, raw)
+    paths = [Path(p) for p in paths]
+    values, raw = _values(paths, node_name, specs, strict_unknown, node_setting)
+    check_rates(values, raw, paths)
+    check_consistency(values, raw, paths)
     return values
 
 
@@ -339,17 +349,19 @@ def check_model(paths: Iterable[str | Path], node_name: str | None = None) -> No
     paths: the parameter files, in override order. node_name: whose sections apply.
     Raises ParamError naming the file of the key at fault.
     """
+    paths = [Path(p) for p in paths]
     try:
         values, raw = _values(paths, node_name, None, False)
     except ParamError:
         return
-    check_consistency(values, raw)
+    check_consistency(values, raw, paths)
 
 
-def _values(paths, node_name, specs, strict_unknown):
+def _values(paths, node_name, specs, strict_unknown, node_setting=None):
     """Return ({key: checked value}, {key: (raw value, file)}) of the files.
 
-    Each value is checked alone (type, range, missing keys).
+    Each value is checked alone (type, range, missing keys); ``node_setting`` as in
+    :func:`load`.
     """
     specs = ALL_SPECS if specs is None else specs
     raw: dict[str, tuple[Any, str]] = {}
@@ -371,7 +383,8 @@ def _values(paths, node_name, specs, strict_unknown):
     for key, (value, where) in raw.items():
         spec = active.get(key)
         if spec is None:
-            if strict_unknown and key not in ALL_SPECS:
+            if (strict_unknown and key not in ALL_SPECS
+                    and not (node_setting is not None and node_setting(key))):
                 raise ParamError(f'{where}: {key}: unknown parameter')
             continue
         try:
@@ -385,18 +398,44 @@ def _values(paths, node_name, specs, strict_unknown):
     return values, raw
 
 
-def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None):
-    """Checks across keys: each value alone can be in range and the set still unphysical."""
-    def where(key):
-        return raw[key][1] + ': ' if raw and key in raw else ''
+def _blame(raw: dict[str, tuple[Any, str]] | None, paths: Iterable[str | Path] | None):
+    """Return where(*keys): ``'FILE: '`` of the file that set the conflicting values.
+
+    Of the files that set ``keys``, the last in override order (``paths``): the values
+    of one file agree with each other, so the conflict comes from the file that overrode
+    one of them (a ``--params-file`` read after config/uam.yaml). Without ``paths``, the
+    file of the first key; '' when no file set any of them.
+    """
+    rank = {str(p): i for i, p in enumerate(paths or ())}
+
+    def where(*keys: str) -> str:
+        files = [raw[k][1] for k in keys if raw and k in raw]
+        if not files:
+            return ''
+        return (max(files, key=lambda f: rank.get(f, -1)) if rank else files[0]) + ': '
+    return where
+
+
+def check_consistency(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None,
+                      paths: Iterable[str | Path] | None = None) -> None:
+    """Checks across keys: each value alone can be in range and the set still unphysical.
+
+    :param values: the checked values.
+    :param raw: {key: (value, file)} as read (for the file to name; None: no file named).
+    :param paths: the files in override order: a conflict names the last of the files
+        that set the keys in conflict (the one that made it).
+    :raises ParamError: one line naming that file and the keys.
+    """
+    where = _blame(raw, paths)
     lo, hi = values.get('uav.rotor_speed_min'), values.get('uav.rotor_speed_max')
     if lo is not None and hi is not None and lo > hi:
-        raise ParamError(f'{where("uav.rotor_speed_min")}uav.rotor_speed_min: {lo} is above '
-                         f'uav.rotor_speed_max {hi}')
+        at = where('uav.rotor_speed_min', 'uav.rotor_speed_max')
+        raise ParamError(f'{at}uav.rotor_speed_min: {lo} is above uav.rotor_speed_max {hi}')
     if all(k in values for k in ('arm.link_inertia_joint', 'arm.link_mass', 'arm.link_length')):
         m, L = values['arm.link_mass'], values['arm.link_length']
         if values['arm.link_inertia_joint'] <= m * (L / 2.0) ** 2:
-            raise ParamError(f'{where("arm.link_inertia_joint")}arm.link_inertia_joint: '
+            at = where('arm.link_inertia_joint', 'arm.link_mass', 'arm.link_length')
+            raise ParamError(f'{at}arm.link_inertia_joint: '
                              f'{values["arm.link_inertia_joint"]} must exceed m (L/2)^2 = '
                              f'{m * (L / 2.0) ** 2:.6g} (the inertia about the joint of a link '
                              f'whose centre of mass is at L/2)')
@@ -434,32 +473,45 @@ def _check_lift(values: dict[str, Any], where) -> None:
     if not all(k in values for k in need):
         return
     thrust = 4.0 * values['uav.thrust_coefficient'] * values['uav.rotor_speed_max'] ** 2
+    # the keys of the weight and of the thrust per rotor speed squared
+    lift_keys = ('uav.mass', 'arm.link_mass', 'gravity', 'scenario.tip_weight',
+                 'uav.thrust_coefficient')
     g = values['gravity']
     mass = values['uav.mass'] + 2.0 * values.get('arm.link_mass', 0.0)
     weight = mass * g + values.get('scenario.tip_weight', 0.0)
     if thrust > weight and values.get('uav.rotor_speed_min', 0.0) > 0.0:
         least = 4.0 * values['uav.thrust_coefficient'] * values['uav.rotor_speed_min'] ** 2
         if least >= weight:
+            at = where('uav.rotor_speed_min', *lift_keys)
             raise ParamError(
-                f'{where("uav.rotor_speed_min")}uav.rotor_speed_min: the rotors at their '
+                f'{at}uav.rotor_speed_min: the rotors at their '
                 f'lowest speed push {least:.6g} N, not below the weight {weight:.6g} N: the '
                 'vehicle could neither hover nor descend')
     if thrust <= weight:
         payload = (f' + tip weight {values["scenario.tip_weight"]:g} N'
                    if values.get('scenario.tip_weight') else '')
+        at = where(*lift_keys, 'uav.rotor_speed_max')
         raise ParamError(
-            f'{where("uav.mass")}the rotors cannot lift the vehicle: maximum thrust 4 b '
+            f'{at}the rotors cannot lift the vehicle: maximum thrust 4 b '
             f'w_max^2 = 4 x {values["uav.thrust_coefficient"]:g} x '
             f'{values["uav.rotor_speed_max"]:g}^2 = {thrust:.6g} N is not above the weight '
             f'{weight:.6g} N ({mass:g} kg x {g:g} m/s^2{payload}; uav.mass, arm.link_mass, '
             f'uav.thrust_coefficient, uav.rotor_speed_max)')
 
 
-def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None) -> None:
-    """Tc must be an integer number of physics steps (docs/design.md section 6)."""
+def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None = None,
+                paths: Iterable[str | Path] | None = None) -> None:
+    """Refuse a control period that is not a whole number of physics steps.
+
+    Tc = n h (docs/design.md section 6).
+
+    :param values: the checked values; ``raw`` and ``paths`` as in
+        :func:`check_consistency` (the file named).
+    :raises ParamError: one line naming the file that set the rates in conflict.
+    """
     if 'rates.physics' not in values or 'rates.control' not in values:
         return
-    where = raw['rates.control'][1] + ': ' if raw and 'rates.control' in raw else ''
+    where = _blame(raw, paths)('rates.control', 'rates.physics')
     ratio = substeps(values['rates.physics'], values['rates.control'])
     if ratio is None:
         raise ParamError(f'{where}rates.control: {values["rates.control"]} Hz does not divide '

@@ -290,6 +290,9 @@ def metrics_of(path, warn=None) -> dict:
     m['plant'] = run.extra.get('plant', '?')
     m['complete'] = not run.extra.get('recovered', False)
     m['error_split'] = error_split_of(run)
+    trajectory = (run.extra.get('parameters') or {}).get('trajectory')
+    if trajectory is not None:  # bags record their parameters; older ones may not
+        m['trajectory'] = trajectory
     return m
 
 
@@ -303,9 +306,25 @@ def format_analysis(m: dict) -> str:
                           'state, the references or the parameters)')
 
 
+def run_label(m: dict) -> str:
+    """Return a run's name in tables: scenario/controller/trajectory.
+
+    :param m: a run's metrics (:func:`metrics_of`); the trajectory is left out when the
+        bag did not record it.
+    :return: e.g. ``nominal/stwca/lemniscate``.
+    """
+    parts = (m['scenario'], m['controller'], m.get('trajectory'))
+    return '/'.join(str(p) for p in parts if p is not None)
+
+
 def compare_table(metrics: list[dict]) -> str:
-    """Side-by-side metrics of several runs."""
-    names = [m.get('label') or f"{m['scenario']}/{m['controller']}" for m in metrics]
+    """Return the side-by-side metrics of several runs, one column each.
+
+    :param metrics: the runs' metrics (:func:`metrics_of`); a run's ``label`` names its
+        column (default :func:`run_label`).
+    :return: the table's lines as one string.
+    """
+    names = [m.get('label') or run_label(m) for m in metrics]
     width = max(14, *(len(n) for n in names)) + 2
     rows = [' ' * 22 + ''.join(f'{n:>{width}}' for n in names)]
 

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
 
 from uam_core import params as params_mod
 
-from .paper import CONTROLLERS, SCENARIOS, claim_out_dir, default_out, write_paper_outputs
+from .paper import (CONTROLLERS, SCENARIOS, claim_out_dir, default_out, publish, staging_dir,
+                    write_paper_outputs)
 from .results import format_metrics
 
 
@@ -43,6 +45,21 @@ def load_params(args) -> tuple[dict, list[Path]]:
     if getattr(args, 'plant', None):
         p['scenario.plant'] = args.plant
     return p, files
+
+
+def default_batch_csv(scenario: str, controller: str, trajectory: str) -> Path:
+    """Return the time series `uam batch` writes without --out.
+
+    runs/batch-<scenario>-<controller>.csv for the helix (the name it always had, which
+    the README's examples use), runs/batch-<scenario>-<controller>-<trajectory>.csv for
+    another trajectory, so that a lemniscate run does not replace the helix's.
+
+    :param scenario: --scenario; ``controller``: --controller.
+    :param trajectory: the run's ``trajectory`` (from --trajectory or a parameter file).
+    :return: the path, relative to the working directory.
+    """
+    tail = '' if trajectory == 'helix' else f'-{trajectory}'
+    return Path('runs') / f'batch-{scenario}-{controller}{tail}.csv'
 
 
 class Progress:
@@ -129,7 +146,8 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
 def cmd_batch(args) -> int:
     from .runs import check_output_paths, from_simulation, write_csv
     p, _ = load_params(args)
-    out = Path(args.out) if args.out else Path('runs') / f'batch-{args.scenario}-{args.controller}.csv'
+    out = Path(args.out) if args.out else default_batch_csv(args.scenario, args.controller,
+                                                            p['trajectory'])
     try:
         from .run_commands import check_output_kind
         for option, path in (('--out', out), ('--record', args.record)):
@@ -174,28 +192,48 @@ def cmd_paper(args) -> int:
             check_ros_domain_id()  # before the folder is claimed
             paper_jobs(args.jobs)
         check_paper_models(args)  # every model can fly, before anything is written
-        claim_out_dir(out, args.duration, 'batch' if args.batch else 'graph', args.force)
+        # the runs write into a staging folder, moved into `out` once every run is done:
+        # an interrupted run leaves the paper in `out` whole (its page, bags and table)
+        staging = staging_dir(out)
+        try:
+            claim_out_dir(out, args.duration, 'batch' if args.batch else 'graph', args.force,
+                          stamp_dir=staging)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)  # refused: nothing left behind
+            raise
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if not args.batch:
         from .run_commands import main_paper
-        return main_paper(args)
+        return main_paper(args, staging)
     runs, metrics = [], []
     start = time.perf_counter()
-    for scen in SCENARIOS:
-        for ctrl in CONTROLLERS:
-            args.scenario, args.controller = scen, ctrl
-            p, _ = load_params(args)
-            try:
-                sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}', not args.no_progress)
-            except Interrupted:
-                raise KeyboardInterrupt from None  # the table needs every run
-            run = from_simulation(sim)
-            write_csv(run, out / f'{scen}-{ctrl}.csv')
-            runs.append(run)
-            metrics.append(result)
-    write_paper_outputs(runs, metrics, out, f'table and time series in {out}/ '
-                        f'({time.perf_counter() - start:.1f} s)', not args.no_progress)
+    try:
+        for scen in SCENARIOS:
+            for ctrl in CONTROLLERS:
+                args.scenario, args.controller = scen, ctrl
+                p, _ = load_params(args)
+                try:
+                    sim, result = run_batch(p, args.duration, f'{scen}/{ctrl}',
+                                            not args.no_progress)
+                except Interrupted:
+                    raise KeyboardInterrupt from None  # the table needs every run
+                run = from_simulation(sim)
+                write_csv(run, staging / f'{scen}-{ctrl}.csv')
+                runs.append(run)
+                metrics.append(result)
+        write_paper_outputs(runs, metrics, staging, f'table and time series in {out}/ '
+                            f'({time.perf_counter() - start:.1f} s)', not args.no_progress,
+                            final=out)
+    except KeyboardInterrupt:
+        print(f'uam paper: interrupted; {out} is as it was; the runs done so far are in '
+              f'{staging}', file=sys.stderr)
+        return 130
+    except BaseException:
+        print(f'uam paper: {out} is as it was; the runs done so far are in {staging}',
+              file=sys.stderr)
+        raise
+    publish(staging, out)
     return 0
 
 
@@ -234,7 +272,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .analysis import compare_table, metrics_of
+    from .analysis import compare_table, metrics_of, run_label
     metrics = []
     try:
         for f in (args.a, args.b, *args.more):
@@ -246,7 +284,7 @@ def cmd_compare(args) -> int:
             m = metrics_of(f, warn)
             if said:  # a damaged bag or an incomplete run: marked in the table and the JSON
                 m['warnings'] = said
-                m['label'] = f"{m['scenario']}/{m['controller']} (!)"
+                m['label'] = f'{run_label(m)} (!)'
             metrics.append(m)
     except _bag_errors() as exc:
         raise UserError(str(exc)) from None
@@ -257,10 +295,12 @@ def cmd_compare(args) -> int:
 
 
 def cmd_bag_check(args) -> int:
-    from .bag import BagError, check
+    from .bag import BagError, CheckReport, DamagedBag, check
     try:
         r = check(args.file)
-    except BagError as exc:
+    except DamagedBag as exc:  # a bag, damaged before its first record: exit 1, as damaged
+        r = CheckReport.nothing_recovered(exc)
+    except BagError as exc:  # not a bag at all (missing, a folder, not MCAP): bad input
         raise UserError(str(exc)) from None
     if args.json:
         print(json.dumps(r.to_dict()))
@@ -359,7 +399,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser('batch', help='run one scenario in-process (deterministic, fast)')
     common(b)
     b.add_argument('--json', action='store_true', help='print the metrics as one JSON object')
-    b.add_argument('--out', help='time-series CSV (default runs/batch-<scenario>-<controller>.csv)')
+    b.add_argument('--out', help='time-series CSV (default runs/batch-<scenario>-<controller>'
+                   '.csv, with -<trajectory> before .csv for a trajectory other than the helix)')
     b.add_argument('--record', help='also write the run as an MCAP bag')
     b.add_argument('--visual', action='store_true', help='with --record: also /tf, /tf_static '
                    'and /robot_description, for 3D viewers (docs/visualization.md)')

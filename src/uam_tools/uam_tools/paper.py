@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
@@ -63,9 +66,22 @@ def write_animations(runs, out: Path, progress: bool = True) -> list[Path]:
     return files
 
 
-def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = True) -> None:
-    """The RMSE table, metrics.json, the figures, one animation per run and the page
-    (index.html, with interactive figures) of a `uam paper` run, and a summary."""
+def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = True,
+                        final: Path | None = None) -> None:
+    """Write the outputs of a `uam paper` run and print its table and a summary.
+
+    The RMSE table, metrics.json, the figures, one animation per run and the page
+    (index.html, with interactive figures).
+
+    :param runs: the runs (uam_tools.runs.RunData), in table order.
+    :param metrics: their metrics, in the same order.
+    :param out: the folder written (the staging folder, :func:`staging_dir`).
+    :param what: the summary's description of the runs.
+    :param progress: a progress bar for the animations on a terminal.
+    :param final: the folder the outputs are moved to afterwards (:func:`publish`), named
+        in the summary (default ``out``).
+    :raises OSError: if the folder cannot be written.
+    """
     from .plots import paper_figures
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
@@ -75,7 +91,43 @@ def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = Tr
     from .report_page import write_report
     page = write_report(out, metrics, PAPER_RMSE, figs, runs=runs)
     print(table)
+    page = (final or out) / page.name
     print(f'\n{len(figs)} figures, {len(animations)} animations, {what}; the page: {page}')
+
+
+def staging_dir(out: Path) -> Path:
+    """Make a new folder beside ``out`` for a `uam paper` run to write into.
+
+    Every output goes there first and moves into ``out`` only once every run is done
+    (:func:`publish`): an interrupted or failed run leaves ``out`` as it was, its bags
+    and page consistent, and the partial runs in this folder.
+
+    :param out: the paper's folder (it need not exist).
+    :return: the new folder, ``<out>.partial-<random>`` in ``out``'s parent.
+    :raises OSError: if it cannot be made.
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f'{out.name}.partial-', dir=out.parent))
+
+
+def publish(staging: Path, out: Path) -> None:
+    """Move every output of ``staging`` into ``out``, replacing those of the same name.
+
+    Each file by one rename (the same file system: ``staging`` is beside ``out``), the
+    stamp last, then ``staging`` is removed. Files of ``out`` that this run did not write
+    stay.
+
+    :param staging: the folder of :func:`staging_dir`.
+    :param out: the paper's folder.
+    :raises OSError: if a file cannot be moved.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    for f in sorted(staging.iterdir(), key=lambda f: f.name == STAMP):
+        target = out / f.name
+        if f.is_dir() and target.is_dir():
+            shutil.rmtree(target)
+        os.replace(f, target)
+    staging.rmdir()
 
 
 def default_out(duration: float | None) -> Path:
@@ -84,13 +136,23 @@ def default_out(duration: float | None) -> Path:
     return Path('out/paper') if duration is None else Path(f'out/paper-{duration:g}s')
 
 
-def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = False) -> None:
-    """Before `uam paper` writes into `out`: refuse to replace a paper made with another
-    --duration (its STAMP says which; a folder with outputs but no stamp holds full-length
-    runs, as every `uam paper` before the stamp wrote them to out/paper), then write this
-    run's stamp. duration: seconds, None for each scenario's own. mode: 'batch' or 'graph'.
-    force: replace anyway. Raises ValueError (one line naming the folder) when refused;
-    OSError when the folder cannot be written."""
+def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = False,
+                  stamp_dir: Path | None = None) -> None:
+    """Check that `uam paper` may write into ``out``, and write this run's stamp.
+
+    Refuses to replace a paper made with another --duration (its STAMP says which; a
+    folder with outputs but no stamp holds full-length runs, as every `uam paper` before
+    the stamp wrote them to out/paper).
+
+    :param out: the paper's folder.
+    :param duration: the runs' duration [s], None for each scenario's own.
+    :param mode: 'batch' or 'graph'.
+    :param force: replace anyway.
+    :param stamp_dir: where the stamp is written (the staging folder, moved into ``out``
+        with the outputs; default ``out``).
+    :raises ValueError: one line naming the folder, when refused.
+    :raises OSError: when the folder cannot be written.
+    """
     stamp = out / STAMP
     before = None
     try:
@@ -112,4 +174,5 @@ def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = Fa
                          f'refusing to replace it with {said(duration)}: pass --force, or '
                          f'another --out')
     out.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(json.dumps({'duration': duration, 'mode': mode}) + '\n')
+    (stamp_dir or out).joinpath(STAMP).write_text(
+        json.dumps({'duration': duration, 'mode': mode}) + '\n')

@@ -174,7 +174,9 @@ def run_problems(result: dict) -> list[str]:
 
 
 def format_metrics(m: dict) -> str:
-    lines = [f"scenario {m['scenario']}, controller {m['controller']}, plant {m.get('plant', '?')}",
+    trajectory = f", trajectory {m['trajectory']}" if 'trajectory' in m else ''
+    lines = [f"scenario {m['scenario']}, controller {m['controller']}{trajectory}, "
+             f"plant {m.get('plant', '?')}",
              f"  end-effector position RMSE  {m['pos_rmse']:.6g} m   (max {m['pos_max']:.4g})",
              f"  end-effector rotation RMSE  {m['rot_rmse']:.6g} rad (max {m['rot_max']:.4g})",
              '  input total variation       ' + ', '.join(

@@ -12,7 +12,7 @@ from typing import Iterable
 
 from uam_core import debug
 from uam_core import params as params_mod
-from uam_core.params import SCENARIO_SPECS
+from uam_core.params import SCENARIO_SPECS, Spec
 from uam_runtime.interfaces import SIM
 from uam_runtime.parameters import NODE_PARAMS
 
@@ -59,6 +59,69 @@ COMMAND_TIMEOUT = in_range(*_node_range('command_timeout'), "the sim node's comm
                            'wall seconds')
 #: `uam replay --rate`: sim seconds per wall second, as the sim node's real_time_factor.
 REPLAY_RATE = in_range(*_node_range('real_time_factor'), 'sim seconds per wall second')
+
+#: Keys of a parameter file that are a node's own and not the schema's: the nodes'
+#: settings (uam_runtime.parameters.NODE_PARAMS), and those rclpy itself reads.
+NODE_SETTINGS = frozenset(k for own in NODE_PARAMS.values() for k in own)
+ROS_SETTINGS = ('use_sim_time', 'start_type_description_service')
+
+
+def is_node_setting(key: str) -> bool:
+    """Return whether ``key`` of a parameter file is a node's own setting, not the schema's.
+
+    :param key: a flat key (``command_timeout``, ``qos_overrides./uam/odom.depth``).
+    :return: true for the nodes' settings, rclpy's own and QoS overrides.
+    """
+    return key in NODE_SETTINGS or key in ROS_SETTINGS or key.startswith('qos_overrides.')
+
+
+def _check_node_setting(node: str, key: str, value, setting, where: str) -> None:
+    """Refuse a node's own setting of the wrong type or out of its range (one line)."""
+    kind = setting.kind
+    ok = {'bool': lambda v: isinstance(v, bool), 'string': lambda v: isinstance(v, str),
+          'string_array': lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v)}
+    if kind in ok:
+        if not ok[kind](value):
+            expected = {'bool': 'true or false', 'string': 'a string',
+                        'string_array': 'a list of strings'}[kind]
+            raise params_mod.ParamError(f'{where}: {node}: {key}: expected {expected}, got '
+                                        f'{value!r}')
+        return
+    try:
+        params_mod.check_value(key, value, Spec(kind, setting.description, setting.low,
+                                                setting.high))
+    except params_mod.ParamError as exc:
+        raise params_mod.ParamError(f'{where}: {node}: {exc}') from None
+
+
+def check_run_files(files: Iterable[str | Path]) -> dict:
+    """Check the parameter files of a graph run as its nodes will, before any starts.
+
+    The schema's keys as `uam batch` checks them (``uam_core.params.load``: the same one
+    line for an unknown key, a missing key, a bad value or values that together describe
+    no vehicle), each node's own settings (``NODE_PARAMS``: type and range) in the
+    sections that node reads, and the scenario's disturbance as the sim node builds it.
+    Without rclpy: nothing is started.
+
+    :param files: the run's files in override order (config, trajectory, --params-file).
+    :return: the checked values (the schema's keys).
+    :raises uam_core.params.ParamError: one line naming the file and the key (and the node
+        for a node's own setting).
+    """
+    from uam_core.disturbance import Disturbance
+    files = [Path(f) for f in files]
+    p = params_mod.load(files, node_setting=is_node_setting)
+    for node, own in NODE_PARAMS.items():
+        raw = {}
+        for f in files:
+            raw.update(params_mod.read_yaml_params(f, node))
+        for key, setting in own.items():
+            if key in raw:
+                value, where = raw[key]
+                _check_node_setting(node, key, value, setting, where)
+    Disturbance(p)  # its own checks (Dryden turbulence needs a mean wind), as the sim node's
+    return p
+
 
 #: ROS_DOMAIN_IDs DDS can use: the RTPS port of domain 233 would pass 65535.
 DOMAIN_ID_MAX = 232
@@ -254,15 +317,19 @@ def main_run(args: argparse.Namespace) -> int:
     out = getattr(args, 'out', None) or default_series(args.scenario, args.controller, record)
     try:  # (a ParamError is a ValueError)
         check_ros_domain_id()
-        # a model that cannot fly is refused here, as batch mode refuses it (the sim node
-        # would refuse it too, but only once every process has started)
+        # the files are checked here as batch mode checks them (the nodes would refuse a
+        # bad value too, but only once every process has started: exit 1 after seconds)
         files = params_mod.config_files(_config_dir(args), args.scenario, args.controller,
                                         getattr(args, 'trajectory', None))
-        params_mod.check_model([*files, *(Path(f) for f in args.params_file or ())], SIM)
+        check_run_files([*files, *(Path(f) for f in args.params_file or ())])
         for option, path in (('--out', out), ('--trace', getattr(args, 'trace', None))):
             check_output_kind(option, path)
         if record is not None:
             check_new_file('--record', record)
+    except params_mod.ParamError as exc:  # the very line `uam batch` prints for the files
+        debug.reraise(exc)
+        print(f'uam: error: {exc}', file=sys.stderr)
+        return 2
     except ValueError as exc:
         debug.reraise(exc)
         print(f'uam run: {exc}', file=sys.stderr)
@@ -286,15 +353,20 @@ def main_run(args: argparse.Namespace) -> int:
     return 0
 
 def check_paper_models(args: argparse.Namespace) -> None:
-    """Before `uam paper` writes anything: every run's model can fly (check_model of its
-    files: the config's for each scenario and controller, then --params-file). Raises
-    ParamError naming the file."""
+    """Check the files of every run of `uam paper` before it writes anything.
+
+    The config's files of each scenario and controller, then --params-file, as
+    :func:`check_run_files` checks those of `uam run`.
+
+    :param args: the parsed command line (``config``, ``params_file``).
+    :raises uam_core.params.ParamError: one line naming the file and the key.
+    """
     from .paper import CONTROLLERS, SCENARIOS
     extra = [Path(f) for f in getattr(args, 'params_file', None) or ()]
     for scen in SCENARIOS:
         for ctrl in CONTROLLERS:
             files = params_mod.config_files(_config_dir(args), scen, ctrl)
-            params_mod.check_model([*files, *extra], SIM)
+            check_run_files([*files, *extra])
 
 def paper_jobs(requested: int | None) -> int:
     """How many graph runs `uam paper` runs at once: --jobs, else 2 where this process may
@@ -313,13 +385,23 @@ def paper_jobs(requested: int | None) -> int:
     return 2 if len(os.sched_getaffinity(0)) >= 2 and not own_domain else 1
 
 
-def main_paper(args: argparse.Namespace) -> int:
-    """`uam paper` on the node graph: each scenario with each controller (uam_tools.paper),
-    a recorded `uam run`. The table, metrics.json and figures are made from the MCAP files
-    by the offline analysis (as `uam analyze` / `uam plot` would), beside each run's CSV."""
+def main_paper(args: argparse.Namespace, staging: Path | None = None) -> int:
+    """Run `uam paper` on the node graph: each scenario with each controller, recorded.
+
+    Each run is a recorded `uam run` (uam_tools.paper_runs). The table, metrics.json and
+    figures are made from the MCAP files by the offline analysis (as `uam analyze` /
+    `uam plot` would), beside each run's CSV. Everything is written into ``staging`` and
+    moved into ``--out`` once every run is done: an interrupted or failed run leaves the
+    paper there as it was and says where the partial runs are.
+
+    :param args: the parsed command line.
+    :param staging: the folder to write into (uam_tools.paper.staging_dir; default: a new
+        one beside ``--out``).
+    :return: the exit status: 0, 1 (a run failed or was degraded), 2 (bad input), 130.
+    """
     from .analysis import AnalysisError
     from .bag import BagError
-    from .paper import CONTROLLERS, SCENARIOS, write_paper_outputs
+    from .paper import CONTROLLERS, SCENARIOS, publish, staging_dir, write_paper_outputs
     from .paper_runs import run_paper_graph
 
     out = Path(getattr(args, 'out', None) or 'out/paper')
@@ -330,29 +412,38 @@ def main_paper(args: argparse.Namespace) -> int:
         debug.reraise(exc)
         print(f'uam paper: {exc}', file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
+    staging = staging_dir(out) if staging is None else staging
+    kept = f'{out} is as it was; the runs done so far are in {staging}'
     start = time.monotonic()
     kwargs = _run_kwargs(args)
     try:
         with Signals():
             runs, metrics, degraded = run_paper_graph(
-                _config_dir(args), [(s, c) for s in SCENARIOS for c in CONTROLLERS], out,
+                _config_dir(args), [(s, c) for s in SCENARIOS for c in CONTROLLERS], staging,
                 kwargs, jobs)
     except (GraphInterrupted, KeyboardInterrupt):
-        print('uam paper: interrupted; all nodes stopped', file=sys.stderr)
+        print(f'uam paper: interrupted; all nodes stopped; {kept}', file=sys.stderr)
         return 130
     except GraphError as exc:
-        return _fail(exc)
+        code = _fail(exc)
+        print(f'uam paper: {kept}', file=sys.stderr)
+        return code
     except (AnalysisError, BagError) as exc:
         debug.reraise(exc)
-        print(f'uam paper: {exc}', file=sys.stderr)
+        print(f'uam paper: {exc}; {kept}', file=sys.stderr)
         return 1
-    write_paper_outputs(runs, metrics, out, f'table, {len(runs)} bags and time series in '
+    for m in metrics:  # where the bags will be, not where they were recorded
+        if 'bag' in m:
+            m['bag'] = str(out / Path(m['bag']).name)
+    write_paper_outputs(runs, metrics, staging, f'table, {len(runs)} bags and time series in '
                         f'{out}/ '
-                        f'(node graph, {time.monotonic() - start:.1f} s)', kwargs['progress'])
+                        f'(node graph, {time.monotonic() - start:.1f} s)', kwargs['progress'],
+                        final=out)
+    publish(staging, out)
     for line in degraded:
         print(f'uam paper: {line}', file=sys.stderr)
     return 1 if degraded else 0
+
 
 def main(argv: Iterable[str] | None = None) -> int:
     """Stand-alone entry (python -m uam_tools.run_commands ...), the same as `uam run`."""

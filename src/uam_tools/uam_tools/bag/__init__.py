@@ -47,12 +47,14 @@ Public API::
     info(path) -> dict          check(path) -> CheckReport
     typestore() -> rosbags Jazzy typestore    msgdef(msgtype) -> str    type_hash(msgtype) -> str
     BagError                    the only exception the public functions raise
+    DamagedBag                  the BagError of an MCAP file damaged before its first record
 
 Every public function raises :class:`BagError` (one line naming the file and what is wrong)
 instead of letting an mcap, zstd or rosbags exception escape.
 """
 
-from .errors import DEFAULT_CHUNK_SIZE, LIBRARY, MAGIC, METADATA_VERSION, ROS_DISTRO, BagError
+from .errors import (DEFAULT_CHUNK_SIZE, LIBRARY, MAGIC, METADATA_VERSION, ROS_DISTRO, BagError,
+                     DamagedBag)
 from .qos import DEFAULT_QOS
 from .reader import BagReader, read_messages
 from .report import CheckReport, check, info
@@ -64,6 +66,7 @@ __all__ = [
     "BagReader",
     "BagWriter",
     "CheckReport",
+    "DamagedBag",
     "DEFAULT_CHUNK_SIZE",
     "DEFAULT_QOS",
     "LIBRARY",

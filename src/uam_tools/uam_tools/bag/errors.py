@@ -35,6 +35,23 @@ class BagError(Exception):
         super().__init__(" ".join(str(message).split()))
 
 
+class DamagedBag(BagError):
+    """An MCAP file damaged before its first record: nothing in it can be recovered.
+
+    Its first bytes are MCAP's magic (or the start of it) but the file is cut inside the
+    magic or the header record, or that record is corrupt: a damaged bag, which
+    ``uam bag check`` reports as such (exit 1), not a file that is not a bag (exit 2).
+
+    :param path: the file.
+    :param size: its size [bytes].
+    :param reason: what is wrong (one line, without the path).
+    """
+
+    def __init__(self, path: Any, size: int, reason: str):
+        super().__init__(f"{path}: {reason}")
+        self.path, self.size, self.reason = str(path), int(size), " ".join(reason.split())
+
+
 def _err(path: Any, what: str) -> BagError:
     return BagError(f"{path}: {what}")
 

@@ -22,7 +22,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Footer, Header, Message, MessageIndex, Metadata, MetadataIndex,
                           Schema, Statistics, SummaryOffset)
 
-from .errors import _FOOTER_LEN, MAGIC, BagError, PathLike, _err, _exc_text
+from .errors import _FOOTER_LEN, MAGIC, BagError, DamagedBag, PathLike, _err, _exc_text
 
 OPCODE_NAMES = {op.value: op.name.lower() for op in Opcode}
 
@@ -59,8 +59,8 @@ def open_checked(path: PathLike) -> Tuple[Path, io.BufferedReader, int]:
     """Open ``path`` for reading after checking it is a regular, non-empty MCAP file.
 
     Returns (path, binary file, size in bytes). Raises BagError: missing, not a regular
-    file (a folder, a FIFO, a device: these would block or never end), empty, not MCAP,
-    no readable header record.
+    file (a folder, a FIFO, a device: these would block or never end), empty, not MCAP;
+    DamagedBag (a BagError) for an MCAP file without a readable header record.
     """
     p = Path(path)
     try:
@@ -87,18 +87,19 @@ def open_checked(path: PathLike) -> Tuple[Path, io.BufferedReader, int]:
         magic = f.read(len(MAGIC))
         if magic != MAGIC[: len(magic)]:
             raise _err(p, f"not an MCAP file (starts with {magic[:8]!r})")
+        # From here on the file is an MCAP file (its magic says so): a damaged bag.
         if len(magic) < len(MAGIC):
-            raise _err(p, f"not an MCAP file: only {size} bytes, cut inside the magic")
+            raise DamagedBag(p, size, f"MCAP file cut inside the magic (only {size} bytes)")
         head = f.read(9)
         if len(head) < 9 or head[0] != Opcode.HEADER:
-            raise _err(p, "corrupt MCAP: no header record after the magic")
+            raise DamagedBag(p, size, "corrupt MCAP: no header record after the magic")
         (length,) = _U64.unpack_from(head, 1)
         if length > size - 17:
-            raise _err(p, "corrupt MCAP: the header record is cut short")
+            raise DamagedBag(p, size, "corrupt MCAP: the header record is cut short")
         try:
             Header.read(ReadDataStream(io.BytesIO(f.read(length))))
         except Exception as exc:
-            raise _err(p, f"corrupt MCAP header record: {_exc_text(exc)}") from None
+            raise DamagedBag(p, size, f"corrupt MCAP header record: {_exc_text(exc)}") from None
         f.seek(0)
     except BaseException:
         f.close()

@@ -7,7 +7,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from mcap.opcode import Opcode
 
-from .errors import BagError, PathLike, _err, _exc_text
+from .errors import BagError, DamagedBag, PathLike, _err, _exc_text
 from .layout import file_bytes, open_checked, parse_body, read_summary
 from .qos import load_yaml
 from .scan import Scan, scan_file
@@ -41,6 +41,19 @@ class CheckReport:
         """The report as a plain dict (for JSON)."""
         return asdict(self)
 
+    @classmethod
+    def nothing_recovered(cls, damaged: DamagedBag) -> "CheckReport":
+        """Return the report of an MCAP file damaged before its first record.
+
+        :param damaged: what :func:`check` raised for it.
+        :return: a report of no message, not readable, with the damage as its error.
+        """
+        return cls(path=damaged.path, size_bytes=damaged.size, readable=False,
+                   summary_present=False, rosbag2_metadata_present=False, topics={},
+                   messages={}, message_count=0, first_log_time_ns=None,
+                   last_log_time_ns=None, good_bytes=0, chunk_count=0, metadata={},
+                   attachments=[], error=damaged.reason)
+
 
 def topic_names(scan: Scan) -> Tuple[Dict[str, str], Dict[str, int]]:
     """({topic: msgtype}, {topic: messages}) of a scan; messages of a channel whose record
@@ -61,8 +74,9 @@ def check(path: PathLike) -> CheckReport:
     """Check a bag record by record, also one cut at any byte; see :class:`CheckReport`.
 
     Raises :class:`BagError` only when there is nothing to check: missing path, not a
-    regular file (directory, FIFO, device), empty file, not MCAP (bad magic), or no
-    readable header record.
+    regular file (directory, FIFO, device), empty file, not MCAP (bad magic); and
+    :class:`DamagedBag` (a BagError) for an MCAP file cut or corrupt before its first
+    record (:meth:`CheckReport.nothing_recovered` reports it).
     """
     p, f, size = open_checked(path)
     try:

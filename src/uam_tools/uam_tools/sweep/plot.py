@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .results import DESCRIPTION, RESULTS, read_rows
-from .worker import METRICS
+from .worker import METRICS, NUMERIC_METRICS
 
 BINS = 8  # bins of a random axis
 
@@ -160,8 +160,11 @@ def plot_sweep(out: str | Path, metric: str | None = None) -> list[Path]:
     except (OSError, ValueError) as exc:
         raise PlotError(f'{out}: not a sweep folder ({getattr(exc, "strerror", None) or exc})') from None
     metric = metric or describe.get('metric', 'pos_rmse')
-    if metric not in METRICS:
-        raise PlotError(f'--metric {metric}: not one of {", ".join(METRICS)}')
+    if metric in METRICS and metric not in NUMERIC_METRICS:  # a column of names
+        raise PlotError(f'--metric {metric}: not a number (a text column); the numeric '
+                        f'metrics are {", ".join(NUMERIC_METRICS)}')
+    if metric not in NUMERIC_METRICS:
+        raise PlotError(f'--metric {metric}: not one of {", ".join(NUMERIC_METRICS)}')
     if not rows:
         raise PlotError(f'{out / RESULTS}: no finished runs to plot')
     figures = out / 'figures'

@@ -41,7 +41,7 @@ import yaml
 
 from uam_core import params as params_mod
 
-from .worker import METRICS
+from .worker import NUMERIC_METRICS
 
 TOP_KEYS = ('scenarios', 'controllers', 'params_files', 'duration', 'grid', 'random',
             'repeats', 'seed', 'divergence_bound', 'metric')
@@ -236,8 +236,8 @@ def load_spec(path: str | Path, config_dir: str | Path) -> Sweep:
     if bound <= 0:
         _fail(path, 'divergence_bound', f'{bound} must be > 0')
     metric = doc.get('metric', 'pos_rmse')
-    if metric not in METRICS:
-        _fail(path, 'metric', f'{metric!r} is not one of {", ".join(METRICS)}')
+    if metric not in NUMERIC_METRICS:  # what the figures draw: a number
+        _fail(path, 'metric', f'{metric!r} is not one of {", ".join(NUMERIC_METRICS)}')
     grid = doc.get('grid') or {}
     if not isinstance(grid, dict):
         _fail(path, 'grid', f'expected a mapping of axes to values, got {grid!r}')

@@ -14,6 +14,8 @@ import numpy as np
 METRICS = ('pos_rmse', 'rot_rmse', 'pos_max', 'rot_max', 'variation.U1', 'variation.U2',
            'variation.U3', 'variation.U4', 'variation.tau1', 'variation.tau2', 'plant',
            'sim_time', 'steps', 'steps_per_second', 'real_time_factor', 'wall_time')
+#: The METRICS a figure can draw: every one but the plant's name.
+NUMERIC_METRICS = tuple(m for m in METRICS if m != 'plant')
 CHECK_EVERY = 10  # ticks between two looks at the tracking error
 
 
