@@ -31,6 +31,7 @@ from .runs import RunData
 
 NEEDED = ('/uam/ee_pose', '/uam/ee_desired', '/uam/cmd/wrench', '/uam/cmd/arm_effort')
 
+
 def _wrench(data: bytes):
     stamp, (_, _, fz, tx, ty, tz) = cdr.read_wrench_stamped(data)
     return stamp, (fz, tx, ty, tz)  # U1 = force.z, U2..U4 = torque
@@ -238,7 +239,9 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
 
 def _state_series(path, topic: str, datas: list[bytes], stamps: list[int]):
     """One state topic's q or zeta_r columns at `stamps`, or None if a stamp is missing.
-    Raises AnalysisError for a malformed message."""
+
+    Raises AnalysisError for a malformed message.
+    """
     try:
         bulk = _bulk(datas, _RAW[topic])
         if bulk is None:  # message by message
@@ -283,6 +286,15 @@ def error_split_of(run: RunData, p: dict | None = None) -> dict | None:
 
 
 def metrics_of(path, warn=None) -> dict:
+    """Return the metrics of a recorded run and the split of its position error.
+
+    :param path: the bag.
+    :param warn: called with a line for each problem the bag has (damage, an incomplete run).
+    :return: the metrics (uam_tools.runs.RunData.metrics) with ``file``, ``source``, ``plant``,
+        ``complete``, ``error_split`` and, when the bag recorded it, ``trajectory``.
+    :raises AnalysisError: for a file that is not a run.
+    :raises uam_tools.bag.BagError: for a file that cannot be read.
+    """
     run = read_run(path, warn)
     m = run.metrics()
     m['file'] = str(path)
@@ -298,7 +310,9 @@ def metrics_of(path, warn=None) -> dict:
 
 def format_analysis(m: dict) -> str:
     """`uam analyze`'s text: the metrics and the split of the position error.
-    Params: m, a dict of :func:`metrics_of`. Returns the lines as one string."""
+
+    Params: m, a dict of :func:`metrics_of`. Returns the lines as one string.
+    """
     text = format_metrics(m)
     split = m.get('error_split')
     return text + '\n' + (error_split.format_split(split) if split else
@@ -338,4 +352,3 @@ def compare_table(metrics: list[dict]) -> str:
         row(f'variation {k}', [m['variation'][k] for m in metrics], '{:.4g}')
     row('samples', [m['samples'] for m in metrics], '{}')
     return '\n'.join(rows)
-

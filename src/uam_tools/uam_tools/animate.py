@@ -43,6 +43,7 @@ class AnimationError(Exception):
 @dataclass
 class Flight:
     """What an animation draws, one row per recorded tick common to the four topics."""
+
     t: np.ndarray  # N, s of sim time
     q: np.ndarray  # N x 8 generalized coordinates [x y z psi theta phi q1 q2]
     ee: np.ndarray  # N x 3 actual end-effector position, m (world)
@@ -53,6 +54,8 @@ class Flight:
 
 @dataclass
 class Rendered:
+    """What :func:`render` wrote: the file, its frames and the sim time they span [s]."""
+
     path: Path
     frames: int
     sim_span: float  # s of sim time the frames cover
@@ -143,7 +146,9 @@ def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = No
 
 
 def flight_of_run(run) -> Flight:
-    """The flight of a run in memory (uam_tools.runs.RunData of `uam batch` or `uam paper`):
+    """Return the flight of a run in memory.
+
+    The flight of a run in memory (uam_tools.runs.RunData of `uam batch` or `uam paper`):
     its state ``extra['q']`` and parameters ``extra['parameters']``, or else the bag it was
     read from (``extra['path']``).
 
@@ -200,8 +205,11 @@ class _Skeleton:
         self._circle = np.stack((np.cos(s), np.sin(s), np.zeros_like(s)))  # body frame
 
     def parts(self, q: np.ndarray) -> dict:
-        """{'arms': 4 x 2 x 3 segments, 'rotors': 4 x 3 x 25 circles, 'arm': 4 x 3 polyline
-        (joint 1, joint 2, end effector... from the base), 'ee': 3} in world coordinates."""
+        """Return the segments to draw at the coordinates ``q``, in world coordinates.
+
+        {'arms': 4 x 2 x 3 segments, 'rotors': 4 x 3 x 25 circles, 'arm': 4 x 3 polyline
+        (joint 1, joint 2, end effector... from the base), 'ee': 3} in world coordinates.
+        """
         self._pin.framesForwardKinematics(self.model.pin, self._data, q)
         oMf = self._data.oMf
         pos = {name: oMf[i].translation.copy() for name, i in self._ids.items()}
@@ -222,8 +230,11 @@ def _limits(flight: Flight, reach: float):
 
 
 class _GifSink:
-    """Frames to an animated GIF with Pillow (matplotlib's own dependency), each frame
-    reduced to a 256-colour palette as it comes (a 30 s GIF does not hold 600 RGBA images)."""
+    """Frames to an animated GIF with Pillow, each reduced to a palette as it comes.
+
+    Frames to an animated GIF with Pillow (matplotlib's own dependency), each frame
+    reduced to a 256-colour palette as it comes (a 30 s GIF does not hold 600 RGBA images).
+    """
 
     def __init__(self, out: Path, fps: float):
         self.out, self.fps, self.frames = out, fps, []
@@ -261,12 +272,16 @@ class _Mp4Sink:
         self.proc.stdin.close()
         err = self.proc.stderr.read().decode(errors='replace').strip()
         if self.proc.wait() != 0:
-            raise AnimationError(f'{self.out}: ffmpeg failed: {err.splitlines()[-1] if err else "?"}')
+            last = err.splitlines()[-1] if err else '?'
+            raise AnimationError(f'{self.out}: ffmpeg failed: {last}')
 
 
 def ffmpeg_path() -> Optional[str]:
-    """The ffmpeg executable .mp4 needs (matplotlib's animation.ffmpeg_path setting, looked
-    up on PATH), or None."""
+    """Return the ffmpeg executable that .mp4 needs, or None.
+
+    The ffmpeg executable .mp4 needs (matplotlib's animation.ffmpeg_path setting, looked
+    up on PATH), or None.
+    """
     import shutil
     import matplotlib
     return shutil.which(matplotlib.rcParams['animation.ffmpeg_path'])

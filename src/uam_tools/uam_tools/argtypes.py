@@ -1,5 +1,8 @@
-"""argparse types for the `uam` options: a bad number is a one-line usage error that names
-the option (argparse adds its name), never a traceback later in the run."""
+"""The argparse types of the `uam` options.
+
+argparse types for the `uam` options: a bad number is a one-line usage error that names
+the option (argparse adds its name), never a traceback later in the run.
+"""
 
 from __future__ import annotations
 

@@ -83,6 +83,7 @@ class BatchRecorder:
         self.writer.write(tf_wire.TOPIC_TF_STATIC, tf_wire.tf_message(0, self.tree.static), 0, 0)
 
     def __call__(self, sim, t, odom, joints, ref, wrench, effort) -> None:
+        """Write the messages of one tick, as the topics of the node graph carry them."""
         ns = self.k * self.period_ns
         self.k += 1
         pl = sim.plant
@@ -112,13 +113,17 @@ class BatchRecorder:
                 ns, self.path_ahead(sim.clik.helix, t)), ns, ns)
 
     def close(self) -> None:
+        """Close the bag (its summary and metadata written)."""
         self.writer.close()
 
 
 def record_batch(sim, path, overwrite: bool = False, visual: bool = False) -> BatchRecorder:
-    """Record `sim` to the MCAP file `path` from its next tick (close the recorder after
+    """Record a batch run to an MCAP file from its next tick.
+
+    Record `sim` to the MCAP file `path` from its next tick (close the recorder after
     the run); `visual` adds /tf, /tf_static and /robot_description (see the module).
-    Raises BagError for a path that cannot be written (or exists, unless `overwrite`)."""
+    Raises BagError for a path that cannot be written (or exists, unless `overwrite`).
+    """
     rec = BatchRecorder(path, sim.p, overwrite, visual)
     sim.listeners.append(rec)
     return rec

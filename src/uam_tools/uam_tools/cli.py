@@ -37,6 +37,14 @@ def repo_config_dir() -> Path:
 
 
 def load_params(args) -> tuple[dict, list[Path]]:
+    """Load the parameters of a batch run: the config files, then --params-file.
+
+    :param args: the parsed command line (``config``, ``scenario``, ``controller``,
+        ``trajectory``, ``params_file``, ``plant``).
+    :return: (the checked parameters, the files read in override order).
+    :raises uam_core.params.ParamError: one line naming the file and the key.
+    :raises UserError: when no config folder is found.
+    """
     config = Path(args.config) if args.config else repo_config_dir()
     files = params_mod.config_files(config, args.scenario, args.controller,
                                     getattr(args, 'trajectory', None))
@@ -70,20 +78,26 @@ class Progress:
         self.enabled = enabled and sys.stderr.isatty()
 
     def __call__(self, t_sim, t_end, wall):
+        """Show the progress at ``t_sim`` of ``t_end`` [s] after ``wall`` seconds."""
         if self.enabled:
             rtf = t_sim / wall if wall > 0 else 0.0
-            sys.stderr.write(f'\r{self.label}: {t_sim:6.2f}/{t_end:.2f} s sim, {rtf:5.1f}x real time')
+            sys.stderr.write(f'\r{self.label}: {t_sim:6.2f}/{t_end:.2f} s sim, '
+                             f'{rtf:5.1f}x real time')
             sys.stderr.flush()
 
     def done(self):
+        """End the progress line."""
         if self.enabled:
             sys.stderr.write('\n')
 
 
 class _StopRequest:
-    """Signal handler for a batch run: SIGINT and SIGTERM ask the simulation to stop at the
+    """Signal handler of a batch run: stop at the end of the tick.
+
+    Signal handler for a batch run: SIGINT and SIGTERM ask the simulation to stop at the
     end of its tick, so that a bag being recorded is closed whole and what ran is still
-    reported; a second one stops at once."""
+    reported; a second one stops at once.
+    """
 
     def __init__(self):
         self.sim = None  # set once it is built; a signal before that is kept for it
@@ -111,8 +125,10 @@ class Interrupted(Exception):
 
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
               visual=False):
-    """Run in-process; with `record`, every topic also goes to that MCAP file. Raises
-    Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag."""
+    """Run in-process; with `record`, every topic also goes to that MCAP file.
+
+    Raises Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag.
+    """
     from .processes import Signals
     rec = None
     prog = Progress(label, progress)
@@ -144,6 +160,12 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
 
 
 def cmd_batch(args) -> int:
+    """Run `uam batch`: one run in-process, its time series and metrics.
+
+    :param args: the parsed command line.
+    :return: the exit status (0, or 130 when interrupted).
+    :raises UserError: for bad input (one line, exit 2 in :func:`main`).
+    """
     from .runs import check_output_paths, from_simulation, write_csv
     p, _ = load_params(args)
     out = Path(args.out) if args.out else default_batch_csv(args.scenario, args.controller,
@@ -183,6 +205,12 @@ def cmd_batch(args) -> int:
 
 
 def cmd_paper(args) -> int:
+    """Run `uam paper`: the nine runs, their table, figures and page.
+
+    :param args: the parsed command line.
+    :return: the exit status.
+    :raises UserError: for bad input (one line, exit 2 in :func:`main`).
+    """
     from .runs import from_simulation, write_csv
     out = Path(args.out) if args.out else default_out(args.duration)
     args.out = str(out)
@@ -248,6 +276,12 @@ def _bag_errors():
 
 
 def cmd_analyze(args) -> int:
+    """Run `uam analyze`: the metrics of a recorded run.
+
+    :param args: the parsed command line.
+    :return: 0.
+    :raises UserError: for a file that is not a run.
+    """
     from .analysis import format_analysis, metrics_of
     try:
         m = metrics_of(args.file, _warn)
@@ -258,6 +292,12 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    """Run `uam plot`: the paper's figures of recorded runs.
+
+    :param args: the parsed command line.
+    :return: 0.
+    :raises UserError: for a file that is not a run.
+    """
     from .analysis import read_run
     from .plots import paper_figures
     runs = []
@@ -272,6 +312,12 @@ def cmd_plot(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    """Run `uam compare`: the metrics of recorded runs side by side.
+
+    :param args: the parsed command line.
+    :return: 0.
+    :raises UserError: for a file that is not a run.
+    """
     from .analysis import compare_table, metrics_of, run_label
     metrics = []
     try:
@@ -295,6 +341,12 @@ def cmd_compare(args) -> int:
 
 
 def cmd_bag_check(args) -> int:
+    """Run `uam bag check`: what a bag holds, record by record.
+
+    :param args: the parsed command line.
+    :return: 0 for an intact bag, 1 for a damaged one (also one cut inside its header).
+    :raises UserError: for a file that is not a bag (exit 2).
+    """
     from .bag import BagError, CheckReport, DamagedBag, check
     try:
         r = check(args.file)
@@ -318,8 +370,11 @@ def cmd_bag_check(args) -> int:
 
 
 def run_status_line(metadata: dict) -> str:
-    """What a recorded run's bag says of the run itself (uam_run_status, written by the
-    recorder): '' for a bag without it (batch bags, older bags)."""
+    """Return what a recorded run's bag says of the run itself.
+
+    What a recorded run's bag says of the run itself (uam_run_status, written by the
+    recorder): '' for a bag without it (batch bags, older bags).
+    """
     status = metadata.get('uam_run_status')
     if not status:
         if metadata.get('uam_run', {}).get('source') == 'graph':  # the recorder never closed it
@@ -336,6 +391,12 @@ def run_status_line(metadata: dict) -> str:
 
 
 def cmd_replay(args) -> int:
+    """Run `uam replay`: republish a recorded run.
+
+    :param args: the parsed command line.
+    :return: 0.
+    :raises UserError: for a bad bag or view.
+    """
     from .bag import BagError
     from .replay import replay
     from .view import ViewError
@@ -356,9 +417,12 @@ _LEASES = []  # domain ids this process holds until it exits
 
 
 def _ros_env() -> None:
-    """Loopback-only discovery for anything this process starts (docs/design.md section
+    """Set loopback-only discovery and a domain id for what this process starts.
+
+    Loopback-only discovery for anything this process starts (docs/design.md section
     4), and a domain id: the caller's ROS_DOMAIN_ID, else a fresh one no other run holds
-    (said)."""
+    (said).
+    """
     import os
     from .run_commands import check_ros_domain_id
     try:
@@ -374,6 +438,7 @@ def _ros_env() -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Return the `uam` command line parser, every subcommand registered."""
     ap = argparse.ArgumentParser(prog='uam', description=__doc__.splitlines()[0])
     ap.add_argument('--debug', action='store_true',
                     help='on an error, the full traceback instead of one line, here and in '
@@ -464,6 +529,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run the `uam` command line.
+
+    :param argv: the arguments (default: sys.argv[1:]).
+    :param parser: the parser (default: :func:`build_parser`).
+    :return: the exit status: 0, 1 (a run failed), 2 (bad input, one line), 130, 141.
+    """
     from uam_core import debug
     args = (parser or build_parser()).parse_args(argv)
     if args.debug:

@@ -22,15 +22,19 @@ class DomainLease:
         self._fd = fd
 
     def close(self) -> None:
+        """Release the domain id (its lock file is closed)."""
         if self._fd is not None:
             self._fd.close()
             self._fd = None
 
     def __enter__(self):
+        """Return the lease (a context manager that releases it)."""
         return self
 
     def __exit__(self, *exc):
+        """Release the domain id."""
         self.close()
+
 
 def allocate_domain_id(low: int = 1, high: int = 100) -> DomainLease:
     """A domain id no other user of this function on this machine holds.

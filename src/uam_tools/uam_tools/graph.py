@@ -41,11 +41,14 @@ from .results import (load_trace, lost_line, print_result, run_data, run_problem
 
 
 def _check_inputs(files, duration, outputs: dict, record) -> None:
-    """What can be checked before a node starts: each file as a whole (unreadable, not
+    """Check what can be checked before a node starts.
+
+    What can be checked before a node starts: each file as a whole (unreadable, not
     UTF-8, not YAML, a key twice, a section for a node that does not exist: rcl's parser
     would say less), the duration against one control period, and that the output files
     can be written (rather than fail after the run). Bad values are left to the nodes,
-    which name node, key, value and file."""
+    which name node, key, value and file.
+    """
     for f in files:
         params_mod.read_yaml_params(f)
     try:
@@ -62,18 +65,22 @@ def _check_inputs(files, duration, outputs: dict, record) -> None:
     except ValueError as exc:
         raise params_mod.ParamError(str(exc)) from None
 
+
 def _files(config_dir, scenario, controller, extra_params) -> list[Path]:
     """The run's params files: the config's, then the extra ones (a list of paths) last."""
     return [*params_mod.config_files(config_dir, scenario, controller),
             *(Path(f) for f in extra_params or ())]
 
+
 def _placement(env: dict, isolated: bool) -> tuple[dict, dict]:
-    """The environments of the graph's process(es) and of the recorder. Composed, the
-    recorder runs at normal priority: the container keeps one core busy and sends on DDS
-    from a second thread, and the recorder takes the rest of the other core (SCHED_IDLE
-    would starve it behind any other load). Isolated, the four node processes share the
-    cores and the recorder runs SCHED_IDLE, only where they leave a core idle.
-    UAM_PIN=1 pins the container to the first core and the recorder to the second."""
+    """The environments of the graph's process(es) and of the recorder.
+
+    Composed, the recorder runs at normal priority: the container keeps one core busy and sends on
+    DDS from a second thread, and the recorder takes the rest of the other core (SCHED_IDLE would
+    starve it behind any other load). Isolated, the four node processes share the cores and the
+    recorder runs SCHED_IDLE, only where they leave a core idle. UAM_PIN=1 pins the container to
+    the first core and the recorder to the second.
+    """
     if isolated:
         return env, env
     recorder = dict(env, UAM_RECORDER_SCHED=env.get('UAM_RECORDER_SCHED', 'normal'))
@@ -84,8 +91,11 @@ def _placement(env: dict, isolated: bool) -> tuple[dict, dict]:
 
 
 def _write_node_params(run_dir: Path, per_node: dict, nodes) -> Path:
-    """The run's own settings as a params file with one section per node (in a composed
-    process ``-p`` would set a key on every node). Written last, so it wins."""
+    """Write the run's own settings as a params file, one section per node.
+
+    The run's own settings as a params file with one section per node (in a composed
+    process ``-p`` would set a key on every node). Written last, so it wins.
+    """
     sections = {name: {'ros__parameters': dict(per_node[name])}
                 for name in nodes if per_node.get(name)}
     path = run_dir / 'run_params.yaml'
@@ -112,8 +122,9 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
     `record`); the recorder's line with the URL goes to stderr.
     extra_params: params files after the standard four, for every
     node. node_params: {node: {key: value}} for one node (e.g. the sim node's
-    ``command_timeout``, ``real_time_factor``), in the run's node-section params file. json_out: print the metrics as one JSON
-    object on stdout (False: a short table; None: print nothing). Progress goes to stderr.
+    ``command_timeout``, ``real_time_factor``), in the run's node-section params file.
+    json_out: print the metrics as one JSON object on stdout (False: a short table; None:
+    print nothing). Progress goes to stderr.
     timeout: wall seconds for the whole run (None: no limit; the sim node's own timeouts
     still apply).
     on_started(procs: {process name: NodeProcess}, domain_id): called once the nodes are
@@ -315,10 +326,13 @@ STATUS_FILE = 'run_status.json'  # what the run tells the recorder before it sto
 def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
                    timeout: float = 30.0, gate=(), stream: bool = False,
                    wait: bool = True, view: tuple[str, int] | None = None) -> 'NodeProcess':
-    """The recorder node, subscribed to every topic before anything publishes (or, with
+    """Start the recorder node, subscribed to every topic before anything publishes.
+
+    The recorder node, subscribed to every topic before anything publishes (or, with
     `stream`, to a composed process's record stream). `wait`: until it says it is ready
     (else the caller starts the graph meanwhile: the sim waits for the recorder's readers
-    before tick 0, and a recorder that fails to start ends the run naming it)."""
+    before tick 0, and a recorder that fails to start ends the run naming it).
+    """
     from .batch_bag import run_metadata
     exe = install / 'uam_tools' / 'lib' / 'uam_tools' / 'recorder'
     if not os.access(exe, os.X_OK):
@@ -353,6 +367,7 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
         raise
     return proc
 
+
 def _say_view(recorder: NodeProcess) -> None:
     """Print the recorder's live-view line (the URL to open) on stderr."""
     import sys
@@ -370,6 +385,7 @@ def _logged_json(log: Path, prefix: str) -> dict:
             except json.JSONDecodeError:  # a line cut by a kill
                 continue
     return {}
+
 
 def published_counts(logs: dict[str, Path]) -> dict:
     """Messages per topic that the graph's nodes report having published.
@@ -399,8 +415,11 @@ def _stopped_limit() -> float:
 
 
 def _stopped(pid: int) -> bool:
-    """Whether process `pid` is stopped by a signal (state T in /proc; a debugger's
-    tracing stop, t, is not counted)."""
+    """Return whether process `pid` is stopped by a signal.
+
+    Whether process `pid` is stopped by a signal (state T in /proc; a debugger's
+    tracing stop, t, is not counted).
+    """
     try:
         with open(f'/proc/{pid}/stat') as f:
             return f.read().rsplit(')', 1)[1].split()[0] == 'T'
@@ -410,9 +429,12 @@ def _stopped(pid: int) -> bool:
 
 def _monitor(procs: dict, driver: NodeProcess, prog: GraphProgress, wall0: float, timeout,
              run_dir: Path, stop=None) -> None:
-    """Until the driver (the process hosting the sim node) exits: any other process that
+    """Watch the processes of a run until the driver exits.
+
+    Until the driver (the process hosting the sim node) exits: any other process that
     stops ends the run, naming it (and the node its last line names); `stop` set
-    (a threading.Event) ends it as Ctrl-C does."""
+    (a threading.Event) ends it as Ctrl-C does.
+    """
     stopped_since: dict[str, float] = {}
     limit = _stopped_limit()
     while driver.poll() is None:

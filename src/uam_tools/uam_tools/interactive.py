@@ -21,8 +21,11 @@ _LAYOUT = dict(template='plotly_white', margin=dict(l=60, r=20, t=50, b=50), hei
 
 
 def _thin(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`t`, `y` (rows per tick) with every k-th row, k the smallest that leaves at most
-    MAX_POINTS, the last row kept; gaps broken by NaN rows (plots._gapped)."""
+    """Return `t`, `y` thinned to at most MAX_POINTS rows.
+
+    `t`, `y` (rows per tick) with every k-th row, k the smallest that leaves at most
+    MAX_POINTS, the last row kept; gaps broken by NaN rows (plots._gapped).
+    """
     t, y = _gapped(t, y)
     k = max(1, int(np.ceil(len(t) / MAX_POINTS)))
     idx = np.unique(np.append(np.arange(0, len(t), k), len(t) - 1)) if len(t) else []

@@ -51,7 +51,9 @@ ANIMATION_SPEED = 3.0
 
 
 def write_animations(runs, out: Path, progress: bool = True) -> list[Path]:
-    """`out`/<scenario>-<controller>.gif for each run (uam_tools.animate, at ANIMATION_FPS
+    """Write an animation of each run: `out`/<scenario>-<controller>.gif.
+
+    `out`/<scenario>-<controller>.gif for each run (uam_tools.animate, at ANIMATION_FPS
     and ANIMATION_SPEED), with a progress bar on a terminal unless `progress` is false.
 
     :return: the files written. :raises AnimationError: a run cannot be animated.
@@ -131,8 +133,11 @@ def publish(staging: Path, out: Path) -> None:
 
 
 def default_out(duration: float | None) -> Path:
-    """out/paper for the paper's runs; out/paper-<duration>s for runs shortened by
-    --duration, so that a short trial never replaces the full-length bags and table."""
+    """Return the default folder of `uam paper`.
+
+    out/paper for the paper's runs; out/paper-<duration>s for runs shortened by
+    --duration, so that a short trial never replaces the full-length bags and table.
+    """
     return Path('out/paper') if duration is None else Path(f'out/paper-{duration:g}s')
 
 
@@ -158,9 +163,8 @@ def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = Fa
     try:
         before = json.loads(stamp.read_text())
     except FileNotFoundError:
-        made = [f for f in ('rmse_table.txt', 'metrics.json', *(f'{s}-{c}.mcap' for s in SCENARIOS
-                                                                 for c in CONTROLLERS))
-                if (out / f).exists()]
+        bags = [f'{s}-{c}.mcap' for s in SCENARIOS for c in CONTROLLERS]
+        made = [f for f in ('rmse_table.txt', 'metrics.json', *bags) if (out / f).exists()]
         if made:
             before = {'duration': None}
     except (OSError, ValueError):

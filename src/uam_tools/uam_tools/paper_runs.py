@@ -29,8 +29,11 @@ RUN_KEYS = ('plant', 'wall_time', 'steps_per_second', 'real_time_factor', 'bag',
 
 def _one_run(config_dir: Path, scenario: str, controller: str, out: Path, kwargs: dict,
              stop: threading.Event, say) -> tuple:
-    """One recorded run and what the paper keeps of it: (RunData read from its bag,
-    metrics, the degraded line or '')."""
+    """Run one recorded run and return what the paper keeps of it.
+
+    One recorded run and what the paper keeps of it: (RunData read from its bag,
+    metrics, the degraded line or '').
+    """
     from .analysis import read_run
     from .runs import write_csv
     if stop.is_set():

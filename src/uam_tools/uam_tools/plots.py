@@ -23,8 +23,11 @@ def _colour(ctrl):
 
 
 def _labels(runs) -> list[str]:
-    """A legend entry per run: the controller, numbered when several runs share it (two
-    bags of the same case would otherwise read as one)."""
+    """Return a legend entry per run.
+
+    A legend entry per run: the controller, numbered when several runs share it (two
+    bags of the same case would otherwise read as one).
+    """
     base = [LABELS.get(r.controller, r.controller) for r in runs]
     seen: dict[str, int] = {}
     out = []
@@ -35,9 +38,12 @@ def _labels(runs) -> list[str]:
 
 
 def _gapped(t: np.ndarray, y: np.ndarray):
-    """`t`, `y` with a NaN row wherever ticks are missing (a lost chunk of a damaged bag,
+    """Return `t`, `y` with a NaN row wherever ticks are missing.
+
+    `t`, `y` with a NaN row wherever ticks are missing (a lost chunk of a damaged bag,
     ticks real-time mode skipped), so that a line is broken there, not drawn straight
-    across what was never recorded."""
+    across what was never recorded.
+    """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     if len(t) < 3:
@@ -117,8 +123,11 @@ def _bars(table, ylabel, title, path):
 
 
 def _run_keys(metrics) -> list[str]:
-    """A bar key per run: its controller, numbered when one scenario has it twice (two
-    bags of the same case would otherwise leave one bar)."""
+    """Return a bar key per run.
+
+    A bar key per run: its controller, numbered when one scenario has it twice (two
+    bags of the same case would otherwise leave one bar).
+    """
     keys, seen = [], {}
     for m in metrics:
         same = sum(1 for o in metrics if (o['scenario'], o['controller'])
@@ -158,7 +167,9 @@ SPLIT_LABELS = {'uav_position': 'UAV position', 'uav_attitude': 'UAV attitude',
 
 
 def error_split_figure(runs, path):
-    """Where the position error comes from (uam_core.error_split): per run, the RMS of each
+    """Draw where the position error comes from (uam_core.error_split).
+
+    Where the position error comes from (uam_core.error_split): per run, the RMS of each
     part (log scale, left) and its share of the mean squared error (right).
 
     Params: runs, RunData with the split computed (extra 'error_split', from

@@ -40,6 +40,7 @@ class GraphError(RuntimeError):
         self.log_dir = log_dir
         self.code = code  # exit code of `uam run`: 1 a node failed, 2 bad input
 
+
 class GraphInterrupted(GraphError):
     """Ctrl-C (or SIGTERM) stopped the run."""
 
@@ -70,6 +71,7 @@ def _read_dsv(prefix: Path, dsv: Path, env: dict, seen: set) -> None:
         elif kind == 'set-if-unset' and var not in env:
             env[var] = value
 
+
 def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
                      base: dict | None = None) -> dict:
     """The environment of a node process: what scripts/env.sh gives, plus isolation."""
@@ -97,6 +99,7 @@ def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
                        str(DEFAULT_CONFIG / 'dds' / 'fastdds.xml'))
     return env
 
+
 def executable(node, install: Path = DEFAULT_INSTALL) -> Path:
     """The installed executable of a node name (EXECUTABLES) or a (package, executable)."""
     pkg, exe = EXECUTABLES[node] if isinstance(node, str) else node
@@ -111,12 +114,14 @@ def executable(node, install: Path = DEFAULT_INSTALL) -> Path:
 # Processes
 
 def describe_exit(rc: int) -> str:
+    """Return how a process ended, in words ('exit code 1', 'killed by SIGKILL')."""
     if rc < 0:
         try:
             return f'killed by {signal.Signals(-rc).name}'
         except ValueError:
             return f'killed by signal {-rc}'
     return f'exit code {rc}'
+
 
 def last_line(path: Path) -> str:
     """The last meaningful line a node wrote (its one-line error when it failed)."""
@@ -133,10 +138,13 @@ def last_line(path: Path) -> str:
         return ln
     return lines[-1] if lines else ''
 
+
 def _die_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the process that started it dies (a `uam`
-    killed by SIGKILL would otherwise leave its nodes and recorder running; SIGTERM lets
-    the recorder close its bag). Linux's PR_SET_PDEATHSIG; elsewhere nothing."""
+    """In the child, before exec: SIGTERM when the process that started it dies.
+
+    (a `uam` killed by SIGKILL would otherwise leave its nodes and recorder running; SIGTERM
+    lets the recorder close its bag). Linux's PR_SET_PDEATHSIG; elsewhere nothing.
+    """
     try:
         import ctypes
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
@@ -145,6 +153,8 @@ def _die_with_parent() -> None:
 
 
 class NodeProcess:
+    """A node process of a run: its name, its Popen and the log file it writes."""
+
     def __init__(self, name: str, argv: list[str], env: dict, log_dir: Path,
                  pipe_stdout: bool = False):
         self.name = name
@@ -158,12 +168,15 @@ class NodeProcess:
 
     @property
     def pid(self) -> int:
+        """Return the process's id."""
         return self.popen.pid
 
     def poll(self):
+        """Return the exit code, or None while it runs."""
         return self.popen.poll()
 
     def signal(self, sig) -> None:
+        """Send the signal ``sig`` to the process (nothing if it has ended)."""
         if self.popen.poll() is None:
             try:
                 os.killpg(self.popen.pid, sig)
@@ -193,7 +206,9 @@ class NodeProcess:
 
 
 def stop_all(procs: dict, timeout: float = STOP_TIMEOUT) -> None:
-    """SIGINT every node at once, then SIGTERM / SIGKILL the ones still running, `timeout`
+    """Stop every node: SIGINT at once, then SIGTERM and SIGKILL.
+
+    SIGINT every node at once, then SIGTERM / SIGKILL the ones still running, `timeout`
     seconds after each.
 
     A Ctrl-C meanwhile skips to the next signal instead of leaving processes behind; it is
@@ -227,15 +242,20 @@ def stop_all(procs: dict, timeout: float = STOP_TIMEOUT) -> None:
     if interrupted:
         raise KeyboardInterrupt
 
+
 class Signals:
-    """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a command runs (also when started
+    """Signals as KeyboardInterrupt (or a handler) while a command runs.
+
+    Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a command runs (also when started
     where SIGINT was ignored, as for a background job of a script), or call `handler`
-    (signum, frame) instead; restored afterwards."""
+    (signum, frame) instead; restored afterwards.
+    """
 
     def __init__(self, handler=None):
         self.handler = handler or self._stop
 
     def __enter__(self):
+        """Install the signal handlers."""
         self.main = threading.current_thread() is threading.main_thread()
         if self.main:
             self.previous = {s: signal.getsignal(s)
@@ -249,6 +269,7 @@ class Signals:
         raise KeyboardInterrupt
 
     def __exit__(self, *exc):
+        """Restore the signal handlers of before."""
         if self.main:
             for s, handler in self.previous.items():
                 signal.signal(s, handler)

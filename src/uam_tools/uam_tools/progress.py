@@ -45,6 +45,7 @@ class GraphProgress:
             print(line, file=sys.stderr, flush=True)
 
     def finish(self) -> None:
+        """End the progress bar."""
         self._thread.join(timeout=1.0)
         if self.show and self.t > 0:
             self._render(final=True)

@@ -37,6 +37,7 @@ from .bag import BagError, BagWriter
 from .results import bag_status
 from .view import ViewError
 
+
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
     module = __import__(f'{pkg}.msg', fromlist=[name])
@@ -59,6 +60,8 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityP
 
 
 class Recorder(Node):
+    """The recorder node: every topic of the graph into one MCAP bag."""
+
     def __init__(self):
         super().__init__('recorder')
         self.declare_parameter('output', 'run.mcap')
@@ -197,8 +200,11 @@ class Recorder(Node):
         return on_message
 
     def drain(self) -> int:
-        """Take every message waiting on every subscription (no executor: a take and a write
-        per message, about a third of an executor event's cost); returns how many."""
+        """Take every message waiting on every subscription.
+
+        (no executor: a take and a write per message, about a third of an executor event's
+        cost); returns how many.
+        """
         taken = 0
         for topic, sub in self.subs.items():
             on_message = self._handlers[topic]
@@ -219,9 +225,12 @@ class Recorder(Node):
         return bag_status(self.status_file, self.writer.counts(), self.unreadable)
 
     def close(self) -> dict:
-        """Finish the bag; returns the messages per graph topic (what the run compares with
-        what was published; /parameter_events is extra). The live view is stopped after,
-        by :meth:`close_view` (a client that stopped reading can hold its server's stop)."""
+        """Finish the bag.
+
+        ; returns the messages per graph topic (what the run compares with what was
+        published; /parameter_events is extra). The live view is stopped after, by
+        :meth:`close_view` (a client that stopped reading can hold its server's stop).
+        """
         status = self.run_status()
         if status is not None:
             self.writer.add_metadata('uam_run_status', status)
@@ -235,13 +244,14 @@ class Recorder(Node):
             view.close()
 
 
-
 def _background() -> None:
-    """SCHED_IDLE: the recorder runs only on a core the graph leaves idle. In lockstep the
-    graph is a serial chain, so a core is idle most of the time; the writers' deep reliable
-    histories (uam_runtime.interfaces.DEPTH) hold what the recorder has not taken yet.
-    UAM_RECORDER_SCHED=normal turns this off (`uam run` does when the recorder has a core of
-    its own, UAM_CPUS)."""
+    """SCHED_IDLE: the recorder runs only on a core the graph leaves idle.
+
+    In lockstep the graph is a serial chain, so a core is idle most of the time; the writers' deep
+    reliable histories (uam_runtime.interfaces.DEPTH) hold what the recorder has not taken yet.
+    UAM_RECORDER_SCHED=normal turns this off (`uam run` does when the recorder has a core of its
+    own, UAM_CPUS).
+    """
     import os
 
     from uam_runtime.executor import pin_cpus
@@ -254,6 +264,11 @@ def _background() -> None:
 
 
 def main(argv=None) -> int:
+    """Run the recorder node (``ros2 run``-style entry point).
+
+    :param argv: the arguments (default: sys.argv).
+    :return: the exit status.
+    """
     _background()
     rclpy.init(args=argv)
     node = None

@@ -42,9 +42,12 @@ def _data_uri(path: Path, mime: str) -> str:
 
 
 def rmse_rows(metrics: list[dict], paper: dict) -> list[list[str]]:
-    """Table rows: scenario, controller, ours and the paper's position [m] and rotation
+    """Return the rows of the RMSE table, ours beside the paper's.
+
+    Table rows: scenario, controller, ours and the paper's position [m] and rotation
     [rad] RMSE; `paper` maps (scenario, controller) to the paper's (position, rotation),
-    its cells empty where it gives none."""
+    its cells empty where it gives none.
+    """
     rows = []
     for m in metrics:
         pos, rot = paper.get((m['scenario'], m['controller']), (None, None))
@@ -121,10 +124,12 @@ def _max_points() -> int:
 
 def write_report(out: Path, metrics: list[dict], paper: dict, figures: Iterable[Path],
                  title: str = 'UAM SIL: the paper\'s experiment', runs=None) -> Path:
-    """Write `out`/index.html for a `uam paper` folder: the RMSE table beside `paper`'s
-    (see :func:`rmse_rows`), `figures` (PNG files) embedded, every `*.gif` of the folder
-    embedded, interactive Figs. 5-11 of `runs` (uam_tools.runs.RunData, in the order of
-    `metrics`; none without), its bags, CSVs, table and metrics linked.
+    """Write `out`/index.html for a `uam paper` folder.
+
+    : the RMSE table beside `paper`'s (see :func:`rmse_rows`), `figures` (PNG files) embedded,
+    every `*.gif` of the folder embedded, interactive Figs. 5-11 of `runs`
+    (uam_tools.runs.RunData, in the order of `metrics`; none without), its bags, CSVs, table
+    and metrics linked.
 
     Returns: the page's path. Raises OSError if the folder cannot be written or read.
     """

@@ -12,7 +12,6 @@ import json
 import numpy as np
 
 
-
 def load_trace(path) -> dict:
     """An .npz the sim node (or the CLIK node) wrote, as a dict of arrays (+ meta)."""
     with np.load(path) as d:
@@ -21,6 +20,7 @@ def load_trace(path) -> dict:
         if key in out:
             out[key] = json.loads(str(out[key]))
     return out
+
 
 def _by_tick(n: int, part: dict | None, key: str, width: int) -> np.ndarray:
     """A node's per-tick column placed on the sim node's ticks (NaN where it has none)."""
@@ -31,6 +31,7 @@ def _by_tick(n: int, part: dict | None, key: str, width: int) -> np.ndarray:
     inside = (ks >= 0) & (ks < n)
     out[ks[inside]] = np.asarray(part[key], dtype=float).reshape(len(ks), width)[inside]
     return out
+
 
 def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
              arm: dict | None = None):
@@ -60,6 +61,7 @@ def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
                    {'q': q, 'v': trace['v'], 'zeta_r': _by_tick(n, clik, 'zeta_r', 6),
                     'wrench_applied': trace['wrench'], 'rotor_speeds': trace['rotor_speeds'],
                     'gains': gains})
+
 
 def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
     """The keys of ``uam_core.schedule.Simulation.result``, computed the same way.
@@ -109,7 +111,9 @@ def lost_line(lost: dict) -> str:
 
 
 def bag_status(status_file, counts: dict, unreadable: dict) -> dict:
-    """The recorder's ``uam_run_status`` metadata: ``complete`` 'true' or 'false' and the
+    """Return the recorder's ``uam_run_status`` metadata.
+
+    The recorder's ``uam_run_status`` metadata: ``complete`` 'true' or 'false' and the
     ``problems`` (a JSON list of lines).
 
     :param status_file: what `uam run` wrote before stopping the recorder ({"published":
@@ -174,6 +178,12 @@ def run_problems(result: dict) -> list[str]:
 
 
 def format_metrics(m: dict) -> str:
+    """Return a run's metrics as the lines `uam batch`, `run` and `analyze` print.
+
+    :param m: the metrics (scenario, controller, plant, the RMSEs, the variation; the
+        trajectory and the timing when present).
+    :return: the lines as one string.
+    """
     trajectory = f", trajectory {m['trajectory']}" if 'trajectory' in m else ''
     lines = [f"scenario {m['scenario']}, controller {m['controller']}{trajectory}, "
              f"plant {m.get('plant', '?')}",
@@ -183,7 +193,8 @@ def format_metrics(m: dict) -> str:
                  f'{k} {v:.4g}' for k, v in m['variation'].items())]
     if 'wall_time' in m:
         lines.append(f"  {m['sim_time']:.3f} s simulated in {m['wall_time']:.3f} s wall: "
-                     f"{m['steps_per_second']:.0f} steps/s, {m['real_time_factor']:.1f}x real time")
+                     f"{m['steps_per_second']:.0f} steps/s, "
+                     f"{m['real_time_factor']:.1f}x real time")
     return '\n'.join(lines)
 
 
@@ -198,6 +209,11 @@ def degraded_line(result: dict) -> str:
 
 
 def print_result(result: dict, json_out: bool | None) -> None:
+    """Print a run's result: as JSON, as text, or nothing.
+
+    :param result: the metrics of the run.
+    :param json_out: True for one JSON object, False for text, None for nothing.
+    """
     if json_out is None:
         return
     if json_out:

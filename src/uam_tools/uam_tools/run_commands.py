@@ -23,9 +23,12 @@ from .results import degraded_line
 
 
 def in_range(low: float, high: float, what: str):
-    """An argparse type: a finite number > 0 in [low, high] (every bound here is a
+    """Return an argparse type: a finite number > 0 in [low, high].
+
+    An argparse type: a finite number > 0 in [low, high] (every bound here is a
     duration, rate or factor), else a usage error (exit 2) naming the range and where it
-    comes from (`what`)."""
+    comes from (`what`).
+    """
     def number(text: str) -> float:
         value = positive(text)  # finite and > 0, or its own one-line error
         if not low <= value <= high:
@@ -146,9 +149,11 @@ def check_ros_domain_id(environ=os.environ) -> None:
 
 
 def check_new_file(option: str, path: Path) -> None:
-    """Before the nodes start: `path` (a file the run creates, e.g. the bag) can be
-    created. Raises ValueError naming the option: a folder or other non-regular file in
-    the way, a parent that cannot be made, no permission."""
+    """Before the nodes start: `path` (a file the run creates, e.g. the bag) can be created.
+
+    Raises ValueError naming the option: a folder or other non-regular file in the way, a parent
+    that cannot be made, no permission.
+    """
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -169,8 +174,11 @@ def check_new_file(option: str, path: Path) -> None:
 
 
 def check_output_kind(option: str, path) -> None:
-    """An output that exists must be a regular file (a FIFO would block the writer, a
-    device would swallow the data). Raises ValueError naming the option."""
+    """Refuse an output that exists and is not a regular file.
+
+    An output that exists must be a regular file (a FIFO would block the writer, a
+    device would swallow the data). Raises ValueError naming the option.
+    """
     if path is None:
         return
     try:
@@ -210,10 +218,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                              'only)')
     return parser
 
+
 def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
                 prefix: str = '') -> Path:
-    """runs/<prefix><scenario>-<controller>-<UTC time><suffix>, never an existing file (nor
-    one whose .mcap or .csv sibling exists: a run's bag and time series share a name)."""
+    """Return a new file name under runs/ for a run of `uam run`.
+
+    runs/<prefix><scenario>-<controller>-<UTC time><suffix>, never an existing file (nor
+    one whose .mcap or .csv sibling exists: a run's bag and time series share a name).
+    """
     stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
     n = 1
     while True:
@@ -223,15 +235,20 @@ def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
             return path
         n += 1
 
+
 def default_series(scenario: str, controller: str, record: Path | None) -> Path:
-    """The time series of a `uam run` without --out: beside the bag with its name (FILE.csv
+    """Return the time series of a `uam run` without --out.
+
+    The time series of a `uam run` without --out: beside the bag with its name (FILE.csv
     for FILE.mcap), else (no bag, or that name taken) a new
     runs/graph-<scenario>-<controller>-<UTC time>.csv: a run never replaces an earlier
-    run's series unless --out names it."""
+    run's series unless --out names it.
+    """
     sibling = record.with_suffix('.csv') if record is not None else None
     if sibling is not None and sibling != record and not sibling.exists():
         return sibling
     return default_bag(scenario, controller, '.csv', 'graph-')
+
 
 def _common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', default=None, metavar='DIR',
@@ -259,6 +276,7 @@ def _common_arguments(parser: argparse.ArgumentParser) -> None:
                              'uam_container process, messages between them by direct call)')
     parser.add_argument('--no-progress', action='store_true', help='no progress on stderr')
 
+
 def _run_kwargs(args) -> dict:
     sim = {}
     if getattr(args, 'rtf', None) is not None:
@@ -270,6 +288,7 @@ def _run_kwargs(args) -> dict:
                 extra_params=extra or None,
                 progress=not getattr(args, 'no_progress', False), node_params={SIM: sim},
                 plant=getattr(args, 'plant', None), isolated=getattr(args, 'isolated', False))
+
 
 def trajectory_files(args) -> list[Path]:
     """The file of ``--trajectory`` (none without it), read after the config's own.
@@ -291,11 +310,13 @@ def _config_dir(args) -> Path:
             return d / 'config'
     return DEFAULT_CONFIG
 
+
 def _fail(exc: GraphError) -> int:
     debug.reraise(exc)
     where = f' (logs: {exc.log_dir})' if exc.log_dir else ''
     print(f'uam run: {exc}{where}', file=sys.stderr)
     return exc.code
+
 
 def main_run(args: argparse.Namespace) -> int:
     """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
@@ -352,6 +373,7 @@ def main_run(args: argparse.Namespace) -> int:
         return 1
     return 0
 
+
 def check_paper_models(args: argparse.Namespace) -> None:
     """Check the files of every run of `uam paper` before it writes anything.
 
@@ -368,8 +390,11 @@ def check_paper_models(args: argparse.Namespace) -> None:
             files = params_mod.config_files(_config_dir(args), scen, ctrl)
             check_run_files([*files, *extra])
 
+
 def paper_jobs(requested: int | None) -> int:
-    """How many graph runs `uam paper` runs at once: --jobs, else 2 where this process may
+    """Return how many graph runs `uam paper` runs at once.
+
+    How many graph runs `uam paper` runs at once: --jobs, else 2 where this process may
     use 2 cores or more (uam_tools.paper_runs says why) and 1 otherwise. Runs side by side
     need a domain id each, so a ROS_DOMAIN_ID of the user's (used as it is) means one.
 

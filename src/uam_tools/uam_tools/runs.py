@@ -18,6 +18,8 @@ from uam_core.metrics import summary, tracking_errors
 
 @dataclass
 class RunData:
+    """One run as the analysis reads it: time [s], end-effector pose, desired pose, commands."""
+
     scenario: str
     controller: str
     t: np.ndarray  # s
@@ -29,6 +31,7 @@ class RunData:
     extra: dict = field(default_factory=dict)  # further columns (q, v, gains, ...)
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (e_pos [m], e_rot [rad]) at each sample (computed once)."""
         if 'e_pos' not in self.extra:
             e_pos, e_rot = tracking_errors(self.kappa_d[:, :3], self.kappa_d[:, 3:6],
                                            self.ee_pos, self.ee_rot)
@@ -36,6 +39,7 @@ class RunData:
         return self.extra['e_pos'], self.extra['e_rot']
 
     def metrics(self) -> dict:
+        """Return the metrics of the run (RMSE, maxima, input variation, samples, sim time)."""
         e_pos, e_rot = self.errors()
         out = summary(e_pos, e_rot, np.hstack((self.wrench, self.effort)))
         out.update({'scenario': self.scenario, 'controller': self.controller,
@@ -45,6 +49,7 @@ class RunData:
 
 
 def from_simulation(sim) -> RunData:
+    """Return the RunData of a batch run (uam_core.schedule.Simulation), its trace in full."""
     a = sim.trace.arrays()
     run = RunData(sim.p['scenario.name'], sim.p['control.law'], a['t'], a['ee_pos'],
                   a['ee_rot'], a['kappa_d'], a['wrench_cmd'], a['effort'],
@@ -67,8 +72,11 @@ CSV_COLUMNS = (['t'] + [f'q_{n}' for n in ('x', 'y', 'z', 'psi', 'theta', 'phi',
 
 
 def refuse_to_replace_a_bag(path: Path) -> None:
-    """A time series is rewritten at every run, a recorded run never: raise
-    FileExistsError if `path` is an MCAP file."""
+    """Refuse to replace a recorded run with a time series.
+
+    A time series is rewritten at every run, a recorded run never: raise
+    FileExistsError if `path` is an MCAP file.
+    """
     try:
         with open(path, 'rb') as f:
             head = f.read(8)
@@ -80,9 +88,12 @@ def refuse_to_replace_a_bag(path: Path) -> None:
 
 
 def check_output_paths(outputs: dict, record=None) -> None:
-    """Before a run, so that a bad path does not cost the run: every {option: path} (None:
+    """Check before a run that every output path can be written.
+
+    Before a run, so that a bad path does not cost the run: every {option: path} (None:
     not given) can be written, is not an MCAP file, and is not the `record` bag itself.
-    Raises ValueError with one line naming the option."""
+    Raises ValueError with one line naming the option.
+    """
     for option, path in outputs.items():
         if path is None:
             continue

@@ -1,5 +1,7 @@
-"""TF, the robot description and the desired path as CDR bytes: tf2_msgs/TFMessage,
-std_msgs/String (uam_runtime.visual, which the nodes use too) and visualization_msgs/Marker.
+"""TF, the robot description and the desired path as CDR bytes.
+
+: tf2_msgs/TFMessage, std_msgs/String (uam_runtime.visual, which the nodes use too) and
+visualization_msgs/Marker.
 
 tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is no message class
 to serialize: the bytes are laid out here with the project's CDR writer (uam_runtime.cdr:
@@ -23,9 +25,12 @@ from uam_runtime.visual import (DESIRED_FRAME, LATCHED_QOS, MARKER_TYPE,  # noqa
 
 def path_marker(ns: int, points, frame: str = 'world', width: float = 0.01,
                 rgba=(0.12, 0.47, 0.71, 1.0)) -> bytes:
-    """visualization_msgs/Marker LINE_STRIP through `points` (N x 3 [m] in `frame`), id 0
+    """Return a visualization_msgs/Marker LINE_STRIP through `points`.
+
+    visualization_msgs/Marker LINE_STRIP through `points` (N x 3 [m] in `frame`), id 0
     of namespace 'uam' (each one replaces the last), line `width` [m], colour `rgba`,
-    stamped `ns`; serialized by rosbags (visualization_msgs is an ordinary type)."""
+    stamped `ns`; serialized by rosbags (visualization_msgs is an ordinary type).
+    """
     import numpy as np
     from .bag import typestore
     ts = typestore()

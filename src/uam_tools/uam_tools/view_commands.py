@@ -26,7 +26,9 @@ def _error(command: str, msg: str) -> int:
 
 
 def physical_params(root: Path, extra_files=()) -> PhysicalParams:
-    """The physical model of `root`/uam.yaml with `extra_files` applied last (keys of the
+    """Return the physical model of `root`/uam.yaml with `extra_files` applied.
+
+    The physical model of `root`/uam.yaml with `extra_files` applied last (keys of the
     other sections in them are ignored).
 
     Raises params.ParamError naming the file and key of a bad value or a missing file.
@@ -68,8 +70,10 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub, repo_config_dir) -> None:
-    """Register `urdf` and `animate` on the `uam` subparsers `sub`; `repo_config_dir()`
-    finds the checkout's config/ when --config is not given."""
+    """Register `urdf` and `animate` on the `uam` subparsers `sub`.
+
+    ; `repo_config_dir()` finds the checkout's config/ when --config is not given.
+    """
     def config_dir(args) -> Path:
         return Path(args.config) if args.config else repo_config_dir()
     u = sub.add_parser('urdf', help='print the robot description (URDF) of config/uam.yaml')

@@ -153,9 +153,12 @@ class Summary:
 
 
 def read_summary(data, size: int) -> Tuple[Optional[Summary], str]:
-    """(summary, "") of a complete file; (None, why) when there is none or it is unusable:
+    """Return the file's summary, or None and why there is none.
+
+    (summary, "") of a complete file; (None, why) when there is none or it is unusable:
     why is "" when the file simply has no footer or no summary (cut short, or written
-    without one), else what is wrong with it (CRC, a record, an index outside the file)."""
+    without one), else what is wrong with it (CRC, a record, an index outside the file).
+    """
     footer_pos = size - len(MAGIC) - _FOOTER_LEN
     if footer_pos < len(MAGIC):
         return None, ""
@@ -217,8 +220,11 @@ def _keep(summary: Summary, record) -> None:
 
 
 def zstd_decompressor():
-    """One zstd decompressor to reuse over the chunks of a file (None without zstandard:
-    then each zstd chunk makes its own, and fails with an ImportError noted as damage)."""
+    """Return one zstd decompressor to reuse over the chunks of a file.
+
+    One zstd decompressor to reuse over the chunks of a file (None without zstandard:
+    then each zstd chunk makes its own, and fails with an ImportError noted as damage).
+    """
     try:
         import zstandard
     except ImportError:  # pragma: no cover - a dependency of mcap's zstd support
@@ -271,7 +277,9 @@ def chunk_records(body, unzstd=None) -> bytes:
 
 def inner_records(records: bytes) -> Iterator[Tuple[int, int, int]]:
     """(opcode, body start, body end) of each record in a chunk's uncompressed bytes.
-    Raises ValueError when one runs past the end."""
+
+    Raises ValueError when one runs past the end.
+    """
     pos, end = 0, len(records)
     while pos < end:
         if end - pos < 9:
@@ -291,8 +299,11 @@ def message_of(records: bytes, start: int, end: int) -> Tuple[int, int, bytes]:
 
 
 def looks_like_chunk(data, pos: int, end: int, unzstd=None) -> bool:
-    """Whether a whole, intact chunk record starts at ``pos`` (its CRC, when it has one,
-    is what makes this safe; without one its inner records must all fit)."""
+    """Return whether a whole, intact chunk record starts at ``pos``.
+
+    Whether a whole, intact chunk record starts at ``pos`` (its CRC, when it has one,
+    is what makes this safe; without one its inner records must all fit).
+    """
     if end - pos < 9 + 40 or data[pos] != Opcode.CHUNK:
         return False
     length = _U64.unpack_from(data, pos + 1)[0]

@@ -108,10 +108,13 @@ def _dump_yaml(data: Any) -> str:
 
 
 def load_yaml(text: str) -> Any:
-    """YAML text read from a bag (QoS profiles, rosbag2's metadata), parsed within the
+    """Parse YAML text read from a bag within the bounds of a parameter file.
+
+    YAML text read from a bag (QoS profiles, rosbag2's metadata), parsed within the
     bounds of a parameter file (uam_core.params: size, nesting, aliases expanded) so that a
     hostile file cannot exhaust the reader. Returns the document, None when the text is not
-    YAML or past a bound."""
+    YAML or past a bound.
+    """
     from uam_core.params import MAX_FILE_BYTES, ParamError, parse_yaml
 
     if not isinstance(text, str) or len(text) > MAX_FILE_BYTES:

@@ -57,9 +57,11 @@ class BagReader:
             raise
 
     def __enter__(self) -> "BagReader":
+        """Return the reader (a context manager that closes the file)."""
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        """Close the file."""
         self.close()
 
     def close(self) -> None:
@@ -121,9 +123,12 @@ class BagReader:
 
     def chunk_messages(self, topics: Union[str, Iterable[str], None] = None
                        ) -> Iterator[Item]:
-        """Messages chunk by chunk in file order (not sorted by log time): a fast path for
+        """Yield the messages chunk by chunk in file order: the fast path.
+
+        Messages chunk by chunk in file order (not sorted by log time): a fast path for
         a complete file (each chunk's CRC checked, only the wanted channels' messages
-        sliced out). With recover=True, the same as :meth:`messages`."""
+        sliced out). With recover=True, the same as :meth:`messages`.
+        """
         if self._summary is None:
             yield from self.messages(topics)
             return

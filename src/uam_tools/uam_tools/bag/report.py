@@ -15,11 +15,13 @@ from .scan import Scan, scan_file
 
 @dataclass
 class CheckReport:
-    """What :func:`check` found.  ``readable``: the file is complete and intact (footer,
-    summary consistent with the data, every record and CRC good), as ``ros2 bag`` needs it.
-    Otherwise ``error`` says what is wrong (one line, every damaged record) and the counts
-    are what can be recovered: every record that is whole, those after a damaged one too
-    (see uam_tools.bag.scan)."""
+    """What :func:`check` found.
+
+    ``readable``: the file is complete and intact (footer, summary consistent with the data, every
+    record and CRC good), as ``ros2 bag`` needs it. Otherwise ``error`` says what is wrong (one
+    line, every damaged record) and the counts are what can be recovered: every record that is
+    whole, those after a damaged one too (see uam_tools.bag.scan).
+    """
 
     path: str
     size_bytes: int
@@ -56,8 +58,11 @@ class CheckReport:
 
 
 def topic_names(scan: Scan) -> Tuple[Dict[str, str], Dict[str, int]]:
-    """({topic: msgtype}, {topic: messages}) of a scan; messages of a channel whose record
-    was lost count under ``<channel N>``."""
+    """Return the topics and message counts of a scan.
+
+    ({topic: msgtype}, {topic: messages}) of a scan; messages of a channel whose record
+    was lost count under ``<channel N>``.
+    """
     topics: Dict[str, str] = {}
     for channel in scan.channels.values():
         schema = scan.schemas.get(channel.schema_id)
@@ -120,8 +125,11 @@ def check(path: PathLike) -> CheckReport:
 
 
 def _indexed_metadata(data, summary) -> Tuple[Dict[str, Dict[str, str]], List[str]]:
-    """The metadata records where the summary's index places them, read with the index's
-    length (a damaged length field of the record itself does not matter)."""
+    """Return the metadata records where the summary's index places them.
+
+    The metadata records where the summary's index places them, read with the index's
+    length (a damaged length field of the record itself does not matter).
+    """
     out: Dict[str, Dict[str, str]] = {}
     problems = []
     for mi in sorted(summary.metadata_indexes, key=lambda m: m.offset):
@@ -136,7 +144,9 @@ def _indexed_metadata(data, summary) -> Tuple[Dict[str, Dict[str, str]], List[st
 
 
 def info(path: PathLike) -> Dict[str, Any]:
-    """What a bag holds, like ``ros2 bag info``: a dict with ``path``, ``size_bytes``,
+    """Return what a bag holds, like ``ros2 bag info``.
+
+    What a bag holds, like ``ros2 bag info``: a dict with ``path``, ``size_bytes``,
     ``profile``, ``library``, ``summary_present``, ``topics`` (``{topic: {"type", "count",
     "qos", "type_hash"}}``), ``types``, ``message_count``, ``start_ns``, ``end_ns``,
     ``duration_ns``, ``chunk_count``, ``metadata`` (``{name: {k: v}}``, ``rosbag2``

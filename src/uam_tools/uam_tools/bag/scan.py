@@ -155,9 +155,12 @@ class _Walk:
         return opcode, name, length
 
     def _chunk_length(self, pos: int, length: int) -> int:
-        """A chunk's length as its own fields give it (fixed fields, compression name, the
+        """Return a chunk's length as its own fields give it.
+
+        A chunk's length as its own fields give it (fixed fields, compression name, the
         records' length): when the record's length field disagrees and the chunk read by
-        its fields is whole (its CRC holds), the length field was the damaged byte."""
+        its fields is whole (its CRC holds), the length field was the damaged byte.
+        """
         data, base, room = self.data, pos + 9, self.end - pos - 9
         if room < 40:
             return length
@@ -262,9 +265,12 @@ class _Walk:
             self.order += 1
 
     def _settle(self, upto: Optional[int]) -> str:
-        """Apply the held records that end by `upto` (all of them for None) and drop the
+        """Apply the held records that end by `upto` and drop the rest.
+
+        Apply the held records that end by `upto` (all of them for None) and drop the
         rest: reading goes on at `upto`, inside or before them, so their lengths were wrong.
-        Returns what was dropped, for the report ("" when nothing was)."""
+        Returns what was dropped, for the report ("" when nothing was).
+        """
         keep = [h for h in self.held if upto is None or h[1] <= upto]
         lost = self.held[len(keep):] if len(keep) < len(self.held) else []
         for _, _, effect in keep:
@@ -278,8 +284,11 @@ class _Walk:
                 "and were dropped)")
 
     def _footer(self, record: Footer, pos: int) -> None:
-        """A footer met by walking (the file had no usable summary): check what follows and
-        the summary's CRC, as the indexed read would."""
+        """Check a footer met by walking, as the indexed read would.
+
+        A footer met by walking (the file had no usable summary): check what follows and
+        the summary's CRC, as the indexed read would.
+        """
         tail = bytes(self.data[pos:pos + len(MAGIC) + 1])
         if tail[: len(MAGIC)] != MAGIC:
             raise _Bad(f"closing magic after the footer (byte {pos}) is "
@@ -297,9 +306,12 @@ class _Walk:
             raise _Bad(f"footer points to a summary at byte {start}, outside the file")
 
     def _resync(self, pos: int) -> Tuple[Optional[int], str]:
-        """Where reading can go on after a damaged record at pos, and how it was found: the
+        """Return where reading can go on after a damaged record at pos, and how.
+
+        Where reading can go on after a damaged record at pos, and how it was found: the
         first whole chunk after the last point known to be in step (a length field read
-        before pos may be the damaged one), else the next record the summary indexes."""
+        before pos may be the damaged one), else the next record the summary indexes.
+        """
         i = bisect.bisect_right(self.offsets, pos)
         indexed = self.offsets[i] if i < len(self.offsets) else None
         limit = self.end if indexed is None else indexed

@@ -170,10 +170,12 @@ class BagWriter:
     # -- context manager ----------------------------------------------------------------------
 
     def __enter__(self) -> "BagWriter":
+        """Return the writer (a context manager that closes the bag)."""
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         # Close even after an exception: what was written stays a complete, indexed file.
+        """Close the bag (also after an exception: what was written is kept)."""
         self.close()
 
     def _check_open(self) -> None:
@@ -194,7 +196,9 @@ class BagWriter:
 
     def add_topic(self, topic: str, msgtype: str,
                   qos: Optional[Mapping[str, Any]] = None) -> None:
-        """Declare ``topic`` (absolute, e.g. ``/uam/odom``) of type ``msgtype``
+        """Declare a topic, its type and its QoS.
+
+        Declare ``topic`` (absolute, e.g. ``/uam/odom``) of type ``msgtype``
         (``pkg/msg/Type``) with the publisher's QoS (``None``: :data:`DEFAULT_QOS`).
 
         Adding the same topic again with the same type and QoS does nothing.
@@ -242,9 +246,11 @@ class BagWriter:
 
     def write(self, topic: str, cdr_bytes: Union[bytes, bytearray, memoryview],
               log_time_ns: int, publish_time_ns: Optional[int] = None) -> None:
-        """Append one serialized message.  ``log_time_ns``: when it was received (rosbag2's
-        recv_timestamp, the time ``ros2 bag play`` replays by); ``publish_time_ns``: when it was
-        sent (default: the log time)."""
+        """Append one serialized message.
+
+        ``log_time_ns``: when it was received (rosbag2's recv_timestamp, the time ``ros2 bag play``
+        replays by); ``publish_time_ns``: when it was sent (default: the log time).
+        """
         with self._lock:
             entry = self._topics.get(topic)
             # The checks of every message, in their cheapest form (a recorder writes about
@@ -301,8 +307,11 @@ class BagWriter:
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int,
                   publish_time_ns: Optional[int] = None) -> None:
-        """Serialize a rosbags message object (``typestore().types[msgtype](...)``) and
-        :meth:`write` it."""
+        """Serialize a rosbags message object and write it.
+
+        Serialize a rosbags message object (``typestore().types[msgtype](...)``) and
+        :meth:`write` it.
+        """
         entry = self._topics.get(topic)
         if entry is None:
             raise _err(self.path, f"topic {topic!r} was not added (call add_topic first)")
@@ -361,9 +370,11 @@ class BagWriter:
             return {name: entry.count for name, entry in self._topics.items()}
 
     def flush(self) -> None:
-        """End the chunk being filled and hand it to the OS, so that a kill after this loses
-        nothing written before it.  Each call costs a (small) chunk: call it at most about
-        once a second."""
+        """End the chunk being filled and hand it to the OS.
+
+        , so that a kill after this loses nothing written before it.  Each call costs a
+        (small) chunk: call it at most about once a second.
+        """
         with self._lock:
             self._check_open()
             try:
@@ -372,8 +383,11 @@ class BagWriter:
                 raise _err(self.path, f"cannot flush: {_exc_text(exc)}") from None
 
     def rosbag2_metadata(self) -> Dict[str, Any]:
-        """rosbag2's BagMetadata for what was written so far, as the dict that :meth:`close`
-        serializes into the ``rosbag2`` Metadata record."""
+        """Return rosbag2's BagMetadata for what was written so far.
+
+        rosbag2's BagMetadata for what was written so far, as the dict that :meth:`close`
+        serializes into the ``rosbag2`` Metadata record.
+        """
         with self._lock:
             start = self._start or 0
             duration = (self._end - self._start) if self._start is not None else 0
@@ -419,7 +433,9 @@ class BagWriter:
 
     def close(self) -> None:
         """Write the rosbag2 metadata record and the summary, and close the file.
-        Idempotent."""
+
+        Idempotent.
+        """
         with self._lock:
             if self._closed:
                 return

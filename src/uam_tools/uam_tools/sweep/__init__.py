@@ -1,5 +1,6 @@
-"""`uam sweep`: parameter sweeps and Monte Carlo runs of batch mode on a local pool of
-processes or a Dask cluster (docs/sweeps.md).
+"""`uam sweep`: parameter sweeps and Monte Carlo runs of batch mode.
+
+On a local pool of processes or a Dask cluster (docs/sweeps.md).
 
 spec.py reads and checks a sweep file and expands it into runs; worker.py is what a worker
 executes for one run (uam_core only, no ROS); engines.py runs them; results.py keeps the

@@ -17,8 +17,10 @@ USAGE = ('uam sweep SPEC.yaml --out DIR [--resume] [--dry-run] [--engine ADDRESS
 
 
 def add_sweep_parser(sub, config_locator) -> argparse.ArgumentParser:
-    """Register `uam sweep` in the subparsers `sub`; `config_locator()` gives the default
-    config folder (the checkout's config/)."""
+    """Register `uam sweep` in the subparsers `sub`.
+
+    ; `config_locator()` gives the default config folder (the checkout's config/).
+    """
     sp = sub.add_parser('sweep', usage=USAGE,
                         help='parameter sweeps and Monte Carlo runs (docs/sweeps.md)')
     sp.add_argument('spec', metavar='SPEC.yaml', help='the sweep file (or "plot" and a DIR)')
@@ -113,7 +115,8 @@ def _sweep(args) -> int:
              'duration': sweep.duration, 'bound': sweep.divergence_bound} for r in todo]
     by_id = {r.run_id: r for r in todo}
     writer = ResultsWriter(out / RESULTS, header)
-    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    previous = {s: signal.signal(s, _interrupt)
+                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     start = time.monotonic()
     try:
         for job, outcome in engine.run(jobs):

@@ -1,5 +1,6 @@
-"""The engines that execute a sweep's runs: a local pool of processes (default) or a Dask
-distributed cluster (``--engine tcp://HOST:PORT``).
+"""The engines that execute a sweep's runs.
+
+: a local pool of processes (default) or a Dask distributed cluster (``--engine tcp://HOST:PORT``).
 
 Both take jobs (worker.run_one's argument) and yield ``(job, outcome)`` as runs finish, in
 any order. A run whose worker is lost (killed, out of memory, node gone) comes back as
@@ -33,8 +34,10 @@ def _worker_init() -> None:
 
 
 class LocalPool:
-    """`workers` processes of this machine (default: its cores). At most one job per worker
-    is in flight, so that a lost worker costs only the runs it had."""
+    """`workers` processes of this machine (default: its cores).
+
+    At most one job per worker is in flight, so that a lost worker costs only the runs it had.
+    """
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
@@ -45,6 +48,7 @@ class LocalPool:
         self._pool = None
 
     def describe(self) -> str:
+        """Return how the engine is described in the progress and the results."""
         return f'local pool of {self.workers} worker process{"es" if self.workers > 1 else ""}'
 
     def _new_pool(self) -> ProcessPoolExecutor:
@@ -95,7 +99,9 @@ class LocalPool:
 
 class DaskEngine:
     """The workers of a Dask distributed scheduler (`dask scheduler`, `dask worker ADDRESS`).
-    Each worker needs the project's Python packages (uam_core, uam_tools) and nothing else."""
+
+    Each worker needs the project's Python packages (uam_core, uam_tools) and nothing else.
+    """
 
     def __init__(self, address: str, timeout: float = 10.0):
         from distributed import Client
@@ -113,6 +119,7 @@ class DaskEngine:
         self._futures = []
 
     def describe(self) -> str:
+        """Return how the engine is described in the progress and the results."""
         n = len(self.client.scheduler_info(n_workers=-1).get('workers', {}))
         return f'Dask cluster {self.address} ({n} worker{"s" if n != 1 else ""})'
 
@@ -143,8 +150,11 @@ class DaskEngine:
 
 
 def make_engine(address: str | None, workers: int | None, timeout: float = 10.0):
-    """The engine of `--engine ADDRESS` (Dask; `timeout` [s] to reach its scheduler) or the
-    local pool of `--workers N` processes (default: the cores). Raises EngineError."""
+    """Return the engine of `--engine ADDRESS` or the local pool.
+
+    The engine of `--engine ADDRESS` (Dask; `timeout` [s] to reach its scheduler) or the
+    local pool of `--workers N` processes (default: the cores). Raises EngineError.
+    """
     if address:
         return DaskEngine(address, timeout)
     return LocalPool(workers)

@@ -1,7 +1,10 @@
-"""Figures of a sweep folder (matplotlib, Agg): a metric against each swept value per
+"""The figures of a sweep folder.
+
+Figures of a sweep folder (matplotlib, Agg): a metric against each swept value per
 controller, the median of the ``ok`` runs with their 10-90 % band (over seeds, random draws
-and the other axes), the values where runs diverged marked with an x of the controller's colour at the top; and for
-a two-axis grid a heat map of the median per controller, diverged cells crossed.
+and the other axes), the values where runs diverged marked with an x of the controller's
+colour at the top; and for a two-axis grid a heat map of the median per controller,
+diverged cells crossed.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ def _num(text) -> float:
 
 
 def _positions(values: list[str]) -> tuple[dict, list | None]:
-    """x of each distinct value: the number itself, else its rank (with tick labels)."""
+    """Return the x of each distinct value: the number itself, else its rank (and tick labels)."""
     def order(v):
         try:
             arr = [float(x) for x in json.loads(v)]  # an array value: by its elements
@@ -148,8 +151,10 @@ def _safe(name: str) -> str:
 
 
 def plot_sweep(out: str | Path, metric: str | None = None) -> list[Path]:
-    """Draw the figures of the sweep folder `out` into out/figures/. Returns their paths.
-    Raises PlotError for a folder without results or an unknown metric."""
+    """Draw the figures of the sweep folder `out` into out/figures/.
+
+    Returns their paths. Raises PlotError for a folder without results or an unknown metric.
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -158,7 +163,8 @@ def plot_sweep(out: str | Path, metric: str | None = None) -> list[Path]:
         describe = json.loads((out / DESCRIPTION).read_text())
         _, rows = read_rows(out / RESULTS)
     except (OSError, ValueError) as exc:
-        raise PlotError(f'{out}: not a sweep folder ({getattr(exc, "strerror", None) or exc})') from None
+        why = getattr(exc, 'strerror', None) or exc
+        raise PlotError(f'{out}: not a sweep folder ({why})') from None
     metric = metric or describe.get('metric', 'pos_rmse')
     if metric in METRICS and metric not in NUMERIC_METRICS:  # a column of names
         raise PlotError(f'--metric {metric}: not a number (a text column); the numeric '

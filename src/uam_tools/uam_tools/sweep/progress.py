@@ -1,5 +1,8 @@
-"""Progress of a sweep on stderr: a bar with the ETA on a terminal, a plain line per
-finished run otherwise (logs, CI)."""
+"""The progress of a sweep on stderr.
+
+Progress of a sweep on stderr: a bar with the ETA on a terminal, a plain line per
+finished run otherwise (logs, CI).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +12,9 @@ import time
 
 def _clock(seconds: float) -> str:
     s = int(round(seconds))
-    return f'{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}' if s >= 3600 else f'{s // 60}:{s % 60:02d}'
+    if s >= 3600:
+        return f'{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}'
+    return f'{s // 60}:{s % 60:02d}'
 
 
 class SweepProgress:
@@ -55,6 +60,7 @@ class SweepProgress:
         self.stream.flush()
 
     def finish(self) -> None:
+        """End the progress line."""
         if self.enabled and self.tty and self.done > self.already:
             self.stream.write('\n')
             self.stream.flush()

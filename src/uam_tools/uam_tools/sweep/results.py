@@ -88,6 +88,7 @@ class ResultsWriter:
         self._write(_line(self.header, row))
 
     def close(self) -> None:
+        """Close the results file (every row written is flushed)."""
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
@@ -97,7 +98,8 @@ def prepare(out: Path, sweep, header: list[str], resume: bool) -> set[str]:
     """Make `out` ready for `sweep`; returns the run ids already finished (resume).
 
     Without `resume`, a folder that already holds results is refused; with it, the results
-    must be of the same sweep (same id and columns). Raises ResultsError."""
+    must be of the same sweep (same id and columns). Raises ResultsError.
+    """
     out.mkdir(parents=True, exist_ok=True)
     res = out / RESULTS
     done: set[str] = set()

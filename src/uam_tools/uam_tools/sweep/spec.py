@@ -1,4 +1,6 @@
-"""A sweep file: what to vary, read, checked against the parameter schema and expanded into
+"""A sweep file: what to vary, read, checked and expanded into runs.
+
+A sweep file: what to vary, read, checked against the parameter schema and expanded into
 runs, every run validated before any starts.
 
 A spec is a YAML mapping::
@@ -133,8 +135,10 @@ _AXIS = re.compile(r'^([A-Za-z0-9_.]+?)(?:\[(\d+)\])?$')
 
 
 def parse_axis(path: Path, section: str, name: Any, kind: str) -> Axis:
-    """The axis `name` of `section` ('grid', 'random.uniform', ...) checked against the
-    schema. Raises SpecError."""
+    """The axis `name` of `section` ('grid', 'random.uniform', ...) checked against the schema.
+
+    Raises SpecError.
+    """
     where = f'{section}.{name}'
     m = _AXIS.match(name) if isinstance(name, str) else None
     if m is None:
@@ -204,8 +208,11 @@ def _random_axes(path: Path, rnd: Any) -> tuple[list[Axis], dict[str, list[float
 
 
 def load_spec(path: str | Path, config_dir: str | Path) -> Sweep:
-    """Read the sweep file at `path`, expand and validate every run against the files of
-    `config_dir` and the schema. Returns the Sweep; raises SpecError (one line)."""
+    """Read a sweep file and expand and validate every run.
+
+    Read the sweep file at `path`, expand and validate every run against the files of
+    `config_dir` and the schema. Returns the Sweep; raises SpecError (one line).
+    """
     path = Path(path)
     try:
         doc = yaml.load(path.read_text(), Loader=params_mod._Loader)
@@ -298,8 +305,11 @@ def _expand(path, config_dir, extra, scenarios, controllers, axes, grid_values, 
 
 
 def apply_value(path: Path, p: dict, axis: Axis, value: Any, sample: int | None = None):
-    """Set `axis` to `value` in the parameters `p`, checked by the schema (an integer is
-    taken for a double). Returns the value as set; raises SpecError naming the axis."""
+    """Set `axis` to `value` in the parameters `p`, checked by the schema.
+
+    (an integer is taken for a double). Returns the value as set; raises SpecError naming the
+    axis.
+    """
     spec = params_mod.ALL_SPECS[axis.key]
     section = 'grid' if axis.kind == 'grid' else f'random.{axis.kind}'
     at = '' if sample is None else f'sample {sample}: '
@@ -326,8 +336,11 @@ def apply_value(path: Path, p: dict, axis: Axis, value: Any, sample: int | None 
 
 
 def _check_run(path: Path, p: dict, values: dict) -> None:
-    """Checks across keys (rates that divide, a physical arm, a disturbance that can be
-    built) for one set of values."""
+    """Run the checks across keys for one set of values.
+
+    Checks across keys (rates that divide, a physical arm, a disturbance that can be
+    built) for one set of values.
+    """
     from uam_core.disturbance import Disturbance
     try:
         params_mod.check_rates(p)
@@ -339,8 +352,7 @@ def _check_run(path: Path, p: dict, values: dict) -> None:
 
 
 def _sweep_id(extra, scenarios, controllers, runs, duration, bound) -> str:
-    """12 hex digits naming the set of runs (the same spec and parameter files give the
-    same id)."""
+    """Return 12 hex digits naming the set of runs (the same spec and files: the same id)."""
     body = json.dumps({'scenarios': scenarios, 'controllers': controllers,
                        'params_files': [f.read_text() for f in extra],
                        'duration': duration, 'bound': bound,

@@ -1,6 +1,7 @@
-"""What a worker executes for one run of a sweep: batch mode's Simulation (the same as
-`uam batch`), uam_core only, no ROS. Importable on any machine with the project's Python
-packages (a Dask worker, a process of the local pool).
+"""What a worker executes for one run of a sweep.
+
+: batch mode's Simulation (the same as `uam batch`), uam_core only, no ROS. Importable on any
+machine with the project's Python packages (a Dask worker, a process of the local pool).
 """
 
 from __future__ import annotations
@@ -20,14 +21,18 @@ CHECK_EVERY = 10  # ticks between two looks at the tracking error
 
 
 class DivergenceGuard:
-    """A Simulation listener: stops the run once the end-effector position error is above
-    `bound` [m] (looked at every CHECK_EVERY ticks, so it costs little)."""
+    """A Simulation listener that stops a run whose position error is above a bound.
+
+    A Simulation listener: stops the run once the end-effector position error is above
+    `bound` [m] (looked at every CHECK_EVERY ticks, so it costs little).
+    """
 
     def __init__(self, bound: float):
         self.bound = bound
         self.reason = None
 
     def __call__(self, sim, t, *_):
+        """Stop the run once the position error at tick time ``t`` [s] is above the bound."""
         if sim.k % CHECK_EVERY:
             return
         trace = sim.trace
@@ -47,10 +52,13 @@ def flatten_metrics(result: dict) -> dict:
 
 
 def run_one(job: dict) -> dict:
-    """Run one job: {'run_id', 'params' (validated parameter dict), 'duration' [s] or None,
+    """Run one job of a sweep and return its row.
+
+    Run one job: {'run_id', 'params' (validated parameter dict), 'duration' [s] or None,
     'bound' [m]}. Returns {'run_id', 'status' ('ok', 'diverged' or 'failed'), 'reason',
     'run_wall_time' [s], and the METRICS (of what ran, for a diverged run)}. Never raises for
-    a failure of the run itself: that is its status."""
+    a failure of the run itself: that is its status.
+    """
     from uam_core.schedule import Simulation
     start = time.perf_counter()
     out = {'run_id': job['run_id'], 'status': 'ok', 'reason': ''}
