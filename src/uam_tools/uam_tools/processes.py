@@ -142,8 +142,8 @@ def last_line(path: Path) -> str:
 def _die_with_parent() -> None:
     """In the child, before exec: SIGTERM when the process that started it dies.
 
-    (a `uam` killed by SIGKILL would otherwise leave its nodes and recorder running; SIGTERM
-    lets the recorder close its bag). Linux's PR_SET_PDEATHSIG; elsewhere nothing.
+    A `uam` killed by SIGKILL would otherwise leave its nodes and recorder running; SIGTERM
+    lets the recorder close its bag. Linux's PR_SET_PDEATHSIG; elsewhere nothing.
     """
     try:
         import ctypes

@@ -202,8 +202,10 @@ class Recorder(Node):
     def drain(self) -> int:
         """Take every message waiting on every subscription.
 
-        (no executor: a take and a write per message, about a third of an executor event's
-        cost); returns how many.
+        No executor: a take and a write per message, about a third of an executor event's
+        cost.
+
+        :return: how many messages were taken.
         """
         taken = 0
         for topic, sub in self.subs.items():
@@ -227,7 +229,7 @@ class Recorder(Node):
     def close(self) -> dict:
         """Finish the bag.
 
-        ; returns the messages per graph topic (what the run compares with what was
+        Returns the messages per graph topic (what the run compares with what was
         published; /parameter_events is extra). The live view is stopped after, by
         :meth:`close_view` (a client that stopped reading can hold its server's stop).
         """

@@ -126,7 +126,7 @@ def write_report(out: Path, metrics: list[dict], paper: dict, figures: Iterable[
                  title: str = 'UAM SIL: the paper\'s experiment', runs=None) -> Path:
     """Write `out`/index.html for a `uam paper` folder.
 
-    : the RMSE table beside `paper`'s (see :func:`rmse_rows`), `figures` (PNG files) embedded,
+    The RMSE table beside `paper`'s (see :func:`rmse_rows`), `figures` (PNG files) embedded,
     every `*.gif` of the folder embedded, interactive Figs. 5-11 of `runs`
     (uam_tools.runs.RunData, in the order of `metrics`; none without), its bags, CSVs, table
     and metrics linked.

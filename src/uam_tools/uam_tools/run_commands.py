@@ -25,9 +25,13 @@ from .results import degraded_line
 def in_range(low: float, high: float, what: str):
     """Return an argparse type: a finite number > 0 in [low, high].
 
-    An argparse type: a finite number > 0 in [low, high] (every bound here is a
-    duration, rate or factor), else a usage error (exit 2) naming the range and where it
-    comes from (`what`).
+    Every bound here is a duration, a rate or a factor; anything else is a usage error
+    (exit 2) naming the range and where it comes from.
+
+    :param low: the lowest value (0: any number > 0).
+    :param high: the highest value.
+    :param what: where the bounds come from, for the message.
+    :return: the type: a function of the option's text returning the number.
     """
     def number(text: str) -> float:
         value = positive(text)  # finite and > 0, or its own one-line error
@@ -39,7 +43,12 @@ def in_range(low: float, high: float, what: str):
 
 
 def tcp_port(text: str) -> int:
-    """An argparse type: a TCP port number, 0 (any free one) to 65535."""
+    """Return the TCP port number of an option (argparse type): 0 (any free one) to 65535.
+
+    :param text: the option's text.
+    :return: the port.
+    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
+    """
     try:
         port = int(text)
     except ValueError:
@@ -133,8 +142,10 @@ DOMAIN_ID_MAX = 232
 def check_ros_domain_id(environ=os.environ) -> None:
     """Refuse a ROS_DOMAIN_ID that no node could use, before anything starts.
 
-    environ: the environment (default: this process's). Raises ValueError with one line
-    naming the variable and the accepted range; unset or empty is fine (a free id is taken).
+    Unset or empty is fine (a free id is taken).
+
+    :param environ: the environment (default: this process's).
+    :raises ValueError: one line naming the variable and the accepted range.
     """
     text = environ.get('ROS_DOMAIN_ID', '')
     if not text.strip():
@@ -149,10 +160,14 @@ def check_ros_domain_id(environ=os.environ) -> None:
 
 
 def check_new_file(option: str, path: Path) -> None:
-    """Before the nodes start: `path` (a file the run creates, e.g. the bag) can be created.
+    """Check before the nodes start that a file the run creates (the bag) can be created.
 
-    Raises ValueError naming the option: a folder or other non-regular file in the way, a parent
-    that cannot be made, no permission.
+    It is created and removed again.
+
+    :param option: the option that names it, for the message.
+    :param path: the file.
+    :raises ValueError: naming the option: the file exists, a folder or another non-regular
+        file is in the way, a parent cannot be made, no permission.
     """
     try:
         st = os.stat(path)
@@ -176,8 +191,11 @@ def check_new_file(option: str, path: Path) -> None:
 def check_output_kind(option: str, path) -> None:
     """Refuse an output that exists and is not a regular file.
 
-    An output that exists must be a regular file (a FIFO would block the writer, a
-    device would swallow the data). Raises ValueError naming the option.
+    A FIFO would block the writer, a device would swallow the data.
+
+    :param option: the option that names it, for the message.
+    :param path: the output (None: not given, nothing to check).
+    :raises ValueError: naming the option.
     """
     if path is None:
         return
@@ -191,7 +209,11 @@ def check_output_kind(option: str, path) -> None:
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of `uam run`: those of `uam batch` plus the graph's own."""
+    """Add the options of `uam run` to ``parser``: those of `uam batch` and the graph's own.
+
+    :param parser: the parser of `uam run`.
+    :return: the same parser.
+    """
     parser.add_argument('--scenario', default='nominal',
                         help='scenario file in config/scenarios (default: nominal)')
     parser.add_argument('--controller', default='stwca',
@@ -223,8 +245,13 @@ def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
                 prefix: str = '') -> Path:
     """Return a new file name under runs/ for a run of `uam run`.
 
-    runs/<prefix><scenario>-<controller>-<UTC time><suffix>, never an existing file (nor
-    one whose .mcap or .csv sibling exists: a run's bag and time series share a name).
+    runs/<prefix><scenario>-<controller>-<UTC time><suffix>, never an existing file (nor one
+    whose .mcap or .csv sibling exists: a run's bag and time series share a name).
+
+    :param scenario: the scenario's name; ``controller`` the controller's.
+    :param suffix: the file's suffix (``.mcap``, ``.csv``).
+    :param prefix: put before the scenario (``graph-`` for a series without a bag).
+    :return: the path, relative to the working directory.
     """
     stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
     n = 1
@@ -239,10 +266,13 @@ def default_bag(scenario: str, controller: str, suffix: str = '.mcap',
 def default_series(scenario: str, controller: str, record: Path | None) -> Path:
     """Return the time series of a `uam run` without --out.
 
-    The time series of a `uam run` without --out: beside the bag with its name (FILE.csv
-    for FILE.mcap), else (no bag, or that name taken) a new
-    runs/graph-<scenario>-<controller>-<UTC time>.csv: a run never replaces an earlier
+    Beside the bag with its name (FILE.csv for FILE.mcap), else (no bag, or that name taken)
+    a new runs/graph-<scenario>-<controller>-<UTC time>.csv: a run never replaces an earlier
     run's series unless --out names it.
+
+    :param scenario: the scenario's name; ``controller`` the controller's.
+    :param record: the run's bag (None: not recorded).
+    :return: the path.
     """
     sibling = record.with_suffix('.csv') if record is not None else None
     if sibling is not None and sibling != record and not sibling.exists():
@@ -291,9 +321,13 @@ def _run_kwargs(args) -> dict:
 
 
 def trajectory_files(args) -> list[Path]:
-    """The file of ``--trajectory`` (none without it), read after the config's own.
+    """Return the file of ``--trajectory`` (none without it), read after the config's own.
 
-    Raises ParamError (one line) for a trajectory with no file in config/trajectories.
+    :param args: the parsed command line (``trajectory``, ``config``, ``scenario``,
+        ``controller``).
+    :return: a list of none or one file.
+    :raises uam_core.params.ParamError: one line, for a trajectory with no file in
+        config/trajectories.
     """
     name = getattr(args, 'trajectory', None)
     if name is None:
@@ -319,7 +353,12 @@ def _fail(exc: GraphError) -> int:
 
 
 def main_run(args: argparse.Namespace) -> int:
-    """`uam run`: exit 0 on success, 1 if a node failed, 2 on bad input, 130 on Ctrl-C."""
+    """Run `uam run`: the node graph once, checked before anything starts.
+
+    :param args: the parsed command line.
+    :return: the exit status: 0 on success, 1 if a node failed or the run was degraded, 2 on
+        bad input (one line, nothing started), 130 on Ctrl-C.
+    """
     if getattr(args, 'record', None) and getattr(args, 'no_record', False):
         print('uam run: --record and --no-record contradict each other', file=sys.stderr)
         return 2
@@ -394,10 +433,12 @@ def check_paper_models(args: argparse.Namespace) -> None:
 def paper_jobs(requested: int | None) -> int:
     """Return how many graph runs `uam paper` runs at once.
 
-    How many graph runs `uam paper` runs at once: --jobs, else 2 where this process may
-    use 2 cores or more (uam_tools.paper_runs says why) and 1 otherwise. Runs side by side
-    need a domain id each, so a ROS_DOMAIN_ID of the user's (used as it is) means one.
+    --jobs, else 2 where this process may use 2 cores or more (uam_tools.paper_runs says
+    why) and 1 otherwise. Runs side by side need a domain id each, so a ROS_DOMAIN_ID of the
+    user's (used as it is) means one.
 
+    :param requested: --jobs (None: not given).
+    :return: the number of runs at a time.
     :raises ValueError: --jobs above 1 with ROS_DOMAIN_ID set.
     """
     own_domain = bool(os.environ.get('ROS_DOMAIN_ID', '').strip())
@@ -471,7 +512,11 @@ def main_paper(args: argparse.Namespace, staging: Path | None = None) -> int:
 
 
 def main(argv: Iterable[str] | None = None) -> int:
-    """Stand-alone entry (python -m uam_tools.run_commands ...), the same as `uam run`."""
+    """Run `uam run` stand-alone (python -m uam_tools.run_commands ...).
+
+    :param argv: the arguments (default: sys.argv[1:]).
+    :return: the exit status of :func:`main_run`.
+    """
     parser = add_run_arguments(argparse.ArgumentParser(
         prog='uam run', description='Run the ROS 2 node graph (four processes) once.'))
     return main_run(parser.parse_args(None if argv is None else list(argv)))

@@ -1,7 +1,7 @@
 """TF, the robot description and the desired path as CDR bytes.
 
-: tf2_msgs/TFMessage, std_msgs/String (uam_runtime.visual, which the nodes use too) and
-visualization_msgs/Marker.
+The messages: tf2_msgs/TFMessage, std_msgs/String (uam_runtime.visual, which the nodes use
+too) and visualization_msgs/Marker.
 
 tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is no message class
 to serialize: the bytes are laid out here with the project's CDR writer (uam_runtime.cdr:

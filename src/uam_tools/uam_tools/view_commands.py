@@ -72,7 +72,9 @@ def cmd_animate(args: argparse.Namespace) -> int:
 def add_commands(sub, repo_config_dir) -> None:
     """Register `urdf` and `animate` on the `uam` subparsers `sub`.
 
-    ; `repo_config_dir()` finds the checkout's config/ when --config is not given.
+    :param sub: the subparsers of `uam`.
+    :param repo_config_dir: a function returning the checkout's config/, used when
+        --config is not given.
     """
     def config_dir(args) -> Path:
         return Path(args.config) if args.config else repo_config_dir()

@@ -372,8 +372,8 @@ class BagWriter:
     def flush(self) -> None:
         """End the chunk being filled and hand it to the OS.
 
-        , so that a kill after this loses nothing written before it.  Each call costs a
-        (small) chunk: call it at most about once a second.
+        A kill after this loses nothing written before it. Each call costs a (small)
+        chunk: call it at most about once a second.
         """
         with self._lock:
             self._check_open()

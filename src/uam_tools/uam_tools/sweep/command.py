@@ -19,7 +19,9 @@ USAGE = ('uam sweep SPEC.yaml --out DIR [--resume] [--dry-run] [--engine ADDRESS
 def add_sweep_parser(sub, config_locator) -> argparse.ArgumentParser:
     """Register `uam sweep` in the subparsers `sub`.
 
-    ; `config_locator()` gives the default config folder (the checkout's config/).
+    :param sub: the subparsers of `uam`.
+    :param config_locator: a function returning the default config folder (the
+        checkout's config/).
     """
     sp = sub.add_parser('sweep', usage=USAGE,
                         help='parameter sweeps and Monte Carlo runs (docs/sweeps.md)')

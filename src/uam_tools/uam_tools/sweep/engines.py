@@ -1,6 +1,7 @@
 """The engines that execute a sweep's runs.
 
-: a local pool of processes (default) or a Dask distributed cluster (``--engine tcp://HOST:PORT``).
+A local pool of processes (default) or a Dask distributed cluster (``--engine
+tcp://HOST:PORT``).
 
 Both take jobs (worker.run_one's argument) and yield ``(job, outcome)`` as runs finish, in
 any order. A run whose worker is lost (killed, out of memory, node gone) comes back as

@@ -307,7 +307,7 @@ def _expand(path, config_dir, extra, scenarios, controllers, axes, grid_values, 
 def apply_value(path: Path, p: dict, axis: Axis, value: Any, sample: int | None = None):
     """Set `axis` to `value` in the parameters `p`, checked by the schema.
 
-    (an integer is taken for a double). Returns the value as set; raises SpecError naming the
+    An integer is taken for a double. Returns the value as set; raises SpecError naming the
     axis.
     """
     spec = params_mod.ALL_SPECS[axis.key]

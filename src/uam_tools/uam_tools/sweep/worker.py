@@ -1,6 +1,6 @@
 """What a worker executes for one run of a sweep.
 
-: batch mode's Simulation (the same as `uam batch`), uam_core only, no ROS. Importable on any
+Batch mode's Simulation (the same as `uam batch`), uam_core only, no ROS. Importable on any
 machine with the project's Python packages (a Dask worker, a process of the local pool).
 """
 
