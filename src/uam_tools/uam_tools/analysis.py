@@ -127,11 +127,21 @@ class AnalysisError(Exception):
 
 
 def read_run(path, warn=None, state: bool = True) -> RunData:
-    """A RunData from a bag recorded by the graph or by batch mode.
+    """Return the run a bag recorded (by the graph or by batch mode) as a RunData.
 
-    state: also read the UAV and joint state and the CLIK's references (when the bag has
-    them, as extra 'q' and 'zeta_r', for :func:`error_split_of`); False reads only what
-    the metrics need.
+    A bag without a summary (cut short) or with a corrupt chunk is read as far as it can be,
+    with a warning.
+
+    :param path: the bag.
+    :param warn: called with a line for each problem of the bag (damage, a run that did not
+        complete); None: not said.
+    :param state: also read the UAV and joint state and the CLIK's references (when the bag
+        has them, as extra 'q' and 'zeta_r', for :func:`error_split_of`); False reads only
+        what the metrics need.
+    :return: the run: time [s], end-effector pose [m], desired pose, commands.
+    :raises AnalysisError: for a bag that is not a run (a topic missing, of another type,
+        malformed).
+    :raises uam_tools.bag.BagError: for a file that cannot be read.
     """
     wanted = READ if state else NEEDED
     path = Path(path)
@@ -261,14 +271,15 @@ def _state_series(path, topic: str, datas: list[bytes], stamps: list[int]):
 
 
 def error_split_of(run: RunData, p: dict | None = None) -> dict | None:
-    """The split of a run's position error by source (uam_core.error_split), summarised.
+    """Return the split of a run's position error by source (uam_core.error_split), summarised.
 
-    Params: run, with extra 'q' (N x 8) and 'zeta_r' (N x 6) (batch runs and bags that hold
-    the state and reference topics have them); p, the run's parameters (default: the
-    ones the bag recorded), for the model's arm geometry.
-    Returns error_split.summarise's dict, or None when the run lacks the state, the
-    references or the parameters. Raises AnalysisError if the parameters do not describe
-    a model.
+    :param run: the run, with extra 'q' (N x 8) and 'zeta_r' (N x 6) (batch runs and bags that
+        hold the state and reference topics have them).
+    :param p: the run's parameters, for the model's arm geometry (default: the ones the bag
+        recorded).
+    :return: error_split.summarise's dict, or None when the run lacks the state, the
+        references or the parameters.
+    :raises AnalysisError: if the parameters do not describe a model.
     """
     p = run.extra.get('parameters') if p is None else p
     if p is None or 'q' not in run.extra or 'zeta_r' not in run.extra:
@@ -309,9 +320,10 @@ def metrics_of(path, warn=None) -> dict:
 
 
 def format_analysis(m: dict) -> str:
-    """`uam analyze`'s text: the metrics and the split of the position error.
+    """Return `uam analyze`'s text: the metrics and the split of the position error.
 
-    Params: m, a dict of :func:`metrics_of`. Returns the lines as one string.
+    :param m: a dict of :func:`metrics_of`.
+    :return: the lines as one string.
     """
     text = format_metrics(m)
     split = m.get('error_split')

@@ -21,7 +21,12 @@ def _number(text: str) -> float:
 
 
 def positive(text: str) -> float:
-    """A finite number > 0 (durations, rates, factors)."""
+    """Return a finite number > 0 of an option (argparse type: durations, rates, factors).
+
+    :param text: the option's text.
+    :return: the number.
+    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
+    """
     value = _number(text)
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f'{text}: must be > 0')
@@ -29,7 +34,12 @@ def positive(text: str) -> float:
 
 
 def non_negative(text: str) -> float:
-    """A finite number >= 0 (waits)."""
+    """Return a finite number >= 0 of an option (argparse type: waits).
+
+    :param text: the option's text.
+    :return: the number.
+    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
+    """
     value = _number(text)
     if value < 0.0:
         raise argparse.ArgumentTypeError(f'{text}: must be >= 0')
@@ -37,7 +47,12 @@ def non_negative(text: str) -> float:
 
 
 def count(text: str) -> int:
-    """A whole number >= 1 (how many runs or workers at once)."""
+    """Return a whole number >= 1 of an option (argparse type: runs or workers at once).
+
+    :param text: the option's text.
+    :return: the number.
+    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
+    """
     try:
         value = int(text)
     except ValueError:

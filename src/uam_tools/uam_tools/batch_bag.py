@@ -33,7 +33,11 @@ from .bag import BagWriter
 
 
 def git_revision(root: Path | None = None) -> str:
-    """The checkout's revision (of the sources, wherever the command is run from)."""
+    """Return the checkout's revision (of the sources, wherever the command is run from).
+
+    :param root: the checkout (default: the one these sources are in).
+    :return: the commit's hash; 'unknown' without git.
+    """
     try:
         out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
                              cwd=root or Path(__file__).resolve().parent, timeout=5)
@@ -43,7 +47,12 @@ def git_revision(root: Path | None = None) -> str:
 
 
 def run_metadata(p: dict, source: str) -> dict:
-    """What a bag stores about its run: scenario, controller, parameters, git revision."""
+    """Return what a bag stores about its run: scenario, controller, parameters, revision.
+
+    :param p: the run's parameters.
+    :param source: 'batch' or 'graph'.
+    :return: the ``uam_run`` metadata record ({name: text}; the parameters as JSON).
+    """
     return {'scenario': p['scenario.name'], 'controller': p['control.law'],
             'plant': p['scenario.plant'], 'source': source, 'git_revision': git_revision(),
             'parameters': json.dumps(p, sort_keys=True)}
@@ -120,9 +129,15 @@ class BatchRecorder:
 def record_batch(sim, path, overwrite: bool = False, visual: bool = False) -> BatchRecorder:
     """Record a batch run to an MCAP file from its next tick.
 
-    Record `sim` to the MCAP file `path` from its next tick (close the recorder after
-    the run); `visual` adds /tf, /tf_static and /robot_description (see the module).
-    Raises BagError for a path that cannot be written (or exists, unless `overwrite`).
+    Close the recorder after the run.
+
+    :param sim: the run (uam_core.schedule.Simulation), not yet run.
+    :param path: the bag to write.
+    :param overwrite: replace an existing file.
+    :param visual: also /tf, /tf_static and /robot_description (see the module).
+    :return: the recorder, a listener of ``sim``.
+    :raises uam_tools.bag.BagError: for a path that cannot be written (or exists, unless
+        ``overwrite``).
     """
     rec = BatchRecorder(path, sim.p, overwrite, visual)
     sim.listeners.append(rec)

@@ -125,9 +125,17 @@ class Interrupted(Exception):
 
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
               visual=False):
-    """Run in-process; with `record`, every topic also goes to that MCAP file.
+    """Run in-process; with ``record``, every topic also goes to that MCAP file.
 
-    Raises Interrupted (with the part that ran) on SIGINT/SIGTERM, after closing the bag.
+    :param p: the run's parameters.
+    :param duration: the simulated time [s] (default ``scenario.duration``).
+    :param label: the progress line's name of the run.
+    :param progress: a progress line on a terminal.
+    :param record: the bag to write (None: none).
+    :param visual: with ``record``, also /tf, /tf_static and /robot_description.
+    :return: (the Simulation, its result).
+    :raises Interrupted: (with the part that ran) on SIGINT/SIGTERM, after closing the bag.
+    :raises UserError: for a bag that cannot be written.
     """
     from .processes import Signals
     rec = None
@@ -372,8 +380,10 @@ def cmd_bag_check(args) -> int:
 def run_status_line(metadata: dict) -> str:
     """Return what a recorded run's bag says of the run itself.
 
-    What a recorded run's bag says of the run itself (uam_run_status, written by the
-    recorder): '' for a bag without it (batch bags, older bags).
+    The ``uam_run_status`` the recorder writes.
+
+    :param metadata: the bag's metadata records.
+    :return: the line; '' for a bag without it (batch bags, older bags).
     """
     status = metadata.get('uam_run_status')
     if not status:

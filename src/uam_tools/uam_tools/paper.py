@@ -26,7 +26,12 @@ PAPER_RMSE = {
 
 
 def paper_table(metrics: list[dict]) -> str:
-    """Our RMSE beside the paper's (section IV; nan for a controller the paper has not)."""
+    """Return our RMSE beside the paper's (section IV), one row per run.
+
+    :param metrics: the runs' metrics (scenario, controller, pos_rmse [m], rot_rmse [rad]).
+    :return: the table's lines (nan where the paper has no figure) and, per scenario, whether
+        STWCA beat PID.
+    """
     rows = ['scenario      controller     pos RMSE [m]          rot RMSE [rad]',
             '                             ours      paper       ours        paper']
     for m in metrics:
@@ -53,10 +58,13 @@ ANIMATION_SPEED = 3.0
 def write_animations(runs, out: Path, progress: bool = True) -> list[Path]:
     """Write an animation of each run: `out`/<scenario>-<controller>.gif.
 
-    `out`/<scenario>-<controller>.gif for each run (uam_tools.animate, at ANIMATION_FPS
-    and ANIMATION_SPEED), with a progress bar on a terminal unless `progress` is false.
+    uam_tools.animate at ANIMATION_FPS and ANIMATION_SPEED.
 
-    :return: the files written. :raises AnimationError: a run cannot be animated.
+    :param runs: the runs (uam_tools.runs.RunData).
+    :param out: the folder.
+    :param progress: a progress bar on a terminal.
+    :return: the files written.
+    :raises AnimationError: a run cannot be animated.
     """
     from .animate import flight_of_run, progress_bar, render
     files = []
@@ -135,8 +143,11 @@ def publish(staging: Path, out: Path) -> None:
 def default_out(duration: float | None) -> Path:
     """Return the default folder of `uam paper`.
 
-    out/paper for the paper's runs; out/paper-<duration>s for runs shortened by
-    --duration, so that a short trial never replaces the full-length bags and table.
+    out/paper for the paper's runs; out/paper-<duration>s for runs shortened by --duration,
+    so that a short trial never replaces the full-length bags and table.
+
+    :param duration: --duration [s], None for each scenario's own.
+    :return: the folder, relative to the working directory.
     """
     return Path('out/paper') if duration is None else Path(f'out/paper-{duration:g}s')
 

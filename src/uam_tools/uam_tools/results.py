@@ -103,7 +103,11 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
 
 
 def lost_line(lost: dict) -> str:
-    """One line for {topic: (recorded, published)} of the topics whose counts differ."""
+    """Return one line for the topics whose recorded and published counts differ.
+
+    :param lost: {topic: (recorded, published)}.
+    :return: the line.
+    """
     recorded = sum(r for r, _ in lost.values())
     published = sum(n for _, n in lost.values())
     return (f'recorded {recorded} of {published} messages on ' + ', '.join(
@@ -146,7 +150,11 @@ RTF_SHORTFALL = 0.9
 
 
 def foreign_line(foreign: dict) -> str:
-    """'/topic by node, node; ...' of {topic: [node names]}."""
+    """Return '/topic by node, node; ...' of foreign publishers.
+
+    :param foreign: {topic: [node names]}.
+    :return: the line.
+    """
     return '; '.join(f'{topic} by {", ".join(names)}' for topic, names in foreign.items())
 
 
@@ -199,7 +207,11 @@ def format_metrics(m: dict) -> str:
 
 
 def degraded_line(result: dict) -> str:
-    """The one line `uam run` ends a degraded run with ('' if the run is not)."""
+    """Return the one line `uam run` ends a degraded run with ('' if the run is not).
+
+    :param result: the run's result (its ``problems``, ``bag``, ``log_dir``).
+    :return: the line.
+    """
     problems = result.get('problems') or []
     if not problems:
         return ''

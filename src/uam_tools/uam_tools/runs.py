@@ -74,8 +74,10 @@ CSV_COLUMNS = (['t'] + [f'q_{n}' for n in ('x', 'y', 'z', 'psi', 'theta', 'phi',
 def refuse_to_replace_a_bag(path: Path) -> None:
     """Refuse to replace a recorded run with a time series.
 
-    A time series is rewritten at every run, a recorded run never: raise
-    FileExistsError if `path` is an MCAP file.
+    A time series is rewritten at every run, a recorded run never.
+
+    :param path: the time series to write.
+    :raises FileExistsError: if ``path`` is an MCAP file.
     """
     try:
         with open(path, 'rb') as f:
@@ -90,9 +92,12 @@ def refuse_to_replace_a_bag(path: Path) -> None:
 def check_output_paths(outputs: dict, record=None) -> None:
     """Check before a run that every output path can be written.
 
-    Before a run, so that a bad path does not cost the run: every {option: path} (None:
-    not given) can be written, is not an MCAP file, and is not the `record` bag itself.
-    Raises ValueError with one line naming the option.
+    So that a bad path does not cost the run: every path can be written, is not an MCAP
+    file, and is not the ``record`` bag itself.
+
+    :param outputs: {option: path} (None: not given).
+    :param record: the run's bag (None: not recorded).
+    :raises ValueError: one line naming the option.
     """
     for option, path in outputs.items():
         if path is None:
@@ -113,7 +118,14 @@ def check_output_paths(outputs: dict, record=None) -> None:
 
 
 def write_csv(run: RunData, path: str | Path) -> Path:
-    """All time series of a batch run as one CSV (one row per control tick)."""
+    """Write all time series of a batch run as one CSV (one row per control tick).
+
+    :param run: the run (with the extra columns of :func:`from_simulation`).
+    :param path: the CSV.
+    :return: the path.
+    :raises FileExistsError: if ``path`` is an MCAP file.
+    :raises OSError: if it cannot be written.
+    """
     e_pos, e_rot = run.errors()
     eul = np.array([euler_zyx(R) for R in run.ee_rot]).reshape(-1, 3)
     x = run.extra

@@ -26,12 +26,15 @@ def _error(command: str, msg: str) -> int:
 
 
 def physical_params(root: Path, extra_files=()) -> PhysicalParams:
-    """Return the physical model of `root`/uam.yaml with `extra_files` applied.
+    """Return the physical model of `root`/uam.yaml with `extra_files` applied last.
 
-    The physical model of `root`/uam.yaml with `extra_files` applied last (keys of the
-    other sections in them are ignored).
+    Keys of the other sections in the extra files are ignored.
 
-    Raises params.ParamError naming the file and key of a bad value or a missing file.
+    :param root: the config folder.
+    :param extra_files: parameter files read after uam.yaml.
+    :return: the vehicle's parameters.
+    :raises uam_core.params.ParamError: naming the file and key of a bad value (for a
+        conflict across keys, the file that made it) or a missing file.
     """
     from uam_core.physical import PhysicalParams
     root = Path(root)
@@ -43,7 +46,11 @@ def physical_params(root: Path, extra_files=()) -> PhysicalParams:
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
-    """Print the URDF of the configured vehicle. Exit 0, or 2 on bad parameters."""
+    """Run `uam urdf`: print the URDF of the configured vehicle.
+
+    :param args: the parsed command line (``config``, ``params_file``).
+    :return: 0, or 2 on bad parameters (one line).
+    """
     from uam_core.urdf import robot_description
     try:
         text = robot_description(physical_params(args.config_dir(args), args.params_file))
@@ -55,7 +62,11 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    """Render a recorded bag to a GIF or an MP4. Exit 0, or 2 on bad input."""
+    """Run `uam animate`: render a recorded bag to a GIF or an MP4.
+
+    :param args: the parsed command line.
+    :return: 0, or 2 on bad input (one line).
+    """
     from .animate import AnimationError, animate_bag
     try:
         out = animate_bag(args.bag, args.out, fps=args.fps, speed=args.speed,
