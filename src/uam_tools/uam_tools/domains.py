@@ -37,11 +37,15 @@ class DomainLease:
 
 
 def allocate_domain_id(low: int = 1, high: int = 100) -> DomainLease:
-    """A domain id no other user of this function on this machine holds.
+    """Return a domain id no other user of this function on this machine holds.
 
     Candidates in random order; each is claimed with a non-blocking flock on
     /tmp/uam-domain-locks/<id>.lock, released when the lease is closed or the process ends.
     0 (every stray ROS process's default) is never used.
+
+    :param low: the lowest id tried; ``high`` the highest.
+    :return: the lease (``domain_id``; a context manager that releases it).
+    :raises GraphError: when every id of the range is held.
     """
     DomainLease.LOCK_DIR.mkdir(parents=True, exist_ok=True)
     ids = list(range(low, high + 1))

@@ -109,7 +109,10 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
 
 
 def add_arguments(sp) -> None:
-    """The options of `uam replay` on the argparse (sub)parser `sp`."""
+    """Add the options of `uam replay` to the argparse (sub)parser ``sp``.
+
+    :param sp: the parser of `uam replay`.
+    """
     from .run_commands import REPLAY_RATE
     sp.add_argument('file')
     sp.add_argument('--rate', type=REPLAY_RATE, default=1.0,

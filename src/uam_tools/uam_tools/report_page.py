@@ -44,9 +44,10 @@ def _data_uri(path: Path, mime: str) -> str:
 def rmse_rows(metrics: list[dict], paper: dict) -> list[list[str]]:
     """Return the rows of the RMSE table, ours beside the paper's.
 
-    Table rows: scenario, controller, ours and the paper's position [m] and rotation
-    [rad] RMSE; `paper` maps (scenario, controller) to the paper's (position, rotation),
-    its cells empty where it gives none.
+    :param metrics: one dict per run (scenario, controller, pos_rmse [m], rot_rmse [rad]).
+    :param paper: {(scenario, controller): (position [m], rotation [rad])}, the paper's.
+    :return: per run: scenario, controller, ours and the paper's position and rotation RMSE
+        as text, the paper's cells empty where it gives none.
     """
     rows = []
     for m in metrics:

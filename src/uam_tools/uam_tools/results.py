@@ -13,7 +13,12 @@ import numpy as np
 
 
 def load_trace(path) -> dict:
-    """An .npz the sim node (or the CLIK node) wrote, as a dict of arrays (+ meta)."""
+    """Return an .npz the sim node (or the CLIK node) wrote, as a dict of arrays.
+
+    :param path: the file.
+    :return: {name: array}, with ``meta`` and ``inputs`` decoded from JSON.
+    :raises OSError: if it cannot be read.
+    """
     with np.load(path) as d:
         out = {k: d[k] for k in d.files}
     for key in ('meta', 'inputs'):
