@@ -1,5 +1,10 @@
-"""Shared fixtures: the repository's config files loaded for a scenario and controller, and
-a ROS_DOMAIN_ID of the test's own."""
+"""Shared fixtures of the tests.
+
+The repository's config files loaded for a scenario and controller, and a ROS_DOMAIN_ID of
+the test's own.
+"""
+
+from __future__ import annotations
 
 import os
 import sys
@@ -21,6 +26,7 @@ CONFIG = ROOT / 'config'
 
 @pytest.fixture
 def load():
+    """Return a loader of the repository's parameters: (scenario, controller, overrides)."""
     from uam_core import params
 
     def _load(scenario='nominal', controller='stwca', **overrides):
@@ -32,8 +38,10 @@ def load():
 
 @pytest.fixture
 def domain():
-    """A ROS_DOMAIN_ID no other run on this machine holds while the test runs (the lock
-    files of uam_tools.graph.allocate_domain_id, which `uam run` uses too)."""
+    """Yield a ROS_DOMAIN_ID no other run on this machine holds while the test runs.
+
+    The lock files of uam_tools.graph.allocate_domain_id, which `uam run` uses too.
+    """
     from uam_tools import graph
 
     with graph.allocate_domain_id() as lease:
@@ -53,3 +61,71 @@ def _no_traceback_request(monkeypatch):
     for name in ('UAM_DEBUG', 'UAM_TRACEBACK'):
         monkeypatch.setenv(name, '')
         monkeypatch.delenv(name)
+
+
+# Tests that run against the wall clock: a real-time pace, latencies or a stall measured in
+# wall time. Under pytest-xdist (scripts/test.sh: -n 2 --dist loadgroup) they form one
+# group, which one worker runs one after another, so no two of them ever share the two
+# cores. Prefixes of node ids under tests/ (a parametrized test's cases all match).
+WALL_CLOCK_TESTS = (
+    'test_graph.py::test_realtime_mode_latency_and_stale_failsafe',
+    'test_composed.py::test_realtime_composed_run_at_1khz_reports_its_latencies',
+    'test_run_status.py::test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so',
+    'test_run_status.py::test_a_recorder_stalled_past_the_end_makes_the_run_degraded',
+    'test_live_view.py::',
+)
+
+
+def _shared_fixture_file(item) -> str | None:
+    """Return the test file of a module-scoped fixture the test uses, else None.
+
+    Such a fixture (a recorded run, a bag, a batch of flights) is built once per process
+    that runs a test of it: its tests stay on one xdist worker, or both would build it.
+    """
+    info = getattr(item, '_fixtureinfo', None)  # pytest's own record of the test's fixtures
+    for defs in (info.name2fixturedefs.values() if info else ()):
+        if defs and defs[-1].scope in ('module', 'package'):
+            return item.nodeid.split('::')[0]
+    return None
+
+
+def pytest_configure(config):
+    """Declare xdist's group mark, used below also when pytest-xdist is not loaded."""
+    config.addinivalue_line('markers', 'xdist_group(name): run on one pytest-xdist worker')
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist's worker folds the group into the node id
+def pytest_collection_modifyitems(config, items):
+    """Group tests for ``--dist loadgroup`` (pytest-xdist); a no-op without xdist.
+
+    The wall-clock tests form one group; the tests of a module-scoped fixture one per file.
+    """
+    for item in items:
+        if item.nodeid.removeprefix('tests/').startswith(WALL_CLOCK_TESTS):
+            item.add_marker(pytest.mark.xdist_group('wall_clock'))
+        elif (shared := _shared_fixture_file(item)) is not None:
+            item.add_marker(pytest.mark.xdist_group(shared))
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _worker_domain():
+    """Under pytest-xdist, give each worker a ROS_DOMAIN_ID of its own for the whole session.
+
+    A test that starts nodes without the ``domain`` fixture runs them in the domain of the
+    environment (the ROS_DOMAIN_ID .ci/run and scripts/env.sh export); two workers would
+    share it. Each worker holds a lease (uam_tools.domains: a lock file, so the ``domain``
+    fixture's ids never meet it) and exports it. Without xdist nothing changes.
+    """
+    if not os.environ.get('PYTEST_XDIST_WORKER'):
+        yield None
+        return
+    from uam_tools.domains import allocate_domain_id
+
+    before = os.environ.get('ROS_DOMAIN_ID')
+    with allocate_domain_id() as lease:
+        os.environ['ROS_DOMAIN_ID'] = str(lease.domain_id)
+        yield lease.domain_id
+    if before is None:
+        os.environ.pop('ROS_DOMAIN_ID', None)
+    else:
+        os.environ['ROS_DOMAIN_ID'] = before

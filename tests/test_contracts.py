@@ -141,7 +141,8 @@ def test_the_helix_meets_the_trajectory_contract(load):
     check_trajectory(Helix(load()))
 
 
-@pytest.mark.parametrize('kind,cls', [('lemniscate', Lemniscate), ('pick_and_place', PickAndPlace)])
+@pytest.mark.parametrize('kind,cls', [('lemniscate', Lemniscate),
+                                      ('pick_and_place', PickAndPlace)])
 def test_the_other_trajectories_meet_the_trajectory_contract(kind, cls):
     from uam_core import params
     from conftest import CONFIG

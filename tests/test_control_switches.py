@@ -115,8 +115,8 @@ def test_pid_feedforward_full_adds_the_model_terms(load):
     full_c = QuadController({**p, 'control.pid.feedforward': 'full'}, H)
     full = full_c.step(meas, ref)
     none = QuadController(p, H).step(meas, ref)
-    assert math.isclose(full[0] - none[0], m * ref.zeta_ddot[2] / (math.cos(theta)
-                                                                    * math.cos(phi)))
+    assert math.isclose(full[0] - none[0],
+                        m * ref.zeta_ddot[2] / (math.cos(theta) * math.cos(phi)))
     assert full_c.model_based and all(lp.feedforward for lp in full_c.inner.values())
     # With no vertical reference acceleration U1, so phi_d and theta_d, are the same.
     dd = list(ref.zeta_ddot)

@@ -110,10 +110,13 @@ def _quad_by_hand(p, meas, ref, h, state):
     loops = state.setdefault('stw', {lp: Stw(p, lp, h) for lp in QUAD_LOOPS})
     lz = loops['z'].lam
     sig_z = (vz - dzr[2]) + lz * (z - zr[2])  # (25)
-    U1 = m * (ddzr[2] - lz * (vz - dzr[2]) + loops['z'](sig_z) + g) / (math.cos(th) * math.cos(phi))  # (28)
+    U1 = (m * (ddzr[2] - lz * (vz - dzr[2]) + loops['z'](sig_z) + g)
+          / (math.cos(th) * math.cos(phi)))  # (28)
     ix, iy = state.get('ix', 0.0), state.get('iy', 0.0)
-    v_phi = p['control.outer.x.kp'] * (zr[0] - x) + p['control.outer.x.ki'] * ix - p['control.outer.x.kd'] * vx  # (23)
-    v_th = p['control.outer.y.kp'] * (zr[1] - y) + p['control.outer.y.ki'] * iy - p['control.outer.y.kd'] * vy  # (24)
+    v_phi = (p['control.outer.x.kp'] * (zr[0] - x) + p['control.outer.x.ki'] * ix
+             - p['control.outer.x.kd'] * vx)  # (23)
+    v_th = (p['control.outer.y.kp'] * (zr[1] - y) + p['control.outer.y.ki'] * iy
+            - p['control.outer.y.kd'] * vy)  # (24)
     state['ix'], state['iy'] = ix + h * (zr[0] - x), iy + h * (zr[1] - y)
     phi_d = m / U1 * (math.sin(psi) * v_phi - math.cos(psi) * v_th)  # (22)
     th_d = m / U1 * (math.cos(psi) * v_phi + math.sin(psi) * v_th)  # (22)
@@ -123,10 +126,12 @@ def _quad_by_hand(p, meas, ref, h, state):
     for name, val in (('phi', phi_d), ('th', th_d)):
         prev = state.get(name)
         d1 = 0.0 if prev is None else c * (val - state[name + '_z']) / h
-        state[name + '_z'] = val if prev is None else state[name + '_z'] + c * (val - state[name + '_z'])
+        z_old = state.get(name + '_z')
+        state[name + '_z'] = val if prev is None else z_old + c * (val - z_old)
         prev_d = state.get(name + '_d')
         d2 = 0.0 if prev_d is None else c * (d1 - state[name + '_dz']) / h
-        state[name + '_dz'] = d1 if prev_d is None else state[name + '_dz'] + c * (d1 - state[name + '_dz'])
+        dz_old = state.get(name + '_dz')
+        state[name + '_dz'] = d1 if prev_d is None else dz_old + c * (d1 - dz_old)
         state[name], state[name + '_d'] = val, d1
         out[name] = (val, d1, d2)
     (pd, dpd, ddpd), (td, dtd, ddtd) = out['phi'], out['th']
@@ -200,7 +205,8 @@ def test_eq26_eq29_sliding_variable_obeys_sigma_dot_equals_u_plus_disturbance(lo
 def test_eq27_on_the_sliding_surface_the_error_decays_at_lambda(load):
     p = _params(load)
     h = 1.0 / p['rates.control']
-    mass, g, lam = p['uav.mass'] + 2 * p['arm.link_mass'], p['gravity'], p['control.stwca.z.lambda']
+    mass, g = p['uav.mass'] + 2 * p['arm.link_mass'], p['gravity']
+    lam = p['control.stwca.z.lambda']
     quad = QuadController(p, h)
     e = 0.25  # exact in binary, so that sigma is exactly zero
     meas = Measurement(0.0, (0.0, 0.0, 1.0 + e), (0.0, 0.0, -lam * e), (0.0, 0.0, 0.0),
@@ -243,7 +249,8 @@ def test_pid_baseline_is_plain_feedback_at_the_acceleration_level(load):
         outer_i[1] += h * (zr[1] - y)
         # phi_d, theta_d (eq. 22) and their filtered rates
         c = 1.0 - math.exp(-h / p['control.attitude_reference_filter'])
-        U1 = mass * (-pid('z', z - zr[2], meas.velocity[2] - dzr[2]) + g) / (math.cos(th) * math.cos(phi))
+        U1 = (mass * (-pid('z', z - zr[2], meas.velocity[2] - dzr[2]) + g)
+              / (math.cos(th) * math.cos(phi)))
         assert U[0] == pytest.approx(U1, rel=1e-12)
         phi_d = mass / U1 * (math.sin(psi) * v_phi - math.cos(psi) * v_th)
         th_d = mass / U1 * (math.cos(psi) * v_phi + math.sin(psi) * v_th)
@@ -257,9 +264,11 @@ def test_pid_baseline_is_plain_feedback_at_the_acceleration_level(load):
             else:
                 rates.append(0.0)
                 filt[name] = val
-        assert U[1] == pytest.approx(-Ixx * pid('roll', phi - phi_d, dphi - rates[0]), rel=1e-10, abs=1e-12)
-        assert U[2] == pytest.approx(-Iyy * pid('pitch', th - th_d, dth - rates[1]), rel=1e-10, abs=1e-12)
-        assert U[3] == pytest.approx(-Izz * pid('yaw', wrap_angle(psi - zr[3]), dpsi - dzr[3]), rel=1e-10, abs=1e-12)
+        close = dict(rel=1e-10, abs=1e-12)
+        assert U[1] == pytest.approx(-Ixx * pid('roll', phi - phi_d, dphi - rates[0]), **close)
+        assert U[2] == pytest.approx(-Iyy * pid('pitch', th - th_d, dth - rates[1]), **close)
+        assert U[3] == pytest.approx(-Izz * pid('yaw', wrap_angle(psi - zr[3]), dpsi - dzr[3]),
+                                     **close)
         d = quad.diagnostics()
         assert d['z']['error_rate'] == meas.velocity[2] - dzr[2]
         assert d['roll']['error_rate'] == pytest.approx(dphi - rates[0], rel=1e-12, abs=1e-15)
@@ -330,12 +339,14 @@ def test_eq39_K2_grows_as_alpha_over_twice_the_root_of_sigma():
         stw = AdaptiveSuperTwisting(StwGains(1.0, 1.0, 1.0, alpha, 0.01, 0.01), h)
         for k in range(1, 51):
             stw(s)
-            assert stw.k2 == pytest.approx(1.0 + k * h * alpha / (2 * math.sqrt(abs(s))), rel=1e-12)
+            assert stw.k2 == pytest.approx(1.0 + k * h * alpha / (2 * math.sqrt(abs(s))),
+                                           rel=1e-12)
     # inside the band both decay: K_dot = -K
     stw = AdaptiveSuperTwisting(StwGains(1.0, 2.0, 3.0, alpha, 0.5, 0.01), h)
     for k in range(1, 11):
         stw(0.5)  # |sigma| <= epsilon is inside
-        assert stw.k1 == pytest.approx(2.0 * (1 - h) ** k) and stw.k2 == pytest.approx(3.0 * (1 - h) ** k)
+        assert stw.k1 == pytest.approx(2.0 * (1 - h) ** k)
+        assert stw.k2 == pytest.approx(3.0 * (1 - h) ** k)
 
 
 @pytest.mark.parametrize('tau', [0.0, 0.003, 0.01, 0.05])
@@ -361,7 +372,8 @@ def test_implicit_super_twisting_solves_its_own_equation():
     u = (s - sigma) / h."""
     h = 2e-3
     for _ in range(50):
-        k1, k2, sigma, v = RNG.uniform(1, 300), RNG.uniform(1, 300), RNG.normal(0, 0.5), RNG.normal(0, 1)
+        k1, k2 = RNG.uniform(1, 300), RNG.uniform(1, 300)
+        sigma, v = RNG.normal(0, 0.5), RNG.normal(0, 1)
         stw = AdaptiveSuperTwisting(StwGains(1.0, k1, k2, 0.0, 1e3, 0.01), h,
                                     discretisation='implicit')
         stw.v = v
@@ -443,7 +455,8 @@ def test_arm_computed_torque_is_eqs_34_to_37(load, law, eq):
         np.testing.assert_allclose(ct.nu, nu, rtol=1e-10, atol=1e-12)
         expected, M, hq = _arm_lagrangian(p, meas, nu)
         np.testing.assert_allclose(gamma, expected, rtol=1e-6, atol=1e-9)  # (34)
-        np.testing.assert_allclose(np.linalg.solve(M, gamma - hq), nu, rtol=1e-5, atol=1e-7)  # (35)
+        np.testing.assert_allclose(np.linalg.solve(M, gamma - hq), nu,
+                                   rtol=1e-5, atol=1e-7)  # (35)
     if law == 'stwca':
         for lp, d in ct.diagnostics().items():
             assert d['k1'] == pytest.approx(loops[lp].k1, rel=1e-12)
@@ -540,7 +553,8 @@ def test_helix_radius_period_climb_and_amplitudes(helix):
     ks = np.array([hx(t)[0] for t in np.linspace(T, T + P, 2001)])
     s = 2 * math.pi * (np.linspace(T, T + P, 2001) - T / 2) / P
     np.testing.assert_allclose(ks[:, 3] - o[3], p['helix.roll_amplitude'] * np.sin(s), atol=1e-12)
-    np.testing.assert_allclose(ks[:, 4] - o[4], p['helix.pitch_amplitude'] * (1 - np.cos(s)), atol=1e-12)
+    np.testing.assert_allclose(ks[:, 4] - o[4], p['helix.pitch_amplitude'] * (1 - np.cos(s)),
+                               atol=1e-12)
     np.testing.assert_allclose(ks[:, 5] - o[5], p['helix.yaw_amplitude'] * np.sin(s), atol=1e-12)
 
 

@@ -71,7 +71,8 @@ def fk(p, q):
     p_T = xi + R_B (o + Ry(q1) L d + Ry(q1) Rx(q2) L d)."""
     x, y, z, psi, theta, phi, q1, q2 = q
     RB = rz(psi) @ ry(theta) @ rx(phi)
-    L, d, o = p['arm.link_length'], np.array(p['arm.link_direction']), np.array(p['arm.base_offset'])
+    L = p['arm.link_length']
+    d, o = np.array(p['arm.link_direction']), np.array(p['arm.base_offset'])
     R1 = RB @ ry(q1)
     R2 = R1 @ rx(q2)
     pos = np.array([x, y, z]) + RB @ o + R1 @ (L * d) + R2 @ (L * d)
@@ -232,8 +233,10 @@ def qrot(qt, v):
 @pytest.mark.parametrize('trial', range(6))
 def test_odometry_orientation_is_Rz_Ry_Rx_as_a_quaternion(trial):
     phi, theta, psi = RNG.uniform(-1.4, 1.4, 3)
-    h = lambda a, i: tuple(math.sin(a / 2) if j == i else (math.cos(a / 2) if j == 3 else 0.0)  # noqa: E731
-                           for j in range(4))
+
+    def h(a, i):  # the quaternion (x, y, z, w) of a turn by a about axis i
+        return tuple(math.sin(a / 2) if j == i else (math.cos(a / 2) if j == 3 else 0.0)
+                     for j in range(4))
     expected = qmul(qmul(h(psi, 2), h(theta, 1)), h(phi, 0))
     np.testing.assert_allclose(S.quat_from_euler(phi, theta, psi), expected, atol=1e-14)
     v = RNG.normal(size=3)

@@ -66,8 +66,9 @@ def test_mixer_wrench_from_rotor_positions_and_spin_directions(load):
     torque d W^2 about -z_B for rotors 1 and 3, +z_B for 2 and 4 (README)."""
     uav = _phys(load()).uav
     mix = Mixer(uav)
-    b, d, l = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
-    pos = [np.array([l, 0, 0]), np.array([0, l, 0]), np.array([-l, 0, 0]), np.array([0, -l, 0])]
+    b, d, arm = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
+    pos = [np.array([arm, 0, 0]), np.array([0, arm, 0]), np.array([-arm, 0, 0]),
+           np.array([0, -arm, 0])]
     spin = [-1.0, 1.0, -1.0, 1.0]
     for _ in range(20):
         W = RNG.uniform(uav.rotor_speed_min, uav.rotor_speed_max, 4)
@@ -183,9 +184,9 @@ def test_multibody_plant_is_newton_euler_for_a_uav_with_a_massless_arm(load, tri
     m, g = phys.uav.mass, phys.gravity
     Uw = plant.wrench
     xi_dd = (R[:, 2] * Uw[0] + fw) / m - np.array([0, 0, g])
-    I = np.diag(INERTIA)
+    J = np.diag(INERTIA)
     w = np.array(K.body_rates_from_euler(*eta, *deta))
-    w_dot = np.linalg.solve(I, Uw[1:] - np.cross(w, I @ w))
+    w_dot = np.linalg.solve(J, Uw[1:] - np.cross(w, J @ w))
 
     def body(e, de):
         return np.array(K.body_rates_from_euler(*e, *de))
@@ -282,11 +283,11 @@ def test_model_links_are_rods_with_the_configured_inertia_about_their_joints(loa
     assert len(links) == 2
     for link in links:
         np.testing.assert_allclose(link.lever, [0.0, 0.0, -L / 2], atol=1e-15)
-        I = link.inertia
+        J = link.inertia
         # about the joint (axis normal to the rod, through the joint): I_com + m (L/2)^2
-        assert I[0, 0] + m * (L / 2) ** 2 == pytest.approx(p['arm.link_inertia_joint'], rel=1e-12)
-        assert I[1, 1] == pytest.approx(I[0, 0], rel=1e-12)
-        assert I[2, 2] == pytest.approx(p['arm.link_inertia_axial'], abs=1e-15)
+        assert J[0, 0] + m * (L / 2) ** 2 == pytest.approx(p['arm.link_inertia_joint'], rel=1e-12)
+        assert J[1, 1] == pytest.approx(J[0, 0], rel=1e-12)
+        assert J[2, 2] == pytest.approx(p['arm.link_inertia_axial'], abs=1e-15)
     uav = [i for i in inertias if abs(i.mass - p['uav.mass']) < 1e-12]
     assert len(uav) == 1 and np.allclose(np.diag(uav[0].inertia), p['uav.inertia'])
     assert model.total_mass == pytest.approx(p['uav.mass'] + 2 * m, rel=1e-12)
@@ -311,7 +312,8 @@ def test_model_rejects_unphysical_geometry(load):
     with pytest.raises(ValueError, match='link_inertia_joint'):
         UamModel(bad)
     # an unaligned axis is allowed (a general revolute joint) and is that axis
-    tilted = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm, joint1_axis=(0.0, 2.0, 2.0)))
+    tilted = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm,
+                                                               joint1_axis=(0.0, 2.0, 2.0)))
     kin = K.Kinematics(UamModel(tilted))
     _, R = kin.ee_pose(np.array([0, 0, 0, 0, 0, 0, 0.4, 0.0]))
     from test_equations_kinematics import rodrigues

@@ -20,6 +20,7 @@ from uam_core.clik import Clik
 from uam_core.kernels import clik_fast, rk4_fast
 from uam_core.schedule import Simulation, build_plant
 
+
 def test_kernels_are_on_and_compiled():
     # numba is pinned (requirements.txt): the kernels run, not their Python fallback
     assert kernels.ENABLED

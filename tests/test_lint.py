@@ -1,10 +1,12 @@
-"""The linters ROS 2 packages carry (ament_flake8, ament_pep257), run on uam_core.
+"""The linters ROS 2 packages carry (ament_flake8, ament_pep257), run on the covered files.
 
 flake8 and pydocstyle (PEP 257) with the repository's configuration (setup.cfg: line
-length 99, the ignored codes listed there with their reasons). Only src/uam_core is covered
-so far (docs/contributing.md); the rest of the tree is not yet clean.
+length 99, the ignored codes listed there with their reasons). Covered: src/uam_core,
+scripts/, and the tests and benchmarks (pydocstyle's default match skips test_*.py), less
+the files listed in NOT_COVERED, which their owners are cleaning up (docs/contributing.md).
 """
 
+import re
 import subprocess
 import sys
 
@@ -12,11 +14,17 @@ import pytest
 
 from conftest import ROOT
 
-COVERED = ['src/uam_core']
+COVERED = ['src/uam_core', 'scripts', 'tests', 'benchmarks']
+# not clean yet (the node runtime's tests and benchmarks, another change's): left out by name
+NOT_COVERED = ['test_composed.py', 'test_graph.py', 'test_tick_sync.py', 'test_cdr.py',
+               'test_node_sections.py', 'test_record_stream.py', 'test_visual_graph.py',
+               'test_graph_recording.py', 'bench_composed.py', 'bench_graph.py', 'bench_wire.py']
 
 
 def _lint(tool, *args):
-    return subprocess.run([sys.executable, '-m', tool, *args, *COVERED], cwd=ROOT,
+    skip = (['--extend-exclude', ','.join(NOT_COVERED)] if tool == 'flake8' else
+            ['--match', rf'(?!test_)(?!({"|".join(map(re.escape, NOT_COVERED))})$).*\.py'])
+    return subprocess.run([sys.executable, '-m', tool, *skip, *args, *COVERED], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
 
 

@@ -52,7 +52,9 @@ def test_bad_value_in_model_file(tmp_path, old, new, key, words):
 
 def test_missing_key_names_key_and_expected_file(tmp_path):
     cfg = _copy_config(tmp_path)
-    _edit(cfg / 'controllers' / 'stwca.yaml', '        q2: {lambda: 30.0, k1_0: 0.1, k2_0: 0.1, alpha: 1440.0, epsilon: 0.01, tau: 0.01}\n', '')
+    _edit(cfg / 'controllers' / 'stwca.yaml',
+          '        q2: {lambda: 30.0, k1_0: 0.1, k2_0: 0.1, alpha: 1440.0, epsilon: 0.01, '
+          'tau: 0.01}\n', '')
     with pytest.raises(params.ParamError) as err:
         _load(cfg)
     msg = str(err.value)
@@ -70,7 +72,8 @@ def test_control_rate_must_divide_physics_rate(tmp_path):
 def test_bad_choice_and_bad_yaml(tmp_path):
     cfg = _copy_config(tmp_path)
     _edit(cfg / 'scenarios' / 'nominal.yaml', 'plant: multibody', 'plant: simulink')
-    with pytest.raises(params.ParamError, match=r'nominal.yaml: scenario.plant: .simulink. is not one of'):
+    with pytest.raises(params.ParamError,
+                       match=r'nominal.yaml: scenario.plant: .simulink. is not one of'):
         _load(cfg)
     (cfg / 'uam.yaml').write_text('/**:\n  ros__parameters:\n    gravity: [1.0\n')
     with pytest.raises(params.ParamError, match=r'uam.yaml: line \d+ not valid YAML'):
@@ -86,7 +89,8 @@ def test_cli_reports_bad_file_in_one_line(tmp_path, capsys):
     from uam_tools.cli import main
     cfg = _copy_config(tmp_path)
     _edit(cfg / 'uam.yaml', 'gravity: 9.81', 'gravity: .inf')
-    rc = main(['batch', '--config', str(cfg), '--duration', '0.01', '--out', str(tmp_path / 'o.csv')])
+    rc = main(['batch', '--config', str(cfg), '--duration', '0.01',
+               '--out', str(tmp_path / 'o.csv')])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count('\n') == 0
     assert err.startswith('uam: error:') and 'gravity' in err and 'not finite' in err
@@ -110,7 +114,8 @@ def test_file_level_errors_name_the_file(tmp_path):
     with pytest.raises(params.ParamError, match=r'bad.yaml: not UTF-8 text'):
         params.load([*files, bad])
     bad.write_text('/**:\n  ros__parameters:\n    gravity: 9.81\n    gravity: 9.0\n')
-    with pytest.raises(params.ParamError, match=r"bad.yaml: line 4 not valid YAML \(duplicate key 'gravity'\)"):
+    with pytest.raises(params.ParamError,
+                       match=r"bad.yaml: line 4 not valid YAML \(duplicate key 'gravity'\)"):
         params.load([*files, bad])
     bad.write_text('quad_controler:\n  ros__parameters:\n    gravity: 9.0\n')  # sic
     with pytest.raises(params.ParamError, match=r'bad.yaml: quad_controler: unknown node'):
@@ -119,7 +124,8 @@ def test_file_level_errors_name_the_file(tmp_path):
 
 def test_yaml_merge_keys_and_ros_section_names_are_accepted(tmp_path):
     f = tmp_path / 'ok.yaml'
-    f.write_text('/**/clik_node:\n  ros__parameters:\n    helix:\n      <<: {period: 9.0, radius: 0.3}\n'
+    f.write_text('/**/clik_node:\n  ros__parameters:\n    helix:\n'
+                 '      <<: {period: 9.0, radius: 0.3}\n'
                  '      radius: 0.4\n/ns/quad_controller:\n  ros__parameters: {}\n')
     assert params.read_yaml_params(f, 'clik_node') == {'helix.period': (9.0, str(f)),
                                                        'helix.radius': (0.4, str(f))}
@@ -137,7 +143,7 @@ def test_spec_helpers_build_the_declared_kinds():
                                                               positive=True)
     assert params._a('a', 3) == params.Spec('double_array', 'a', None, None, size=3, home='')
     assert params._a('a', 2, -1.0, 1.0, 'h') == params.Spec('double_array', 'a', -1.0, 1.0,
-                                                           size=2, home='h')
+                                                            size=2, home='h')
 
 
 def test_control_schema_ranges_and_homes():
@@ -193,7 +199,8 @@ def test_active_specs_keep_only_the_selected_law():
 
 @pytest.mark.parametrize('name,node', [('/**', None), ('**', None), ('/*', None), ('/', None),
                                        ('sim_node', 'sim_node'), ('/sim_node', 'sim_node'),
-                                       ('/**/clik_node', 'clik_node'), ('/ns/a/recorder/', 'recorder')])
+                                       ('/**/clik_node', 'clik_node'),
+                                       ('/ns/a/recorder/', 'recorder')])
 def test_section_names(name, node):
     assert params._section(name) == node
 
@@ -207,7 +214,8 @@ def test_file_errors_say_what(tmp_path):
     for text, words in (('- 1\n- 2\n', 'expected a mapping of node names to ros__parameters'),
                         ('/**:\n  params: {}\n', '/**: expected a "ros__parameters" mapping'),
                         ('/**: 3\n', '/**: expected a "ros__parameters" mapping'),
-                        ('/**:\n  ros__parameters: 3\n', '/**.ros__parameters: expected a mapping'),
+                        ('/**:\n  ros__parameters: 3\n',
+                         '/**.ros__parameters: expected a mapping'),
                         ('a: [1, 2\n', 'line 2 not valid YAML'),
                         ('foo:\n  ros__parameters: {}\n',
                          'foo: unknown node (expected /** or one of sim_node, clik_node, '
@@ -306,7 +314,8 @@ def test_consistency_and_rates_messages():
         params.check_consistency({'arm.link_inertia_joint': 0.0015, 'arm.link_mass': 0.1,
                                   'arm.link_length': 0.25},
                                  {'arm.link_inertia_joint': (0.0015, 'u.yaml')})
-    assert str(err.value).startswith('u.yaml: arm.link_inertia_joint: 0.0015 must exceed m (L/2)^2 = 0.0015625')
+    assert str(err.value).startswith(
+        'u.yaml: arm.link_inertia_joint: 0.0015 must exceed m (L/2)^2 = 0.0015625')
     params.check_consistency({'uav.rotor_speed_min': 800.0, 'uav.rotor_speed_max': 800.0,
                               'arm.link_inertia_joint': 0.0021, 'arm.link_mass': 0.1,
                               'arm.link_length': 0.25})
@@ -337,4 +346,5 @@ def test_config_files_order_and_errors(tmp_path):
     assert str(err.value).endswith('no such controller "lqr" (choices: implicit_stw, pid, stwca)')
     with pytest.raises(params.ParamError) as err:
         params.config_files(CONFIG, 'storm', 'pid')
-    assert str(err.value).endswith('no such scenario "storm" (choices: nominal, tip_mass, uav_force_x)')
+    assert str(err.value).endswith(
+        'no such scenario "storm" (choices: nominal, tip_mass, uav_force_x)')

@@ -130,8 +130,8 @@ def test_failsafe_hover_thrust_does_not_know_the_payload(load):
 def _hovering(load, controller):
     """A simulation asked to hold the initial hover (helix of zero size), and that pose."""
     p = load(controller=controller, **{'helix.radius': 0.0, 'helix.climb_rate': 0.0,
-                                        'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
-                                        'helix.yaw_amplitude': 0.0})
+                                       'helix.roll_amplitude': 0.0, 'helix.pitch_amplitude': 0.0,
+                                       'helix.yaw_amplitude': 0.0})
     hover = np.array([*p['initial.position'], p['initial.yaw'], 0.0, 0.0, 0.0, 0.0])
     return Simulation(p), hover
 

@@ -38,9 +38,9 @@ def test_urdf_is_the_configured_vehicle(load):
     # the UAV body: mass and inertia at its centre of mass
     body = links['base_link'].find('inertial')
     assert float(body.find('mass').get('value')) == p['uav.mass']
-    I = body.find('inertia')
-    assert tuple(float(I.get(k)) for k in ('ixx', 'iyy', 'izz')) == tuple(p['uav.inertia'])
-    assert [float(I.get(k)) for k in ('ixy', 'ixz', 'iyz')] == [0.0, 0.0, 0.0]
+    inert = body.find('inertia')
+    assert tuple(float(inert.get(k)) for k in ('ixx', 'iyy', 'izz')) == tuple(p['uav.inertia'])
+    assert [float(inert.get(k)) for k in ('ixy', 'ixz', 'iyz')] == [0.0, 0.0, 0.0]
     # the links: rods of the configured mass with the configured inertia about their joint
     m, L = p['arm.link_mass'], p['arm.link_length']
     for name in ('link1', 'link2'):
@@ -48,11 +48,11 @@ def test_urdf_is_the_configured_vehicle(load):
         assert float(inertial.find('mass').get('value')) == m
         com = _floats(inertial.find('origin').get('xyz'))
         assert com == pytest.approx([0.0, 0.0, -L / 2], abs=1e-15)
-        I = inertial.find('inertia')
-        assert float(I.get('ixx')) + m * (L / 2) ** 2 == pytest.approx(p['arm.link_inertia_joint'],
-                                                                       rel=1e-12)
-        assert float(I.get('iyy')) == float(I.get('ixx'))
-        assert float(I.get('izz')) == pytest.approx(p['arm.link_inertia_axial'], abs=1e-15)
+        inert = inertial.find('inertia')
+        assert float(inert.get('ixx')) + m * (L / 2) ** 2 == pytest.approx(
+            p['arm.link_inertia_joint'], rel=1e-12)
+        assert float(inert.get('iyy')) == float(inert.get('ixx'))
+        assert float(inert.get('izz')) == pytest.approx(p['arm.link_inertia_axial'], abs=1e-15)
     # joints: names as /uam/joint_states has them, axes, places, limits
     from uam_runtime import topics
     q1, q2 = joints['q1'], joints['q2']
@@ -72,8 +72,8 @@ def test_urdf_is_the_configured_vehicle(load):
     assert _floats(ee.find('origin').get('xyz')) == pytest.approx([0.0, 0.0, -L])
     # rotors where the mixer has them ('+': 1 on +x, 2 on +y, 3 on -x, 4 on -y)
     assert [r for r in links if r.startswith('rotor')] == list(topics.ROTORS)
-    l = p['uav.rotor_arm_length']
-    for i, xy in enumerate(((l, 0), (0, l), (-l, 0), (0, -l))):
+    arm_len = p['uav.rotor_arm_length']
+    for i, xy in enumerate(((arm_len, 0), (0, arm_len), (-arm_len, 0), (0, -arm_len))):
         mount = joints[f'rotor_mount{i + 1}']
         assert mount.get('type') == 'fixed' and mount.find('child').get('link') == f'rotor{i + 1}'
         assert _floats(mount.find('origin').get('xyz')) == pytest.approx([*xy, 0.0], abs=1e-15)
@@ -81,10 +81,10 @@ def test_urdf_is_the_configured_vehicle(load):
         arm = next(v for v in links['base_link'].findall('visual')
                    if v.get('name') == f'rotor_arm{i + 1}')
         R = pin.rpy.rpyToMatrix(*_floats(arm.find('origin').get('rpy')))
-        np.testing.assert_allclose(R[:, 2] * l, [*xy, 0.0], atol=1e-12)
-        np.testing.assert_allclose(_floats(arm.find('origin').get('xyz')), [xy[0] / 2, xy[1] / 2, 0],
-                                   atol=1e-15)
-        assert float(arm.find('geometry/cylinder').get('length')) == l
+        np.testing.assert_allclose(R[:, 2] * arm_len, [*xy, 0.0], atol=1e-12)
+        np.testing.assert_allclose(_floats(arm.find('origin').get('xyz')),
+                                   [xy[0] / 2, xy[1] / 2, 0], atol=1e-15)
+        assert float(arm.find('geometry/cylinder').get('length')) == arm_len
     # display geometry: simple shapes only, every visual's material defined
     shapes = {g.tag for g in root.iter('geometry') for g in g}
     assert shapes == {'box', 'cylinder', 'sphere'}
