@@ -31,7 +31,7 @@ def test_trace_grows_and_keeps_every_row():
     assert len(tr.arrays()['t']) == 9 and Trace().n == 0
 
 
-@pytest.mark.parametrize('law', ['stwca', 'pid'])
+@pytest.mark.parametrize('law', ['stwca', 'implicit_stw', 'pid'])
 def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
     p = load(controller=law)
     sim = Simulation(p)
@@ -58,7 +58,7 @@ def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
         np.testing.assert_allclose(sim.plant.mixer.wrench(a['rotor_speeds'][k]), a['wrench'][k],
                                    rtol=1e-12, atol=1e-12)
     loops = (*sim.quad.inner.values(), *sim.arm.loops)
-    if law == 'stwca':
+    if law in ('stwca', 'implicit_stw'):  # both adapt K1, K2: the trace records them
         np.testing.assert_array_equal(a['gains'][-1], [g for lp in loops for g in (lp.stw.k1, lp.stw.k2)])
         assert np.all(a['gains'][-1] != 0.0)
     else:

@@ -19,6 +19,7 @@ import numpy as np
 from . import params as params_mod
 from .clik import Clik
 from .control.computed_torque import ComputedTorque
+from .control.gains import STW_LAWS
 from .control.quad import QuadController
 from .disturbance import Disturbance
 from .kinematics import Kinematics
@@ -91,7 +92,7 @@ class Trace:
     COLUMNS = {'t': (), 'q': (8,), 'v': (8,), 'ee_pos': (3,), 'ee_rot': (3, 3),
                'kappa_d': (6,), 'zeta_r': (6,), 'wrench_cmd': (4,), 'wrench': (4,),
                'effort': (2,), 'rotor_speeds': (4,),
-               'gains': (12,)}  # K1, K2 per STWCA loop (z roll pitch yaw q1 q2)
+               'gains': (12,)}  # K1, K2 per super-twisting loop (z roll pitch yaw q1 q2)
 
     def __init__(self, capacity: int = 1024):
         self.n = 0
@@ -196,7 +197,7 @@ class Simulation:
                           effort=pl.effort, rotor_speeds=pl.speeds, gains=self._gains())
 
     def _gains(self) -> list[float]:
-        if self.p['control.law'] != 'stwca':
+        if self.p['control.law'] not in STW_LAWS:  # stwca and implicit_stw adapt K1, K2
             return self._no_gains
         return [k for loop in self._loops for k in (loop.stw.k1, loop.stw.k2)]
 

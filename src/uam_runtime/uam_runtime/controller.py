@@ -7,6 +7,7 @@ import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from uam_core.control.gains import STW_LAWS
 from uam_core.signals import decode_state
 
 from . import topics, wire
@@ -72,7 +73,7 @@ class ControllerNode(UamNode):
         if self.trace is not None:
             gains = []
             for loop in self.loops():
-                gains += [loop.stw.k1, loop.stw.k2] if loop.law == 'stwca' else [0.0, 0.0]
+                gains += [loop.stw.k1, loop.stw.k2] if loop.law in STW_LAWS else [0.0, 0.0]
             self.trace.append((k, np.array(cmd, dtype=float), gains))
         period = self.cfg.p['diagnostics_period']
         if t + 1e-12 >= self._next_diag and self.listened(self.pub_diag):
