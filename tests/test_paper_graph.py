@@ -70,8 +70,9 @@ def test_more_than_one_run_at_a_time_refuses_a_users_domain_id(tmp_path, domain)
 
 def test_a_signal_stops_both_runs_with_no_process_left(tmp_path):
     out = tmp_path / 'p'
-    out.mkdir()
+    out.mkdir()  # an earlier paper of the same duration, which the run may replace
     (out / 'nominal-stwca.mcap').write_bytes(b'the bag of an earlier paper')
+    (out / 'paper.json').write_text('{"duration": 30.0, "mode": "graph"}\n')
     uam = subprocess.Popen([UAM, 'paper', '--duration', '30', '--jobs', '2', '--out', str(out)],
                            env=_env_without_domain(), stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -102,7 +103,7 @@ def test_a_signal_stops_both_runs_with_no_process_left(tmp_path):
     assert not [p for p in seen if _alive(p)], 'processes left behind'
     from uam_tools import bag as bag_mod
     # the folder's paper as it was; the interrupted runs in the staging folder, said
-    assert [p.name for p in out.iterdir()] == ['nominal-stwca.mcap']
+    assert sorted(p.name for p in out.iterdir()) == ['nominal-stwca.mcap', 'paper.json']
     assert (out / 'nominal-stwca.mcap').read_bytes() == b'the bag of an earlier paper'
     staging, = tmp_path.glob('p.partial-*')
     assert f'{out} is as it was; the runs done so far are in {staging}' in err
