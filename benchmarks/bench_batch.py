@@ -40,6 +40,7 @@ def timed_run(p: dict, duration: float, compiled: bool) -> tuple[dict, float]:
 
 
 def main():
+    """Run the batch benchmark and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=30.0)
     ap.add_argument('--controller', default='stwca')
@@ -70,7 +71,9 @@ def main():
     b = best[COMPILED]
     sps = b['steps_per_second']
     print(f"nominal helix, {args.controller}, {b['sim_time']:.0f} s at 1 kHz physics and control")
-    print(f"  kernels              {'compiled (uam_core.kernels)' if COMPILED else 'off: the reference Python (UAM_KERNELS=0 or no numba)'}")
+    kernels = ('compiled (uam_core.kernels)' if COMPILED
+               else 'off: the reference Python (UAM_KERNELS=0 or no numba)')
+    print(f"  kernels              {kernels}")
     print(f"  wall time            {b['wall_time']:.3f} s (best of {args.repeat})")
     print(f"  coupled steps/s      {sps:.0f}   (target {TARGET_STEPS_PER_SECOND:.0f}; "
           f"{sps / TARGET_STEPS_PER_SECOND:.2f} of it)")
@@ -84,7 +87,8 @@ def main():
           f"{plant_us['multibody']:.1f} us")
     print(f"  paper plant (eqs. 1-18) RK4 step {plant_us['paper']:.1f} us "
           f"({plant_us['paper'] / plant_us['multibody']:.1f}x the multibody step)")
-    print(f"  vs RotorPy (quadrotor only, docs/design.md 8): {sps / ROTORPY_STEPS_PER_SECOND:.0f}x")
+    rotorpy = sps / ROTORPY_STEPS_PER_SECOND
+    print(f"  vs RotorPy (quadrotor only, docs/design.md 8): {rotorpy:.0f}x")
     if False in best and COMPILED:
         ref = best[False]
         print(f"  reference Python     wall {ref['wall_time']:.3f} s, CPU {cpu[False]:.3f} s "

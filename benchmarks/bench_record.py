@@ -29,6 +29,7 @@ from uam_tools.batch_bag import record_batch  # noqa: E402
 
 
 def graph_wall(duration, record):
+    """Return the wall time [s] of a lockstep graph run of ``duration`` s, recorded or not."""
     with graph.allocate_domain_id() as lease:
         r = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=duration,
                             json_out=None, progress=False, domain_id=lease.domain_id,
@@ -37,6 +38,7 @@ def graph_wall(duration, record):
 
 
 def main():
+    """Measure and print the recording overhead (the module docstring's)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=5.0)
     ap.add_argument('--pairs', type=int, default=2)

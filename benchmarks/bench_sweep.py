@@ -1,5 +1,7 @@
-"""Sweep engine figures (issue 9): throughput of the local pool with 2 workers against 1,
-and the per-run overhead of a sweep against a plain batch run of the same run.
+"""Sweep engine figures (issue 9): the local pool's throughput and a sweep's overhead.
+
+The throughput of the local pool with 2 workers against 1, and the per-run overhead of a
+sweep against a plain batch run of the same run.
 
 * throughput: the same N runs (nominal helix, --duration each) through LocalPool(1) and
   LocalPool(2), wall time from the pool's start to the last result (the workers' start
@@ -36,6 +38,7 @@ TARGET_OVERHEAD = 0.05
 
 
 def jobs(p: dict, n: int, duration: float) -> list[dict]:
+    """Return ``n`` sweep jobs of the parameters ``p``, ``duration`` [s] each."""
     return [{'sweep_id': 'bench', 'run_id': f'r{i:05d}', 'params': p, 'duration': duration,
              'bound': 1.0} for i in range(n)]
 
@@ -53,6 +56,7 @@ def pool_wall(workers: int, js: list[dict]) -> tuple[float, list[dict]]:
 
 
 def main() -> None:
+    """Measure and print the figures (the module docstring's)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--runs', type=int, default=8, help='runs of the throughput sweep')
     ap.add_argument('--duration', type=float, default=5.0, help='simulated seconds a run')

@@ -38,8 +38,10 @@ def _children_cpu() -> float:
 
 
 def _run(tmp: Path, duration: float, visual: bool, isolated: bool) -> dict:
-    """One recorded lockstep run with the visual topics on or off; its result, with
-    'cpu_time' [s] of its processes and 'visual_messages' in its bag."""
+    """Return one recorded lockstep run's result, the visual topics on or off.
+
+    The result has 'cpu_time' [s] of its processes and 'visual_messages' in its bag added.
+    """
     path = tmp / f'run-{time.monotonic_ns()}.mcap'
     os.environ['UAM_VISUAL'] = '1' if visual else '0'
     try:
@@ -60,6 +62,7 @@ def _run(tmp: Path, duration: float, visual: bool, isolated: bool) -> dict:
 
 
 def main(argv=None) -> int:
+    """Measure and print the visual topics' cost (the module docstring's); return 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=10.0, help='s simulated per run')
     ap.add_argument('--pairs', type=int, default=3, help='runs with and without, alternated')

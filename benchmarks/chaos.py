@@ -1,5 +1,7 @@
-"""A chaos run (issue 12): N recorded lockstep runs, each with one fault drawn at random,
-and whether what the run reported agrees with what its bag holds.
+"""A chaos run (issue 12): N runs with a fault each, their reports against their bags.
+
+N recorded lockstep runs, each with one fault drawn at random, and whether what the run
+reported agrees with what its bag holds.
 
     .venv/bin/python benchmarks/chaos.py [--runs 20] [--seed 1] [--duration 4]
 
@@ -136,6 +138,14 @@ def _verdict(fault: str, reported: str, ok: bool, path: Path, published: dict,
 
 
 def one_run(i: int, rng: random.Random, duration: float, tmp: Path) -> bool:
+    """Run run ``i`` with a fault drawn from ``rng``, print it; return whether consistent.
+
+    :param i: the run's number (for the printout).
+    :param rng: the random source of the fault and its timing.
+    :param duration: simulated seconds of the run.
+    :param tmp: a scratch folder for its bag and logs.
+    :return: True if what the run reported agrees with its bag.
+    """
     fault = rng.choice(FAULTS)
     isolated = rng.random() < 0.3
     at = rng.uniform(0.1, 1.0)
@@ -194,6 +204,7 @@ def one_run(i: int, rng: random.Random, duration: float, tmp: Path) -> bool:
 
 
 def main() -> int:
+    """Run the chaos runs; return 0 if every run was consistent, 1 if not, 130 if stopped."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--runs', type=int, default=20)
     ap.add_argument('--seed', type=int, default=1)

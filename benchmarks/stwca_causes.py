@@ -1,11 +1,11 @@
 """Issue 11, item 2: the candidate causes of STWCA's position loss, each switched on alone.
 
 Prints first the split of the position error of the six baseline runs (item 1), then
-the causes' table. Runs the paper's three scenarios for both controllers in batch mode (in-process, the
-repository's config files, the paper's gains) once as they are and once per cause with
-that cause's switch set, and prints one table (Markdown) with the end-effector position
-and rotation RMSE, the UAV-position part of the position error (uam_core.error_split) and
-the U2 input variation:
+the causes' table. Runs the paper's three scenarios for both controllers in batch mode
+(in-process, the repository's config files, the paper's gains) once as they are and once
+per cause with that cause's switch set, and prints one table (Markdown) with the
+end-effector position and rotation RMSE, the UAV-position part of the position error
+(uam_core.error_split) and the U2 input variation:
 
   a  control.thrust_filter            eq. 22 divides by a low-passed U1 (20 ms)
   b  clik.rate_filter                 the CLIK's J_beta term takes low-passed rates (20 ms)
@@ -16,8 +16,8 @@ the U2 input variation:
 and two diagnostics that are not readings of the paper: d with the implicit
 discretisation, and STWCA's inner loops under Table I's outer x/y gains (the README's
 explanation of the position loss); and, for issue 11 item 3, the arm at rest horizontal
-(arm.link_direction along x_B) instead of hanging. A cause that does not concern a controller (d for
-PID, e for STWCA) reuses its baseline run and is marked "=". Usage:
+(arm.link_direction along x_B) instead of hanging. A cause that does not concern a
+controller (d for PID, e for STWCA) reuses its baseline run and is marked "=". Usage:
 
     .venv/bin/python benchmarks/stwca_causes.py [--duration 30] [--jobs 2] [--json FILE]
         [--causes a,b,c,d,e]
@@ -51,8 +51,8 @@ CAUSES = {
     'e': ('control.pid.feedforward: full', {'control.pid.feedforward': 'full'}, ('pid',)),
     # Diagnostics beside the five causes (not readings of the paper):
     'd-implicit': ('epsilon 0.001 with discretisation: implicit',
-                   {**{f'control.stwca.{lp}.epsilon': 0.001 for lp in ('roll', 'pitch', 'q1',
-                                                                        'q2')},
+                   {**{f'control.stwca.{lp}.epsilon': 0.001
+                       for lp in ('roll', 'pitch', 'q1', 'q2')},
                     'control.stwca.discretisation': 'implicit'}, ('stwca',)),
     'outer-table-I': ("STWCA inner loops with Table I's outer x/y gains (7.5, 6.42, 2.19)",
                       {f'control.outer.{ax}.{g}': v for ax in 'xy'
@@ -144,6 +144,7 @@ def split_table(rows: dict) -> str:
 
 
 def main(argv=None) -> int:
+    """Run the baseline and the causes, print the tables; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=30.0, help='seconds per run (30)')
     ap.add_argument('--jobs', type=int, default=1, help='runs in parallel (1)')

@@ -64,7 +64,8 @@ def test_gif_has_the_expected_frames_and_they_move(recorded, tmp_path):
     seen = []
     r = animate.render(animate.read_flight(path), tmp_path / 'f.gif', fps=8.0, speed=0.5,
                        progress=lambda k, n: seen.append((k, n)))
-    assert r.frames == 16 and r.sim_span == pytest.approx(0.937)  # the tick at or before 15 * 0.5 / 8 s
+    # the tick at or before 15 * 0.5 / 8 s
+    assert r.frames == 16 and r.sim_span == pytest.approx(0.937)
     assert seen[-1] == (16, 16) and len(seen) == 16
     frames = _frames(tmp_path / 'f.gif')
     assert len(frames) == 16 and frames[0].shape == (384, 512, 3)

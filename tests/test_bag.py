@@ -23,10 +23,10 @@ except ImportError:  # uam_tools not installed in the venv yet (scripts/setup.sh
     sys.path.insert(0, str(ROOT / "src" / "uam_tools"))
     from uam_tools import bag
 
-from mcap.reader import make_reader
-from mcap.stream_reader import breakup_chunk
-from mcap.records import Chunk
-from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader  # noqa: E402 (after the import of bag that may need a path)
+from mcap.stream_reader import breakup_chunk  # noqa: E402
+from mcap.records import Chunk  # noqa: E402
+from mcap.data_stream import ReadDataStream  # noqa: E402
 
 TS = bag.typestore()
 T = TS.types
@@ -609,7 +609,7 @@ def test_truncated_at_many_offsets(long_bag, tmp_path):
             prefix = written[topic][:len(msgs)]
             assert [t for t, _ in msgs] == [t for t, _ in prefix]
             assert [r for _, r in msgs] == [bytes(TS.serialize_cdr(m, TOPICS[topic]))
-                                           for _, m in prefix]
+                                            for _, m in prefix]
         if report.message_count:
             assert report.last_log_time_ns == max(t for msgs in got.values() for t, _ in msgs)
         # Without recover=True an incomplete file is an error, never a partial answer.
@@ -712,18 +712,26 @@ def test_writer_errors(tmp_path, engine):
     w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
     clock = make("rosgraph_msgs/msg/Clock", 0, 5)
     clock_cdr = bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock"))
-    bad = [
-        (lambda: bag.BagWriter(tmp_path / "e.mcap", engine="c++"), "engine 'c++' is not 'python' or 'rust'"),
+    bad = [  # (call, what the one-line reason must say)
+        (lambda: bag.BagWriter(tmp_path / "e.mcap", engine="c++"),
+         "engine 'c++' is not 'python' or 'rust'"),
         (lambda: w.write("/clock", clock_cdr, 1, publish_time_ns=True),
-         "/clock: publish_time_ns must be an int of nanoseconds in [0, 2**64), not True"),  # (call, what the one-line reason must say)
-        (lambda: w.add_topic("relative", "rosgraph_msgs/msg/Clock"), "'relative' must be an absolute name"),
-        (lambda: w.add_topic("/x", "no_such_msgs/msg/Thing"), "'no_such_msgs/msg/Thing' is not in the rosbags Jazzy typestore"),
+         "/clock: publish_time_ns must be an int of nanoseconds in [0, 2**64), not True"),
+        (lambda: w.add_topic("relative", "rosgraph_msgs/msg/Clock"),
+         "'relative' must be an absolute name"),
+        (lambda: w.add_topic("/x", "no_such_msgs/msg/Thing"),
+         "'no_such_msgs/msg/Thing' is not in the rosbags Jazzy typestore"),
         (lambda: w.add_topic("/x", "Odometry"), "'Odometry' is not of the form 'pkg/msg/Type'"),
-        (lambda: w.add_topic("/clock", "std_msgs/msg/String"), "/clock was already added as rosgraph_msgs/msg/Clock"),
-        (lambda: w.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos={"depth": 3}), "/clock was already added with another QoS"),
-        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"reliability": "sometimes"}), "QoS reliability 'sometimes' is not one of"),
-        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"colour": "red"}), "unknown QoS key(s) ['colour']"),
-        (lambda: w.write("/unknown", b"\x00\x01\x00\x00", 1), "'/unknown' was not added (call add_topic first)"),
+        (lambda: w.add_topic("/clock", "std_msgs/msg/String"),
+         "/clock was already added as rosgraph_msgs/msg/Clock"),
+        (lambda: w.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos={"depth": 3}),
+         "/clock was already added with another QoS"),
+        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"reliability": "sometimes"}),
+         "QoS reliability 'sometimes' is not one of"),
+        (lambda: w.add_topic("/y", "std_msgs/msg/String", qos={"colour": "red"}),
+         "unknown QoS key(s) ['colour']"),
+        (lambda: w.write("/unknown", b"\x00\x01\x00\x00", 1),
+         "'/unknown' was not added (call add_topic first)"),
         (lambda: w.write("/clock", b"not cdr", 1), "/clock: data is not CDR"),
         (lambda: w.write("/clock", 12, 1), "/clock: data must be bytes, not int"),
         (lambda: w.write("/clock", bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), -1),

@@ -106,7 +106,7 @@ def cut_before_summary(src, dst):
 
 @pytest.mark.parametrize("byte,mask", [(0, 0x01), (0, 0x80), (7, 0x40)])
 def test_metadata_damaged_in_a_file_without_summary_costs_only_itself(intact, tmp_path,
-                                                                       byte, mask):
+                                                                      byte, mask):
     path, _, messages = intact
     cut = cut_before_summary(path, tmp_path / "cut.mcap")
     whole = bag.check(cut)

@@ -152,7 +152,8 @@ def test_signal_during_batch_keeps_the_bag_and_the_series(tmp_path):
                    tmp_path)
         try:
             deadline = time.monotonic() + 120
-            while time.monotonic() < deadline and (not rec.exists() or rec.stat().st_size < 300_000):
+            while time.monotonic() < deadline and (not rec.exists()
+                                                   or rec.stat().st_size < 300_000):
                 time.sleep(0.05)  # until a few chunks are written
             p.send_signal(sig)
             _, err = p.communicate(timeout=60)
@@ -195,8 +196,9 @@ def test_replay_of_a_file_without_messages_is_an_error(tmp_path, domain):
     empty = tmp_path / 'empty.mcap'
     with bag.BagWriter(empty) as w:
         w.add_topic('/uam/odom', 'nav_msgs/msg/Odometry')
-    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': str(domain),
-           'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
-    r = subprocess.run([sys.executable, '-m', 'uam_tools.entry', 'replay', str(empty), '--wait', '0'],
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+           'ROS_DOMAIN_ID': str(domain), 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
+    r = subprocess.run([sys.executable, '-m', 'uam_tools.entry', 'replay', str(empty),
+                        '--wait', '0'],
                        capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
     assert r.returncode == 2 and 'no messages to replay' in r.stderr, r.stderr

@@ -8,9 +8,7 @@ from __future__ import annotations
 import math
 import os
 import threading
-import time
 
-import numpy as np
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded

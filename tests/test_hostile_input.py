@@ -207,7 +207,7 @@ def test_other_unphysical_models():
 @pytest.mark.parametrize('command', [('run', '--no-record', '--log-dir', 'logs'), ('paper',),
                                      ('paper', '--batch')])
 def test_a_model_the_rotors_cannot_lift_is_refused_before_the_graph_starts(heavy, tmp_path,
-                                                                         domain, command):
+                                                                           domain, command):
     r = uam(*command, '--duration', '0.1', '--no-progress', '--params-file', str(heavy),
             cwd=tmp_path, env={'ROS_DOMAIN_ID': str(domain)})
     refused(r, str(heavy), 'cannot lift', '120 N')

@@ -58,8 +58,9 @@ def test_compare_shows_each_runs_metrics_side_by_side(bags):
         assert g['variation'] == pytest.approx(m['variation'], rel=1e-9)
     table = uam('compare', str(a), str(b))
     assert table.returncode == 0, table.stderr
-    lines = {ln.split('  ')[0].strip(): ln.split() for ln in table.stdout.splitlines() if ln.strip()}
-    assert 'nominal/stwca' in table.stdout.splitlines()[0] and 'nominal/pid' in table.stdout.splitlines()[0]
+    rows = table.stdout.splitlines()
+    lines = {ln.split('  ')[0].strip(): ln.split() for ln in rows if ln.strip()}
+    assert 'nominal/stwca' in rows[0] and 'nominal/pid' in rows[0]
     pos = lines['pos RMSE [m]'][-2:]
     assert float(pos[0]) == pytest.approx(got[0]['pos_rmse'], rel=1e-4)
     assert float(pos[1]) == pytest.approx(got[1]['pos_rmse'], rel=1e-4)

@@ -91,7 +91,8 @@ def test_run_metadata_is_stored(batch_bag):
 def _uam(*args):
     return subprocess.run([sys.executable, '-m', 'uam_tools.cli', *args], capture_output=True,
                           text=True, cwd=ROOT, timeout=120,
-                          env={**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'})
+                          env={**os.environ,
+                               'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'})
 
 
 def test_bad_inputs_give_one_line_errors(batch_bag, tmp_path):
@@ -150,7 +151,8 @@ rclpy.init(); n = rclpy.create_node("probe")
 got = []
 n.create_subscription(WrenchStamped, "/uam/cmd/wrench",
     lambda m: got.append((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.wrench.force.z)),
-    QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+    QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+               history=HistoryPolicy.KEEP_LAST))
 print("ready", flush=True)
 end = time.time() + 20
 while time.time() < end and len(got) < int(sys.argv[1]):
@@ -178,7 +180,7 @@ print(repr(got), flush=True)
 
 
 def test_analysis_warns_when_the_summary_counts_more_than_the_file_holds(batch_bag,
-                                                                        monkeypatch):
+                                                                         monkeypatch):
     path = batch_bag[0]
     real_info = bag.info
 

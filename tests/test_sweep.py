@@ -309,8 +309,8 @@ BAD = [
     ('grid:\n  scenario.tip_weight: [0.0, -1.0]\n',
      'grid.scenario.tip_weight: value -1.0 is out of range'),
     ('grid:\n  helix.radius: [fast]\n', "grid.helix.radius: expected a double, got 'fast'"),
-    ('grid:\n  scenario.uav_force[3]: [1.0]\n', 'grid.scenario.uav_force[3]: scenario.uav_force '
-                                               'has no element [3]'),
+    ('grid:\n  scenario.uav_force[3]: [1.0]\n',
+     'grid.scenario.uav_force[3]: scenario.uav_force has no element [3]'),
     ('grid:\n  control.law: [pid]\n', 'grid.control.law: not an axis'),
     ('grid:\n  scenario.tip_weight: 1.0\n', 'grid.scenario.tip_weight: expected a non-empty list'),
     ('scenarios: [windy]\n', "scenarios: no such scenario 'windy'"),
