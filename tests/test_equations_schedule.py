@@ -59,7 +59,8 @@ def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
                                    rtol=1e-12, atol=1e-12)
     loops = (*sim.quad.inner.values(), *sim.arm.loops)
     if law in ('stwca', 'implicit_stw'):  # both adapt K1, K2: the trace records them
-        np.testing.assert_array_equal(a['gains'][-1], [g for lp in loops for g in (lp.stw.k1, lp.stw.k2)])
+        np.testing.assert_array_equal(a['gains'][-1],
+                                      [g for lp in loops for g in (lp.stw.k1, lp.stw.k2)])
         assert np.all(a['gains'][-1] != 0.0)
     else:
         np.testing.assert_array_equal(a['gains'], 0.0)
@@ -73,7 +74,8 @@ def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
 def test_run_limits_progress_stop_and_result(load):
     p = load()
     sim = Simulation(p)
-    with pytest.raises(params_mod.ParamError, match=r'duration 0.0001 s: shorter than one control period \(0.001 s\)'):
+    with pytest.raises(params_mod.ParamError,
+                       match=r'duration 0.0001 s: shorter than one control period \(0.001 s\)'):
         sim.run(1e-4)
     with pytest.raises(params_mod.ParamError, match='shorter than one control period'):
         sim.run(math.nan)
@@ -99,7 +101,7 @@ def test_run_limits_progress_stop_and_result(load):
     stopper.listeners.append(lambda s, *a: setattr(s, 'stop_requested', s.k >= 2))
     res = stopper.run(1.0)
     assert stopper.k == 3 and res['sim_time'] == pytest.approx(0.003) and res['steps'] == 3
-    assert res['scenario'] == 'nominal' and res['controller'] == 'stwca' and res['plant'] == 'multibody'
+    assert (res['scenario'], res['controller'], res['plant']) == ('nominal', 'stwca', 'multibody')
     assert 0.0 < res['wall_time'] < 60.0
     assert res['steps_per_second'] == pytest.approx(3 / res['wall_time'])
     assert res['real_time_factor'] == pytest.approx(0.003 / res['wall_time'])
