@@ -298,12 +298,14 @@ def test_batch_default_csv_names_a_trajectory_other_than_the_helix(tmp_path):
     r = uam('compare', 'helix.mcap', 'lemniscate.mcap', 'pick_and_place.mcap', cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     head = r.stdout.splitlines()[0].split()
-    assert head == ['nominal/stwca/helix', 'nominal/stwca/lemniscate',
+    assert head == ['nominal/stwca', 'nominal/stwca/lemniscate',
                     'nominal/stwca/pick_and_place']
 
 
-def test_a_label_leaves_out_a_trajectory_the_bag_did_not_record():
+def test_a_label_leaves_out_the_helix_and_a_trajectory_the_bag_did_not_record():
     from uam_tools.analysis import run_label
     assert run_label({'scenario': 'nominal', 'controller': 'pid'}) == 'nominal/pid'
     assert run_label({'scenario': 'nominal', 'controller': 'pid',
-                      'trajectory': 'helix'}) == 'nominal/pid/helix'
+                      'trajectory': 'helix'}) == 'nominal/pid'
+    assert run_label({'scenario': 'tip_mass', 'controller': 'pid',
+                      'trajectory': 'lemniscate'}) == 'tip_mass/pid/lemniscate'

@@ -333,14 +333,17 @@ def format_analysis(m: dict) -> str:
 
 
 def run_label(m: dict) -> str:
-    """Return a run's name in tables: scenario/controller/trajectory.
+    """Return a run's name in tables: scenario/controller, and /trajectory but the helix's.
 
-    :param m: a run's metrics (:func:`metrics_of`); the trajectory is left out when the
-        bag did not record it.
-    :return: e.g. ``nominal/stwca/lemniscate``.
+    As `uam batch`'s default CSV name: the helix, the default trajectory, is left out
+    (the names runs always had), as is a trajectory the bag did not record.
+
+    :param m: a run's metrics (:func:`metrics_of`).
+    :return: e.g. ``nominal/stwca`` (the helix) or ``nominal/stwca/lemniscate``.
     """
-    parts = (m['scenario'], m['controller'], m.get('trajectory'))
-    return '/'.join(str(p) for p in parts if p is not None)
+    trajectory = m.get('trajectory')
+    tail = '' if trajectory in (None, 'helix') else f'/{trajectory}'
+    return f"{m['scenario']}/{m['controller']}{tail}"
 
 
 def compare_table(metrics: list[dict]) -> str:
