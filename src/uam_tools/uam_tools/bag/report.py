@@ -60,8 +60,9 @@ class CheckReport:
 def topic_names(scan: Scan) -> Tuple[Dict[str, str], Dict[str, int]]:
     """Return the topics and message counts of a scan.
 
-    ({topic: msgtype}, {topic: messages}) of a scan; messages of a channel whose record
-    was lost count under ``<channel N>``.
+    :param scan: the scan of a file (uam_tools.bag.scan).
+    :return: ({topic: msgtype}, {topic: messages}); messages of a channel whose record was
+        lost count under ``<channel N>``.
     """
     topics: Dict[str, str] = {}
     for channel in scan.channels.values():
@@ -78,10 +79,12 @@ def topic_names(scan: Scan) -> Tuple[Dict[str, str], Dict[str, int]]:
 def check(path: PathLike) -> CheckReport:
     """Check a bag record by record, also one cut at any byte; see :class:`CheckReport`.
 
-    Raises :class:`BagError` only when there is nothing to check: missing path, not a
-    regular file (directory, FIFO, device), empty file, not MCAP (bad magic); and
-    :class:`DamagedBag` (a BagError) for an MCAP file cut or corrupt before its first
-    record (:meth:`CheckReport.nothing_recovered` reports it).
+    :param path: the bag.
+    :return: what it holds and what of it is damaged.
+    :raises BagError: only when there is nothing to check: missing path, not a regular file
+        (directory, FIFO, device), empty file, not MCAP (bad magic).
+    :raises DamagedBag: (a BagError) for an MCAP file cut or corrupt before its first record
+        (:meth:`CheckReport.nothing_recovered` reports it).
     """
     p, f, size = open_checked(path)
     try:

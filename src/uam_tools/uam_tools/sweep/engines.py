@@ -153,8 +153,11 @@ class DaskEngine:
 def make_engine(address: str | None, workers: int | None, timeout: float = 10.0):
     """Return the engine of `--engine ADDRESS` or the local pool.
 
-    The engine of `--engine ADDRESS` (Dask; `timeout` [s] to reach its scheduler) or the
-    local pool of `--workers N` processes (default: the cores). Raises EngineError.
+    :param address: a Dask scheduler's address (None: the local pool).
+    :param workers: the local pool's processes (None: the cores).
+    :param timeout: seconds to reach the scheduler.
+    :return: the engine.
+    :raises EngineError: for a bad or unreachable address.
     """
     if address:
         return DaskEngine(address, timeout)

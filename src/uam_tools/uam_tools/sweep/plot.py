@@ -153,7 +153,11 @@ def _safe(name: str) -> str:
 def plot_sweep(out: str | Path, metric: str | None = None) -> list[Path]:
     """Draw the figures of the sweep folder `out` into out/figures/.
 
-    Returns their paths. Raises PlotError for a folder without results or an unknown metric.
+    :param out: the sweep's folder.
+    :param metric: the metric drawn (default: the spec's, else pos_rmse): a numeric one.
+    :return: the figures' paths.
+    :raises PlotError: for a folder without results, an unknown metric or a text column
+        (the message lists the numeric metrics).
     """
     import matplotlib
     matplotlib.use('Agg')

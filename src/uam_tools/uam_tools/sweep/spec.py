@@ -135,9 +135,14 @@ _AXIS = re.compile(r'^([A-Za-z0-9_.]+?)(?:\[(\d+)\])?$')
 
 
 def parse_axis(path: Path, section: str, name: Any, kind: str) -> Axis:
-    """The axis `name` of `section` ('grid', 'random.uniform', ...) checked against the schema.
+    """Return the axis `name` of `section` checked against the schema.
 
-    Raises SpecError.
+    :param path: the sweep file, for the message.
+    :param section: 'grid', 'random.uniform', ...
+    :param name: the axis's key (a schema key, or one element of an array key).
+    :param kind: 'grid' or the random distribution.
+    :return: the axis.
+    :raises SpecError: for a key the schema does not know or cannot vary.
     """
     where = f'{section}.{name}'
     m = _AXIS.match(name) if isinstance(name, str) else None
@@ -210,8 +215,12 @@ def _random_axes(path: Path, rnd: Any) -> tuple[list[Axis], dict[str, list[float
 def load_spec(path: str | Path, config_dir: str | Path) -> Sweep:
     """Read a sweep file and expand and validate every run.
 
-    Read the sweep file at `path`, expand and validate every run against the files of
-    `config_dir` and the schema. Returns the Sweep; raises SpecError (one line).
+    Every run against the files of ``config_dir`` and the schema, before any starts.
+
+    :param path: the sweep file.
+    :param config_dir: the config folder.
+    :return: the Sweep and its runs.
+    :raises SpecError: one line naming the file, the key and the value.
     """
     path = Path(path)
     try:
@@ -307,8 +316,15 @@ def _expand(path, config_dir, extra, scenarios, controllers, axes, grid_values, 
 def apply_value(path: Path, p: dict, axis: Axis, value: Any, sample: int | None = None):
     """Set `axis` to `value` in the parameters `p`, checked by the schema.
 
-    An integer is taken for a double. Returns the value as set; raises SpecError naming the
-    axis.
+    An integer is taken for a double.
+
+    :param path: the sweep file, for the message.
+    :param p: the run's parameters (changed).
+    :param axis: the axis.
+    :param value: its value in this run.
+    :param sample: the draw's index of a random axis (for the message).
+    :return: the value as set.
+    :raises SpecError: naming the axis.
     """
     spec = params_mod.ALL_SPECS[axis.key]
     section = 'grid' if axis.kind == 'grid' else f'random.{axis.kind}'

@@ -44,7 +44,11 @@ class DivergenceGuard:
 
 
 def flatten_metrics(result: dict) -> dict:
-    """The METRICS of a Simulation result as one flat {column: value}."""
+    """Return the METRICS of a Simulation result as one flat {column: value}.
+
+    :param result: the result (``variation`` a dict of the inputs' variations).
+    :return: {metric: value}, ``variation.<input>`` for each input.
+    """
     flat = dict(result)
     for name, v in (flat.pop('variation', None) or {}).items():
         flat[f'variation.{name}'] = v
@@ -54,10 +58,12 @@ def flatten_metrics(result: dict) -> dict:
 def run_one(job: dict) -> dict:
     """Run one job of a sweep and return its row.
 
-    Run one job: {'run_id', 'params' (validated parameter dict), 'duration' [s] or None,
-    'bound' [m]}. Returns {'run_id', 'status' ('ok', 'diverged' or 'failed'), 'reason',
-    'run_wall_time' [s], and the METRICS (of what ran, for a diverged run)}. Never raises for
-    a failure of the run itself: that is its status.
+    Never raises for a failure of the run itself: that is its status.
+
+    :param job: {'run_id', 'params' (validated parameter dict), 'duration' [s] or None,
+        'bound' [m]}.
+    :return: {'run_id', 'status' ('ok', 'diverged' or 'failed'), 'reason', 'run_wall_time'
+        [s], and the METRICS (of what ran, for a diverged run)}.
     """
     from uam_core.schedule import Simulation
     start = time.perf_counter()
