@@ -38,7 +38,11 @@ def _list(a) -> list:
 
 
 def trajectory_3d(runs):
-    """Fig. 5: the end-effector paths in 3D, desired and each run's."""
+    """Return Fig. 5: the end-effector paths in 3D, desired and each run's.
+
+    :param runs: the runs (uam_tools.runs.RunData).
+    :return: the plotly figure.
+    """
     import plotly.graph_objects as go
     fig = go.Figure()
     first = runs[0]
@@ -58,7 +62,12 @@ def trajectory_3d(runs):
 
 
 def errors_vs_time(runs, number: int | None):
-    """Figs. 6, 8, 9: end-effector position and rotation error against time."""
+    """Return Figs. 6, 8, 9: end-effector position and rotation error against time.
+
+    :param runs: the runs of one scenario (uam_tools.runs.RunData).
+    :param number: the paper's figure number in the title (None: none).
+    :return: the plotly figure.
+    """
     from plotly.subplots import make_subplots
     import plotly.graph_objects as go
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
@@ -80,7 +89,11 @@ def errors_vs_time(runs, number: int | None):
 
 
 def inputs_vs_time(runs):
-    """Fig. 7: the UAV's force and torques and the joint torques against time."""
+    """Return Fig. 7: the UAV's force and torques and the joint torques against time.
+
+    :param runs: the runs (uam_tools.runs.RunData).
+    :return: the plotly figure.
+    """
     from plotly.subplots import make_subplots
     import plotly.graph_objects as go
     units = [' [N]'] + [' [N m]'] * (len(INPUT_NAMES) - 1)
@@ -118,7 +131,11 @@ def _bars(table: dict, ylabel: str, title: str):
 
 
 def normalised_rmse(metrics: list[dict]):
-    """Fig. 10: per scenario, position and rotation RMSE over the largest of the runs."""
+    """Return Fig. 10: per scenario, position and rotation RMSE over the largest of the runs.
+
+    :param metrics: the runs' metrics.
+    :return: the plotly figure.
+    """
     table, keys = {}, _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
         for key in ('pos_rmse', 'rot_rmse'):
@@ -128,7 +145,11 @@ def normalised_rmse(metrics: list[dict]):
 
 
 def normalised_variation(metrics: list[dict]):
-    """Fig. 11: the total variation of each input, normalised across the runs."""
+    """Return Fig. 11: the total variation of each input, normalised across the runs.
+
+    :param metrics: the runs' metrics.
+    :return: the plotly figure.
+    """
     table, keys = {}, _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
         for name in INPUT_NAMES:
@@ -163,7 +184,12 @@ def paper_figures(runs, metrics: list[dict]) -> list[tuple[str, object]]:
 
 
 def figure_div(fig, div_id: str) -> str:
-    """The HTML of one figure (a div and the script that draws it), without plotly.js."""
+    """Return the HTML of one figure (a div and the script that draws it), without plotly.js.
+
+    :param fig: the plotly figure.
+    :param div_id: the div's id.
+    :return: the HTML.
+    """
     return fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,
                        config={'displaylogo': False, 'responsive': True})
 

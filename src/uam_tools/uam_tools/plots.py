@@ -58,7 +58,12 @@ def _gapped(t: np.ndarray, y: np.ndarray):
 
 
 def trajectory_3d(runs, path):
-    """Fig. 5: 3D end-effector trajectory against the desired one."""
+    """Draw Fig. 5: the 3D end-effector trajectory against the desired one.
+
+    :param runs: the runs (uam_tools.runs.RunData), one line each.
+    :param path: the PNG to write.
+    :return: the path written.
+    """
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection='3d')
     first = runs[0]
@@ -74,7 +79,12 @@ def trajectory_3d(runs, path):
 
 
 def errors_vs_time(runs, path):
-    """Figs. 6, 8, 9: position and rotation error of the end effector against time."""
+    """Draw Figs. 6, 8, 9: position and rotation error of the end effector against time.
+
+    :param runs: the runs (uam_tools.runs.RunData), one line each.
+    :param path: the PNG to write.
+    :return: the path written.
+    """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     for r, lab in zip(runs, _labels(runs)):
         e_pos, e_rot = r.errors()
@@ -89,7 +99,12 @@ def errors_vs_time(runs, path):
 
 
 def inputs_vs_time(runs, path):
-    """Fig. 7: UAV force and torques, joint torques against time."""
+    """Draw Fig. 7: UAV force and torques, joint torques against time.
+
+    :param runs: the runs (uam_tools.runs.RunData), one line each.
+    :param path: the PNG to write.
+    :return: the path written.
+    """
     fig, axes = plt.subplots(3, 2, figsize=(9, 7), sharex=True)
     for r, lab in zip(runs, _labels(runs)):
         t, u = _gapped(r.t, np.hstack((r.wrench, r.effort)))
@@ -139,7 +154,12 @@ def _run_keys(metrics) -> list[str]:
 
 
 def normalised_rmse(metrics, path):
-    """Fig. 10: per scenario, pos and rot RMSE divided by the largest of the controllers."""
+    """Draw Fig. 10: per scenario, pos and rot RMSE divided by the largest of the controllers.
+
+    :param metrics: the runs' metrics (scenario, controller and the metric's values).
+    :param path: the PNG to write.
+    :return: the path written.
+    """
     table = {}
     keys = _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
@@ -150,7 +170,12 @@ def normalised_rmse(metrics, path):
 
 
 def normalised_variation(metrics, path):
-    """Fig. 11: total variation of each input, normalised across controllers."""
+    """Draw Fig. 11: total variation of each input, normalised across controllers.
+
+    :param metrics: the runs' metrics (scenario, controller and the metric's values).
+    :param path: the PNG to write.
+    :return: the path written.
+    """
     table = {}
     keys = _run_keys(metrics)
     for scen in dict.fromkeys(m['scenario'] for m in metrics):
@@ -206,7 +231,12 @@ def error_split_figure(runs, path):
 
 
 def paper_figures(runs, out_dir) -> list[Path]:
-    """All figures for a set of runs (any scenarios and controllers) into out_dir."""
+    """Draw all figures for a set of runs (any scenarios and controllers) into out_dir.
+
+    :param runs: the runs (uam_tools.runs.RunData).
+    :param out_dir: the folder (made if missing).
+    :return: the figures written.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     by_scen = {}

@@ -74,7 +74,13 @@ def _read_dsv(prefix: Path, dsv: Path, env: dict, seen: set) -> None:
 
 def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
                      base: dict | None = None) -> dict:
-    """The environment of a node process: what scripts/env.sh gives, plus isolation."""
+    """Return the environment of a node process: what scripts/env.sh gives, plus isolation.
+
+    :param domain_id: the run's ROS_DOMAIN_ID.
+    :param install: the colcon workspace's install folder.
+    :param base: the environment to start from (default: this process's).
+    :return: the environment.
+    """
     env = dict(os.environ if base is None else base)
     packages = {p for p, _ in EXECUTABLES.values()} | {'uam_core', 'uam_runtime', 'uam_tools'}
     for pkg in sorted(packages):
@@ -101,7 +107,13 @@ def node_environment(domain_id: int | str, install: Path = DEFAULT_INSTALL,
 
 
 def executable(node, install: Path = DEFAULT_INSTALL) -> Path:
-    """The installed executable of a node name (EXECUTABLES) or a (package, executable)."""
+    """Return the installed executable of a node name (EXECUTABLES) or a (package, executable).
+
+    :param node: a node name, or (package, executable).
+    :param install: the colcon workspace's install folder.
+    :return: the path.
+    :raises GraphError: when it is not installed (run scripts/setup.sh).
+    """
     pkg, exe = EXECUTABLES[node] if isinstance(node, str) else node
     path = install / pkg / 'lib' / pkg / exe
     if not os.access(path, os.X_OK):
@@ -124,7 +136,11 @@ def describe_exit(rc: int) -> str:
 
 
 def last_line(path: Path) -> str:
-    """The last meaningful line a node wrote (its one-line error when it failed)."""
+    """Return the last meaningful line a node wrote (its one-line error when it failed).
+
+    :param path: the node's log file.
+    :return: the line ('' for an empty or unreadable log).
+    """
     try:
         lines = [ln.strip() for ln in path.read_text(errors='replace').splitlines()]
     except OSError:
@@ -184,7 +200,11 @@ class NodeProcess:
                 pass
 
     def stop(self, timeout: float = STOP_TIMEOUT) -> int:
-        """SIGINT to the group, then SIGTERM, then SIGKILL; returns the exit code."""
+        """Stop the process: SIGINT to the group, then SIGTERM, then SIGKILL.
+
+        :param timeout: seconds to wait after each signal.
+        :return: the exit code.
+        """
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if self.popen.poll() is not None:
                 break
@@ -208,11 +228,13 @@ class NodeProcess:
 def stop_all(procs: dict, timeout: float = STOP_TIMEOUT) -> None:
     """Stop every node: SIGINT at once, then SIGTERM and SIGKILL.
 
-    SIGINT every node at once, then SIGTERM / SIGKILL the ones still running, `timeout`
-    seconds after each.
+    SIGTERM / SIGKILL go to the ones still running, ``timeout`` seconds after each. A Ctrl-C
+    meanwhile skips to the next signal instead of leaving processes behind; it is raised again
+    once all are gone.
 
-    A Ctrl-C meanwhile skips to the next signal instead of leaving processes behind; it is
-    raised again once all are gone.
+    :param procs: {name: NodeProcess}.
+    :param timeout: seconds to wait after each signal.
+    :raises KeyboardInterrupt: a Ctrl-C came meanwhile (once every process has ended).
     """
     interrupted = False
     level = 0

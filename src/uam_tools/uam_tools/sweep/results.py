@@ -27,7 +27,11 @@ class ResultsError(ValueError):
 
 
 def columns(axis_names: list[str]) -> list[str]:
-    """The header of results.csv for a sweep with these axes."""
+    """Return the header of results.csv for a sweep with these axes.
+
+    :param axis_names: the axes' keys, in the spec's order.
+    :return: the columns.
+    """
     return (['sweep_id', 'run_id', 'scenario', 'controller', 'seed', 'repeat', 'sample',
              *axis_names, *METRICS, 'run_wall_time', 'status', 'reason'])
 
@@ -48,7 +52,14 @@ def _cell(v):
 
 
 def read_rows(path: Path) -> tuple[list[str], list[dict]]:
-    """(header, rows) of a results file; a last line without its newline is left out."""
+    """Return the header and rows of a results file.
+
+    A last line without its newline (a torn write) is left out.
+
+    :param path: results.csv.
+    :return: (header, rows as {column: text}).
+    :raises OSError: if it cannot be read.
+    """
     text = path.read_text()
     if text and not text.endswith('\n'):
         text = text[:text.rfind('\n') + 1]
@@ -95,10 +106,17 @@ class ResultsWriter:
 
 
 def prepare(out: Path, sweep, header: list[str], resume: bool) -> set[str]:
-    """Make `out` ready for `sweep`; returns the run ids already finished (resume).
+    """Make `out` ready for `sweep` and return the run ids already finished (resume).
 
-    Without `resume`, a folder that already holds results is refused; with it, the results
-    must be of the same sweep (same id and columns). Raises ResultsError.
+    Without ``resume``, a folder that already holds results is refused; with it, the results
+    must be of the same sweep (same id and columns).
+
+    :param out: the sweep's folder.
+    :param sweep: the sweep (uam_tools.sweep.spec.Sweep).
+    :param header: the results' columns (:func:`columns`).
+    :param resume: go on with the results there.
+    :return: the run ids finished (empty without ``resume``).
+    :raises ResultsError: one line, when refused.
     """
     out.mkdir(parents=True, exist_ok=True)
     res = out / RESULTS
@@ -129,7 +147,12 @@ def prepare(out: Path, sweep, header: list[str], resume: bool) -> set[str]:
 
 
 def row_of(sweep, run, outcome: dict) -> dict:
-    """The results row of `run` from the worker's outcome."""
+    """Return the results row of `run` from the worker's outcome.
+
+    :param sweep: the sweep; ``run`` the run.
+    :param outcome: what :func:`uam_tools.sweep.worker.run_one` returned.
+    :return: {column: value}.
+    """
     row = {'sweep_id': sweep.sweep_id, 'run_id': run.run_id, 'scenario': run.scenario,
            'controller': run.controller, 'seed': run.seed, 'repeat': run.repeat,
            'sample': run.sample, **run.values}
