@@ -102,14 +102,17 @@ def _messages(path: Path, summary: dict, warn):
 
 def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = None,
                 warn: Optional[Callable[[str], None]] = None) -> Flight:
-    """The flight a bag recorded.
+    """Return the flight a bag recorded.
 
-    Parameters: path, an MCAP file of a uam run; fallback_phys, called for the physical
-    parameters when the bag does not record them; warn, called with one line for a
-    damaged or cut-short file (what it still holds is used).
-    Returns: a :class:`Flight`. Raises AnimationError (one line naming the file) for a
-    file that is not a readable bag, lacks one of the four topics, has a topic of another
-    type or a malformed message, or whose parameters are missing with no fallback.
+    :param path: an MCAP file of a uam run.
+    :param fallback_phys: called for the physical parameters when the bag does not record
+        them.
+    :param warn: called with one line for a damaged or cut-short file (what it still holds
+        is used).
+    :return: a :class:`Flight`.
+    :raises AnimationError: one line naming the file, for a file that is not a readable bag,
+        lacks one of the four topics, has a topic of another type or a malformed message, or
+        whose parameters are missing with no fallback.
     """
     path = Path(path)
     try:
@@ -148,10 +151,11 @@ def read_flight(path, fallback_phys: Optional[Callable[[], PhysicalParams]] = No
 def flight_of_run(run) -> Flight:
     """Return the flight of a run in memory.
 
-    The flight of a run in memory (uam_tools.runs.RunData of `uam batch` or `uam paper`):
-    its state ``extra['q']`` and parameters ``extra['parameters']``, or else the bag it was
+    Its state ``extra['q']`` and parameters ``extra['parameters']``, or else the bag it was
     read from (``extra['path']``).
 
+    :param run: a uam_tools.runs.RunData of `uam batch` or `uam paper`.
+    :return: a :class:`Flight`.
     :raises AnimationError: the run has neither (one line naming the run).
     """
     label = f'{run.scenario} / {run.controller}'
@@ -177,11 +181,13 @@ def _physical(path: Path, meta: dict, fallback) -> PhysicalParams:
 
 
 def frame_indices(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
-    """The recorded tick shown in each frame.
+    """Return the recorded tick shown in each frame.
 
-    Parameters: t, the ticks' sim times [s], increasing; fps, frames per second of video;
-    speed, sim seconds per video second. Returns: for frame k at sim time
-    t[0] + k speed / fps (up to t[-1]), the index of the last tick at or before it.
+    :param t: the ticks' sim times [s], increasing.
+    :param fps: frames per second of video.
+    :param speed: sim seconds per video second.
+    :return: for frame k at sim time t[0] + k speed / fps (up to t[-1]), the index of the
+        last tick at or before it.
     """
     span = float(t[-1] - t[0])
     n = int(math.floor(span * fps / speed + 1e-9)) + 1
@@ -307,12 +313,15 @@ def render(flight: Flight, out, fps: float = 20.0, speed: float = 1.0,
     moving parts over that background (matplotlib's blitting), a fraction of a full 3D
     redraw.
 
-    Parameters: flight; out, the output path; fps, frames per second (> 0); speed, sim
-    seconds per video second (> 0); progress, called (frame, frames) as frames are drawn;
-    dpi, dots per inch of the 6.4 x 4.8 inch frames.
-    Returns: a :class:`Rendered` (path, frame count, sim time covered).
-    Raises AnimationError for an unknown format, mp4 without ffmpeg, a non-positive fps
-    or speed, or an output that cannot be written.
+    :param flight: what to draw.
+    :param out: the output path.
+    :param fps: frames per second (> 0).
+    :param speed: sim seconds per video second (> 0).
+    :param progress: called (frame, frames) as frames are drawn.
+    :param dpi: dots per inch of the 6.4 x 4.8 inch frames.
+    :return: a :class:`Rendered` (path, frame count, sim time covered).
+    :raises AnimationError: for an unknown format, mp4 without ffmpeg, a non-positive fps or
+        speed, or an output that cannot be written.
     """
     out = Path(out)
     if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
@@ -374,7 +383,11 @@ def render(flight: Flight, out, fps: float = 20.0, speed: float = 1.0,
 
 
 def progress_bar(label: str) -> Callable[[int, int], None]:
-    """A progress callback drawing `label [#####     ] k/n` on stderr (a terminal only)."""
+    """Return a progress callback drawing `label [#####     ] k/n` on stderr (a terminal only).
+
+    :param label: what is drawn before the bar.
+    :return: the callback, called (k, n).
+    """
     def show(k: int, n: int) -> None:
         if not sys.stderr.isatty():
             return
@@ -390,10 +403,16 @@ def progress_bar(label: str) -> Callable[[int, int], None]:
 def animate_bag(path, out, fps: float = 20.0, speed: float = 1.0,
                 fallback_phys: Optional[Callable[[], PhysicalParams]] = None,
                 progress: bool = True) -> Rendered:
-    """`uam animate`: read a bag and render it (see :func:`read_flight`, :func:`render`).
+    """Read a bag and render it: `uam animate` (see :func:`read_flight`, :func:`render`).
 
-    Raises AnimationError (one line) for anything either refuses. The output is checked
-    before the bag is read.
+    The output is checked before the bag is read.
+
+    :param path: the bag; ``out`` the GIF or MP4 to write.
+    :param fps: frames per second; ``speed`` sim seconds per video second.
+    :param fallback_phys: as :func:`read_flight`'s.
+    :param progress: a progress bar on a terminal.
+    :return: a :class:`Rendered`.
+    :raises AnimationError: one line, for anything either refuses.
     """
     out = Path(out)
     _sink(out, fps)  # an unknown format or a missing ffmpeg before any reading

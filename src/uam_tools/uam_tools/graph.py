@@ -115,31 +115,45 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
               view: tuple[str, int] | None = None, stop=None) -> dict:
     """Run the four-node graph once and return its metrics (the keys of ``uam batch``).
 
-    isolated: one process per node (default: the nodes composed in one uam_container).
-    stop: a threading.Event; set, the run stops as on Ctrl-C (GraphInterrupted): for runs
-    driven from a thread, which no signal reaches.
-    view: (host, port) of a live Foxglove view served by the recorder (uam_tools.view; needs
-    `record`); the recorder's line with the URL goes to stderr.
-    extra_params: params files after the standard four, for every
-    node. node_params: {node: {key: value}} for one node (e.g. the sim node's
-    ``command_timeout``, ``real_time_factor``), in the run's node-section params file.
-    json_out: print the metrics as one JSON object on stdout (False: a short table; None:
-    print nothing). Progress goes to stderr.
-    timeout: wall seconds for the whole run (None: no limit; the sim node's own timeouts
-    still apply).
-    on_started(procs: {process name: NodeProcess}, domain_id): called once the nodes are
-    started (tests use it to disturb a run; the process names are the node names when
-    isolated, else uam_container, and the recorder). timing: each node writes per-tick wall times;
-    the result then has 'timing_files'. nodes: the nodes to start (the sim node always; a
-    test may stand in for another one).
-    domain_id: None = $ROS_DOMAIN_ID if set, else a free one (see allocate_domain_id).
-    plant: override scenario.plant (multibody or paper). csv_out: write the time series as
-    `uam batch` does (uam_tools.runs.write_csv). keep_run: a dict that receives the run's
-    RunData under 'run' (for plots). record: an MCAP file; the recorder node starts first,
-    the sim waits for it too, and the result gets 'bag', 'recorded' and 'published' (per
-    topic: what is in the file and what the nodes sent).
-
-    Raises GraphError (naming the node) if a node fails, GraphInterrupted on Ctrl-C.
+    :param config_dir: the config folder.
+    :param scenario: the scenario; ``controller`` the controller.
+    :param duration: the simulated time [s] (None: ``scenario.duration``).
+    :param json_out: print the metrics as one JSON object on stdout (False: a short table;
+        None: print nothing). Progress goes to stderr.
+    :param lockstep: lockstep (deterministic) or real-time mode.
+    :param extra_params: params files after the standard four, for every node.
+    :param progress: a progress line on stderr.
+    :param node_params: {node: {key: value}} for one node (e.g. the sim node's
+        ``command_timeout``, ``real_time_factor``), in the run's node-section params file.
+    :param trace_file: keep the trajectory the plant integrated in this .npz.
+    :param domain_id: None = $ROS_DOMAIN_ID if set, else a free one (see allocate_domain_id).
+    :param timeout: wall seconds for the whole run (None: no limit; the sim node's own
+        timeouts still apply).
+    :param log_dir: keep the node logs here (default: a temporary folder, removed after a
+        successful run).
+    :param install: the colcon workspace's install folder.
+    :param timing: each node writes per-tick wall times; the result then has
+        'timing_files'.
+    :param on_started: called as on_started(procs: {process name: NodeProcess}, domain_id)
+        once the nodes are started (tests use it to disturb a run; the process names are the
+        node names when isolated, else uam_container, and the recorder).
+    :param nodes: the nodes to start (the sim node always; a test may stand in for another
+        one).
+    :param plant: override scenario.plant (multibody or paper).
+    :param csv_out: write the time series as `uam batch` does (uam_tools.runs.write_csv).
+    :param keep_run: a dict that receives the run's RunData under 'run' (for plots).
+    :param record: an MCAP file; the recorder node starts first, the sim waits for it too,
+        and the result gets 'bag', 'recorded' and 'published' (per topic: what is in the file
+        and what the nodes sent).
+    :param isolated: one process per node (default: the nodes composed in one
+        uam_container).
+    :param view: (host, port) of a live Foxglove view served by the recorder
+        (uam_tools.view; needs ``record``); the recorder's line with the URL goes to stderr.
+    :param stop: a threading.Event; set, the run stops as on Ctrl-C (GraphInterrupted): for
+        runs driven from a thread, which no signal reaches.
+    :return: the metrics and timing of the run.
+    :raises GraphError: naming the node, if a node fails.
+    :raises GraphInterrupted: on Ctrl-C (or ``stop``).
     """
     install = Path(install)
     nodes = [n for n in NODES if n in set(nodes) | {SIM}]
@@ -305,7 +319,11 @@ def run_graph(config_dir=DEFAULT_CONFIG, scenario: str = 'nominal', controller: 
 
 
 def recorder_gate(nodes) -> list[str]:
-    """Publishers the recorder must have matched before it lets the sim start."""
+    """Return the publishers the recorder must have matched before it lets the sim start.
+
+    :param nodes: the nodes of the run.
+    :return: the gate as 'topic=count' items (how many publishers of each topic).
+    """
     from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                     TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_DESIRED,
                                     TOPIC_EE_POSE, TOPIC_REF_ARM, TOPIC_REF_BASE, TOPIC_ROTORS)
@@ -328,10 +346,22 @@ def start_recorder(path: Path, p: dict, env: dict, run_dir: Path, install: Path,
                    wait: bool = True, view: tuple[str, int] | None = None) -> 'NodeProcess':
     """Start the recorder node, subscribed to every topic before anything publishes.
 
-    The recorder node, subscribed to every topic before anything publishes (or, with
-    `stream`, to a composed process's record stream). `wait`: until it says it is ready
-    (else the caller starts the graph meanwhile: the sim waits for the recorder's readers
-    before tick 0, and a recorder that fails to start ends the run naming it).
+    Or, with ``stream``, to a composed process's record stream.
+
+    :param path: the bag to write.
+    :param p: the run's parameters (its metadata).
+    :param env: the node's environment; ``run_dir`` the run's folder; ``install`` the
+        workspace's install folder.
+    :param timeout: seconds to wait for it to say it is ready.
+    :param gate: the publishers it must have matched before the sim starts
+        (:func:`recorder_gate`).
+    :param stream: record the composed process's stream instead of subscribing.
+    :param wait: until it says it is ready (else the caller starts the graph meanwhile: the
+        sim waits for the recorder's readers before tick 0, and a recorder that fails to
+        start ends the run naming it).
+    :param view: (host, port) of a live view it serves (None: none).
+    :return: its process.
+    :raises GraphError: naming the recorder, if it fails to start.
     """
     from .batch_bag import run_metadata
     exe = install / 'uam_tools' / 'lib' / 'uam_tools' / 'recorder'

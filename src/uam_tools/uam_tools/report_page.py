@@ -69,15 +69,18 @@ def _table(head: list[str], rows: list[list[str]], names: int) -> str:
 def render_page(metrics: list[dict], paper: dict, figures: Iterable[Path],
                 animations: Iterable[Path], links: Iterable[Path], title: str,
                 interactive: Iterable[str] = (), script: str = '') -> str:
-    """The HTML text of the page.
+    """Return the HTML text of the page.
 
-    Parameters: metrics, one dict per run (uam_core.metrics.summary plus scenario and
-    controller); paper, the paper's RMSE as :func:`rmse_rows` takes it; figures, PNG
-    files to embed; animations, GIF files to embed; links, files to link to by name
-    (relative to the page's folder); title, the heading; interactive, the HTML of each
-    interactive figure (uam_tools.interactive.figure_div); script, the JavaScript they
-    need (plotly.js), inlined once before them.
-    Returns: the page. Raises OSError if a figure or animation cannot be read.
+    :param metrics: one dict per run (uam_core.metrics.summary plus scenario and controller).
+    :param paper: the paper's RMSE as :func:`rmse_rows` takes it.
+    :param figures: PNG files to embed; ``animations`` GIF files to embed.
+    :param links: files to link to by name (relative to the page's folder).
+    :param title: the heading.
+    :param interactive: the HTML of each interactive figure
+        (uam_tools.interactive.figure_div).
+    :param script: the JavaScript they need (plotly.js), inlined once before them.
+    :return: the page.
+    :raises OSError: if a figure or animation cannot be read.
     """
     parts = ['<!DOCTYPE html>', '<html lang="en"><head><meta charset="utf-8">',
              f'<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>',
@@ -128,11 +131,17 @@ def write_report(out: Path, metrics: list[dict], paper: dict, figures: Iterable[
     """Write `out`/index.html for a `uam paper` folder.
 
     The RMSE table beside `paper`'s (see :func:`rmse_rows`), `figures` (PNG files) embedded,
-    every `*.gif` of the folder embedded, interactive Figs. 5-11 of `runs`
-    (uam_tools.runs.RunData, in the order of `metrics`; none without), its bags, CSVs, table
-    and metrics linked.
+    every `*.gif` of the folder embedded, interactive Figs. 5-11 of `runs`, its bags, CSVs,
+    table and metrics linked (by name: the page stays right when the folder moves).
 
-    Returns: the page's path. Raises OSError if the folder cannot be written or read.
+    :param out: the folder.
+    :param metrics: one dict per run; ``paper`` the paper's RMSE.
+    :param figures: PNG files to embed.
+    :param title: the heading.
+    :param runs: uam_tools.runs.RunData in the order of ``metrics`` (None: no interactive
+        figures).
+    :return: the page's path.
+    :raises OSError: if the folder cannot be written or read.
     """
     out = Path(out)
     links = sorted({f for pattern in _LINKED for f in out.glob(pattern) if f.is_file()})

@@ -40,12 +40,16 @@ def _by_tick(n: int, part: dict | None, key: str, width: int) -> np.ndarray:
 
 def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
              arm: dict | None = None):
-    """The run as a uam_tools.runs.RunData (what batch mode gives: CSV, plots, metrics).
+    """Return the run as a uam_tools.runs.RunData (what batch mode gives: CSV, plots, metrics).
 
-    trace: the sim node's (state at each tick, applied inputs); clik: the CLIK node's
-    (kappa_d and zeta_r of each tick, exactly as computed); quad, arm: the controllers'
-    (K1, K2 of each loop). Ticks a node did not compute (real-time mode can skip some)
-    hold NaN.
+    Ticks a node did not compute (real-time mode can skip some) hold NaN.
+
+    :param p: the run's parameters.
+    :param trace: the sim node's trace (state at each tick, applied inputs).
+    :param clik: the CLIK node's (kappa_d and zeta_r of each tick, exactly as computed).
+    :param quad: the quadrotor controller's (K1, K2 of each loop; None: not kept).
+    :param arm: the arm controller's, as ``quad``.
+    :return: the run.
     """
     from uam_core.kinematics import Kinematics
     from uam_core.model import UamModel
@@ -69,10 +73,15 @@ def run_data(p: dict, trace: dict, clik: dict, quad: dict | None = None,
 
 
 def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
-    """The keys of ``uam_core.schedule.Simulation.result``, computed the same way.
+    """Return the keys of ``uam_core.schedule.Simulation.result``, computed the same way.
 
     Ticks without kappa_d are left out of the tracking errors and counted in
     'kappa_d_missing'.
+
+    :param trace: the sim node's trace; ``clik`` the CLIK node's.
+    :param p: the run's parameters.
+    :param run: the run's RunData when already built (:func:`run_data`).
+    :return: the metrics and timing.
     """
     from uam_core.schedule import run_result
 

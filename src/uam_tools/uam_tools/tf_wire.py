@@ -25,11 +25,17 @@ from uam_runtime.visual import (DESIRED_FRAME, LATCHED_QOS, MARKER_TYPE,  # noqa
 
 def path_marker(ns: int, points, frame: str = 'world', width: float = 0.01,
                 rgba=(0.12, 0.47, 0.71, 1.0)) -> bytes:
-    """Return a visualization_msgs/Marker LINE_STRIP through `points`.
+    """Return a visualization_msgs/Marker LINE_STRIP through `points`, serialized.
 
-    visualization_msgs/Marker LINE_STRIP through `points` (N x 3 [m] in `frame`), id 0
-    of namespace 'uam' (each one replaces the last), line `width` [m], colour `rgba`,
-    stamped `ns`; serialized by rosbags (visualization_msgs is an ordinary type).
+    Id 0 of namespace 'uam' (each one replaces the last), serialized by rosbags
+    (visualization_msgs is an ordinary type).
+
+    :param ns: the stamp [ns].
+    :param points: N x 3 [m] in ``frame``.
+    :param frame: the frame id.
+    :param width: the line's width [m].
+    :param rgba: its colour.
+    :return: the CDR bytes.
     """
     import numpy as np
     from .bag import typestore
