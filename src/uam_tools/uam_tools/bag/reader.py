@@ -125,9 +125,11 @@ class BagReader:
                        ) -> Iterator[Item]:
         """Yield the messages chunk by chunk in file order: the fast path.
 
-        Messages chunk by chunk in file order (not sorted by log time): a fast path for
-        a complete file (each chunk's CRC checked, only the wanted channels' messages
-        sliced out). With recover=True, the same as :meth:`messages`.
+        Not sorted by log time: for a complete file (each chunk's CRC checked, only the wanted
+        channels' messages sliced out). With recover=True, the same as :meth:`messages`.
+
+        :param topics: a topic or topics to read (None: all).
+        :raises BagError: for a damaged chunk (without recover).
         """
         if self._summary is None:
             yield from self.messages(topics)
@@ -137,7 +139,11 @@ class BagReader:
             yield from self._chunk(ci, keep, types, unzstd)
 
     def messages(self, topics: Union[str, Iterable[str], None] = None) -> Iterator[Item]:
-        """Messages in log-time order (ties in file order), optionally only of ``topics``."""
+        """Yield the messages in log-time order (ties in file order).
+
+        :param topics: a topic or topics to read (None: all).
+        :raises BagError: for a damaged file (without recover).
+        """
         if self._scan is not None:
             wanted = _wanted(topics)
             types = self._types()
@@ -169,10 +175,13 @@ def read_messages(path: PathLike, topics: Union[str, Iterable[str], None] = None
                   recover: bool = False) -> Iterator[Item]:
     """Yield ``(topic, msgtype, log_time_ns, cdr_bytes)`` in log-time order.
 
-    ``recover=False``: an incomplete or damaged file raises :class:`BagError` (an incomplete
-    one before the first message). ``recover=True``: yields every message of every whole
-    record, those after a damaged one too (all of them for an intact file); see
-    :class:`BagReader`.
+    :param path: the bag.
+    :param topics: a topic or topics to read (None: all).
+    :param recover: False: an incomplete or damaged file raises :class:`BagError` (an
+        incomplete one before the first message); True: yields every message of every whole
+        record, those after a damaged one too (all of them for an intact file); see
+        :class:`BagReader`.
+    :raises BagError: one line naming the file.
     """
     with BagReader(path, recover=recover) as reader:
         yield from reader.messages(topics)

@@ -93,7 +93,12 @@ def msgdef(msgtype: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def type_hash(msgtype: str) -> str:
-    """REP-2011 type description hash (``RIHS01_<sha256>``), as the rmw layer reports it."""
+    """Return the REP-2011 type hash (``RIHS01_<sha256>``) as the rmw layer reports it.
+
+    :param msgtype: ``pkg/msg/Type``.
+    :return: the hash.
+    :raises BagError: for an unknown type.
+    """
     _known_type(msgtype)
     return typestore().hash_rihs01(msgtype)
 

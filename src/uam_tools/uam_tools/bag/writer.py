@@ -198,10 +198,13 @@ class BagWriter:
                   qos: Optional[Mapping[str, Any]] = None) -> None:
         """Declare a topic, its type and its QoS.
 
-        Declare ``topic`` (absolute, e.g. ``/uam/odom``) of type ``msgtype``
-        (``pkg/msg/Type``) with the publisher's QoS (``None``: :data:`DEFAULT_QOS`).
-
         Adding the same topic again with the same type and QoS does nothing.
+
+        :param topic: the topic, absolute (e.g. ``/uam/odom``).
+        :param msgtype: its type (``pkg/msg/Type``).
+        :param qos: the publisher's QoS (``None``: :data:`DEFAULT_QOS`).
+        :raises BagError: for a bad name, type or QoS, or the topic declared before with another
+            type or QoS.
         """
         with self._lock:
             self._check_open()
@@ -248,8 +251,13 @@ class BagWriter:
               log_time_ns: int, publish_time_ns: Optional[int] = None) -> None:
         """Append one serialized message.
 
-        ``log_time_ns``: when it was received (rosbag2's recv_timestamp, the time ``ros2 bag play``
-        replays by); ``publish_time_ns``: when it was sent (default: the log time).
+        :param topic: a declared topic.
+        :param cdr_bytes: the message, serialized (CDR).
+        :param log_time_ns: when it was received [ns] (rosbag2's recv_timestamp, the time
+            ``ros2 bag play`` replays by).
+        :param publish_time_ns: when it was sent [ns] (default: the log time).
+        :raises BagError: for an undeclared topic, a bad time, data that is not CDR or a
+            closed writer.
         """
         with self._lock:
             entry = self._topics.get(topic)
@@ -307,10 +315,12 @@ class BagWriter:
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int,
                   publish_time_ns: Optional[int] = None) -> None:
-        """Serialize a rosbags message object and write it.
+        """Serialize a rosbags message object and write it (:meth:`write`).
 
-        Serialize a rosbags message object (``typestore().types[msgtype](...)``) and
-        :meth:`write` it.
+        :param topic: a declared topic.
+        :param msg: the message (``typestore().types[msgtype](...)``).
+        :param log_time_ns: when it was received [ns]; ``publish_time_ns`` when it was sent.
+        :raises BagError: as :meth:`write`, or for a message that cannot be serialized.
         """
         entry = self._topics.get(topic)
         if entry is None:
@@ -328,7 +338,12 @@ class BagWriter:
     # -- metadata and attachments -------------------------------------------------------------
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        """Write an MCAP Metadata record ``name`` with ``{str: str}`` now (name != rosbag2)."""
+        """Write an MCAP Metadata record ``name`` now.
+
+        :param name: the record's name (not ``rosbag2``, which :meth:`close` writes).
+        :param data: its {str: str}.
+        :raises BagError: for a bad name or data.
+        """
         with self._lock:
             self._check_open()
             values = self._metadata_args(name, data)
@@ -340,7 +355,14 @@ class BagWriter:
     def add_attachment(self, name: str, data: Union[bytes, bytearray, memoryview],
                        media_type: str = "application/octet-stream", *,
                        log_time_ns: Optional[int] = None) -> None:
-        """Write an MCAP Attachment (e.g. the scenario YAML, ``media_type="text/yaml"``)."""
+        """Write an MCAP Attachment (e.g. the scenario YAML, ``media_type="text/yaml"``).
+
+        :param name: its name.
+        :param data: its bytes.
+        :param media_type: its media type.
+        :param log_time_ns: its time [ns] (default: now).
+        :raises BagError: for a bad name or time.
+        """
         with self._lock:
             self._check_open()
             if not isinstance(name, str) or not name:
