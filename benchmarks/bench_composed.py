@@ -110,6 +110,10 @@ def _stop_time(tmp: Path, sig, isolated: bool) -> float:
 
 
 def main(argv=None) -> int:
+    """Run every measurement of the module docstring and print it; return 0.
+
+    :param argv: the command line (None: sys.argv).
+    """
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=10.0)
     ap.add_argument('--pairs', type=int, default=2)

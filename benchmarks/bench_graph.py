@@ -1,5 +1,7 @@
-"""Lockstep real-time factor of the isolated graph (`uam run --isolated`, one process per
-node), with the per-tick latency by hop (benchmarks/bench_composed.py: the composed graph).
+"""Lockstep real-time factor of the isolated graph, with the per-tick latency by hop.
+
+The isolated graph: `uam run --isolated`, one process per node (benchmarks/bench_composed.py:
+the composed graph).
 
     .venv/bin/python benchmarks/bench_graph.py [--duration 10] [--physics 1000] [--control 500]
                                                [--scenario nominal] [--controller stwca]
@@ -77,6 +79,7 @@ def hops(files: dict) -> dict[str, np.ndarray]:
 
 
 def main(argv=None) -> int:
+    """Run the isolated graph with per-tick timing and print its hops; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=10.0)
     ap.add_argument('--physics', type=float, default=1000.0)

@@ -46,6 +46,12 @@ while rclpy.ok():
 
 
 def round_trips(domain_id: int, raw: bool, rounds: int) -> dict:
+    """Return the round-trip times of an Odometry to an echo process and back [us].
+
+    :param domain_id: the ROS domain of the two processes.
+    :param raw: serialized bytes on both sides (else message objects).
+    :param rounds: how many round trips.
+    """
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.experimental.events_executor import EventsExecutor
@@ -102,6 +108,7 @@ def round_trips(domain_id: int, raw: bool, rounds: int) -> dict:
 
 
 def conversions() -> dict:
+    """Return the cost of one Odometry conversion each way, templates against rclpy [us]."""
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message, serialize_message
     from uam_core.signals import Odometry as Odom
@@ -120,6 +127,7 @@ def conversions() -> dict:
 
 
 def main() -> int:
+    """Print the round trips and conversions; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--rounds', type=int, default=3000)
     args = ap.parse_args()

@@ -114,6 +114,8 @@ def test_written_bytes_equal_rosbags_serialization_of_the_documented_fields(tick
         ('/uam/disturbance', w.world_force([1.5, 0.0, 0.0], ns),
          topics.force_msg(ns, [1.5, 0.0, 0.0])),
         ('/uam/diagnostics', wire.diagnostics_bytes(diag), diag),
+        ('/uam/diagnostics', wire.controller_diagnostics(ns, 'quad_controller',
+                                                         tick['diagnostics']), diag),
     ]
     for topic, data, tree in cases:
         msgtype = topics.TOPICS[topic]
@@ -175,9 +177,9 @@ def test_readers_take_what_ordinary_publishers_send():
                         points=[JointTrajectoryPoint(positions=[0.1, 0.2], velocities=[0.3, 0.4],
                                                      accelerations=[0.5, 0.6])])
     ref = wire.refs_from_bytes(0.5, serialize_message(b), serialize_message(a))
-    assert ref.zeta.tolist() == pytest.approx([1.5, 0.0, 0.0, 0.6, 0.1, 0.2], abs=1e-15)
-    assert ref.zeta_dot.tolist() == [0.0, 2.0, 0.0, 0.1, 0.3, 0.4]
-    assert ref.zeta_ddot.tolist() == [0.0, 0.0, 3.0, 0.2, 0.5, 0.6]
+    assert list(ref.zeta) == pytest.approx([1.5, 0.0, 0.0, 0.6, 0.1, 0.2], abs=1e-15)
+    assert ref.zeta_dot == (0.0, 2.0, 0.0, 0.1, 0.3, 0.4)
+    assert ref.zeta_ddot == (0.0, 0.0, 3.0, 0.2, 0.5, 0.6)
     only_base = wire.refs_from_bytes(0.5, serialize_message(b), None)
     assert np.isnan(only_base.zeta[4:]).all() and np.isfinite(only_base.zeta[:4]).all()
 
@@ -195,6 +197,9 @@ def test_reference_round_trip_is_what_batch_mode_computes_with(tick):
     for a, b in ((back.zeta, wired.zeta), (back.zeta_dot, wired.zeta_dot),
                  (back.zeta_ddot, wired.zeta_ddot)):
         assert np.array_equal(a, np.array(b))
+        # floats, as batch mode's: a numpy element would make the controllers compute in
+        # numpy scalars (slower, and not what batch mode runs)
+        assert type(a) is tuple and all(type(x) is float for x in a)
     w = wire.Wire()
     assert wire.odom_from_bytes(w.odom(tick['odom'], 7))[1] == tick['odom']
     assert wire.joints_from_bytes(w.joints(tick['joints'], 7))[1] == tick['joints']

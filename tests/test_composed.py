@@ -215,8 +215,8 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.parametrize('mode', ['composed', 'isolated'])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL])
-def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(tmp_path, domain, mode,
-                                                                        sig):
+def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(
+        tmp_path, domain, mode, sig):
     """SIGINT, SIGTERM, SIGHUP (the terminal closed): uam stops every node and the
     recorder, exit 130. SIGKILL of uam itself: its processes die with it (PR_SET_PDEATHSIG),
     the recorder closes its bag, marked as a run that did not finish."""

@@ -451,12 +451,17 @@ def _check_topic_values(got, tr, clik):
         q, v = tr['q_true'][i], tr['v_true'][i]
         R = rz(q[3]) @ ry(q[4]) @ rx(q[5])
         pose, tw = m.pose.pose, m.twist.twist
-        np.testing.assert_allclose([pose.position.x, pose.position.y, pose.position.z], q[:3], atol=1e-12)
+        np.testing.assert_allclose([pose.position.x, pose.position.y, pose.position.z], q[:3],
+                                   atol=1e-12)
         np.testing.assert_allclose(_rot_of_quat(pose.orientation), R, atol=1e-12)
-        np.testing.assert_allclose([tw.linear.x, tw.linear.y, tw.linear.z], R.T @ v[:3], atol=1e-12)
-        # body rates: R^T of the world angular velocity psi_dot z + theta_dot Rz y + phi_dot Rz Ry x
-        w_world = v[3] * np.array([0, 0, 1.0]) + v[4] * rz(q[3])[:, 1] + v[5] * (rz(q[3]) @ ry(q[4]))[:, 0]
-        np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], R.T @ w_world, atol=1e-12)
+        np.testing.assert_allclose([tw.linear.x, tw.linear.y, tw.linear.z], R.T @ v[:3],
+                                   atol=1e-12)
+        # body rates: R^T of the world angular velocity
+        # psi_dot z + theta_dot Rz y + phi_dot Rz Ry x
+        w_world = (v[3] * np.array([0, 0, 1.0]) + v[4] * rz(q[3])[:, 1]
+                   + v[5] * (rz(q[3]) @ ry(q[4]))[:, 0])
+        np.testing.assert_allclose([tw.angular.x, tw.angular.y, tw.angular.z], R.T @ w_world,
+                                   atol=1e-12)
         checked += 1
     for m in got['/uam/joint_states'][-50:]:
         i = k_of[_stamp_ns(m) // 1_000_000]
@@ -482,17 +487,20 @@ def _check_topic_values(got, tr, clik):
     for m in got['/uam/ee_pose'][-50:]:
         i = k_of[_stamp_ns(m) // 1_000_000]
         pos, R = fk(p, tr['q_true'][i])
-        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z], pos, atol=1e-12)
+        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
+                                   pos, atol=1e-12)
         np.testing.assert_allclose(_rot_of_quat(m.pose.orientation), R, atol=1e-12)
     for m in got['/uam/ee_desired'][-50:]:
         kd = clik['kappa_d'][ck_of[_stamp_ns(m) // 1_000_000]]
-        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z], kd[:3], atol=1e-12)
-        np.testing.assert_allclose(_rot_of_quat(m.pose.orientation), rz(kd[5]) @ ry(kd[4]) @ rx(kd[3]),
-                                   atol=1e-12)
+        np.testing.assert_allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
+                                   kd[:3], atol=1e-12)
+        np.testing.assert_allclose(_rot_of_quat(m.pose.orientation),
+                                   rz(kd[5]) @ ry(kd[4]) @ rx(kd[3]), atol=1e-12)
     for m in got['/uam/reference/base'][-50:]:
         zr = clik['zeta_r'][ck_of[_stamp_ns(m) // 1_000_000]]
         tf = m.points[0].transforms[0]
-        np.testing.assert_allclose([tf.translation.x, tf.translation.y, tf.translation.z], zr[:3], atol=0)
+        np.testing.assert_allclose([tf.translation.x, tf.translation.y, tf.translation.z],
+                                   zr[:3], atol=0)
         np.testing.assert_allclose(_rot_of_quat(tf.rotation), rz(zr[3]), atol=1e-12)
         checked += 1
     for m in got['/uam/reference/arm'][-50:]:

@@ -77,3 +77,55 @@ def test_a_key_of_that_node_alone_gives_the_same_run_in_both_modes(tmp_path, dom
                         domain_id=domain, json_out=None, extra_params=[f])
     for key in ('pos_rmse', 'rot_rmse', 'pos_max', 'rot_max', 'variation'):
         assert r[key] == batch[key], key
+
+
+# Issue 13 item 4: a node file reads like ros2/examples' publisher_member_function.py: its
+# __init__ names the topics it publishes and takes, their QoS and the callback of a tick.
+NODE_INITS = {
+    'uam_sim_node.sim_node:SimNode': (
+        ['TOPIC_CLOCK', 'TOPIC_ODOM', 'TOPIC_JOINTS', 'TOPIC_EE_POSE', 'TOPIC_ROTORS',
+         'TOPIC_DISTURBANCE', 'TOPIC_DIAGNOSTICS', 'QOS_PUB'],
+        ['TOPIC_CMD_WRENCH', 'self._on_wrench', 'TOPIC_CMD_EFFORT', 'self._on_effort',
+         'TOPIC_REF_BASE', 'TOPIC_REF_ARM', 'QOS_WATCH']),
+    'uam_clik_node.clik_node:ClikNode': (
+        ['TOPIC_REF_BASE', 'TOPIC_REF_ARM', 'TOPIC_EE_DESIRED', 'TOPIC_DESIRED_PATH', 'QOS_PUB'],
+        ['subscribe_ticks(CLIK', 'self._compute']),
+    'uam_runtime.controller:ControllerNode': (
+        ['command_type, command_topic, QOS_PUB', 'TOPIC_DIAGNOSTICS'],
+        ['subscribe_ticks(name', 'self._compute']),
+    'uam_control_node.quad_controller:QuadControllerNode': (['TOPIC_CMD_WRENCH'], []),
+    'uam_control_node.arm_controller:ArmControllerNode': (['TOPIC_CMD_EFFORT'], []),
+}
+
+
+def _init_source(target: str) -> str:
+    """The source of a node class's __init__, read from src/ (no ROS import needed)."""
+    import ast
+
+    module, _, cls = target.partition(':')
+    package = module.split('.')[0]
+    path = ROOT / 'src' / package / (module.replace('.', '/') + '.py')
+    text = path.read_text()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.ClassDef) and node.name == cls:
+            for item in node.body:
+                if isinstance(item, ast.FunctionDef) and item.name == '__init__':
+                    return ast.get_source_segment(text, item)
+    raise AssertionError(f'{path}: no {cls}.__init__')
+
+
+@pytest.mark.parametrize('target', sorted(NODE_INITS))
+def test_each_node_init_names_its_topics_qos_and_tick_callback(target):
+    source = _init_source(target)
+    published, taken = NODE_INITS[target]
+    for text in published + taken:
+        assert text in source, f'{target}.__init__ does not name {text}'
+
+
+def test_node_files_stay_under_500_lines():
+    """sim_node keeps the plant's node logic; its start-up wait and its reports are files of
+    their own (issue 13 item 4)."""
+    for package in ('uam_sim_node', 'uam_clik_node', 'uam_control_node', 'uam_runtime'):
+        for path in (ROOT / 'src' / package / package).glob('*.py'):
+            n = len(path.read_text().splitlines())
+            assert n < 500, f'{path.relative_to(ROOT)}: {n} lines'

@@ -29,7 +29,7 @@ def _stamped(k: int, offset_ns: int = 0) -> bytes:
 def _sync(resend=None):
     clock, done = _Clock(), []
     sync = ticks.TickSync(clock, PER_NS, ('odom', 'joints'),
-                           lambda k, msgs: done.append((k, sorted(msgs))), resend)
+                          lambda k, msgs: done.append((k, sorted(msgs))), resend)
     return sync, clock, done
 
 

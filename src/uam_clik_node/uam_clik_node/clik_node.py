@@ -29,7 +29,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker
 
 from uam_core.clik import Clik
-from uam_core.signals import decode_state, quat_from_euler
+from uam_core.signals import quat_from_euler
 from uam_core.tf_frames import WORLD
 from uam_runtime import wire
 from uam_runtime.interfaces import CLIK, QOS_PUB
@@ -46,6 +46,11 @@ from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TF_PERIO
 
 
 class ClikNode(UamNode):
+    """The CLIK: references of t_k from the state of t_k (eq. 21), one tick at a time.
+
+    Its topics, QoS and tick callback (``_compute``) are named in ``__init__``.
+    """
+
     node_name = CLIK
 
     def __init__(self):
@@ -85,7 +90,7 @@ class ClikNode(UamNode):
             self.bad_inputs += 1
             self.get_logger().error(f'tick {k}: malformed state: {exc}')
             return
-        meas = decode_state(k * self.tc, odom, joints)
+        meas = wire.measurement(k * self.tc, odom, joints)
         ref = self.clik.step(meas)
         ns = k * self.per_ns
         base, arm = self.wire.refs(ref, ns)
@@ -107,9 +112,11 @@ class ClikNode(UamNode):
             self.pub_des.publish(desired)
 
     def _visual(self, k: int, ns: int, kappa_d) -> None:
-        """The desired end-effector frame in /tf every tf_every ticks (to the record
-        stream, composed) and the desired path ahead every path_every ticks; only when
-        someone takes them."""
+        """Publish the desired end-effector frame and the desired path ahead.
+
+        The frame in /tf every tf_every ticks (to the record stream, composed), the path
+        every path_every ticks; only when someone takes them.
+        """
         stream = self.record_stream
         if k % self.tf_every == 0 and stream is not None and stream.active():
             x = kappa_d
@@ -135,6 +142,11 @@ class ClikNode(UamNode):
 
 
 def main(args=None) -> int:
+    """Entry point of ``clik_node`` (``ros2 run uam_clik_node clik_node``).
+
+    :param args: command-line arguments (None: sys.argv).
+    :return: the exit code (uam_runtime.process.main).
+    """
     return run_node(ClikNode, args)
 
 

@@ -25,22 +25,36 @@ from uam_runtime.topics import TOPIC_CMD_EFFORT
 
 
 class ArmControllerNode(ControllerNode):
+    """The node of the arm controller: the joint torques of t_k (a ControllerNode).
+
+    Its topics and QoS are named in ``ControllerNode.__init__`` from the arguments given
+    here; the tick callback is ``ControllerNode._compute``.
+    """
+
     node_name = ARM
 
     def __init__(self):
         super().__init__(ARM, JointState, TOPIC_CMD_EFFORT)
 
     def make_core(self, p, tc):
+        """Return the uam_core ComputedTorque of parameters `p` and period `tc` [s]."""
         return ComputedTorque(p, tc)
 
     def encode_command(self, tau, ns: int) -> bytes:
+        """Return the JointState of the joint torques [N m] stamped `ns` [ns]."""
         return self.wire.effort_cmd(tau, ns)
 
     def loops(self):
+        """Return the InnerLoop objects (q1, q2): the K1, K2 trace reads them."""
         return list(self.core.loops)  # q1, q2
 
 
 def main(args=None) -> int:
+    """Entry point of ``arm_controller`` (``ros2 run uam_control_node arm_controller``).
+
+    :param args: command-line arguments (None: sys.argv).
+    :return: the exit code (uam_runtime.process.main).
+    """
     return run_node(ArmControllerNode, args)
 
 

@@ -25,22 +25,36 @@ from uam_runtime.topics import TOPIC_CMD_WRENCH
 
 
 class QuadControllerNode(ControllerNode):
+    """The node of the quadrotor controller: U1..U4 of t_k (a ControllerNode).
+
+    Its topics and QoS are named in ``ControllerNode.__init__`` from the arguments given
+    here; the tick callback is ``ControllerNode._compute``.
+    """
+
     node_name = QUAD
 
     def __init__(self):
         super().__init__(QUAD, WrenchStamped, TOPIC_CMD_WRENCH)
 
     def make_core(self, p, tc):
+        """Return the uam_core QuadController of parameters `p` and period `tc` [s]."""
         return QuadController(p, tc)
 
     def encode_command(self, U, ns: int) -> bytes:
+        """Return the WrenchStamped of U1..U4 [N, N m] stamped `ns` [ns]."""
         return self.wire.wrench_cmd(U, ns)
 
     def loops(self):
+        """Return the InnerLoop objects (z, roll, pitch, yaw): the K1, K2 trace reads them."""
         return list(self.core.inner.values())  # z, roll, pitch, yaw
 
 
 def main(args=None) -> int:
+    """Entry point of ``quad_controller`` (``ros2 run uam_control_node quad_controller``).
+
+    :param args: command-line arguments (None: sys.argv).
+    :return: the exit code (uam_runtime.process.main).
+    """
     return run_node(QuadControllerNode, args)
 
 

@@ -1,8 +1,8 @@
-"""The graph's per-tick messages as CDR bytes, written from templates and read by a small
-parser, without rclpy message objects.
+"""The graph's per-tick messages as CDR bytes, without rclpy message objects.
 
-Why: rclpy turns every message into a tree of Python objects on each side of the wire, and
-for these types that costs more than the transfer. A round trip of a nav_msgs/Odometry
+They are written from templates and read by a small parser. Why: rclpy turns every
+message into a tree of Python objects on each side of the wire, and for these types that
+costs more than the transfer. A round trip of a nav_msgs/Odometry
 between two processes here takes about 210 us with message objects and 105 us as bytes
 (benchmarks/bench_wire.py). So the nodes publish serialized messages (rclpy's
 ``Publisher.publish`` takes ``bytes``) and subscribe with ``raw=True``; any other ROS 2 node
@@ -26,6 +26,7 @@ _ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little endian
 _STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _U32 = struct.Struct('<I')
 _F64 = [struct.Struct(f'<{n}d') for n in range(10)]
+_PADS = (b'', b'\0', b'\0\0', b'\0\0\0')  # alignment padding by its length
 
 
 # ---------------------------------------------------------------------------------------
@@ -60,7 +61,7 @@ class _Out:
             self.string(s)
 
     def doubles(self, n: int, slot: bool = True) -> None:
-        """n float64 fields in a row (a struct's or a fixed array's); a slot if asked."""
+        """Append `n` float64 fields (a struct's or a fixed array's), a slot if asked."""
         if n == 0:
             return
         self.align(8)
@@ -98,14 +99,58 @@ class Template:
         if start < len(out.buf):
             self._fixed.append((start, len(out.buf), bytes(out.buf[start:])))
         self._size = len(out.buf)
+        self._encode = self._packer(out)
+
+    def _packer(self, out: _Out):
+        """Return ``encode(ns, *blocks)``: one struct for the whole message.
+
+        The fixed bytes are ``s`` fields: a message is one C call (``pack(fixed, sec, nsec,
+        fixed, *slot, fixed, ...)``) instead of one per slot plus a copy of the buffer.
+        Every message has the layout encapsulation, stamp, fixed, then (slot, fixed) per
+        slot, a fixed part possibly empty.
+        """
+        buf, fmt, fixed, pos = bytes(out.buf), ['<'], [], 12
+        for off, n in out.slots:
+            fixed.append(buf[pos:off])
+            fmt.append(f'{off - pos}s{n}d')
+            pos = off + 8 * n
+        fixed.append(buf[pos:])
+        fmt.append(f'{len(buf) - pos}s')
+        pack = struct.Struct('<4siI' + ''.join(fmt[1:])).pack
+        head, g = buf[:4], 1_000_000_000
+        if len(fixed) == 1:
+            f0, = fixed
+            return lambda ns: pack(head, *divmod(ns, g), f0)
+        if len(fixed) == 2:
+            f0, f1 = fixed
+            return lambda ns, a: pack(head, *divmod(ns, g), f0, *a, f1)
+        if len(fixed) == 3:
+            f0, f1, f2 = fixed
+            return lambda ns, a, b: pack(head, *divmod(ns, g), f0, *a, f1, *b, f2)
+        if len(fixed) == 4:
+            f0, f1, f2, f3 = fixed
+            return lambda ns, a, b, c: pack(head, *divmod(ns, g), f0, *a, f1, *b, f2, *c, f3)
+
+        def general(ns, *blocks):
+            if len(blocks) != len(fixed) - 1:
+                raise TypeError(f'{len(blocks)} blocks')
+            args = [head, *divmod(ns, g), fixed[0]]
+            for block, after in zip(blocks, fixed[1:]):
+                args += block
+                args.append(after)
+            return pack(*args)
+        return general
 
     def match(self, data) -> tuple[int, list[tuple[float, ...]]] | None:
-        """(stamp ns, the value block of each slot) if `data` is this template's message
-        (every byte but the stamp's and the slots' equal, the same length), else None.
+        """Read `data` if it is this template's message, else return None.
 
-        The readers' fast path: a message of the graph's own layout is read with one struct
-        per slot, with the same values the general reader gives; any other layout (other
-        frame names, a covariance, more points) goes to the general reader.
+        This template's message: the same length, every byte but the stamp's and the
+        slots' equal. The readers' fast path: a message of the graph's own layout is read
+        with one struct per slot, with the same values the general reader gives; any other
+        layout (other frame names, a covariance, more points) goes to the general reader.
+
+        :param data: CDR bytes (bytes or a memoryview).
+        :return: (stamp [ns], the value block of each slot: a tuple of floats), or None.
         """
         if len(data) != self._size:
             return None
@@ -117,25 +162,38 @@ class Template:
                 [st.unpack_from(data, off) for st, off in self._slots])
 
     def encode(self, ns: int, *blocks) -> bytes:
-        if len(blocks) != len(self._slots):  # a missing block would resend old values
-            raise ValueError(f'{len(blocks)} value blocks for {len(self._slots)} slots')
-        b = self._buf
-        _STAMP.pack_into(b, 4, *divmod(int(ns), 1_000_000_000))
-        for (st, off), values in zip(self._slots, blocks):
-            st.pack_into(b, off, *values)
-        return bytes(b)
+        """Write one message.
+
+        :param ns: the header stamp [ns].
+        :param blocks: one sequence of floats per slot, in the message's order, each as
+            long as its slot.
+        :return: the CDR bytes (a copy: the template is reused).
+        :raises ValueError: if the number of blocks is not the number of slots.
+        """
+        try:
+            return self._encode(ns, *blocks)
+        except (TypeError, struct.error) as exc:  # blocks missing, or of the wrong length
+            if len(blocks) != len(self._slots):  # (a missing block would resend old values)
+                raise ValueError(f'{len(blocks)} value blocks for {len(self._slots)} '
+                                 f'slots') from None
+            raise ValueError(f'a value block does not fit its slot: {exc}') from None
 
 
 def clock() -> Template:
-    """rosgraph_msgs/Clock."""
+    """Return a rosgraph_msgs/Clock template (no slot: the stamp is the time)."""
     o = _Out()
     o.stamp()
     return Template(o)
 
 
 def odometry(frame: str, child_frame: str) -> Template:
-    """nav_msgs/Odometry; slots: pose (position xyz, orientation xyzw), twist (linear,
-    angular); covariances zero."""
+    """Return a nav_msgs/Odometry template.
+
+    Slots: pose (position xyz [m], orientation xyzw), twist (linear [m/s], angular
+    [rad/s]); the covariances are zero.
+
+    :param frame: the header's frame id; ``child_frame`` the child frame id.
+    """
     o = _Out()
     o.header(frame)
     o.string(child_frame)
@@ -148,7 +206,12 @@ def odometry(frame: str, child_frame: str) -> Template:
 
 def joint_state(names: Sequence[str], frame: str = '', position: int = 0, velocity: int = 0,
                 effort: int = 0) -> Template:
-    """sensor_msgs/JointState; one slot per non-empty field of position, velocity, effort."""
+    """Return a sensor_msgs/JointState template.
+
+    :param names: the joint names; ``frame`` the header's frame id.
+    :param position: the number of positions (0: an empty field, no slot); so
+        ``velocity`` and ``effort``: one slot per non-empty field, in that order.
+    """
     o = _Out()
     o.header(frame)
     o.strings(names)
@@ -158,7 +221,7 @@ def joint_state(names: Sequence[str], frame: str = '', position: int = 0, veloci
 
 
 def pose_stamped(frame: str) -> Template:
-    """geometry_msgs/PoseStamped; slot: position xyz, orientation xyzw."""
+    """Return a geometry_msgs/PoseStamped template; slot: position xyz, orientation xyzw."""
     o = _Out()
     o.header(frame)
     o.doubles(7)
@@ -166,7 +229,7 @@ def pose_stamped(frame: str) -> Template:
 
 
 def wrench_stamped(frame: str) -> Template:
-    """geometry_msgs/WrenchStamped; slot: force xyz, torque xyz."""
+    """Return a geometry_msgs/WrenchStamped template; slot: force xyz, torque xyz."""
     o = _Out()
     o.header(frame)
     o.doubles(6)
@@ -174,8 +237,12 @@ def wrench_stamped(frame: str) -> Template:
 
 
 def multi_dof_trajectory(frame: str, joint: str) -> Template:
-    """trajectory_msgs/MultiDOFJointTrajectory with one joint and one point; slots:
-    transform (translation, rotation xyzw), velocity twist, acceleration twist."""
+    """Return a trajectory_msgs/MultiDOFJointTrajectory template, one joint, one point.
+
+    Slots: transform (translation, rotation xyzw), velocity twist, acceleration twist.
+
+    :param frame: the header's frame id; ``joint`` the joint's name.
+    """
     o = _Out()
     o.header(frame)
     o.strings([joint])
@@ -188,26 +255,52 @@ def multi_dof_trajectory(frame: str, joint: str) -> Template:
 
 
 def diagnostic_array(ns: int, frame: str, statuses) -> bytes:
-    """diagnostic_msgs/DiagnosticArray, written whole (its strings change every time):
-    statuses are (level, name, message, hardware_id, [(key, value), ...])."""
-    o = _Out()
-    o.header(frame)
-    _STAMP.pack_into(o.buf, 4, *divmod(int(ns), 1_000_000_000))
-    o.u32(len(statuses))
+    """Return a diagnostic_msgs/DiagnosticArray, written whole (its strings change).
+
+    :param ns: the header stamp [ns]; ``frame`` its frame id.
+    :param statuses: (level, name, message, hardware_id, [(key, value), ...]) each.
+    :return: the CDR bytes.
+    """
+    # Parts joined once, each string with its padding computed here: a controller's
+    # diagnostics (100 Hz) have about 60 strings, and a call per string and primitive cost
+    # more than the rest of its tick's messages together.
+    parts = [_ENCAPSULATION, _STAMP.pack(*divmod(int(ns), 1_000_000_000))]
+    pos = 8  # bytes after the encapsulation header (alignment is counted from there)
+    pack_u32, pads = _U32.pack, _PADS
+
+    def string(s: str) -> None:
+        nonlocal pos
+        b = s.encode()
+        pad = -pos % 4
+        parts.append(pads[pad] + pack_u32(len(b) + 1) + b + b'\0')
+        pos += pad + len(b) + 5
+
+    string(frame)
+    pad = -pos % 4
+    parts.append(pads[pad] + pack_u32(len(statuses)))
+    pos += pad + 4
     for level, name, message, hardware_id, values in statuses:
-        o.buf.append(level)  # byte: no alignment
-        for s in (name, message, hardware_id):
-            o.string(s)
-        o.u32(len(values))
+        parts.append(bytes((level,)))  # byte: no alignment
+        pos += 1
+        string(name)
+        string(message)
+        string(hardware_id)
+        pad = -pos % 4
+        parts.append(pads[pad] + pack_u32(len(values)))
+        pos += pad + 4
         for key, value in values:
-            o.string(key)
-            o.string(value)
-    return bytes(o.buf)
+            string(key)
+            string(value)
+    return b''.join(parts)
 
 
 def joint_trajectory(frame: str, names: Sequence[str]) -> Template:
-    """trajectory_msgs/JointTrajectory with one point; slots: positions, velocities,
-    accelerations (len(names) each); effort empty."""
+    """Return a trajectory_msgs/JointTrajectory template with one point.
+
+    Slots: positions, velocities, accelerations (len(names) each); effort empty.
+
+    :param frame: the header's frame id; ``names`` the joint names.
+    """
     o = _Out()
     o.header(frame)
     o.strings(names)
@@ -222,8 +315,11 @@ def joint_trajectory(frame: str, names: Sequence[str]) -> Template:
 # Reading
 
 def stamp_ns(data: bytes) -> int:
-    """Header stamp (or Clock time) of a serialized message, in nanoseconds; ValueError if
-    it is not a little-endian CDR message that long."""
+    """Return the header stamp (or Clock time) of a serialized message [ns].
+
+    :param data: CDR bytes.
+    :raises ValueError: if it is not a little-endian CDR message that long.
+    """
     if len(data) < 12 or data[0] != 0 or data[1] != 1:
         raise ValueError('not a little-endian CDR message')
     sec, nsec = _STAMP.unpack_from(data, 4)
@@ -300,7 +396,7 @@ class _In:
 
 
 def _reader(fn):
-    """struct errors (a truncated message) become ValueError, the readers' one error."""
+    """Make struct errors (a truncated message) ValueError, the readers' one error."""
     def read(data):
         try:
             return fn(_In(data))
@@ -348,7 +444,8 @@ def read_multi_dof_trajectory(r: _In):
     """(stamp ns, first point's first transform 7, velocity 6, acceleration 6).
 
     Raises ValueError unless there is a point with a transform, a velocity and an
-    acceleration (the shape the reference has)."""
+    acceleration (the shape the reference has).
+    """
     ns = r.header()
     r.strings()  # joint_names
     if r.count() < 1:

@@ -1,4 +1,4 @@
-"""``uam_container``: any set of the graph's nodes in one process, on one executor.
+r"""``uam_container``: any set of the graph's nodes in one process, on one executor.
 
 The ROS 2 component-container pattern for rclpy (which has neither a component container nor
 intra-process communication): the nodes are ordinary rclpy Nodes added to one executor, and
@@ -103,6 +103,7 @@ def main(argv=None) -> int:
         print(str(exc), file=sys.stderr)
         return 2
     return run_nodes(factories, argv, label='uam_container')
+
 
 if __name__ == '__main__':
     sys.exit(main())

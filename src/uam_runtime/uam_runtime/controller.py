@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-
-import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray
 
 from uam_core.control.gains import STW_LAWS
-from uam_core.signals import decode_state
 
-from . import topics, wire
+from . import wire
 from .interfaces import NO_JOINTS, QOS_PUB
 from .node import UamNode
 from .parameters import NodeConfig
@@ -19,8 +15,10 @@ from .topics import TOPIC_DIAGNOSTICS
 
 
 class ControllerNode(UamNode):
-    """A controller node: computes its uam_core block once per tick from the inputs
-    stamped t_k (uam_runtime.interfaces.INPUTS) and publishes the command stamped t_k.
+    """A controller node: its uam_core block once per tick, state + references -> command.
+
+    It computes from the inputs stamped t_k (uam_runtime.interfaces.INPUTS) and publishes
+    the command stamped t_k.
 
     A subclass provides ``make_core(p, tc)`` (the uam_core block, a
     ``uam_core.contracts.Controller`` of period ``tc`` [s]: ``step(meas, ref)``,
@@ -34,6 +32,7 @@ class ControllerNode(UamNode):
 
     def __init__(self, name: str, command_type, command_topic: str):
         super().__init__(name, use_sim_time=True)
+        self.node_name_ = name  # (get_name() asks rcl each time)
         self.pub_cmd = self.create_publisher(command_type, command_topic, QOS_PUB)
         self.wire = wire.Wire()
         self.last_cmd = b''
@@ -60,7 +59,7 @@ class ControllerNode(UamNode):
             _, odom = wire.odom_from_bytes(msgs['odom'])
             joints = wire.joints_from_bytes(msgs['joints'])[1] if 'joints' in msgs else NO_JOINTS
             ref = wire.refs_from_bytes(t, msgs.get('base'), msgs.get('arm'))
-            meas = decode_state(t, odom, joints)
+            meas = wire.measurement(t, odom, joints)
         except ValueError as exc:
             self.bad_inputs += 1
             self.get_logger().error(f'tick {k}: malformed input: {exc}')
@@ -74,14 +73,13 @@ class ControllerNode(UamNode):
             gains = []
             for loop in self.loops():
                 gains += [loop.stw.k1, loop.stw.k2] if loop.law in STW_LAWS else [0.0, 0.0]
-            self.trace.append((k, np.array(cmd, dtype=float), gains))
+            self.trace.append((k, cmd, gains))  # (a new float array each tick)
         period = self.cfg.p['diagnostics_period']
         if t + 1e-12 >= self._next_diag and self.listened(self.pub_diag):
             self._next_diag = t + period
             diag = self.core.diagnostics()
             diag['inputs'] = self.sync.counts(self.bad_inputs)
-            self.pub_diag.publish(wire.diagnostics_bytes(
-                topics.diagnostics_msg(ns, self.get_name(), diag)))
+            self.pub_diag.publish(wire.controller_diagnostics(ns, self.node_name_, diag))
 
     def _resend(self, k: int) -> None:
         if k == self.last_k:  # the plant re-sent a tick we answered: answer again

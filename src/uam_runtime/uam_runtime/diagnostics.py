@@ -20,8 +20,9 @@ def _fmt(v) -> str:
 
 def diagnostics_bytes(ns: int, node: str, groups: dict[str, dict], level=DiagnosticStatus.OK,
                       message='') -> bytes:
-    """A DiagnosticArray (serialized): one status per group, named '<node>/<group>', values
-    as KeyValue strings.
+    """Return a serialized DiagnosticArray: one status per group, named '<node>/<group>'.
+
+    The values go as KeyValue strings.
 
     :param ns: the stamp [ns]; ``node``: the node name; ``groups``: {group: {key: value}}.
     :param level: the DiagnosticStatus level of every status; ``message``: their message.
@@ -31,4 +32,3 @@ def diagnostics_bytes(ns: int, node: str, groups: dict[str, dict], level=Diagnos
         (int(level[0]) if isinstance(level, bytes) else int(level), f'{node}/{name}', message,
          node, [(str(k), _fmt(v)) for k, v in values.items()])
         for name, values in groups.items()])
-

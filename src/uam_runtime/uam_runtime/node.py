@@ -10,17 +10,22 @@ intra-process communication does with ``ignore_local_publications``.
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Callable
 
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
 
 from .errors import NodeFailure, one_line
 from .interfaces import INPUTS, QOS
-from .ticks import TickSync
+from .ticks import TickSync, _unpack_stamp
+from .topics import TOPIC_CLOCK
 
+
+_ROS_TIME = ClockType.ROS_TIME
 
 # Topics whose publisher runs in this process (set by uam_runtime.process before it creates
 # the nodes of a composed process): their raw inputs are fed in-process from the start.
@@ -34,8 +39,7 @@ def set_in_process_topics(topics: dict[str, str]) -> None:
 
 
 def in_process_topics() -> dict[str, str]:
-    """{topic: publishing node} of this process's nodes when it hosts several (composed),
-    else empty."""
+    """Return {topic: publishing node} of this process's nodes when composed, else {}."""
     return dict(_in_process_topics)
 
 
@@ -51,27 +55,60 @@ def _depth_one(qos: QoSProfile) -> QoSProfile:
 
 
 class Cached:
-    """A boolean of the graph (is a reader matched?) asked at most every `period` s: the
-    question costs about 3 us, asked for each of a tick's dozen publishes. `sticky`: once
-    true it stays true (a recorder does not leave during a run)."""
+    """A boolean of the graph (is a reader matched?) asked at most every `period` s.
+
+    The question costs about 3 us, asked for each of a tick's dozen publishes.
+
+    :param ask: the question (a callable).
+    :param period: the seconds between two questions.
+    :param sticky: once true it stays true (a recorder does not leave during a run).
+    """
 
     def __init__(self, ask, period: float, sticky: bool = False):
         self._ask, self._period, self._sticky = ask, period, sticky
-        self._value, self._next = False, 0.0
+        self.value, self._next = False, 0.0  # the last answer
 
     def __call__(self) -> bool:
-        if self._value and self._sticky:
+        """Return the answer, asked again if the last is older than the period."""
+        if self.value and self._sticky:
             return True
         now = time.monotonic()
         if now >= self._next:
-            self._value = bool(self._ask())
+            self.value = bool(self._ask())
             self._next = now + self._period
-        return self._value
+        return self.value
 
     def refresh(self) -> bool:
         """Ask now."""
         self._next = 0.0
         return self()
+
+
+def ros_time_setter(node) -> Callable[[int], None]:
+    """``set_ns(ns)``: set the node's ROS time [ns] (its clock's ROS time override).
+
+    What ``Clock.set_ros_time_override`` does, through the clock's handle, without building
+    a Time (2 us instead of 9 us); the public call where this rclpy has no such handle.
+
+    :param node: an rclpy Node.
+    :return: the setter.
+    """
+    clock = node.get_clock()
+    try:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        handle, point = clock.handle, _rclpy.rcl_time_point_t
+        handle.set_ros_time_override  # noqa: B018 - present in this rclpy?
+    except (ImportError, AttributeError):
+        from rclpy.clock import ClockType
+        from rclpy.time import Time
+        return lambda ns: clock.set_ros_time_override(
+            Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
+    ros_time = _ROS_TIME
+
+    def set_ns(ns: int) -> None:
+        with handle:
+            handle.set_ros_time_override(point(ns, ros_time))
+    return set_ns
 
 
 class UamNode(Node):
@@ -92,13 +129,60 @@ class UamNode(Node):
         # set by uam_runtime.composition: the record stream of a composed process
         self.record_stream = None
         self._listened: dict[int, Cached] = {}  # id(publisher) -> is a reader matched?
+        # /clock read raw instead of by rclpy's TimeSource (None: the TimeSource reads it)
+        self.clock_input = self._read_clock_raw() if use_sim_time else None
+
+    def _read_clock_raw(self):
+        """Replace the TimeSource's /clock subscription by a raw one with the same QoS.
+
+        The TimeSource deserialises every /clock message into Python objects and builds a
+        Time to set the clock (about 30 us a tick in each node); the raw reader reads the
+        time from the bytes, sets the node's ROS time through the clock's handle, and hands
+        it to the node's TickSync, which then computes a tick whose inputs came first (so
+        no sim-time timer is needed). The TimeSource keeps this subscription as its own: a
+        ``use_sim_time`` set to false destroys it as it would its own. Falls back to the
+        TimeSource where this rclpy has no such subscription.
+
+        :return: the raw /clock Subscription, or None.
+        """
+        source = getattr(self, '_time_source', None)
+        old = getattr(source, '_clock_sub', None)
+        if old is None:
+            return None
+        set_ns = ros_time_setter(self)
+        qos = old.qos_profile
+
+        def on_clock(data: bytes) -> None:
+            if len(data) < 12 or data[0] != 0 or data[1] != 1:
+                if self.tick_sync is not None:  # counted with the unreadable inputs
+                    self.tick_sync.unreadable += 1
+                return
+            sec, nsec = _unpack_stamp(data, 4)
+            ns = sec * 1_000_000_000 + nsec
+            set_ns(ns)
+            sync = self.tick_sync
+            if sync is not None:
+                sync.clock_ns = ns
+                sync.poll()
+
+        from rosgraph_msgs.msg import Clock
+        self.destroy_subscription(old)
+        source._clock_sub = sub = self.create_subscription(Clock, TOPIC_CLOCK, on_clock, qos,
+                                                           raw=True)
+        return sub
 
     def listened(self, publisher) -> bool:
-        """Whether a message on `publisher` would reach anyone: a matched reader, or a
-        recorder reading this process's record stream. A node skips building the messages
-        nobody takes (their serialisation is on the tick's critical path). Asked of the graph
-        at most every 0.1 s: a reader that matches during a run gets the topic from then."""
-        if self.record_stream is not None and self.record_stream.active():
+        """Whether a message on `publisher` would reach anyone.
+
+        Anyone: a matched reader, or a recorder reading this process's record stream. A
+        node skips building the messages nobody takes (their serialisation is on the
+        tick's critical path). Asked of the graph at most every 0.1 s: a reader that
+        matches during a run gets the topic from then.
+
+        :param publisher: one of the node's publishers.
+        """
+        stream = self.record_stream
+        if stream is not None and (stream.active.value or stream.active()):
             return True
         asked = self._listened.get(id(publisher))
         if asked is None:
@@ -127,7 +211,9 @@ class UamNode(Node):
 
     def feed_in_process(self, subscription) -> None:
         """Stop taking `subscription` from DDS: the process delivers its messages itself.
-        Call before the node is added to an executor."""
+
+        Call before the node is added to an executor.
+        """
         self._fed_in_process.add(id(subscription))
 
     def all_subscriptions(self) -> list:
@@ -142,8 +228,11 @@ class UamNode(Node):
     def subscribe_ticks(self, name: str, per_ns: int, tc: float,
                         compute: Callable[[int, dict], None],
                         resend: Callable[[int], None] | None, record_timing: bool) -> TickSync:
-        """Raw inputs of ``INPUTS[name]`` feeding a TickSync, and its sim-time timer at the
-        control rate (a tick whose inputs came before the clock is computed then).
+        """Create the raw inputs of ``INPUTS[name]``, feeding a TickSync.
+
+        A tick whose inputs came before the clock is computed when the clock comes (the raw
+        /clock reader polls the TickSync; with rclpy's TimeSource, a sim-time timer at the
+        control rate does).
 
         :param name: the node's entry in uam_runtime.interfaces.INPUTS.
         :param per_ns: nanoseconds per tick; ``tc``: seconds per tick (t_k = k tc).
@@ -170,7 +259,9 @@ class UamNode(Node):
         sync = TickSync(self.get_clock(), per_ns, [i[0] for i in INPUTS[name]], guarded,
                         resend, record_timing=record_timing)
         for key, topic, msg_type in INPUTS[name]:
-            self.create_raw_input(msg_type, topic, lambda data, _k=key: sync.put(_k, data))
-        self.tick_timer = self.create_timer(per_ns * 1e-9, sync.poll)
+            # (a partial, not a lambda: no Python frame between a publish and the TickSync)
+            self.create_raw_input(msg_type, topic, functools.partial(sync.put, key))
+        if self.clock_input is None:  # the TimeSource sets the clock: poll on a timer
+            self.tick_timer = self.create_timer(per_ns * 1e-9, sync.poll)
         self.tick_sync = sync
         return sync

@@ -162,7 +162,8 @@ def _check_node_param(name: str, value, np_: NodeParam):
         if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
             raise uam_params.ParamError(f'{name}: expected a list of strings, got {v!r}')
     elif np_.kind == 'double':
-        v = uam_params.check_value(name, v, uam_params.Spec('double', np_.description, np_.low, np_.high))
+        v = uam_params.check_value(name, v, uam_params.Spec('double', np_.description,
+                                                            np_.low, np_.high))
     return v
 
 
@@ -193,7 +194,8 @@ class NodeConfig:
             law = _py(overrides['control.law'])
         traj = _py(overrides['trajectory']) if _uses(name, 'trajectory') and (
             'trajectory' in overrides) else None  # the selected trajectory's group
-        active = uam_params.active_specs(uam_params.ALL_SPECS, law if isinstance(law, str) else None,
+        active = uam_params.active_specs(uam_params.ALL_SPECS,
+                                         law if isinstance(law, str) else None,
                                          traj if isinstance(traj, str) else None)
         self.specs = {k: s for k, s in active.items() if _uses(name, k)}
         for key, spec in self.specs.items():
@@ -278,8 +280,11 @@ class NodeConfig:
 
 
 def _from_file(node: str, key: str) -> str:
-    """' (from FILE)': the last of this process's --params-file files that sets `key` for
-    `node` (rclpy keeps no record of where an override came from); '' if none does."""
+    """Return ' (from FILE)' of the last --params-file of this process setting `key`.
+
+    For `node`'s section or '/**' (rclpy keeps no record of where an override came from);
+    '' if none does.
+    """
     argv, found = sys.argv, ''
     for i, arg in enumerate(argv[:-1]):
         if arg == '--params-file':

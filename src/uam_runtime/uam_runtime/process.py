@@ -102,7 +102,10 @@ def _run_nodes(factories, args, label: str) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
         return 2
-    composition = compose(nodes) if len(nodes) > 1 else None
+    composition = None
+    if len(nodes) > 1:
+        waits = {id(node): first_publish_wait(node) for node in nodes}
+        composition = compose(nodes, lambda node, pub: waits[id(node)](pub))
     for node in nodes:
         executor.add_node(node)
     # Objects made at start-up (models, messages, modules) never become garbage: keep the
@@ -110,13 +113,17 @@ def _run_nodes(factories, args, label: str) -> int:
     gc.collect()
     gc.freeze()
     gc.set_threshold(20000, 50, 50)
-    published = {node.get_name(): count_publishes(node) for node in nodes}
+    if composition is None:
+        counts = {node.get_name(): count_publishes(node) for node in nodes}
+        published = counts.get
+    else:
+        published = composition.published  # (its publishes count themselves)
     drivers = [node for node in nodes if hasattr(node, 'drive')]
     rc = 0
     interrupted = False
     try:
         if drivers:
-            drivers[0].drive(executor)
+            drivers[0].drive(executor if composition is None else composition.executor(executor))
         else:
             spin_until_shutdown(executor, nodes[0].context)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -140,7 +147,7 @@ def _run_nodes(factories, args, label: str) -> int:
                       flush=True)
                 rc = rc or 1
             # What this node sent, for the recorder's nothing-lost check (`uam run --record`).
-            print(f'{name}: published {json.dumps(published[name])}', file=sys.stderr,
+            print(f'{name}: published {json.dumps(published(name))}', file=sys.stderr,
                   flush=True)
         if composition is not None:
             try:
@@ -159,9 +166,13 @@ def _run_nodes(factories, args, label: str) -> int:
 
 
 def check_params_files(argv) -> str:
-    """'' if every ``--params-file`` of `argv` is whole (readable, UTF-8, YAML, no key given
-    twice, sections `/**` or a node of the graph: uam_core.params.read_yaml_params), else
-    the one-line error. rcl would say less, or not notice at all."""
+    """Return '' if every ``--params-file`` of `argv` is whole, else the one-line error.
+
+    Whole: readable, UTF-8, YAML, no key given twice, sections `/**` or a node of the
+    graph (uam_core.params.read_yaml_params). rcl would say less, or not notice at all.
+
+    :param argv: the process's command line.
+    """
     from uam_core import params as uam_params
 
     argv = list(argv)
@@ -184,10 +195,12 @@ def _ack_budget() -> float:
 
 
 def _await_acknowledgements(nodes, budget: float | None = None) -> None:
-    """Before the nodes go: until every reliable reader (the recorder) has acknowledged
-    every message they published, at most `budget` seconds in all. A writer that goes away
-    takes what it has not delivered yet with it (a composed run's recorder was 1-2 s behind
-    at the end). Says which topics were still unacknowledged."""
+    """Wait until every reliable reader has acknowledged the nodes' messages.
+
+    Before the nodes go, at most `budget` seconds in all: a writer that goes away takes
+    what it has not delivered yet with it (a composed run's recorder was 1-2 s behind at
+    the end). Says which topics were still unacknowledged.
+    """
     from rclpy.duration import Duration
 
     budget = _ack_budget() if budget is None else budget
@@ -210,17 +223,43 @@ def _await_acknowledgements(nodes, budget: float | None = None) -> None:
 FIRST_PUBLISH_SETTLE = 2.0
 
 
-def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int]:
-    """Count every publish of the node's publishers, per topic (a dict updated in place).
+def first_publish_wait(node, settle: float = FIRST_PUBLISH_SETTLE):
+    """Return ``wait(publisher)``, called before a publisher's first message.
 
-    Before a publisher's first message it waits (at most `settle` s for the whole node,
-    however many publishers it has) until every subscriber
-    that discovery has shown this node is matched to it: discovery is not symmetric, and a
-    reader known here but not yet matched by the writer would miss the first messages of a
-    volatile topic (the recorder did, by 1-4 ticks, before this wait).
+    It waits until every subscriber that discovery has shown this node is matched to the
+    publisher, at most `settle` s for the whole node however many publishers it has.
+    Discovery is not symmetric, and a reader known here but not yet matched by the writer
+    would miss the first messages of a volatile topic (the recorder did, by 1-4 ticks,
+    before this wait).
+
+    :param node: the publishers' node.
+    :param settle: the node's budget [s], counted from its first publish.
+    :return: the wait function.
+    """
+    deadline = []  # one settle budget for the whole node, set at its first publish
+
+    def wait(pub) -> None:
+        if not deadline:
+            deadline.append(time.monotonic() + settle)
+        topic = pub.topic_name
+        while (pub.get_subscription_count() < node.count_subscribers(topic)
+               and time.monotonic() < deadline[0]):
+            time.sleep(0.002)
+    return wait
+
+
+def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int]:
+    """Count every publish of the node's publishers, per topic.
+
+    Each publisher's first message goes after :func:`first_publish_wait`.
+
+    :param node: the node (one process per node; a composed process's publishes count
+        themselves: uam_runtime.composition).
+    :param settle: the node's budget for the first-publish wait [s].
+    :return: {topic: messages published}, updated as they go.
     """
     counts: dict[str, int] = {}
-    deadline = []  # one settle budget for the whole node, set at its first publish
+    wait = first_publish_wait(node, settle)
     for pub in list(node.publishers):
         topic = pub.topic_name
         if topic in ('/rosout', '/parameter_events', TOPIC_RECORD_STREAM,
@@ -231,13 +270,8 @@ def count_publishes(node, settle: float = FIRST_PUBLISH_SETTLE) -> dict[str, int
 
         def counted(msg, _publish=pub.publish, _topic=topic, _pub=pub):
             if counts[_topic] == 0:
-                if not deadline:
-                    deadline.append(time.monotonic() + settle)
-                while (_pub.get_subscription_count() < node.count_subscribers(_topic)
-                       and time.monotonic() < deadline[0]):
-                    time.sleep(0.002)
+                wait(_pub)
             _publish(msg)
             counts[_topic] += 1
         pub.publish = counted
     return counts
-

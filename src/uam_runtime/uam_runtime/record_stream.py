@@ -51,24 +51,31 @@ class Batcher:
     def __init__(self, send, batch_bytes: int = BATCH_BYTES):
         self._send = send
         self._limit = batch_bytes
-        self._parts: list[bytes] = []
+        self._parts: list[bytes] = [b'']  # [0]: the batch's prefix, written at the flush
         self._size = 0
 
     def add(self, topic_index: int, data: bytes) -> None:
-        """Append one message (the CDR bytes of a topic of :data:`STREAM_TOPICS`)."""
-        self._parts.append(_FRAME.pack(topic_index, len(data)))
-        self._parts.append(data)
-        self._size += 6 + len(data)
+        """Append one message (the CDR bytes of a topic of :data:`STREAM_TOPICS`).
+
+        :param topic_index: the topic's index in :data:`STREAM_TOPICS`.
+        :param data: the message's CDR bytes.
+        """
+        n = len(data)
+        parts = self._parts
+        parts.append(_FRAME.pack(topic_index, n))
+        parts.append(data)
+        self._size += 6 + n
         if self._size >= self._limit:
             self.flush()
 
     def flush(self) -> None:
-        """Send what is collected, if anything."""
-        if not self._parts:
+        """Send what is collected, if anything (one copy of the messages: one join)."""
+        parts = self._parts
+        if len(parts) == 1:
             return
-        body = b''.join(self._parts)
-        self._parts, self._size = [], 0
-        self._send(_PREFIX.pack(_ENCAPSULATION, 0, 0, len(body)) + body)
+        parts[0] = _PREFIX.pack(_ENCAPSULATION, 0, 0, self._size)
+        self._parts, self._size = [b''], 0
+        self._send(b''.join(parts))
 
 
 def unpack(data: bytes) -> Iterator[tuple[str, memoryview]]:

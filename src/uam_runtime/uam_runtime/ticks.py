@@ -15,22 +15,33 @@ import numpy as np
 
 from . import cdr
 
+_unpack_stamp = cdr._STAMP.unpack_from  # builtin_interfaces/Time at offset 4
+
 
 def period_ns(rate: float) -> int:
-    """Nanoseconds per tick: tick k is stamped k * period_ns(rate)."""
+    """Return the nanoseconds per tick at `rate` [Hz]: tick k is stamped k times this."""
     return int(round(1e9 / rate))
 
 
 def tick_of_ns(ns: int, per_ns: int) -> int | None:
-    """None for a stamp off the grid or before t = 0."""
+    """Return the tick index of stamp `ns` [ns], None off the grid or before t = 0."""
     k, rem = divmod(ns, per_ns)
     return k if rem == 0 and k >= 0 else None
 
 
 def tick_of_bytes(data: bytes, per_ns: int) -> int | None:
-    """Tick index of a serialized stamped message, None if off the grid; raises ValueError
-    if the bytes are not a little-endian CDR message with a stamp."""
-    return tick_of_ns(cdr.stamp_ns(data), per_ns)
+    """Return the tick index of a serialized stamped message, None if off the grid.
+
+    :param data: CDR bytes with a header stamp (or a Clock) at offset 4.
+    :param per_ns: nanoseconds per tick.
+    :raises ValueError: if the bytes are not a little-endian CDR message with a stamp.
+    """
+    # (cdr.stamp_ns and tick_of_ns in one: the plant reads every command's stamp)
+    if len(data) < 12 or data[0] != 0 or data[1] != 1:
+        raise ValueError('not a little-endian CDR message')
+    sec, nsec = _unpack_stamp(data, 4)
+    k, rem = divmod(sec * 1_000_000_000 + nsec, per_ns)
+    return k if rem == 0 and k >= 0 else None
 
 
 # Tick synchronisation: compute tick k once the ROS clock reached t_k and every input
@@ -69,12 +80,21 @@ class TickSync:
         self.clock_ns: int | None = None
 
     def put(self, name: str, data: bytes) -> None:
-        try:
-            k = tick_of_bytes(data, self.per_ns)
-        except ValueError:  # no readable stamp: malformed
+        """File one input; compute the tick it completes if the clock has reached it.
+
+        A raw subscription's callback is ``functools.partial(sync.put, name)``.
+
+        :param name: one of the inputs named at construction.
+        :param data: the CDR bytes; one without a readable stamp is counted as malformed,
+            one stamped off the tick grid as off grid.
+        """
+        # (cdr.stamp_ns and tick_of_ns, inline: this runs for every input of every tick)
+        if len(data) < 12 or data[0] != 0 or data[1] != 1:  # no readable stamp: malformed
             self.unreadable += 1
             return
-        if k is None:
+        sec, nsec = _unpack_stamp(data, 4)
+        k, rem = divmod(sec * 1_000_000_000 + nsec, self.per_ns)
+        if rem or k < 0:
             self.off_grid += 1
             return
         if k <= self.done:
@@ -89,14 +109,23 @@ class TickSync:
             self.poll()
 
     def counts(self, malformed: int) -> dict[str, int]:
-        """Inputs that were not computed: the node's diagnostics and its trace report them.
+        """Return the inputs that were not computed (the node's diagnostics report them).
+
         dropped: ticks overtaken by a newer complete one (real-time mode only); off_grid:
         messages whose stamp is not a tick of this rate; malformed: messages without a
-        readable stamp, and the node's `malformed` ticks whose messages did not decode."""
+        readable stamp, and the node's `malformed` ticks whose messages did not decode.
+
+        :param malformed: the node's own count of ticks whose messages did not decode.
+        """
         return {'dropped_ticks': self.dropped, 'off_grid': self.off_grid,
                 'malformed': self.unreadable + malformed}
 
     def poll(self) -> None:
+        """Compute the newest complete tick the clock has reached, if any.
+
+        The /clock reader (or the node's timer) calls this, :meth:`put` too when an input
+        completes a tick.
+        """
         if not self.buf:
             return
         now_ns = self.clock_ns
@@ -142,5 +171,3 @@ def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
         return
     a = np.array(rows, dtype=float).reshape(-1, len(names))
     np.savez(path, **{n: a[:, i] for i, n in enumerate(names)})
-
-

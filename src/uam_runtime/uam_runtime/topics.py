@@ -49,10 +49,12 @@ ROTORS = ['rotor1', 'rotor2', 'rotor3', 'rotor4']
 
 
 def time_msg(ns: int) -> dict:
+    """Return a builtin_interfaces/Time of `ns` [ns] as a field dict (sec, nanosec)."""
     return {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}
 
 
 def header(ns: int, frame: str) -> dict:
+    """Return a std_msgs/Header: stamp `ns` [ns], frame id `frame`."""
     return {'stamp': time_msg(ns), 'frame_id': frame}
 
 
@@ -65,10 +67,16 @@ def _quat(q) -> dict:
 
 
 def clock_msg(ns: int) -> dict:
+    """Return a rosgraph_msgs/Clock at `ns` [ns]."""
     return {'clock': time_msg(ns)}
 
 
 def odom_msg(ns: int, odom) -> dict:
+    """Return the base's nav_msgs/Odometry at `ns` [ns].
+
+    :param odom: a uam_core.signals.Odometry: world position [m], orientation (xyzw),
+        body-frame linear [m/s] and angular [rad/s] velocity; the covariances are zero.
+    """
     zero36 = [0.0] * 36
     return {'header': header(ns, WORLD), 'child_frame_id': BASE,
             'pose': {'pose': {'position': _vec(odom.position),
@@ -78,27 +86,41 @@ def odom_msg(ns: int, odom) -> dict:
 
 
 def joint_state_msg(ns: int, names, position=(), velocity=(), effort=(), frame='') -> dict:
+    """Return a sensor_msgs/JointState at `ns` [ns].
+
+    :param names: the joint names; ``frame`` the header's frame id.
+    :param position: [rad]; ``velocity`` [rad/s]; ``effort`` [N m]: each may be empty.
+    """
     return {'header': header(ns, frame), 'name': list(names),
             'position': [float(x) for x in position], 'velocity': [float(x) for x in velocity],
             'effort': [float(x) for x in effort]}
 
 
 def joints_msg(ns: int, joints) -> dict:
+    """Return the arm's JointState (q1, q2) of a uam_core.signals.Joints at `ns` [ns]."""
     return joint_state_msg(ns, JOINTS, joints.position, joints.velocity, joints.effort)
 
 
 def pose_msg(ns: int, position, orientation) -> dict:
+    """Return a geometry_msgs/PoseStamped in the world frame at `ns` [ns].
+
+    :param position: xyz [m]; ``orientation`` a quaternion xyzw.
+    """
     return {'header': header(ns, WORLD),
             'pose': {'position': _vec(position), 'orientation': _quat(orientation)}}
 
 
 def ee_pose_msg(ns: int, p, R) -> dict:
-    """Actual end-effector pose from a position and a rotation matrix."""
+    """Return the actual end-effector pose at `ns` [ns] as a PoseStamped.
+
+    :param p: the position [m]; ``R`` the rotation matrix (3x3).
+    """
     from uam_core.kinematics import euler_zyx
     return pose_msg(ns, p, quat_from_euler(*euler_zyx(R)))
 
 
 def ee_desired_msg(ns: int, kappa_d) -> dict:
+    """Return the desired end-effector pose kappa_d = [x y z phi theta psi] [m, rad]."""
     k = [float(x) for x in kappa_d]
     return pose_msg(ns, k[0:3], quat_from_euler(k[3], k[4], k[5]))
 
@@ -108,7 +130,11 @@ def _twist(lin, ang_z) -> dict:
 
 
 def reference_base_msg(ns: int, ref) -> dict:
-    """x y z psi of zeta_r with rates and accelerations; psi as a rotation about z."""
+    """Return the base reference (MultiDOFJointTrajectory) of a References at `ns` [ns].
+
+    x y z psi of zeta_r [m, rad] with their rates and accelerations; psi as a rotation
+    about z.
+    """
     z, w = yaw_quat(ref.zeta[3])
     point = {'transforms': [{'translation': _vec(ref.zeta[0:3]),
                              'rotation': {'x': 0.0, 'y': 0.0, 'z': z, 'w': w}}],
@@ -119,6 +145,7 @@ def reference_base_msg(ns: int, ref) -> dict:
 
 
 def reference_arm_msg(ns: int, ref) -> dict:
+    """Return the arm reference (JointTrajectory: q_r [rad] and two derivatives)."""
     point = {'positions': [float(ref.zeta[4]), float(ref.zeta[5])],
              'velocities': [float(ref.zeta_dot[4]), float(ref.zeta_dot[5])],
              'accelerations': [float(ref.zeta_ddot[4]), float(ref.zeta_ddot[5])],
@@ -127,7 +154,10 @@ def reference_arm_msg(ns: int, ref) -> dict:
 
 
 def wrench_msg(ns: int, wrench, frame=BASE) -> dict:
-    """U1 as force z, U2..U4 as torque, body frame."""
+    """Return a WrenchStamped at `ns` [ns]: U1 [N] as force z, U2..U4 [N m] as torque.
+
+    :param wrench: U1..U4; ``frame`` the frame (the body frame by default).
+    """
     return {'header': header(ns, frame),
             'wrench': {'force': {'x': 0.0, 'y': 0.0, 'z': float(wrench[0])},
                        'torque': {'x': float(wrench[1]), 'y': float(wrench[2]),
@@ -135,21 +165,27 @@ def wrench_msg(ns: int, wrench, frame=BASE) -> dict:
 
 
 def force_msg(ns: int, force) -> dict:
-    """An external force on the UAV, world frame."""
+    """Return an external force on the UAV, xyz [N] in the world frame, as a WrenchStamped."""
     return {'header': header(ns, WORLD),
             'wrench': {'force': _vec(force), 'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}
 
 
 def effort_msg(ns: int, effort) -> dict:
+    """Return the arm command: a JointState of q1, q2 with the effort [N m] only."""
     return joint_state_msg(ns, JOINTS, effort=effort)
 
 
 def rotor_msg(ns: int, speeds) -> dict:
+    """Return the rotor speeds [rad/s] as a JointState's velocities (base_link frame)."""
     return joint_state_msg(ns, ROTORS, velocity=speeds, frame=BASE)
 
 
 def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
-    """One DiagnosticStatus per loop of a controller's diagnostics() dict."""
+    """Return a DiagnosticArray: one DiagnosticStatus per loop of a diagnostics() dict.
+
+    :param ns: the stamp [ns]; ``node`` the node name the statuses are named after.
+    :param diag: {loop: {key: value} or value}, as a controller's ``diagnostics()``.
+    """
     status = []
     for name, values in diag.items():
         if isinstance(values, dict):
@@ -165,7 +201,7 @@ def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
 # Reading back (analysis)
 
 def rotation_from_quat(x, y, z, w):
-    """Rotation matrix of a unit quaternion (normalised first)."""
+    """Return the rotation matrix of a quaternion x, y, z, w (normalised first)."""
     import numpy as np
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n

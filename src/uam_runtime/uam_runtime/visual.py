@@ -74,8 +74,13 @@ class TfTemplate:
         self.frames = tuple(frames)
 
     def encode(self, ns: int, transforms: Sequence[Sequence[float]]) -> bytes:
-        """The message at time `ns` [ns] with one 7-float block (translation xyz [m],
-        rotation quaternion xyzw) per frame. Raises ValueError for a wrong number of blocks."""
+        """Write the message at time `ns` [ns].
+
+        :param transforms: one 7-float block (translation xyz [m], rotation quaternion
+            xyzw) per frame.
+        :return: the CDR bytes.
+        :raises ValueError: for a wrong number of blocks.
+        """
         if len(transforms) != len(self._slots):
             raise ValueError(f'{len(transforms)} transforms for {len(self._slots)} frames')
         b = self._buf
@@ -100,8 +105,9 @@ def string_message(text: str) -> bytes:
 
 
 class MarkerTemplate:
-    """visualization_msgs/Marker: a LINE_STRIP of a fixed number of points, id 0 of
-    namespace 'uam' (each one replaces the last), identity pose, never expiring.
+    """A visualization_msgs/Marker: a LINE_STRIP of a fixed number of points.
+
+    Id 0 of namespace 'uam' (each one replaces the last), identity pose, never expiring.
 
     :param n_points: how many points every message has.
     :param frame: the frame the points are in (REP-105: 'world').
@@ -169,8 +175,12 @@ class PathAhead:
         self._points: dict[int, object] = {}
 
     def __call__(self, trajectory, t: float) -> list:
-        """len(PATH_AHEAD) x 3 positions [m] of `trajectory` (a uam_core Trajectory:
-        ``sample(t)`` gives kappa_d first) from the grid point nearest `t` [s] on."""
+        """Return the path ahead: len(PATH_AHEAD) positions xyz [m] of `trajectory`.
+
+        :param trajectory: a uam_core Trajectory (``sample(t)`` gives kappa_d first).
+        :param t: the time [s]; the path starts at the grid point nearest it.
+        :return: a list of position triples.
+        """
         if trajectory is not self._trajectory:  # a new one (its parameters changed)
             self._trajectory, self._points = trajectory, {}
         first = int(round(t / PATH_STEP))
@@ -187,9 +197,10 @@ class PathAhead:
 
 
 def enabled() -> bool:
-    """Whether the nodes produce the visual topics (/tf, /tf_static, /robot_description to the
-    record stream; /uam/desired_path): the environment variable UAM_VISUAL, '1' (the default)
-    or '0' (off: for measuring their cost, benchmarks/bench_visual.py).
+    """Whether the nodes produce the visual topics: UAM_VISUAL '1' (the default) or '0'.
+
+    The visual topics: /tf, /tf_static, /robot_description to the record stream and
+    /uam/desired_path; off for measuring their cost (benchmarks/bench_visual.py).
 
     :raises ValueError: UAM_VISUAL is set to anything else.
     """

@@ -18,7 +18,8 @@ import math
 import numpy as np
 
 from uam_core.kinematics import euler_zyx
-from uam_core.signals import Joints, Odometry, References, quat_from_euler, yaw_from_quat, yaw_quat
+from uam_core.signals import (Joints, Odometry, References, decode_state, quat_from_euler,
+                              yaw_from_quat, yaw_quat)
 
 from . import cdr
 from .topics import BASE, JOINTS, ROTORS, WORLD
@@ -28,6 +29,16 @@ ROTOR_NAMES = tuple(ROTORS)
 REF_BASE_JOINT = 'base'
 _NAN2 = (math.nan, math.nan)
 _NAN4 = (math.nan,) * 4
+_NAN_KAPPA = np.full(6, math.nan)
+
+
+def _floats(values) -> list:
+    """Return a list of Python floats of an array or a sequence.
+
+    ``ndarray.tolist`` for an array: iterating it would make numpy scalars, each dearer to
+    pack than a float.
+    """
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
 class Wire:
@@ -59,10 +70,17 @@ class Wire:
         return self._joints.encode(ns, joints.position, joints.velocity, joints.effort)
 
     def refs(self, ref: References, ns: int) -> tuple[bytes, bytes]:
-        """zeta_r = [x y z psi q1 q2] and its derivatives: x y z psi into the base
-        reference (trajectory_msgs/MultiDOFJointTrajectory, yaw as a quaternion), q1 q2
-        into the arm reference (trajectory_msgs/JointTrajectory)."""
-        z, dz, ddz = list(ref.zeta), list(ref.zeta_dot), list(ref.zeta_ddot)  # arrays or tuples
+        """Return the base and arm references of zeta_r = [x y z psi q1 q2] [m, rad].
+
+        x y z psi and their derivatives go into the base reference
+        (trajectory_msgs/MultiDOFJointTrajectory, yaw as a quaternion), q1 q2 into the arm
+        reference (trajectory_msgs/JointTrajectory).
+
+        :param ref: the References (zeta_r, its rate and acceleration).
+        :param ns: the stamp [ns].
+        :return: (base bytes, arm bytes).
+        """
+        z, dz, ddz = _floats(ref.zeta), _floats(ref.zeta_dot), _floats(ref.zeta_ddot)
         qz, qw = yaw_quat(z[3])
         base = self._base.encode(ns, (z[0], z[1], z[2], 0.0, 0.0, qz, qw),
                                  (dz[0], dz[1], dz[2], 0.0, 0.0, dz[3]),
@@ -72,30 +90,35 @@ class Wire:
 
     def pose_euler(self, pose6, ns: int) -> bytes:
         """geometry_msgs/PoseStamped of [x y z phi theta psi] (ZYX)."""
-        x, y, z, phi, theta, psi = (float(v) for v in pose6)
+        x, y, z, phi, theta, psi = _floats(pose6)
         return self._pose.encode(ns, (x, y, z, *quat_from_euler(phi, theta, psi)))
 
     def pose_matrix(self, p, R, ns: int) -> bytes:
-        """PoseStamped of a position and rotation matrix (the quaternion of its ZYX angles,
-        as uam_runtime.topics.ee_pose_msg writes it)."""
-        return self.pose_euler((*p[:3], *euler_zyx(R)), ns)
+        """Return a geometry_msgs/PoseStamped of a position [m] and rotation matrix.
+
+        The orientation is the quaternion of its ZYX angles, as
+        uam_runtime.topics.ee_pose_msg writes it.
+        """
+        x, y, z = _floats(p[:3])
+        return self._pose.encode(ns, (x, y, z, *quat_from_euler(*euler_zyx(R))))
 
     def wrench_cmd(self, U, ns: int) -> bytes:
         """geometry_msgs/WrenchStamped, body frame: force.z = U1, torque = U2..U4."""
-        return self._wrench.encode(ns, (0.0, 0.0, float(U[0]), float(U[1]), float(U[2]),
-                                        float(U[3])))
+        u1, u2, u3, u4 = _floats(U)
+        return self._wrench.encode(ns, (0.0, 0.0, u1, u2, u3, u4))
 
     def effort_cmd(self, tau, ns: int) -> bytes:
         """sensor_msgs/JointState of q1, q2 with the effort field only."""
-        return self._effort.encode(ns, (float(tau[0]), float(tau[1])))
+        return self._effort.encode(ns, _floats(tau[:2]))
 
     def world_force(self, f, ns: int) -> bytes:
-        """WrenchStamped in the world frame: an external force on the UAV."""
-        return self._force.encode(ns, (float(f[0]), float(f[1]), float(f[2]), 0.0, 0.0, 0.0))
+        """Return an external force on the UAV [N] as a world-frame WrenchStamped."""
+        fx, fy, fz = _floats(f[:3])
+        return self._force.encode(ns, (fx, fy, fz, 0.0, 0.0, 0.0))
 
     def rotor_speeds(self, speeds, ns: int) -> bytes:
-        """JointState of rotor1..rotor4 with the velocity field (rad/s)."""
-        return self._rotors.encode(ns, [float(s) for s in speeds])
+        """Return the rotor speeds [rad/s]: rotor1..rotor4's JointState velocities."""
+        return self._rotors.encode(ns, _floats(speeds))
 
 
 def diagnostics_bytes(tree: dict) -> bytes:
@@ -107,10 +130,32 @@ def diagnostics_bytes(tree: dict) -> bytes:
          [(kv['key'], kv['value']) for kv in s['values']]) for s in tree['status']])
 
 
+def controller_diagnostics(ns: int, node: str, diag: dict) -> bytes:
+    """Return the DiagnosticArray of a controller's ``diagnostics()`` dict, serialized.
+
+    The bytes of ``diagnostics_bytes(uam_runtime.topics.diagnostics_msg(ns, node, diag))``
+    (tests/test_cdr.py), without the field tree in between.
+
+    :param ns: the stamp [ns]; ``node`` the node name the statuses are named after.
+    :param diag: {loop: {key: value} or value}.
+    """
+    statuses = []
+    for name, values in diag.items():
+        if isinstance(values, dict):
+            kv = [(k, repr(float(v))) for k, v in values.items()]
+        else:
+            kv = [('value', repr(float(values)))]
+        statuses.append((0, f'{node}/{name}', '', 'uam', kv))
+    return cdr.diagnostic_array(ns, '', statuses)
+
+
 def _decoded_once(decode):
-    """`decode` with a one-entry cache on the bytes object itself: in a process hosting
-    several nodes one message object reaches each of them (uam_runtime.composition) and is
-    decoded once. The results are immutable; holding the last object keeps its id unique."""
+    """Return `decode` with a one-entry cache on the bytes object itself.
+
+    In a process hosting several nodes one message object reaches each of them
+    (uam_runtime.composition) and is decoded once. The results are immutable; holding the
+    last object keeps its id unique.
+    """
     last: list = [None, None]
 
     def decode_once(data: bytes):
@@ -130,8 +175,10 @@ _LAYOUT = Wire()
 
 @_decoded_once
 def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
-    """(stamp ns, the base's Odometry signal) of a nav_msgs/Odometry; ValueError if
-    malformed."""
+    """Return (stamp [ns], the base's Odometry signal) of a nav_msgs/Odometry.
+
+    :raises ValueError: if malformed.
+    """
     fast = _LAYOUT._odom.match(data)
     if fast is not None:
         ns, (pose, twist) = fast
@@ -153,11 +200,35 @@ def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
     return ns, Joints(pos, vel, eff if len(eff) == 2 else (0.0, 0.0))
 
 
+def measurement(t: float, odom: Odometry, joints: Joints):
+    """Return ``uam_core.signals.decode_state(t, odom, joints)``, once for the same messages.
+
+    In a process hosting several nodes the CLIK and the arm controller decode the
+    same tick's odometry and joint-state objects (:func:`odom_from_bytes` gives each node
+    the same object). No node changes a Measurement.
+
+    :param t: the tick's time [s].
+    :param odom: the decoded odometry; ``joints`` the decoded joint state.
+    :return: the Measurement.
+    """
+    for entry in _measurements:
+        if entry[0] is odom and entry[1] is joints and entry[2] == t:
+            return entry[3]
+    meas = decode_state(t, odom, joints)
+    # the last two: the quadrotor controller (no joint state) may come between the two
+    _measurements[:] = [(odom, joints, t, meas), _measurements[0]]
+    return meas
+
+
+_measurements: list = [(None, None, None, None)] * 2
+
+
 def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> References:
     """The References a controller computes with: identical to ``References.wire()``.
 
     A controller takes only the part it uses; the other part, and kappa_d (which no
-    controller uses), are NaN, so that a use of them would show at once.
+    controller uses), are NaN, so that a use of them would show at once. zeta_r and its
+    derivatives are tuples of six floats, as ``References.wire()`` makes them.
     """
     zeta, dzeta, ddzeta = list(_NAN4), list(_NAN4), list(_NAN4)
     if base is not None:
@@ -179,19 +250,25 @@ def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> Referenc
         if not len(qa) == len(dqa) == len(ddqa) == 2:
             raise ValueError('arm reference needs one point with 2 positions/velocities/'
                              'accelerations')
-    return References(t, np.array((*zeta, *qa)), np.array((*dzeta, *dqa)),
-                      np.array((*ddzeta, *ddqa)), np.full(6, np.nan))
+    # Tuples of floats, as References.wire() gives batch mode: the controllers index them
+    # at every tick, and a numpy element would make every later operation a numpy scalar's
+    # (several times slower than a float's; the same IEEE result).
+    return References(t, (*zeta, *qa), (*dzeta, *dqa), (*ddzeta, *ddqa), _NAN_KAPPA.copy())
 
 
 def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
-    """U1..U4; raises ValueError if non-finite or not a pure thrust + torque."""
+    """Return U1..U4 [N, N m] of a WrenchStamped command.
+
+    :raises ValueError: if non-finite or not a pure thrust + torque.
+    """
     fast = _LAYOUT._wrench.match(data)
     _, (fx, fy, fz, tx, ty, tz) = ((fast[0], fast[1][0]) if fast is not None
                                    else cdr.read_wrench_stamped(data))
+    isfinite = math.isfinite  # (on the floats: numpy's isfinite().all() costs several us)
+    if not (isfinite(fz) and isfinite(tx) and isfinite(ty) and isfinite(tz)):
+        raise ValueError(f'non-finite wrench {[fz, tx, ty, tz]}')
     U = np.array((fz, tx, ty, tz))
-    if not np.isfinite(U).all():
-        raise ValueError(f'non-finite wrench {U.tolist()}')
-    if not (math.isfinite(fx) and math.isfinite(fy)) or fx or fy:
+    if not (isfinite(fx) and isfinite(fy)) or fx or fy:
         raise ValueError(f'wrench has a lateral force ({fx}, {fy}): U1 is body force z only')
     return U
 
@@ -207,7 +284,6 @@ def effort_cmd_from_bytes(data: bytes) -> np.ndarray:
         raise ValueError(f'expected 2 efforts, got {len(eff)}')
     if names and names != JOINT_NAMES:
         raise ValueError(f'joint names {list(names)} are not {list(JOINT_NAMES)}')
-    tau = np.array(eff)
-    if not np.isfinite(tau).all():
-        raise ValueError(f'non-finite effort {tau.tolist()}')
-    return tau
+    if not (math.isfinite(eff[0]) and math.isfinite(eff[1])):
+        raise ValueError(f'non-finite effort {list(eff)}')
+    return np.array(eff)

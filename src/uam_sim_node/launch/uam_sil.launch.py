@@ -9,7 +9,8 @@ controllers/<controller>.yaml, scenarios/<scenario>.yaml): composed in one uam_c
 process (the default, as `uam run`), or with composed:=false one process per node. The
 sim node's own settings go in a section named after it (in a container a plain dict would
 reach every node). The whole launch shuts down when the process hosting the sim node exits
-(the scenario ended or a node failed; its exit code tells which). Keep the DDS isolation of docs/design.md section 4: export
+(the scenario ended or a node failed; its exit code tells which). Keep the DDS isolation
+of docs/design.md section 4: export
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of the run's own before
 launching (`uam run` does it for you where ros2 launch is not installed).
 """
@@ -30,8 +31,11 @@ from launch_ros.actions import Node
 
 
 def _default_config_dir() -> str:
-    """$UAM_CONFIG_DIR, else the repository's config/ (this file is symlinked from src/ by
-    colcon --symlink-install, so its real path leads back to the repository)."""
+    """Return $UAM_CONFIG_DIR, else the repository's config/.
+
+    This file is symlinked from src/ by colcon --symlink-install, so its real path leads
+    back to the repository.
+    """
     env = os.environ.get('UAM_CONFIG_DIR')
     if env:
         return env
@@ -86,6 +90,7 @@ def _nodes(context, *args, **kwargs):
 
 
 def generate_launch_description():
+    """Return the launch description of the graph (ros2 launch's entry point)."""
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='nominal',
                               description='config/scenarios/<scenario>.yaml'),

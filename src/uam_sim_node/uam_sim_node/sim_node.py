@@ -30,7 +30,7 @@ per-tick messages are published and taken as serialized bytes (uam_runtime.wire)
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 import sys
 import time
@@ -49,30 +49,32 @@ from uam_core.kinematics import Kinematics
 from uam_core.model import PhysicalParams, UamModel
 from uam_core.plant import PlantDiverged
 from uam_core.schedule import build_plant
-from uam_core.signals import decode_state, encode_state
-from uam_runtime import interfaces as graph, wire
+from uam_core.signals import encode_state
+from uam_runtime import wire
 from uam_runtime.diagnostics import diagnostics_bytes
 from uam_runtime.errors import NodeFailure
-from uam_runtime.interfaces import ARM, CLIK, LATCHED_QOS, QOS_PUB, QOS_WATCH, QUAD, SIM
+from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
 from uam_runtime.intruders import PublisherWatch
-from uam_runtime.node import UamNode, in_process_topics
+from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import FIRST_PUBLISH_SETTLE, main as run_node
-from uam_runtime.record_stream import TOPIC_RECORD_STREAM
-from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC,
-                                TF_PERIOD, TfTemplate, enabled as visual_enabled,
-                                string_message, tf_message)
+from uam_runtime.visual import TF_PERIOD, enabled as visual_enabled
 from uam_runtime.ticks import period_ns, save_timing, tick_of_bytes
-from uam_runtime.topics import (TOPICS, TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
+from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
                                 TOPIC_DIAGNOSTICS, TOPIC_DISTURBANCE, TOPIC_EE_POSE,
                                 TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE,
                                 TOPIC_ROTORS)
 
+from .frames import PlantFrames, publish_description
+from .report import latency_stats, write_trace
+from .startup import wait_for_peers
+
 _WAIT_STEP = 0.05  # s, longest single spin while waiting (deadlines are checked between)
 # s between two looks at the executor while the commands come without it (nodes composed in
-# this process answer inside the state's publish): parameter services, shutdown. An idle
-# spin_once costs tens of microseconds, a tick's work a few hundred.
-_SERVICE_PERIOD = 0.02
+# this process answer inside the state's publish): parameter services, shutdown. A
+# spin_once with nothing to do costs 75 us here, up to 1 ms inside a running graph (it
+# gives up the GIL), a tick's work a few hundred: 0.02 s cost 4% of a composed run.
+_SERVICE_PERIOD = 0.1
 
 
 class _Command:
@@ -90,6 +92,12 @@ class _Command:
 
 
 class SimNode(UamNode):
+    """The plant and /clock master: publishes the state of t_k, integrates on the commands.
+
+    Its topics, QoS and callbacks are named in ``__init__``; it runs the ticks itself
+    (:meth:`drive`), on the process's executor.
+    """
+
     node_name = SIM
 
     def __init__(self):
@@ -115,7 +123,7 @@ class SimNode(UamNode):
         self.pub_dist = self.create_publisher(WrenchStamped, TOPIC_DISTURBANCE, QOS_PUB)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
         self.wire = wire.Wire()
-        self.pub_description = self._publish_description(p)
+        self.pub_description = publish_description(self, PhysicalParams.from_params(p))
         self.visual = visual_enabled()  # /tf to the record stream (UAM_VISUAL)
         self.tf_every = max(1, int(round(TF_PERIOD * rate)))  # ticks between two /tf
 
@@ -126,10 +134,17 @@ class SimNode(UamNode):
         # the newest tick of each reference the CLIK published: it answered a tick when both
         # are in (it may be stopped between its two publishes)
         self._last_ref = {TOPIC_REF_BASE: -1, TOPIC_REF_ARM: -1}
-        self.create_raw_input(MultiDOFJointTrajectory, TOPIC_REF_BASE,
-                              lambda data: self._on_reference(TOPIC_REF_BASE, data), QOS_WATCH)
-        self.create_raw_input(JointTrajectory, TOPIC_REF_ARM,
-                              lambda data: self._on_reference(TOPIC_REF_ARM, data), QOS_WATCH)
+        self.sub_refs = [
+            self.create_raw_input(MultiDOFJointTrajectory, TOPIC_REF_BASE,
+                                  functools.partial(self._on_reference, TOPIC_REF_BASE),
+                                  QOS_WATCH),
+            self.create_raw_input(JointTrajectory, TOPIC_REF_ARM,
+                                  functools.partial(self._on_reference, TOPIC_REF_ARM), QOS_WATCH)]
+        for sub in self.sub_refs:
+            # Read only when a tick times out (_last_reference): from another process each
+            # would be two executor events a tick, for a question asked once if ever (a
+            # CLIK in this process still hands them over by direct call, for nothing).
+            self.feed_in_process(sub)
         self.executor_ = None  # the process's, given to drive()
 
         self.k = 0
@@ -149,20 +164,8 @@ class SimNode(UamNode):
         self._ok_checked = 0.0
         self._serviced = 0.0
         self.watch: PublisherWatch | None = None  # foreign publishers, from tick 0 on
-        self._tf = None  # the /tf template, made at the first tick recorded (composed)
+        self.frames = PlantFrames(self.cfg)  # /tf to the record stream (composed)
         self.resends = 0
-
-    def _publish_description(self, p: dict):
-        """/robot_description (std_msgs/String, the URDF of the run's parameters), once, as
-        robot_state_publisher offers it: reliable, transient local, depth 1, so that a viewer
-        that subscribes later still gets it. Published here, before the node's publishers
-        are counted (uam_runtime.process) and, composed, routed: the bag's copy comes from
-        the record stream (_record_tf), this one is for DDS readers."""
-        from std_msgs.msg import String
-        from uam_core.urdf import robot_description
-        pub = self.create_publisher(String, TOPIC_ROBOT_DESCRIPTION, LATCHED_QOS)
-        pub.publish(String(data=robot_description(PhysicalParams.from_params(p))))
-        return pub
 
     # -- parameters ---------------------------------------------------------------------
     def _on_change(self, p, keys) -> None:
@@ -243,21 +246,7 @@ class SimNode(UamNode):
             self.pub_dist.publish(w.world_force(self.disturbance.sample(k * self.tc), ns))
         stream = self.record_stream
         if self.visual and k % self.tf_every == 0 and stream is not None and stream.active():
-            self._record_tf(stream, odom, joints, ns)
-
-    def _record_tf(self, stream, odom, joints, ns: int) -> None:
-        """TF of the vehicle and arm (and, once, the robot description and /tf_static) to
-        the record stream: for the bag and the live view (no tf2_msgs class to publish)."""
-        if self._tf is None:
-            from uam_core.tf_frames import TfTree
-            from uam_core.urdf import robot_description
-            phys = PhysicalParams.from_params(self.cfg.p)
-            self._tf_tree = tree = TfTree(phys)
-            self._tf = TfTemplate(tree.moving_frames)
-            stream.add(TOPIC_ROBOT_DESCRIPTION, string_message(robot_description(phys)))
-            stream.add(TOPIC_TF_STATIC, tf_message(ns, tree.static))
-        stream.add(TOPIC_TF, self._tf.encode(ns, self._tf_tree.moving(
-            odom.position, odom.orientation, joints.position)))
+            self.frames.record(stream, odom, joints, ns)
 
     def _diagnostics(self, k: int, force: bool = False) -> None:
         t = k * self.tc
@@ -273,22 +262,13 @@ class SimNode(UamNode):
             'failsafe_wrench': self._failsafe['wrench'],
             'failsafe_effort': self._failsafe['effort'],
             'failsafe_ticks': self.failsafe_ticks}}
-        groups['timing'] = {**self.latency_stats(), 'real_time_factor': self.rtf()}
+        groups['timing'] = {**latency_stats(self.latency), 'real_time_factor': self.rtf()}
         bad = self.wrench.rejected or self.effort.rejected or any(self._failsafe.values())
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostics_bytes(k * self.per_ns, SIM, groups, level))
 
-    def latency_stats(self) -> dict:
-        if not self.latency:
-            return {'latency_samples': 0}
-        a = np.array(self.latency[-20000:]) * 1e3
-        return {'latency_samples': len(self.latency), 'latency_mean_ms': float(a.mean()),
-                'latency_p50_ms': float(np.percentile(a, 50)),
-                'latency_p95_ms': float(np.percentile(a, 95)),
-                'latency_p99_ms': float(np.percentile(a, 99)),
-                'latency_max_ms': float(a.max()), 'latency_jitter_ms': float(a.std())}
-
     def rtf(self) -> float:
+        """Return the real-time factor so far (sim time / wall time)."""
         return self.k * self.tc / self.wall_time if self.wall_time > 0 else 0.0
 
     def _progress(self, wall: float, final: bool = False) -> None:
@@ -332,88 +312,17 @@ class SimNode(UamNode):
                 raise KeyboardInterrupt
 
     def _service(self) -> None:
-        """Between ticks whose commands came without the executor (in-process): look at it
-        now and then, for parameter services and shutdown."""
+        """Spin the executor now and then (parameter services, shutdown).
+
+        Between ticks whose commands came without the executor (in-process).
+        """
         if time.monotonic() - self._serviced > _SERVICE_PERIOD:
             self._spin(0.0)
 
-    def _wait_for_peers(self) -> None:
-        """Before tick 0: every expected node is up with its endpoints matched to ours."""
-        expected = list(self.cfg.p['expected_nodes'])
-        # our state topics -> the graph's nodes that subscribe to them (graph.INPUTS)
-        graph_need = {TOPIC_ODOM: [], TOPIC_JOINTS: []}
-        for node in expected:
-            for topic in [i[1] for i in graph.INPUTS.get(node, ())]:
-                if topic in graph_need:
-                    graph_need[topic].append(node)
-        # Any other expected node (the recorder) subscribes to every topic of the graph, or
-        # to this process's record stream (composed): this process must know its readers
-        # before anything publishes (a composed graph starts at once; its nodes' first
-        # publishes wait only for readers already known, and a recorder not yet known lost
-        # the first 0.3 s of some topics).
-        others = [node for node in expected if node not in graph.INPUTS]
-        stream = self.record_stream
-
-        def needs(streamed):
-            full = {topic: list(nodes) for topic, nodes in graph_need.items()}
-            for node in others:
-                for topic in ([TOPIC_RECORD_STREAM] if node in streamed else TOPICS):
-                    full.setdefault(topic, [])
-                    if node not in full[topic]:
-                        full[topic].append(node)
-            return full
-        pubs = {TOPIC_CMD_WRENCH: [n for n in expected if n == QUAD],
-                TOPIC_CMD_EFFORT: [n for n in expected if n == ARM],
-                TOPIC_REF_BASE: [n for n in expected if n == CLIK]}
-        deadline = time.monotonic() + self.cfg.p['startup_timeout']
-        say_at = time.monotonic() + 5.0  # then say once what it is waiting for
-        while True:
-            streamed = set()
-            if stream is not None:
-                streamed = {i.node_name for i in self.get_subscriptions_info_by_topic(
-                    TOPIC_RECORD_STREAM)} & set(others)
-            need = needs(streamed)
-            missing: dict[str, list[str]] = {}
-            for topic, nodes in need.items():
-                have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
-                for n in nodes:
-                    if n not in have:
-                        missing.setdefault(n, []).append(f'subscriber of {topic}')
-            for topic, nodes in pubs.items():
-                have = {i.node_name for i in self.get_publishers_info_by_topic(topic)}
-                for n in nodes:
-                    if n not in have:
-                        missing.setdefault(n, []).append(f'publisher of {topic}')
-            n = len(expected) - len(streamed)  # (a recorder of the stream takes no /clock)
-            matched = (self.pub_odom.get_subscription_count() >= len(need[TOPIC_ODOM])
-                       and self.pub_joints.get_subscription_count() >= len(need[TOPIC_JOINTS])
-                       and self.pub_clock.get_subscription_count() >= n
-                       and self.sub_wrench.get_publisher_count() >= (QUAD in expected)
-                       and self.sub_effort.get_publisher_count() >= (ARM in expected)
-                       and (not streamed
-                            or stream.publisher.get_subscription_count() >= len(streamed)))
-            if not missing and matched:
-                if stream is not None:
-                    stream.active.refresh()
-                return
-            if missing and say_at is not None and time.monotonic() > say_at:
-                say_at = None
-                self.get_logger().warning(
-                    'waiting for ' + '; '.join(f'{node} ({", ".join(parts)})'
-                                               for node, parts in missing.items())
-                    + f' (startup_timeout {self.cfg.p["startup_timeout"]:g} s)')
-            if time.monotonic() > deadline:
-                alive = set(self.get_node_names())
-                what = '; '.join(
-                    f'{node} ({"not running" if node not in alive else ", ".join(parts)})'
-                    for node, parts in missing.items()) or 'endpoints not matched yet'
-                raise NodeFailure(f'{SIM}: startup timeout after '
-                                     f'{self.cfg.p["startup_timeout"]:g} s: missing {what}')
-            self._spin(0.02)
-
     def drive(self, executor) -> None:
-        """Run the whole simulation on `executor` (the process's; it hosts this node and
-        maybe others): wait for the peers, then every tick. Returns when done.
+        """Run the whole simulation on `executor`: wait for the peers, then every tick.
+
+        :param executor: the process's executor (it hosts this node and maybe others).
 
         :raises NodeFailure: a lockstep timeout (naming the silent node), a start-up
             timeout, a diverged plant, or a failing node composed in this process.
@@ -421,7 +330,7 @@ class SimNode(UamNode):
         """
         self.executor_ = executor
         t0 = time.monotonic()
-        self._wait_for_peers()
+        wait_for_peers(self)
         self.watch = PublisherWatch(self)
         self.watch.start()
         self.startup_time = time.monotonic() - t0
@@ -485,12 +394,22 @@ class SimNode(UamNode):
                 f'from {" and ".join(culprits)}')
 
     def _last_reference(self) -> int:
-        """Tick of the newest base reference the CLIK published, after a last look (0.2 s)
-        at what is still on its way. Only asked after a timeout."""
+        """Return the tick of the newest base reference the CLIK published.
+
+        After a last look (0.2 s) at what is still on its way. Only asked after a timeout.
+        """
         deadline = time.monotonic() + 0.2
-        while time.monotonic() < deadline and self.last_reference < self.k:
+        while True:
+            for sub in self.sub_refs:  # what the depth-1 readers hold: the newest of each
+                while True:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    self._on_reference(sub.topic_name, got[0])
+            if self.last_reference >= self.k or time.monotonic() > deadline:
+                return self.last_reference
             self.executor_.spin_once(timeout_sec=0.05)
-        return self.last_reference
 
     def _run_realtime(self) -> None:
         start = time.monotonic()
@@ -527,71 +446,31 @@ class SimNode(UamNode):
             if cmd.k_valid >= 0:
                 log = self.get_logger()
                 if stale:
+                    what = 'hover thrust' if name == 'wrench' else 'zero effort'
                     log.warning(f'{cmd.topic} from {cmd.node} is stale (last valid at '
                                 f't={cmd.k_valid * self.tc:.4f} s, now {k * self.tc:.4f} s): '
-                                f'failsafe {"hover thrust" if name == "wrench" else "zero effort"}')
+                                f'failsafe {what}')
                 else:
                     log.info(f'{cmd.topic} from {cmd.node} fresh again: failsafe off')
         return failsafe if stale else cmd.value
 
     # -- output files -------------------------------------------------------------------------
     def finish(self) -> None:
+        """Write the trace and timing files the parameters ask for."""
         p = self.cfg.p
         if p['trace_file']:
-            self._write_trace(p['trace_file'])
+            write_trace(self, p['trace_file'])
         if p['timing_file']:
-            save_timing(p['timing_file'], self.timing, ('k', 'published', 'commands',
-                                                           'stepped'))
-
-    def _foreign(self) -> dict:
-        """The trace's word on foreign publishers: who, on what, and whether they could
-        reach the flight (only composed with all four nodes are they kept out)."""
-        if self.watch is None:
-            return {}
-        try:
-            self.watch.check()
-        except Exception:  # noqa: BLE001 - a context already shut down: what was seen
-            pass
-        found = self.watch.report()
-        # composed with all four nodes, no node takes anything from DDS, and the recorder
-        # reads the container's record stream
-        kept_out = set(graph.NODES) <= set(in_process_topics().values())
-        return {'foreign_publishers': found, 'foreign_kept_out': bool(kept_out)}
-
-    def _write_trace(self, path: str) -> None:
-        tr = self.trace
-        n = len(tr['t'])
-        nq = self.plant.n
-        x = np.array(tr['x'], dtype=float).reshape(n, 2 * nq)
-        q_true, v_true = np.zeros((n, 8)), np.zeros((n, 8))
-        q_true[:, :nq], v_true[:, :nq] = x[:, :nq], x[:, nq:]
-        # What the nodes saw: the state as the messages carried it, decoded (the batch
-        # trace holds the same).
-        q, v = np.zeros((n, 8)), np.zeros((n, 8))
-        for i in range(n):
-            m = decode_state(tr['t'][i], *encode_state(q_true[i], v_true[i]))
-            q[i], v[i] = m.q8(), m.v8()
-        meta = {'node': SIM, 'status': self.status, 'lockstep': self.lockstep,
-                'ticks': self.ticks, 'ticks_done': n, 'tc': self.tc, 'substeps': self.substeps,
-                'steps': n * self.substeps, 'sim_time': n * self.tc,
-                'wall_time': self.wall_time, 'startup_time': self.startup_time,
-                'real_time_factor': self.rtf(), 'plant': self.plant.kind,
-                'target_real_time_factor': self.cfg.p['real_time_factor'],
-                'rejected_wrench': self.wrench.rejected, 'rejected_effort': self.effort.rejected,
-                'failsafe_ticks': self.failsafe_ticks, 'missed_ticks': self.missed_ticks,
-                'received_wrench': self.wrench.received,
-                'received_effort': self.effort.received,
-                'resends': self.resends,
-                **self._foreign(),
-                **self.latency_stats()}
-        arr = lambda key, w: np.array(tr[key], dtype=float).reshape(n, w)  # noqa: E731
-        np.savez(path, t=np.array(tr['t'], dtype=float), q=q, v=v, q_true=q_true, v_true=v_true,
-                 wrench_cmd=arr('wrench_cmd', 4), wrench=arr('wrench', 4),
-                 effort=arr('effort', 2), rotor_speeds=arr('rotor_speeds', 4),
-                 force=arr('force', 3), meta=np.array(json.dumps(meta)))
+            save_timing(p['timing_file'], self.timing,
+                        ('k', 'published', 'commands', 'stepped'))
 
 
 def main(args=None) -> int:
+    """Entry point of ``sim_node`` (``ros2 run uam_sim_node sim_node``).
+
+    :param args: command-line arguments (None: sys.argv).
+    :return: the exit code (uam_runtime.process.main).
+    """
     return run_node(SimNode, args)
 
 
