@@ -91,12 +91,25 @@ def test_the_gain_adapts_within_its_floor_and_ceiling():
 TRAJECTORIES = ('helix', 'lemniscate', 'pick_and_place')
 SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
 LAWS = ('implicit_stw', 'stwca', 'pid')
-# Where the variation target is missed (measured 2026-12-17, docs/implicit-stw.md): the
-# joint torques, on the two trajectories the gains were not tuned on. Listed so that the
-# documentation cannot go stale: a miss that goes away fails the test too.
-MISSES = {('lemniscate', 'tip_mass'): {'tau2'},
-          ('pick_and_place', 'nominal'): {'tau1', 'tau2'},
-          ('pick_and_place', 'tip_mass'): {'tau1', 'tau2'}}
+# Where the variation target is missed on these 10 s runs, and by how much (each input's
+# total variation over PID's; docs/implicit-stw.md, measured 2026-12-17 with the gains of
+# config/controllers/implicit_stw.yaml): the joint torques, on the two trajectories the
+# gains were not tuned on. Listed with their figures so that the documentation cannot go
+# stale: a miss that goes away, a new one, or a ratio that moves fails the test.
+MISSES = {('lemniscate', 'tip_mass'): {'tau2': 4.421},
+          ('pick_and_place', 'nominal'): {'tau1': 2.207, 'tau2': 3.335},
+          ('pick_and_place', 'tip_mass'): {'tau1': 3.283, 'tau2': 8.812}}
+# Every case's figures on the same runs: implicit_stw's position RMSE [m], its largest
+# variation ratio to PID's and which input that is, as docs/implicit-stw.md lists them.
+FIGURES = {('helix', 'nominal'): (0.02690, 1.668, 'U3'),
+           ('helix', 'uav_force_x'): (0.02932, 1.574, 'U1'),
+           ('helix', 'tip_mass'): (0.02731, 1.653, 'tau2'),
+           ('lemniscate', 'nominal'): (0.03899, 1.848, 'tau2'),
+           ('lemniscate', 'uav_force_x'): (0.04602, 1.783, 'tau1'),
+           ('lemniscate', 'tip_mass'): (0.03996, 4.421, 'tau2'),
+           ('pick_and_place', 'nominal'): (0.02681, 3.335, 'tau2'),
+           ('pick_and_place', 'uav_force_x'): (0.02948, 1.830, 'tau2'),
+           ('pick_and_place', 'tip_mass'): (0.02913, 8.812, 'tau2')}
 
 
 def _run(job):
@@ -119,11 +132,19 @@ def test_position_below_pid_and_rotation_at_or_below_stwca(runs, traj, scen):
     ours, stwca, pid = (runs[(traj, scen, c)] for c in LAWS)
     assert ours['pos_rmse'] < pid['pos_rmse']
     assert ours['rot_rmse'] <= stwca['rot_rmse']
+    assert ours['pos_rmse'] == pytest.approx(FIGURES[traj, scen][0], rel=1e-3)
 
 
 @pytest.mark.parametrize('traj', TRAJECTORIES)
 @pytest.mark.parametrize('scen', SCENARIOS)
 def test_input_variation_at_most_twice_pid(runs, traj, scen):
     ours, pid = runs[(traj, scen, 'implicit_stw')], runs[(traj, scen, 'pid')]
-    over = {n for n, v in ours['variation'].items() if v > 2.0 * pid['variation'][n]}
-    assert over == MISSES.get((traj, scen), set())
+    ratio = {n: v / pid['variation'][n] for n, v in ours['variation'].items()}
+    over = {n: r for n, r in ratio.items() if r > 2.0}
+    missed = MISSES.get((traj, scen), {})
+    assert set(over) == set(missed)
+    for n, r in missed.items():
+        assert over[n] == pytest.approx(r, abs=1e-3), n
+    top = max(ratio, key=ratio.get)
+    _, largest, which = FIGURES[traj, scen]
+    assert top == which and ratio[top] == pytest.approx(largest, abs=1e-3)

@@ -10,7 +10,10 @@
       attitude_reference_filter: 0.02   # s, derivative filter giving phi_d_dot, theta_d_dot
       mass_model: uav_and_links         # mass of eqs. 22, 28: uav_and_links (2.2 kg) | uav (2 kg)
       thrust_filter: 0.0                # s, low-pass on the U1 of eq. 22; 0 = off
-      outer:                            # eqs. 23-24
+      # eqs. 23-24; on the linear model x_ddot = v a lightly damped loop (zeta 0.13), which
+      # moves the UAV, and with it the joint torques, more on the pick-and-place; better
+      # damped loops chosen on the helix alone all failed there (docs/implicit-stw.md)
+      outer:
         x: {kp: 11.0, ki: 12.0, kd: 2.0}
         y: {kp: 11.0, ki: 12.0, kd: 2.0}
       implicit_stw:
