@@ -194,12 +194,13 @@ SPLIT_LABELS = {'uav_position': 'UAV position', 'uav_attitude': 'UAV attitude',
 def error_split_figure(runs, path):
     """Draw where the position error comes from (uam_core.error_split).
 
-    Where the position error comes from (uam_core.error_split): per run, the RMS of each
-    part (log scale, left) and its share of the mean squared error (right).
+    Per run, the RMS of each part (log scale, left) and its share of the mean squared error
+    (right).
 
-    Params: runs, RunData with the split computed (extra 'error_split', from
-    uam_tools.analysis.error_split_of); path, the PNG to write. Returns the path, or None
-    when no run has a split.
+    :param runs: RunData with the split computed (extra 'error_split', from
+        uam_tools.analysis.error_split_of).
+    :param path: the PNG to write.
+    :return: the path, or None when no run has a split.
     """
     runs = [r for r in runs if r.extra.get('error_split')]
     if not runs:

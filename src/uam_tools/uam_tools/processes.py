@@ -126,7 +126,11 @@ def executable(node, install: Path = DEFAULT_INSTALL) -> Path:
 # Processes
 
 def describe_exit(rc: int) -> str:
-    """Return how a process ended, in words ('exit code 1', 'killed by SIGKILL')."""
+    """Return how a process ended, in words ('exit code 1', 'killed by SIGKILL').
+
+    :param rc: its return code (negative: the signal that killed it).
+    :return: the words.
+    """
     if rc < 0:
         try:
             return f'killed by {signal.Signals(-rc).name}'

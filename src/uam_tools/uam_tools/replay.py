@@ -17,12 +17,22 @@ from .recorder_node import _msg_class
 
 def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
            view: tuple[str, int] | None = None) -> dict:
-    """Publish the messages of `path`; returns {topic: messages published}.
+    """Publish the messages of `path` with their timing and /clock.
 
     A topic whose message type is not installed here (tf2_msgs/TFMessage: not among the
-    wheels) is left out of DDS with a warning, unless `topics` names it (an error).
-    view: (host, port) of a live Foxglove view (uam_tools.view) that streams every chosen
-    topic as it is replayed, those not installed too.
+    wheels) is left out of DDS with a warning, unless ``topics`` names it (an error).
+
+    :param path: the bag.
+    :param rate: sim seconds per wall second (> 0).
+    :param topics: the topics to publish (None: all).
+    :param wait: wall seconds at most to wait for every topic's subscribers before the
+        first message.
+    :param log: called with each line to say (None: silent).
+    :param view: (host, port) of a live Foxglove view (uam_tools.view) that streams every
+        chosen topic as it is replayed, those not installed too.
+    :return: {topic: messages published}.
+    :raises uam_tools.bag.BagError: for a bag that cannot be read, a bad rate, no messages,
+        or a named topic whose type is not installed.
     """
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

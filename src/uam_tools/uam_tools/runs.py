@@ -49,7 +49,12 @@ class RunData:
 
 
 def from_simulation(sim) -> RunData:
-    """Return the RunData of a batch run (uam_core.schedule.Simulation), its trace in full."""
+    """Return the RunData of a batch run, its trace in full.
+
+    :param sim: the run (uam_core.schedule.Simulation), run.
+    :return: the run, with the extra columns of the trace (q, v, zeta_r, the applied wrench,
+        rotor speeds, gains) and its parameters.
+    """
     a = sim.trace.arrays()
     run = RunData(sim.p['scenario.name'], sim.p['control.law'], a['t'], a['ee_pos'],
                   a['ee_rot'], a['kappa_d'], a['wrench_cmd'], a['effort'],

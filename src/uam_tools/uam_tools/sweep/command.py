@@ -51,7 +51,11 @@ def _error(msg: str) -> int:
 
 
 def main(args) -> int:
-    """Run the command of `args`: 0 done, 1 some run failed, 2 bad input, 130 interrupted."""
+    """Run `uam sweep` (a sweep, or `uam sweep plot`).
+
+    :param args: the parsed command line.
+    :return: 0 done, 1 some run failed, 2 bad input (one line), 130 interrupted.
+    """
     from .engines import EngineError
     from .plot import PlotError
     from .results import ResultsError
