@@ -63,17 +63,23 @@ def _no_traceback_request(monkeypatch):
         monkeypatch.delenv(name)
 
 
-# Tests that run against the wall clock: a real-time pace, latencies or a stall measured in
-# wall time. Under pytest-xdist (scripts/test.sh: -n 2 --dist loadgroup) they form one
-# group, which one worker runs one after another, so no two of them ever share the two
-# cores. Prefixes of node ids under tests/ (a parametrized test's cases all match).
+# Tests that run against the wall clock: a real-time pace, latencies, a stall or an exit
+# measured in wall time. Under pytest-xdist (scripts/test.sh: -n 2 --dist loadgroup) they
+# form one group, which one worker runs one after another, and each runs alone: while it
+# runs, the other worker starts no test (pytest_runtest_protocol below). Prefixes of node
+# ids under tests/ (a parametrized test's cases all match).
 WALL_CLOCK_TESTS = (
     'test_graph.py::test_realtime_mode_latency_and_stale_failsafe',
     'test_composed.py::test_realtime_composed_run_at_1khz_reports_its_latencies',
+    'test_composed.py::test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole',
     'test_run_status.py::test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so',
     'test_run_status.py::test_a_recorder_stalled_past_the_end_makes_the_run_degraded',
     'test_live_view.py::',
 )
+
+
+def _wall_clock(item) -> bool:
+    return item.nodeid.removeprefix('tests/').startswith(WALL_CLOCK_TESTS)
 
 
 def _shared_fixture_file(item) -> str | None:
@@ -101,7 +107,7 @@ def pytest_collection_modifyitems(config, items):
     The wall-clock tests form one group; the tests of a module-scoped fixture one per file.
     """
     for item in items:
-        if item.nodeid.removeprefix('tests/').startswith(WALL_CLOCK_TESTS):
+        if _wall_clock(item):
             item.add_marker(pytest.mark.xdist_group('wall_clock'))
         elif (shared := _shared_fixture_file(item)) is not None:
             item.add_marker(pytest.mark.xdist_group(shared))
@@ -129,3 +135,27 @@ def _worker_domain():
         os.environ.pop('ROS_DOMAIN_ID', None)
     else:
         os.environ['ROS_DOMAIN_ID'] = before
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Under pytest-xdist, run each wall-clock test alone (WALL_CLOCK_TESTS).
+
+    Every test of the run's workers holds a lock file while it runs, setup (a module
+    fixture's runs included) to teardown: a wall-clock test exclusively, any other shared.
+    So a wall-clock test starts once the other worker's test is done, and the other worker
+    starts its next one after it. Without xdist (one process) nothing is locked.
+    """
+    run = os.environ.get('PYTEST_XDIST_TESTRUNUID')  # the same in all workers of one run
+    if not run:
+        return (yield)
+    import fcntl
+    import tempfile
+
+    path = Path(tempfile.gettempdir()) / f'uam-tests-{run}.lock'
+    with open(path, 'a') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX if _wall_clock(item) else fcntl.LOCK_SH)
+        try:
+            return (yield)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

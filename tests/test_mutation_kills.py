@@ -531,3 +531,136 @@ def test_dryden_starts_from_its_stationary_state():
     assert np.any(first != 0.0)
     np.testing.assert_allclose(first, d.C @ x0, rtol=1e-12, atol=1e-15)
     assert d.samples.shape[1] == 3 and len(d.samples) >= 1
+
+
+def _min_jerk(tau: float) -> tuple[float, float]:
+    """s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and ds/dtau, tau clamped to [0, 1], expanded."""
+    tau = min(max(tau, 0.0), 1.0)
+    return (10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5,
+            30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4)
+
+
+@pytest.mark.parametrize('move,hold', [(1.7, 0.6), (0.45, 0.25)])  # legs over and under 1 s
+def test_pick_and_place_is_its_piecewise_minimum_jerk_definition(move, hold):
+    """The pick-and-place at times all over its legs, against its definition written out:
+    hold the start for hold_time; leg k moves from waypoint k to k + 1 in move_time with
+    s(tau) of the minimum-jerk profile, then holds; after the last, stays. Waypoints are
+    offsets (dx dy dz dyaw) onto x, y, z and yaw; roll and pitch never move. The rate is
+    the profile's too, and the position's finite difference."""
+    from uam_core.trajectory import PickAndPlace, PickAndPlaceParams
+
+    wps = [(0.3, -0.2, 0.1, 0.5), (-0.1, 0.4, -0.25, -0.7), (0.05, 0.05, 0.3, 0.2)]
+    pp = PickAndPlace(params=PickAndPlaceParams(tuple(x for w in wps for x in w), move, hold))
+    kappa0 = np.array([0.4, -0.3, 1.2, 0.02, -0.05, 0.9])
+    pp.start(kappa0)
+    points = [np.zeros(6)] + [np.array([dx, dy, dz, 0.0, 0.0, dyaw]) for dx, dy, dz, dyaw in wps]
+    leg = move + hold
+    for t in np.linspace(0.0, hold + 3 * leg + 2.0, 997):
+        k = int((t - hold) // leg) if t >= hold else -1  # the leg t is in (-1: first hold)
+        if k < 0:
+            want, rate = points[0], np.zeros(6)
+        elif k >= len(wps):
+            want, rate = points[-1], np.zeros(6)
+        else:
+            s, ds = _min_jerk((t - hold - k * leg) / move)
+            step = points[k + 1] - points[k]
+            want, rate = points[k] + s * step, ds / move * step
+        pose, got = pp.sample(float(t))
+        np.testing.assert_allclose(pose, kappa0 + want, rtol=0, atol=1e-12, err_msg=str(t))
+        np.testing.assert_allclose(got, rate, rtol=0, atol=1e-12, err_msg=str(t))
+        h = 1e-6
+        fd = (pp.sample(float(t) + h)[0] - pp.sample(float(t) - h)[0]) / (2 * h)
+        np.testing.assert_allclose(fd, got, rtol=0, atol=1e-5, err_msg=str(t))
+    # the same from the flat parameters, and waypoint lists of no multiple of four refused
+    flat = {'pick_and_place.waypoints': [x for w in wps for x in w],
+            'pick_and_place.move_time': move, 'pick_and_place.hold_time': hold}
+    same = PickAndPlace(flat)
+    same.start(kappa0)
+    assert np.array_equal(same.sample(2.0)[0], pp.sample(2.0)[0])
+    for bad in ([], [0.1, 0.2, 0.3], [0.1] * 5):
+        with pytest.raises(ValueError, match=rf'^pick_and_place.waypoints: {len(bad)} numbers, '
+                                             'not a positive multiple of 4'):
+            PickAndPlace({**flat, 'pick_and_place.waypoints': bad})
+
+
+def _implicit_s(sigma: float, k1: float, k2: float, H: float) -> tuple[float, float]:
+    """(s, sign) of s + H K1 |s|^(1/2) sign(s) + H^2 K2 sign(s) = sigma, by bisection.
+
+    Inside the band |sigma| <= H^2 K2, s = 0 and the set-valued sign is sigma / (H^2 K2).
+    """
+    band = H * H * k2
+    if abs(sigma) <= band:
+        return 0.0, sigma / band
+    lo, hi = 0.0, abs(sigma)  # |s| solves |s| + H K1 |s|^(1/2) = |sigma| - band
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid + H * k1 * math.sqrt(mid) < abs(sigma) - band else (lo, mid)
+    return math.copysign(0.5 * (lo + hi), sigma), math.copysign(1.0, sigma)
+
+
+@pytest.mark.parametrize('horizon', [0.0005, 0.02])  # under two periods (taken as two); over
+def test_implicit_stw_step_is_its_definition(horizon):
+    """implicit_stw, period by period against its module docstring: s of the implicit
+    equation over H = max(horizon, 2 h) (solved here by bisection), u_k = v_k + (s -
+    sigma_k) / H, v_k+1 = v_k - h K2 sign(s); K1 += h rate (-h rate inside the band mu),
+    kept in [k1_min, k1_max]; K2 = 2 epsilon K1 + beta_0 + 4 epsilon^2; reset: K1 = k1_0
+    (within its bounds), v = 0."""
+    from uam_core.control.implicit_stw import ImplicitAdaptiveSuperTwisting, ImplicitStwGains
+
+    h = 0.001
+    g = ImplicitStwGains(lam=3.0, horizon=horizon, k1_0=2.5, k1_min=2.49, k1_max=2.512,
+                         rate=3.0, band=0.05, epsilon=0.7, beta_0=0.3)
+    for k1 in (0.0, 1.3, 40.0):
+        assert g.k2(k1) == pytest.approx(2 * 0.7 * k1 + 0.3 + 4 * 0.49, rel=1e-15)
+    law = ImplicitAdaptiveSuperTwisting(g, h)
+    H = max(horizon, 2 * h)
+    k1, v = 2.5, 0.0
+    rng = np.random.default_rng(5)
+    # inside the band often enough to reach the floor, outside to reach the ceiling
+    for sigma in [0.3, -0.2, 0.01, -0.04, 1e-7, 0.0, -0.003, 0.02, 0.001, -0.01,
+                  *rng.normal(0, 0.3, 40)]:
+        k2 = 2 * 0.7 * k1 + 0.3 + 4 * 0.49
+        s, sgn = _implicit_s(float(sigma), k1, k2, H)
+        want = v + (s - sigma) / H
+        assert law.k1 == pytest.approx(k1, abs=1e-12) and law.v == pytest.approx(v, abs=1e-12)
+        assert law(float(sigma)) == pytest.approx(want, rel=1e-9, abs=1e-9)
+        v -= h * k2 * sgn
+        k1 = min(max(k1 + h * 3.0 * (1.0 if abs(sigma) > 0.05 else -1.0), 2.49), 2.512)
+        assert law.k2 == pytest.approx(2 * 0.7 * k1 + 0.3 + 4 * 0.49, abs=1e-12)
+    assert law.v != 0.0
+    law.reset()
+    assert (law.k1, law.v) == (2.5, 0.0)
+    assert law.k2 == pytest.approx(2 * 0.7 * 2.5 + 0.3 + 4 * 0.49, rel=1e-15)
+
+
+def test_lemniscate_is_its_definition_and_its_rate_the_positions_derivative():
+    """The lemniscate of Gerono against its docstring, at times before, in and after the
+    ramp: s = w g(t) with w = 2 pi / period and g the ramp's integral (written out here:
+    T u^4 (2.5 - 3 u + u^2) in the ramp, t - T/2 after it); x = A sin s, y = B sin 2s,
+    z = a_z (1 - cos s), yaw = a_psi sin s about the anchor, roll and pitch the anchor's;
+    the rate is the time derivative (finite difference), and the typed parameters give the
+    trajectory the flat ones give."""
+    from uam_core.trajectory import Lemniscate, LemniscateParams
+
+    A, B, P, T, a_psi, a_z = 0.7, 0.3, 9.0, 2.0, 0.4, 0.15
+    traj = Lemniscate(params=LemniscateParams(A, B, P, T, a_psi, a_z))
+    kappa0 = np.array([0.4, -0.3, 1.2, 0.02, -0.05, 0.9])
+    traj.start(list(kappa0))
+    w = 2 * math.pi / P
+    for t in np.linspace(-0.5, T + 2 * P, 613):
+        u = min(max(t / T, 0.0), 1.0)
+        g = T * u ** 4 * (2.5 - 3 * u + u * u) if t < T else t - T / 2
+        s = w * g
+        want = kappa0 + [A * math.sin(s), B * math.sin(2 * s), a_z * (1 - math.cos(s)),
+                         0.0, 0.0, a_psi * math.sin(s)]
+        pose, rate = traj.sample(float(t))
+        np.testing.assert_allclose(pose, want, rtol=0, atol=1e-12, err_msg=str(t))
+        dt = 1e-6
+        fd = (traj.sample(float(t) + dt)[0] - traj.sample(float(t) - dt)[0]) / (2 * dt)
+        np.testing.assert_allclose(rate, fd, rtol=0, atol=1e-6, err_msg=str(t))
+    flat = {'lemniscate.length': A, 'lemniscate.width': B, 'lemniscate.period': P,
+            'lemniscate.ramp_time': T, 'lemniscate.yaw_amplitude': a_psi,
+            'lemniscate.height_amplitude': a_z}
+    same = Lemniscate(flat)
+    same.start(kappa0)
+    assert np.array_equal(same.sample(3.3)[0], traj.sample(3.3)[0])

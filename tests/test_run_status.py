@@ -157,7 +157,7 @@ def test_a_recorder_stalled_past_the_end_makes_the_run_degraded(tmp_path, domain
     old = os.environ.get('UAM_ACK_BUDGET')
     os.environ['UAM_ACK_BUDGET'] = '1'
     try:
-        r = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=3.0,
+        r = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=1.0,
                             progress=False, domain_id=domain, json_out=None, record=path,
                             isolated=True, on_started=stall, timeout=120)
     finally:
