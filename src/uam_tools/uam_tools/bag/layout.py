@@ -58,9 +58,11 @@ def _kind(mode: int) -> str:
 def open_checked(path: PathLike) -> Tuple[Path, io.BufferedReader, int]:
     """Open ``path`` for reading after checking it is a regular, non-empty MCAP file.
 
-    Returns (path, binary file, size in bytes). Raises BagError: missing, not a regular
-    file (a folder, a FIFO, a device: these would block or never end), empty, not MCAP;
-    DamagedBag (a BagError) for an MCAP file without a readable header record.
+    :param path: the bag.
+    :return: (path, binary file, size in bytes).
+    :raises BagError: missing, not a regular file (a folder, a FIFO, a device: these would
+        block or never end), empty, not MCAP.
+    :raises DamagedBag: (a BagError) for an MCAP file without a readable header record.
     """
     p = Path(path)
     try:
@@ -108,12 +110,22 @@ def open_checked(path: PathLike) -> Tuple[Path, io.BufferedReader, int]:
 
 
 def file_bytes(f: io.BufferedReader) -> mmap.mmap:
-    """The whole file, mapped read-only (the scan reads it at arbitrary offsets)."""
+    """Return the whole file, mapped read-only (the scan reads it at arbitrary offsets).
+
+    :param f: the open file (:func:`open_checked`).
+    :return: the read-only map.
+    """
     return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
 
 
 def parse_body(opcode: int, body: bytes):
-    """One record's body as an mcap record object (ValueError, struct.error... if bad)."""
+    """Return one record's body as an mcap record object.
+
+    :param opcode: the record's opcode.
+    :param body: its body.
+    :return: the record.
+    :raises ValueError: (or struct.error ...) if the body is bad.
+    """
     stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.MESSAGE:
         return Message.read(stream, len(body))
@@ -121,7 +133,12 @@ def parse_body(opcode: int, body: bytes):
 
 
 def read_head(data, pos: int) -> Tuple[int, int]:
-    """(opcode, body length) of the record at ``pos``."""
+    """Return (opcode, body length) of the record at ``pos``.
+
+    :param data: the file's bytes.
+    :param pos: the record's offset.
+    :return: (opcode, body length).
+    """
     return _HEAD.unpack_from(data, pos)
 
 
@@ -155,9 +172,12 @@ class Summary:
 def read_summary(data, size: int) -> Tuple[Optional[Summary], str]:
     """Return the file's summary, or None and why there is none.
 
-    (summary, "") of a complete file; (None, why) when there is none or it is unusable:
-    why is "" when the file simply has no footer or no summary (cut short, or written
-    without one), else what is wrong with it (CRC, a record, an index outside the file).
+    :param data: the file's bytes.
+    :param size: its size.
+    :return: (summary, "") of a complete file; (None, why) when there is none or it is
+        unusable: why is "" when the file simply has no footer or no summary (cut short, or
+        written without one), else what is wrong with it (CRC, a record, an index outside
+        the file).
     """
     footer_pos = size - len(MAGIC) - _FOOTER_LEN
     if footer_pos < len(MAGIC):
@@ -233,10 +253,12 @@ def zstd_decompressor():
 
 
 def chunk_records(body, unzstd=None) -> bytes:
-    """The records inside a chunk, decompressed and their CRC checked.
+    """Return the records inside a chunk, decompressed and their CRC checked.
 
-    body: the chunk record's body (after opcode and length). Returns the uncompressed
-    bytes. Raises ValueError (or a zstd/lz4 error) when the chunk is corrupt.
+    :param body: the chunk record's body (after opcode and length).
+    :param unzstd: a zstd decompressor to reuse (:func:`zstd_decompressor`).
+    :return: the uncompressed bytes.
+    :raises ValueError: (or a zstd/lz4 error) when the chunk is corrupt.
     """
     # start(8) end(8) uncompressed size(8) crc(4) compression(4 + n) records(8 + m)
     if len(body) < 40:
@@ -276,9 +298,10 @@ def chunk_records(body, unzstd=None) -> bytes:
 
 
 def inner_records(records: bytes) -> Iterator[Tuple[int, int, int]]:
-    """(opcode, body start, body end) of each record in a chunk's uncompressed bytes.
+    """Yield (opcode, body start, body end) of each record in a chunk's uncompressed bytes.
 
-    Raises ValueError when one runs past the end.
+    :param records: the bytes (:func:`chunk_records`).
+    :raises ValueError: when one runs past the end.
     """
     pos, end = 0, len(records)
     while pos < end:
@@ -293,7 +316,11 @@ def inner_records(records: bytes) -> Iterator[Tuple[int, int, int]]:
 
 
 def message_of(records: bytes, start: int, end: int) -> Tuple[int, int, bytes]:
-    """(channel id, log time, data) of the message record body at [start, end)."""
+    """Return (channel id, log time, data) of the message record body at [start, end).
+
+    :param records: a chunk's uncompressed bytes; ``start``, ``end`` the body's offsets.
+    :return: (channel id, log time [ns], data).
+    """
     cid, _, log_time, _ = _MSG_HEAD.unpack_from(records, start)
     return cid, log_time, records[start + 22:end]
 
@@ -301,8 +328,12 @@ def message_of(records: bytes, start: int, end: int) -> Tuple[int, int, bytes]:
 def looks_like_chunk(data, pos: int, end: int, unzstd=None) -> bool:
     """Return whether a whole, intact chunk record starts at ``pos``.
 
-    Whether a whole, intact chunk record starts at ``pos`` (its CRC, when it has one,
-    is what makes this safe; without one its inner records must all fit).
+    Its CRC, when it has one, is what makes this safe; without one its inner records must
+    all fit.
+
+    :param data: the file's bytes; ``pos`` the offset; ``end`` where the data section ends.
+    :param unzstd: a zstd decompressor to reuse.
+    :return: True for a whole, intact chunk.
     """
     if end - pos < 9 + 40 or data[pos] != Opcode.CHUNK:
         return False
@@ -328,7 +359,14 @@ def looks_like_chunk(data, pos: int, end: int, unzstd=None) -> bool:
 
 
 def check_chunk_bytes(err_path, offset: int, body, unzstd=None) -> bytes:
-    """chunk_records, with a BagError naming the file and the chunk's offset."""
+    """Return :func:`chunk_records`, with a BagError naming the file and the chunk's offset.
+
+    :param err_path: the file, for the message.
+    :param offset: the chunk's offset.
+    :param body: the chunk record's body; ``unzstd`` a zstd decompressor to reuse.
+    :return: the uncompressed bytes.
+    :raises BagError: when the chunk is corrupt.
+    """
     try:
         return chunk_records(body, unzstd)
     except Exception as exc:

@@ -110,10 +110,11 @@ def _dump_yaml(data: Any) -> str:
 def load_yaml(text: str) -> Any:
     """Parse YAML text read from a bag within the bounds of a parameter file.
 
-    YAML text read from a bag (QoS profiles, rosbag2's metadata), parsed within the
-    bounds of a parameter file (uam_core.params: size, nesting, aliases expanded) so that a
-    hostile file cannot exhaust the reader. Returns the document, None when the text is not
-    YAML or past a bound.
+    QoS profiles and rosbag2's metadata, parsed within uam_core.params' bounds (size,
+    nesting, aliases expanded) so that a hostile file cannot exhaust the reader.
+
+    :param text: the YAML text.
+    :return: the document; None when the text is not YAML or past a bound.
     """
     from uam_core.params import MAX_FILE_BYTES, ParamError, parse_yaml
 

@@ -149,17 +149,19 @@ def _indexed_metadata(data, summary) -> Tuple[Dict[str, Dict[str, str]], List[st
 def info(path: PathLike) -> Dict[str, Any]:
     """Return what a bag holds, like ``ros2 bag info``.
 
-    What a bag holds, like ``ros2 bag info``: a dict with ``path``, ``size_bytes``,
-    ``profile``, ``library``, ``summary_present``, ``topics`` (``{topic: {"type", "count",
-    "qos", "type_hash"}}``), ``types``, ``message_count``, ``start_ns``, ``end_ns``,
-    ``duration_ns``, ``chunk_count``, ``metadata`` (``{name: {k: v}}``, ``rosbag2``
-    included; the last record of a name wins), ``rosbag2`` (its serialized_metadata, parsed),
-    ``attachments`` (names) and ``error``.
-
     Uses the summary (counts are its statistics; metadata records are read where its index
     places them); a file without a usable one (cut short) is scanned record by record and
     the numbers are those of the recoverable messages (``summary_present`` False, ``error``
-    says why). Raises BagError as :func:`check` does.
+    says why).
+
+    :param path: the bag.
+    :return: a dict with ``path``, ``size_bytes``, ``profile``, ``library``,
+        ``summary_present``, ``topics`` (``{topic: {"type", "count", "qos", "type_hash"}}``),
+        ``types``, ``message_count``, ``start_ns``, ``end_ns``, ``duration_ns``,
+        ``chunk_count``, ``metadata`` (``{name: {k: v}}``, ``rosbag2`` included; the last
+        record of a name wins), ``rosbag2`` (its serialized_metadata, parsed), ``attachments``
+        (names) and ``error``.
+    :raises BagError: as :func:`check` does (DamagedBag for a file cut inside its header).
     """
     p, f, size = open_checked(path)
     try:

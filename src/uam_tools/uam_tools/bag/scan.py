@@ -331,9 +331,13 @@ class _Walk:
 def scan_file(f: io.BufferedReader, size: int, collect: bool = False) -> Scan:
     """Read every record of an open bag file; see the module's docstring.
 
-    f: the file (from layout.open_checked). size: its size in bytes. collect: keep the
-    messages (log time, file order, channel id, data) in .messages. Returns a Scan whose
-    .error names every damaged record ("" for an intact file). Raises nothing for damage.
+    Raises nothing for damage: the Scan names it.
+
+    :param f: the file (from layout.open_checked).
+    :param size: its size in bytes.
+    :param collect: keep the messages (log time, file order, channel id, data) in
+        .messages.
+    :return: a Scan whose .error names every damaged record ("" for an intact file).
     """
     data = file_bytes(f)
     try:

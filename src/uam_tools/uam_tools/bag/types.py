@@ -59,12 +59,17 @@ def _full_name(name: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def msgdef(msgtype: str) -> str:
-    """Full ``ros2msg`` definition text of ``msgtype`` as rosbag2 stores it in a Schema.
+    """Return the full ``ros2msg`` definition text of ``msgtype`` as rosbag2 stores it.
 
     The type's own definition, then for every dependency (sorted, depth first, each once) a
-    blank line, a line of 80 ``=``, ``MSG: pkg/Type`` and its definition.  rosbag2 copies the
-    installed .msg files verbatim (comments, default values); rosbags keeps only the fields and
-    constants, so the text is shorter but parses to the same types and the same type hash.
+    blank line, a line of 80 ``=``, ``MSG: pkg/Type`` and its definition. rosbag2 copies the
+    installed .msg files verbatim (comments, default values); rosbags keeps only the fields
+    and constants, so the text is shorter but parses to the same types and the same type
+    hash.
+
+    :param msgtype: ``pkg/msg/Type``.
+    :return: the text of the Schema record.
+    :raises BagError: for an unknown type.
     """
     _known_type(msgtype)
     ts = typestore()
@@ -110,6 +115,11 @@ def deserialize(msgtype: str, cdr_bytes: Union[bytes, bytearray, memoryview]) ->
     ``rclpy.serialization.serialize_message`` (rmw_fastrtps' ``rmw_serialize``) carry the
     serializer's size *estimate*, which can exceed the message by several bytes (e.g. a
     JointState whose last arrays are empty), and rosbags alone rejects more than 3.
+
+    :param msgtype: ``pkg/msg/Type``.
+    :param cdr_bytes: the serialized message.
+    :return: the message object.
+    :raises BagError: for an unknown type or bytes that do not decode.
     """
     from rosbags.serde import SerdeError
 
