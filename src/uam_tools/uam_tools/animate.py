@@ -213,8 +213,9 @@ class _Skeleton:
     def parts(self, q: np.ndarray) -> dict:
         """Return the segments to draw at the coordinates ``q``, in world coordinates.
 
-        {'arms': 4 x 2 x 3 segments, 'rotors': 4 x 3 x 25 circles, 'arm': 4 x 3 polyline
-        (joint 1, joint 2, end effector... from the base), 'ee': 3} in world coordinates.
+        :param q: the generalized coordinates (8,) [m, rad].
+        :return: {'arms': 4 x 2 x 3 segments, 'rotors': 4 x 3 x 25 circles, 'arm': 4 x 3
+            polyline (joint 1, joint 2, end effector... from the base), 'ee': 3}.
         """
         self._pin.framesForwardKinematics(self.model.pin, self._data, q)
         oMf = self._data.oMf

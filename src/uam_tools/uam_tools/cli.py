@@ -111,6 +111,10 @@ class _StopRequest:
             self.sim.stop_requested = True
 
     def watch(self, sim):
+        """Stop ``sim`` at the end of its tick on a signal (also one that came before).
+
+        :param sim: the run (uam_core.schedule.Simulation).
+        """
         self.sim = sim
         sim.stop_requested = self.signum is not None
 

@@ -196,7 +196,10 @@ class NodeProcess:
         return self.popen.poll()
 
     def signal(self, sig) -> None:
-        """Send the signal ``sig`` to the process (nothing if it has ended)."""
+        """Send a signal to the process (nothing if it has ended).
+
+        :param sig: the signal.
+        """
         if self.popen.poll() is None:
             try:
                 os.killpg(self.popen.pid, sig)

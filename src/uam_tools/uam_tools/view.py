@@ -63,7 +63,12 @@ class LiveView:
         return f'https://app.foxglove.dev/~/view?ds=foxglove-websocket&ds.url={self.url}'
 
     def log(self, topic: str, data, log_time_ns: int) -> None:
-        """Stream one message (CDR bytes) of `topic` stamped `log_time_ns`."""
+        """Stream one message of ``topic``.
+
+        :param topic: the topic.
+        :param data: the message, CDR bytes.
+        :param log_time_ns: its stamp [ns].
+        """
         channel = self._channels.get(topic)
         if channel is not None:
             channel.log(bytes(data), log_time=int(log_time_ns))

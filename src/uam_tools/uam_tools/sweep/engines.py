@@ -56,7 +56,10 @@ class LocalPool:
         return ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_worker_init)
 
     def run(self, jobs: Iterable[dict]) -> Iterator[tuple[dict, dict]]:
-        """Yield (job, outcome) as each run finishes."""
+        """Yield (job, outcome) as each run finishes.
+
+        :param jobs: the jobs (:func:`uam_tools.sweep.worker.run_one`'s argument).
+        """
         pending = list(jobs)[::-1]
         running = {}
         self._pool = self._new_pool()
@@ -125,7 +128,10 @@ class DaskEngine:
         return f'Dask cluster {self.address} ({n} worker{"s" if n != 1 else ""})'
 
     def run(self, jobs: Iterable[dict]) -> Iterator[tuple[dict, dict]]:
-        """Yield (job, outcome) as each run finishes."""
+        """Yield (job, outcome) as each run finishes.
+
+        :param jobs: the jobs (:func:`uam_tools.sweep.worker.run_one`'s argument).
+        """
         from distributed import as_completed
         from uuid import uuid4
         by_key, tag = {}, uuid4().hex[:8]  # a resumed sweep never meets its old keys

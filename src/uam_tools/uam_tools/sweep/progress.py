@@ -38,7 +38,10 @@ class SweepProgress:
         return (time.monotonic() - self.start) / ran * (self.total - self.done)
 
     def update(self, row: dict) -> None:
-        """One more finished run (its results row)."""
+        """Count one more finished run.
+
+        :param row: its results row.
+        """
         self.done += 1
         self.counts[row['status']] = self.counts.get(row['status'], 0) + 1
         if not self.enabled:

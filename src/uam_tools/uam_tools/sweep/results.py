@@ -95,7 +95,10 @@ class ResultsWriter:
         os.fsync(self.fd)
 
     def write(self, row: dict) -> None:
-        """Append one row ({column: value}; missing columns empty)."""
+        """Append one row.
+
+        :param row: {column: value}; missing columns are left empty.
+        """
         self._write(_line(self.header, row))
 
     def close(self) -> None:
