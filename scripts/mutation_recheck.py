@@ -2,18 +2,20 @@
 
 Run by ``MUTATION_RECHECK=1 scripts/mutation.sh`` in the run's work folder:
 
-    python mutation_recheck.py TEST_FILE...
+    python mutation_recheck.py [-k EXPRESSION] TEST_FILE...
 
 A full run takes tens of minutes; a test written to kill some survivors should not need
 another. This copies the TEST_FILEs (paths in the repository) into the run's
 ``mutants/tests``, runs them in this one process once unmutated (they must pass), then
 once per survivor of ``mutmut-results.txt`` with that mutant switched on, the way mutmut
 switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
-the tests that call the mutated function (found as mutmut finds them), and writes
+the tests that call the mutated function (found as mutmut finds them; ``-k`` leaves out
+tests by name as the run's selection does), and writes
 ``mutants/rechecked.json``: {mutant: 'killed' | 'survived'}, which
 scripts/mutation_report.py counts. Prints a line per killed mutant and the totals.
 
-Exit status 0; 2 with one line if the run folder is missing or the unmutated tests fail.
+Exit status 0; 2 with one line if the run folder is missing or the tests cannot run (a test
+that fails unmutated is left out, named).
 """
 
 from __future__ import annotations
@@ -43,7 +45,11 @@ def _alarm(signum, frame):
 
 
 def _pytest(tests: list[str]) -> int:
-    """Return pytest's exit code for ``tests`` (its output swallowed); 3 on a time-out."""
+    """Return pytest's exit code for ``tests`` (its output swallowed); 3 on a time-out.
+
+    :param tests: the test node ids to run.
+    :return: pytest's exit code (0: all passed, the mutant survived).
+    """
     import pytest
     signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(TIMEOUT)
@@ -68,6 +74,7 @@ class _Hits:
     def __init__(self):
         self.now: set[str] = set()
         self.by_test: dict[str, set[str]] = {}
+        self.failed: set[str] = set()
 
     def hit(self, name: str, caller: str | None = None) -> None:
         self.now.add(name)
@@ -78,28 +85,49 @@ class _Hits:
     def pytest_runtest_teardown(self, item):
         self.by_test[item.nodeid] = self.now
 
+    def pytest_runtest_logreport(self, report):
+        if report.failed:
+            self.failed.add(report.nodeid)
 
-def _tests_by_function(tests: list[str]) -> dict[str, list[str]] | None:
-    """Return {mutated function: [test node ids calling it]}, or None if a test fails."""
+
+def _tests_by_function(tests: list[str], select: list[str]) -> dict[str, list[str]] | None:
+    """Return {mutated function: [test node ids calling it]} of the tests that pass.
+
+    A test that fails without a mutant (one written for code newer than the run's) can
+    kill nothing: it is left out, and named on stderr.
+
+    :param tests: the test files.
+    :param select: pytest's ``-k EXPRESSION`` arguments, or [].
+    :return: the passing tests of each mutated function they call; None if pytest could
+        not run them (collection or usage error) or none passed.
+    """
     import pytest
     from mutmut.mutation import trampoline
     hits = _Hits()
     trampoline.record_trampoline_hit = hits.hit
     os.environ['MUTANT_UNDER_TEST'] = 'stats'
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        rc = pytest.main(['-q', '-p', 'no:cacheprovider', *tests], plugins=[hits])
+        rc = pytest.main(['-q', '-p', 'no:cacheprovider', *select, *tests], plugins=[hits])
     os.environ['MUTANT_UNDER_TEST'] = ''
-    if rc != 0:
+    if rc not in (0, 1) or not set(hits.by_test) - hits.failed:
         return None
+    for test in sorted(hits.failed):
+        print(f'mutation_recheck: {test} fails without a mutant: left out', file=sys.stderr)
     out: dict[str, list[str]] = {}
     for test, funcs in hits.by_test.items():
-        for f in funcs:
+        for f in funcs if test not in hits.failed else ():
             out.setdefault(f, []).append(test)
     return out
 
 
 def main(argv: list[str]) -> int:
-    """Re-test the survivors with the test files ``argv`` (repository paths)."""
+    """Re-test the survivors with the test files ``argv`` (repository paths).
+
+    :param argv: ``[-k EXPRESSION] TEST_FILE...``.
+    :return: the exit status (0; 2 if there is no run or the tests fail unmutated).
+    """
+    select = argv[:2] if argv[:1] == ['-k'] else []
+    argv = argv[len(select):]
     run = Path.cwd()
     results = run / 'mutmut-results.txt'
     if not results.exists() or not (run / 'mutants').is_dir():
@@ -114,9 +142,10 @@ def main(argv: list[str]) -> int:
         tests.append(str(Path('tests') / Path(f).name))
     os.chdir(run / 'mutants')
     sys.path[:0] = ['src', 'tests']
-    by_function = _tests_by_function(tests)
+    by_function = _tests_by_function(tests, select)
     if by_function is None:
-        print(f'mutation_recheck: {" ".join(tests)} fail without a mutant', file=sys.stderr)
+        print(f'mutation_recheck: {" ".join(tests)}: pytest could not run them, or none passed '
+              'without a mutant', file=sys.stderr)
         return 2
     verdict = {}
     for name in survivors:

@@ -415,9 +415,10 @@ def test_a_shared_key_in_a_node_section_names_every_node_that_reads_it(tmp_path)
         "graph's nodes disagree, and batch mode could not follow)")
 
 
+# not named test_uam_...: scripts/mutation.sh leaves those out (they run the command line)
 @pytest.mark.parametrize('value,on', [('', False), ('0', False), (' 0 ', False), ('1', True),
                                       ('yes', True)])
-def test_uam_debug_of_zero_or_empty_is_off(monkeypatch, value, on):
+def test_debug_variable_of_zero_or_empty_is_off(monkeypatch, value, on):
     from uam_core import debug
 
     monkeypatch.delenv('UAM_TRACEBACK', raising=False)
@@ -664,3 +665,42 @@ def test_lemniscate_is_its_definition_and_its_rate_the_positions_derivative():
     same = Lemniscate(flat)
     same.start(kappa0)
     assert np.array_equal(same.sample(3.3)[0], traj.sample(3.3)[0])
+
+
+def test_check_model_names_the_file_that_made_the_conflict(tmp_path):
+    """Two override files, one raising the lowest rotor speed, one lowering the highest:
+    together they conflict, and the error names the later of the two in override order,
+    the one that made the conflict (not the file of the first key)."""
+    from uam_core import params
+    from conftest import CONFIG
+
+    base = list(params.config_files(CONFIG, 'nominal', 'stwca'))
+    low, high = tmp_path / 'low.yaml', tmp_path / 'high.yaml'
+    low.write_text('/**:\n  ros__parameters:\n    uav:\n      rotor_speed_min: 500.0\n')
+    high.write_text('/**:\n  ros__parameters:\n    uav:\n      rotor_speed_max: 400.0\n')
+    for files, last in (((low, high), high), ((high, low), low)):
+        with pytest.raises(params.ParamError) as err:
+            params.check_model([*base, *files], 'sim_node')
+        assert str(err.value) == (f'{last}: uav.rotor_speed_min: 500.0 is above '
+                                  'uav.rotor_speed_max 400.0')
+
+
+def test_the_clik_node_alone_reads_the_trajectory_choice():
+    """``trajectory`` (which path to fly) is the CLIK's, as its groups are: no other node
+    declares it."""
+    from uam_core import params
+
+    assert params.node_uses('clik_node', 'trajectory')
+    assert params.node_uses('clik_node', 'lemniscate.period')
+    for node in ('sim_node', 'quad_controller', 'arm_controller'):
+        assert not params.node_uses(node, 'trajectory'), node
+
+
+def test_implicit_step_without_k2_at_sigma_zero_stays_put():
+    """K2 = 0 leaves no band: at sigma = 0 (and v = 0) the step asks nothing and its sign
+    is 0, not a division by the empty band; off zero it is the plain sign."""
+    from uam_core.control.super_twisting import implicit_step
+
+    assert implicit_step(0.0, 0.0, 3.0, 0.0, 0.002) == (0.0, 0.0)
+    u, sgn = implicit_step(-0.01, 0.0, 3.0, 0.0, 0.002)
+    assert sgn == -1.0 and u > 0.0
