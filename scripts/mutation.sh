@@ -8,8 +8,9 @@
 # copy laid out as mutmut expects it (src/<package>/...), outside the repository, so that
 # its mutants/ folder never lands in the work tree. Only the fast unit tests run (no ROS
 # graph, no subprocesses); mutmut runs for each mutant only the tests that call the
-# mutated function. Both cores, at the lowest CPU priority (benchmarks may be running).
-# Not part of .ci/run: it takes tens of minutes.
+# mutated function, its fastest first. Both cores, at the lowest CPU priority by default
+# (MUTATION_NICE). Not part of .ci/run: it takes tens of minutes. After mutmut, the twenty
+# hand mutations of tests/test_hand_mutations.py (which .ci/run only checks still apply).
 #
 # Environment: MUTATION_WORKDIR (scratch folder, default ${TMPDIR:-/tmp}/uam-mutation,
 # emptied first), MUTATION_JOBS (default 2), MUTATION_CODECS (codec files to mutate besides
@@ -19,8 +20,15 @@
 # tests/MUTATION_SURVIVORS.md: this run's survivors under the reasons of the entries they
 # match, new ones as open; scripts/mutation_report.py says how they are matched),
 # MUTATION_RECHECK=1 (no new run: re-test the last run's survivors in MUTATION_WORKDIR
-# with the tests written to kill them, tests/test_mutation_kills.py, and report again;
-# scripts/mutation_recheck.py).
+# with today's fast unit tests, tests/test_mutation_kills.py's written to kill them
+# among them, and report again;
+# scripts/mutation_recheck.py), MUTATION_NICE (CPU priority, default 19, the lowest: on
+# a machine others load it gets little; 0 competes as their processes do), MUTATION_HAND=0
+# (skip the hand mutations of tests/test_hand_mutations.py, which a full run applies after
+# mutmut's).
+#
+# A failed step says what failed in one line (mutmut's own message, the failing tests) and
+# exits non-zero; tests/MUTATION_SURVIVORS.md is rewritten only after a whole run.
 set -eo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -32,19 +40,55 @@ cd "$root"
 # UAM_DEBUG of the caller's shell would turn the one-line errors the tests expect into
 # tracebacks (mutmut's clean run failed on that once; uam_core.debug).
 unset PYTHONPATH UAM_DEBUG UAM_TRACEBACK
+# mutmut starts pytest afresh for each mutant, so pytest's own start-up is paid thousands of
+# times: no plugins from entry points (pytest-cov, xdist, rerunfailures, colcon's: none is
+# needed here; their scan and registration took about a third of a mutant's time) and no
+# unraisable-exception plugin (its gc.collect() at every session's end took another third).
+export PYTEST_DISABLE_PLUGIN_AUTOLOAD=1
+nice=${MUTATION_NICE:-19}
 
 work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
 # mutmut's messages when a step before or during the mutants fails (mutmut 3.8's wording)
 mutmut_failures='Failed to run clean test|failed to collect stats|Failed to collect list of tests|Unable to force test failures|Stopping early|Stopping\.\.\.|Error|Exception'
 jobs=${MUTATION_JOBS:-2}
 case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be outside the repository" >&2; exit 2 ;; esac
+# The fast unit tests: no node processes, no CLI subprocesses, none longer than a second
+# (test_reproduction's 12 s flights and the 5 s hover flights of test_plant run in
+# scripts/test.sh; here each surviving mutant would pay for them). The files' tests that
+# start processes or fly whole runs are left out by name (slow below). fast_tests DIR: the
+# files of them that DIR has, in $tests.
+fast_tests() {
+  tests=
+  for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
+           tests/test_plant.py tests/test_params.py tests/test_cdr.py tests/test_contracts.py \
+           tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
+           tests/test_control_switches.py tests/test_debug.py tests/test_trajectories.py \
+           tests/test_implicit_stw.py tests/test_typed_params.py tests/test_payload_pickup.py \
+           tests/test_mutation_kills.py; do
+    [ -f "$1/$t" ] && tests="$tests $t"
+  done
+  return 0
+}
+slow='test_hover_holds test_hover_recovers equal_the_graph test_uam_ test_nominal_run_parts
+      test_a_bag_gives figure_is_drawn test_tf_chain_equals test_visual_topics_schemas
+      test_plain_batch_bags test_each_switch_changes_a_run test_a_bad_config
+      test_debug_re_raises test_node_processes test_smooth_from_hover
+      test_graph_equals_batch_on_a_new_trajectory test_position_below_pid
+      test_input_variation_at_most test_a_shared_model_gives_the_run test_run_with_a_pickup
+      test_no_module_of_src_imports'
+select=$(printf ' and not %s' $slow)
+select=${select# and }
+
 if [ "${MUTATION_RECHECK:-}" = 1 ]; then
   cd "$work" 2>/dev/null && [ -d mutants ] || { echo "mutation.sh: no run in $work to re-check" >&2; exit 2; }
   # the results so far (also of a run that was stopped before its end)
   "$root/.venv/bin/mutmut" export-cicd-stats > /dev/null
   "$root/.venv/bin/mutmut" results > mutmut-results.txt || true
-  nice -n 19 "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
-    "$root/tests/test_mutation_kills.py" || {
+  # today's fast unit tests (those written for survivors since the run, those added to the
+  # selection since) on the run's survivors
+  fast_tests "$root"
+  nice -n "$nice" "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" -k "$select" \
+    $(for t in $tests; do echo "$root/$t"; done) || {
     echo "mutation.sh: the re-check failed (exit $?, its line above): tests/MUTATION_SURVIVORS.md left as it is" >&2
     exit 2; }
   # the run's wall time: from its set-up to the last mutant's result
@@ -68,7 +112,9 @@ for pkg in uam_core uam_tools uam_runtime; do
   [ -d "$tree/src/$pkg/$pkg" ] && cp -r "$tree/src/$pkg/$pkg" "$work/src/$pkg"
 done
 cp -r "$tree/tests" "$tree/config" "$work/"
-rm -rf "$work/rev"
+# the hand mutations (below) run in a tree of the repository's layout: the revision's, kept
+hand=$root
+if [ -n "${MUTATION_REV:-}" ]; then mv "$work/rev" "$work/hand"; hand="$work/hand"; fi
 # each mutant's tests fastest first (its first failing test ends it; scripts/mutation_order.py)
 cp "$root/scripts/mutation_order.py" "$work/"
 find "$work" -name __pycache__ -prune -exec rm -rf {} +
@@ -83,23 +129,7 @@ if [ -z "${MUTATION_CODECS+x}" ]; then
   done
 fi
 
-# The fast unit tests: no node processes, no CLI subprocesses, none longer than a second
-# (test_reproduction's 12 s flights and the 5 s hover flights of test_plant run in
-# scripts/test.sh; here each surviving mutant would pay for them). The files' tests that
-# start processes or fly whole runs are left out by name (slow below).
-tests=
-for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
-         tests/test_plant.py tests/test_params.py tests/test_cdr.py tests/test_contracts.py \
-         tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
-         tests/test_control_switches.py tests/test_debug.py tests/test_mutation_kills.py; do
-  [ -f "$work/$t" ] && tests="$tests $t"
-done
-slow='test_hover_holds test_hover_recovers equal_the_graph test_uam_ test_nominal_run_parts
-      test_a_bag_gives figure_is_drawn test_tf_chain_equals test_visual_topics_schemas
-      test_plain_batch_bags test_each_switch_changes_a_run test_a_bad_config
-      test_debug_re_raises test_node_processes'
-select=$(printf ' and not %s' $slow)
-select=${select# and }
+fast_tests "$work"
 case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; esac
 
 {
@@ -109,7 +139,7 @@ case $MUTATION_CODECS in *[a-z]*) ;; *) tests=${tests/ tests\/test_cdr.py/} ;; e
   echo "    src/uam_core/*"
   for f in $MUTATION_CODECS; do echo "    $f"; done
   printf 'also_copy =\n    config\n    mutation_order.py\n'
-  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -p\n    mutation_order\n    -k\n    %s\n' "$select"
+  printf 'pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -p\n    no:unraisableexception\n    -p\n    mutation_order\n    -k\n    %s\n' "$select"
   echo "pytest_add_cli_args_test_selection ="
   for t in $tests; do echo "    $t"; done
 } > "$work/setup.cfg"
@@ -119,7 +149,7 @@ echo "mutation.sh: tests:$tests"
 start=$(date +%s)
 cd "$work"
 rc=0
-nice -n 19 "$root/.venv/bin/mutmut" run --max-children "$jobs" "$@" > mutmut-run.log 2>&1 || rc=$?
+nice -n "$nice" "$root/.venv/bin/mutmut" run --max-children "$jobs" "$@" > mutmut-run.log 2>&1 || rc=$?
 tail -n 5 mutmut-run.log | tr '\r' '\n' | tail -n 3
 if [ "$rc" -ne 0 ]; then
   # mutmut's own last words (which step failed) and the tests that failed, if any
@@ -134,5 +164,24 @@ fi
 wall=$(( $(date +%s) - start ))
 # a run of some mutants only (name globs) is no list of all survivors: never written
 [ $# -eq 0 ] || { [ -z "${MUTATION_WRITE:-}" ] || echo "mutation.sh: only some mutants run: tests/MUTATION_SURVIVORS.md not rewritten" >&2; MUTATION_WRITE=; }
-exec "$root/.venv/bin/python" "$root/scripts/mutation_report.py" "$root/tests/MUTATION_SURVIVORS.md" \
-  "$wall" ${MUTATION_WRITE:+--write}
+rc=0
+"$root/.venv/bin/python" "$root/scripts/mutation_report.py" "$root/tests/MUTATION_SURVIVORS.md" \
+  "$wall" ${MUTATION_WRITE:+--write} || rc=$?
+
+# The twenty hand-written bugs of issue 14 (tests/test_hand_mutations.py), each put into a
+# copy of uam_core, where the unit tests named for it must fail; .ci/run only checks that
+# each still applies to the code (they take minutes: a pytest process per mutation).
+if [ $# -eq 0 ] && [ "${MUTATION_HAND:-1}" = 1 ]; then
+  hstart=$(date +%s)
+  hrc=0
+  (cd "$hand" && nice -n "$nice" "$root/.venv/bin/python" -m pytest -q -p no:cacheprovider \
+     tests/test_hand_mutations.py > "$work/hand-mutations.log" 2>&1) || hrc=$?
+  if [ "$hrc" -eq 0 ]; then
+    echo "hand mutations: all of tests/test_hand_mutations.py's caught ($(tail -n 1 "$work/hand-mutations.log"); $(( $(date +%s) - hstart )) s)"
+  else
+    echo "mutation.sh: hand mutations NOT all caught or not applying (pytest exit $hrc): $work/hand-mutations.log" >&2
+    { grep -E '^(FAILED|E  )' "$work/hand-mutations.log" || true; } | head -n 20 | sed 's/^/    /' >&2
+    [ "$rc" -ne 0 ] || rc=4
+  fi
+fi
+exit "$rc"
