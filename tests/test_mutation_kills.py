@@ -704,3 +704,53 @@ def test_implicit_step_without_k2_at_sigma_zero_stays_put():
     assert implicit_step(0.0, 0.0, 3.0, 0.0, 0.002) == (0.0, 0.0)
     u, sgn = implicit_step(-0.01, 0.0, 3.0, 0.0, 0.002)
     assert sgn == -1.0 and u > 0.0
+
+
+def test_the_paper_plant_lags_its_rotors_in_closed_form_too(load):
+    """The rotor speeds of the paper plant (eqs. 1-18) follow the first-order lag of the
+    motors as the multibody plant's do: w_cmd + (w0 - w_cmd) exp(-k h / tau) after k
+    steps, with a time constant under a second; a state that stops being finite is named."""
+    import dataclasses
+
+    from uam_core.physical import PhysicalParams
+    from uam_core.plant import PlantDiverged, make_plant
+
+    phys = PhysicalParams.from_params(load())
+    tm = 0.02
+    phys = dataclasses.replace(phys, uav=dataclasses.replace(phys.uav, motor_time_constant=tm))
+    plant = make_plant('paper', phys, 1000.0)
+    plant.reset(np.array([0, 0, 1.0, 0, 0, 0, 0, 0]))
+    hover = plant.hover_wrench()
+    plant.set_commands(hover, [0.0, 0.0])
+    plant.spin_up()
+    w0 = plant.speeds.copy()
+    plant.set_commands(hover + np.array([4.0, 0.1, 0.0, 0.0]), [0.0, 0.0])
+    w_cmd = plant.speeds_cmd.copy()
+    assert np.any(np.abs(w_cmd - w0) > 1.0)
+    for k in range(1, 6):
+        plant.step()
+        want = w_cmd + (w0 - w_cmd) * math.exp(-k * plant.h / tm)
+        np.testing.assert_allclose(plant.speeds, want, rtol=1e-12)
+    plant.x[0] = float('nan')
+    with pytest.raises(PlantDiverged, match='^paper plant state is no longer finite$'):
+        plant.step()
+
+
+def test_an_implicit_stw_loop_takes_new_gains_live(load):
+    """QuadController.configure on implicit_stw loops: each loop's law gets the new gains
+    (its K1 kept within the new bounds), as uam set does on the graph."""
+    from uam_core.control.gains import QuadParams
+    from uam_core.control.quad import QuadController
+
+    p = load(controller='implicit_stw')
+    quad = QuadController(p, 0.001)
+    q = dict(p)
+    for loop in ('z', 'roll'):
+        q[f'control.implicit_stw.{loop}.k1_max'] = 0.5 * p[f'control.implicit_stw.{loop}.k1_max']
+        q[f'control.implicit_stw.{loop}.band'] = 3.0 * p[f'control.implicit_stw.{loop}.band']
+    new = QuadParams.from_params(q)
+    quad.configure(new)
+    for loop, lp in zip(quad.inner.values(), new.loops):
+        assert loop.stw.gains == lp.stw
+        assert lp.stw.k1_min <= loop.stw.k1 <= lp.stw.k1_max
+    assert quad.inner['z'].stw.gains.band == 3.0 * p['control.implicit_stw.z.band']
