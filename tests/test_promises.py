@@ -121,12 +121,20 @@ def test_exit_codes_ok_bad_input_and_failed_run(tmp_path, domain):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and 'uav.mass' in lines[0] and '-2.0' in lines[0], r.stderr
     assert str(bad) in lines[0]
-    # in `uam run` the node that reads the value refuses it: one line naming the node, the
-    # key, the value and the file; the run fails (exit 1)
+    # `uam run` checks the files before any node starts: batch's very line, exit 2 (a node
+    # started on its own refuses the value itself: tests/test_params.py)
     r = uam('run', '--duration', '0.1', '--params-file', str(bad), '--no-record', env=env)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode == 1 and len(lines) == 1, r.stderr
-    assert all(w in lines[0] for w in ('sim_node', 'uav.mass', '-2.0', str(bad))), lines[0]
+    run_lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and run_lines == lines, r.stderr
+    # the node that reads the value refuses it too, when started without that check: one
+    # line naming the node, the key, the value and the file
+    from uam_tools import graph
+    with pytest.raises(graph.GraphError) as err:
+        graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=0.1, extra_params=[bad],
+                        progress=False, domain_id=domain, log_dir=tmp_path / 'logs',
+                        timeout=120, json_out=None)
+    assert err.value.node == 'sim_node'
+    assert all(w in str(err.value) for w in ('uav.mass', '-2.0', str(bad))), str(err.value)
     # a node that dies during the run: exit 1, naming it
     p = subprocess.Popen([sys.executable, '-m', 'uam_tools.entry', 'run', '--duration', '60',
                           '--no-record', '--no-progress', '--isolated'], cwd=ROOT, env=env,
