@@ -121,8 +121,8 @@ def test_exit_codes_ok_bad_input_and_failed_run(tmp_path, domain):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and 'uav.mass' in lines[0] and '-2.0' in lines[0], r.stderr
     assert str(bad) in lines[0]
-    # `uam run` checks the files before any node starts: batch's very line, exit 2 (a node
-    # started on its own refuses the value itself: tests/test_params.py)
+    # `uam run` checks the files before any node starts: batch's very line, exit 2
+    # (uam_tools.run_commands.check_run_files)
     r = uam('run', '--duration', '0.1', '--params-file', str(bad), '--no-record', env=env)
     run_lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2 and run_lines == lines, r.stderr
