@@ -255,3 +255,21 @@ def test_stamps_off_the_grid_before_zero_or_unreadable():
     for bad in (b'', b'\x00\x01\x00\x00\x01', b'\x00\x00\x00\x00' + bytes(8)):
         with pytest.raises(ValueError):
             ticks.tick_of_bytes(bad, per)
+
+
+def test_one_measurement_a_tick_is_what_decode_state_gives_each_node(tick):
+    """wire.measurement decodes a tick's odometry once for the nodes of a process; what each
+    node gets equals decode_state of its own inputs (the quadrotor controller's joints NaN)."""
+    from uam_core.signals import decode_state
+    from uam_runtime.interfaces import NO_JOINTS
+
+    odom, joints = tick['odom'], tick['joints']
+    for t, (first, then) in ((0.05, (joints, NO_JOINTS)), (0.07, (NO_JOINTS, joints))):
+        got = [wire.measurement(t, odom, j) for j in (first, then, first)]
+        assert got[2] is got[0]  # the tick's first inputs again: the same object
+        for j, m in zip((first, then), got):
+            want = decode_state(t, odom, j)
+            for field in ('t', 'position', 'velocity', 'euler', 'euler_rate', 'q', 'dq'):
+                assert np.array_equal(getattr(m, field), getattr(want, field),
+                                      equal_nan=True), field
+    assert wire.measurement(0.06, odom, joints).t == 0.06  # another tick: decoded anew

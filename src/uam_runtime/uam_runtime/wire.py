@@ -18,8 +18,8 @@ import math
 import numpy as np
 
 from uam_core.kinematics import euler_zyx
-from uam_core.signals import (Joints, Odometry, References, decode_state, quat_from_euler,
-                              yaw_from_quat, yaw_quat)
+from uam_core.signals import (Joints, Measurement, Odometry, References, decode_state,
+                              quat_from_euler, yaw_from_quat, yaw_quat)
 
 from . import cdr
 from .topics import BASE, JOINTS, ROTORS, WORLD
@@ -203,24 +203,30 @@ def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
 def measurement(t: float, odom: Odometry, joints: Joints):
     """Return ``uam_core.signals.decode_state(t, odom, joints)``, once for the same messages.
 
-    In a process hosting several nodes the CLIK and the arm controller decode the
-    same tick's odometry and joint-state objects (:func:`odom_from_bytes` gives each node
-    the same object). No node changes a Measurement.
+    In a process hosting several nodes the CLIK and the controllers decode the same tick's
+    odometry object (:func:`odom_from_bytes` gives each node the same object): its part of
+    the Measurement (pose, velocity, Euler angles and rates) is computed once, and each
+    node gets its own joints (the quadrotor controller none: NaN). No node changes a
+    Measurement.
 
     :param t: the tick's time [s].
     :param odom: the decoded odometry; ``joints`` the decoded joint state.
     :return: the Measurement.
     """
-    for entry in _measurements:
-        if entry[0] is odom and entry[1] is joints and entry[2] == t:
-            return entry[3]
-    meas = decode_state(t, odom, joints)
-    # the last two: the quadrotor controller (no joint state) may come between the two
-    _measurements[:] = [(odom, joints, t, meas), _measurements[0]]
-    return meas
+    last = _last_measurement
+    if last[0] is odom and last[1] == t:
+        m = last[2]
+        if m.q is joints.position and m.dq is joints.velocity:
+            return m
+        # the fields decode_state takes from the joint state, the rest as decoded
+        return Measurement(t, m.position, m.velocity, m.euler, m.euler_rate,
+                           joints.position, joints.velocity)
+    m = decode_state(t, odom, joints)
+    last[:] = (odom, t, m)
+    return m
 
 
-_measurements: list = [(None, None, None, None)] * 2
+_last_measurement: list = [None, None, None]
 
 
 def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> References:
