@@ -122,14 +122,19 @@ def assert_same(orig, other, where="msg"):
 
 
 def publish_offset(engine):
-    """How much earlier than its log time write_sample says a message was published (the
-    rust engine files a message under one time)."""
+    """Return how much earlier than its log time write_sample says a message was published.
+
+    How much earlier than its log time write_sample says a message was published (the
+    rust engine files a message under one time).
+    """
     return 500 if engine == "python" else 0
 
 
 def write_sample(path, n=20, engine="python", **kwargs):
     """A bag with ``n`` messages on each of TOPICS, 10 ms apart, topics interleaved.
-    Returns ``{topic: [(t_ns, msg), ...]}``."""
+
+    Returns ``{topic: [(t_ns, msg), ...]}``.
+    """
     written = {topic: [] for topic in TOPICS}
     t0 = 1_700_000_000_000_000_000
     with bag.BagWriter(path, metadata={"uam_run": {"scenario": "nominal", "git_rev": "abc123"}},
@@ -306,8 +311,11 @@ def test_rosbag2_metadata_record(sample):
 
 
 def rosbag2_full_text(msgtype):
-    """rosbag2_cpp's LocalMessageDefinitionSource::get_full_text over the installed .msg files
-    (re-implemented here, from rosbag2's source, to compare layouts)."""
+    """Rebuild rosbag2_cpp's full definition text of a type from the installed .msg files.
+
+    rosbag2_cpp's LocalMessageDefinitionSource::get_full_text over the installed .msg files
+    (re-implemented here, from rosbag2's source, to compare layouts).
+    """
     field_re = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
     primitives = set("bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 "
                      "int64 uint64 string".split())
@@ -372,8 +380,11 @@ def test_qos_and_writer_options(tmp_path):
 
 
 def test_chunk_fast_path_checks_crcs(tmp_path):
-    """A complete file with one flipped byte inside a chunk: the fast path analysis reads
-    by (chunk_messages) refuses it, as messages() does."""
+    """A flipped byte inside a chunk is refused by the fast path as by messages().
+
+    A complete file with one flipped byte inside a chunk: the fast path analysis reads
+    by (chunk_messages) refuses it, as messages() does.
+    """
     path = tmp_path / "crc.mcap"
     with bag.BagWriter(path, compression="none") as w:
         w.add_topic("/a", "std_msgs/msg/String")
@@ -421,9 +432,12 @@ def to_rclpy(src, cls):
 
 
 def test_rclpy_serialize_message_is_byte_identical(ros_env):
-    """Types and values whose CDR has no alignment padding: rclpy's serialize_message and
+    """Without CDR alignment padding, serialize_message and rosbags give the same bytes.
+
+    Types and values whose CDR has no alignment padding: rclpy's serialize_message and
     rosbags give the same bytes.  (With padding, serialize_message's padding bytes are
-    uninitialized memory; see the next tests.)"""
+    uninitialized memory; see the next tests.)
+    """
     from rclpy.serialization import serialize_message
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -440,10 +454,13 @@ def test_rclpy_serialize_message_is_byte_identical(ros_env):
 
 
 def test_rclpy_serialize_message_padding_and_size(ros_env):
-    """rmw_fastrtps' rmw_serialize (behind serialize_message) leaves padding bytes
+    """Bytes from rmw_serialize (uninitialized padding, long size) still deserialize.
+
+    rmw_fastrtps' rmw_serialize (behind serialize_message) leaves padding bytes
     uninitialized and reports its size estimate, which can exceed the message: a JointState
     with empty arrays comes out 8 bytes too long, more than rosbags tolerates.
-    bag.deserialize reads such bytes anyway."""
+    bag.deserialize reads such bytes anyway.
+    """
     from rclpy.serialization import serialize_message, deserialize_message
     from rosbags.serde import SerdeError
     from sensor_msgs.msg import JointState
@@ -507,8 +524,11 @@ RAW_SUBSCRIPTION_PROBE = textwrap.dedent("""
 
 
 def test_raw_subscription_bytes_are_byte_identical(tmp_path, domain):
-    """What a recorder receives (a raw subscription, as ros2 bag record takes it) is exactly
-    rosbags' CDR, padding included, even where serialize_message's output is not."""
+    """What a raw subscription receives is exactly rosbags' CDR, padding included.
+
+    What a recorder receives (a raw subscription, as ros2 bag record takes it) is exactly
+    rosbags' CDR, padding included, even where serialize_message's output is not.
+    """
     script = tmp_path / "probe.py"
     script.write_text(RAW_SUBSCRIPTION_PROBE)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -775,8 +795,11 @@ def test_context_manager_closes_on_exception(tmp_path):
 
 
 def test_flush_makes_messages_survive_a_kill(tmp_path, engine):
-    """A writer process killed with SIGKILL: what was flushed (and every finished chunk)
-    survives; check() and recover=True find it."""
+    """What a writer killed with SIGKILL flushed survives; check() and recover=True find it.
+
+    A writer process killed with SIGKILL: what was flushed (and every finished chunk)
+    survives; check() and recover=True find it.
+    """
     path = tmp_path / "killed.mcap"
     script = textwrap.dedent(f"""
         import os, signal, sys

@@ -79,7 +79,7 @@ def _msg_class(msgtype: str):
 
 @pytest.fixture(scope='module')
 def tick():
-    """Signals of a real tick (0.05 s into the nominal helix), stamped 50 ms."""
+    """Return the signals of a real tick, 0.05 s into the nominal helix, stamped 50 ms."""
     p = params_mod.load(params_mod.config_files(CONFIG, 'nominal', 'stwca'))
     sim = Simulation(p)
     sim.run(0.05)
@@ -139,8 +139,11 @@ def test_templates_are_rewritten_every_tick(tick):
 
 
 def test_readers_take_what_ordinary_publishers_send():
-    """rclpy-serialized messages with other frame ids and names (and whatever rclpy puts
-    in the padding) decode to the same fields."""
+    """Messages rclpy serialized with other frame ids and names decode to the same fields.
+
+    rclpy-serialized messages with other frame ids and names (and whatever rclpy puts
+    in the padding) decode to the same fields.
+    """
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
@@ -258,8 +261,11 @@ def test_stamps_off_the_grid_before_zero_or_unreadable():
 
 
 def test_one_measurement_a_tick_is_what_decode_state_gives_each_node(tick):
-    """wire.measurement decodes a tick's odometry once for the nodes of a process; what each
-    node gets equals decode_state of its own inputs (the quadrotor controller's joints NaN)."""
+    """Each node's Measurement from wire.measurement equals decode_state of its own inputs.
+
+    wire.measurement decodes a tick's odometry once for the nodes of a process; what each
+    node gets equals decode_state of its own inputs (the quadrotor controller's joints NaN).
+    """
     from uam_core.signals import decode_state
     from uam_runtime.interfaces import NO_JOINTS
 

@@ -1,4 +1,6 @@
-"""The two process modes of the graph (issue 8): the nodes composed in one uam_container
+"""Tests of the graph's two process modes: composed in one uam_container, or isolated.
+
+The two process modes of the graph (issue 8): the nodes composed in one uam_container
 (the default) or one process per node (--isolated). Real processes, real DDS, loopback only.
 
 * composed == batch == isolated, bit for bit, on every signal, over 5 s, both controllers;
@@ -95,8 +97,11 @@ def test_composed_equals_batch_equals_isolated_bit_for_bit(three_ways):
 
 
 def _ros_run_container(tmp: Path, domain: int, extra: str, nodes=None, timeout=120):
-    """Start the container as `ros2 run uam_runtime uam_container --ros-args --params-file`
-    does (the colcon-installed console script), with the run's settings in a file."""
+    """Start the container as `ros2 run` does, with the run's settings in a params file.
+
+    Start the container as `ros2 run uam_runtime uam_container --ros-args --params-file`
+    does (the colcon-installed console script), with the run's settings in a file.
+    """
     settings = tmp / 'settings.yaml'
     settings.write_text(extra)
     argv = [str(executable(CONTAINER_EXECUTABLE))]
@@ -217,9 +222,12 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL])
 def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(
         tmp_path, domain, mode, sig):
-    """SIGINT, SIGTERM, SIGHUP (the terminal closed): uam stops every node and the
+    """SIGINT, SIGTERM, SIGHUP and SIGKILL of uam end a run with no process left behind.
+
+    SIGINT, SIGTERM, SIGHUP (the terminal closed): uam stops every node and the
     recorder, exit 130. SIGKILL of uam itself: its processes die with it (PR_SET_PDEATHSIG),
-    the recorder closes its bag, marked as a run that did not finish."""
+    the recorder closes its bag, marked as a run that did not finish.
+    """
     bag = tmp_path / 'run.mcap'
     logs = tmp_path / 'logs'
     argv = [str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--duration', '60', '--record',

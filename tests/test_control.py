@@ -104,7 +104,10 @@ def test_clik_converges_to_a_fixed_desired_pose(load):
 
 @pytest.mark.parametrize('tau', [0.0, 0.005, 0.02])
 def test_filtered_derivative_returns_a_ramps_slope(tau):
-    """s / (tau s + 1) on a ramp 2 t: 2 (1 - exp(-t / tau)), the slope after a lag tau."""
+    """A lag filter on a ramp 2 t gives 2 (1 - exp(-t / tau)), the slope after a lag tau.
+
+    s / (tau s + 1) on a ramp 2 t: 2 (1 - exp(-t / tau)), the slope after a lag tau.
+    """
     from uam_core.control.filters import FilteredDerivative
     h = 1e-3
     d = FilteredDerivative(tau, h)
@@ -116,9 +119,12 @@ def test_filtered_derivative_returns_a_ramps_slope(tau):
 
 
 def test_K1_adapts_on_sigma_dot_not_on_sigma():
-    """Eq. 38 with psi = |sigma_dot| (eq. 40): two sigma histories with the same |sigma|
+    """K1 adapts on |sigma_dot| (eqs. 38, 40), K2 on |sigma| only (eq. 39).
+
+    Eq. 38 with psi = |sigma_dot| (eq. 40): two sigma histories with the same |sigma|
     at every tick, one still and one flipping sign each tick, give the same K2 (eq. 39
-    reads |sigma| only) and very different K1."""
+    reads |sigma| only) and very different K1.
+    """
     h = 1e-3
     still = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 50.0, 0.01, 0.01), h)
     flip = AdaptiveSuperTwisting(StwGains(1.0, 0.1, 0.1, 50.0, 0.01, 0.01), h)

@@ -1,5 +1,8 @@
-"""The switches of issue 11's candidate causes (docs/stwca-analysis.md): what each does, and
-the configured readings, pinned so that a silent change of one fails here."""
+"""Tests of the switches of issue 11's candidate causes and of the configured readings.
+
+The switches of issue 11's candidate causes (docs/stwca-analysis.md): what each does, and
+the configured readings, pinned so that a silent change of one fails here.
+"""
 
 import math
 
@@ -31,8 +34,11 @@ def _ref(t):
 
 
 def test_configured_readings(load):
-    """The readings docs/stwca-analysis.md states: every switch off, Table II's epsilon
-    read as 0.01 for roll, pitch, q1, q2 and 0.1 for z and yaw."""
+    """The configured readings are those docs/stwca-analysis.md states.
+
+    The readings docs/stwca-analysis.md states: every switch off, Table II's epsilon
+    read as 0.01 for roll, pitch, q1, q2 and 0.1 for z and yaw.
+    """
     for law in ('stwca', 'pid'):
         p = load(controller=law)
         assert p['control.mass_model'] == 'uav_and_links'
@@ -82,9 +88,12 @@ def test_low_pass_off_is_the_input_and_on_is_the_exact_first_order_lag():
 
 
 def test_thrust_filter_builds_eq22_from_the_low_passed_U1(load):
-    """phi_d, theta_d of eq. 22 are m / U1 times the outer loops' output: with the filter,
+    """With the filter, eq. 22 divides by the low-passed U1, not the commanded one.
+
+    phi_d, theta_d of eq. 22 are m / U1 times the outer loops' output: with the filter,
     U1 there is the low-pass of the U1s commanded so far (and the commanded U1 is not
-    changed)."""
+    changed).
+    """
     tau = 0.01
     a = 1.0 - math.exp(-H / tau)
     for law in ('stwca', 'pid'):
@@ -103,9 +112,12 @@ def test_thrust_filter_builds_eq22_from_the_low_passed_U1(load):
 
 
 def test_pid_feedforward_full_adds_the_model_terms(load):
-    """'full' adds m a_z,r / (cos theta cos phi) to U1, the yaw reference acceleration and
+    """'full' adds feed-forward to U1 and the terms of eqs. 31-33 to U2..U4.
+
+    'full' adds m a_z,r / (cos theta cos phi) to U1, the yaw reference acceleration and
     the gyroscopic terms of eqs. 31-33 to U2..U4 (on the first tick the attitude
-    reference's own derivatives are zero, so those are all the difference)."""
+    reference's own derivatives are zero, so those are all the difference).
+    """
     p = load(controller='pid')
     Ixx, Iyy, Izz = p['uav.inertia']
     m = model_mass(p)
@@ -130,8 +142,11 @@ def test_pid_feedforward_full_adds_the_model_terms(load):
 
 
 def test_clik_rate_filter_feeds_the_low_passed_rates_to_the_J_beta_term(load):
-    """A CLIK with the filter computes what one without it computes when given the
-    low-passed rates instead of the measured ones."""
+    """A CLIK with the filter equals one without it fed the low-passed rates.
+
+    A CLIK with the filter computes what one without it computes when given the
+    low-passed rates instead of the measured ones.
+    """
     tau = 0.01
     a = 1.0 - math.exp(-H / tau)
     p = load()

@@ -1,5 +1,8 @@
-"""Tracebacks on request: UAM_DEBUG=1 (UAM_TRACEBACK=1, `uam --debug`) turns the one-line
-errors of the command line and of the node processes into the full traceback."""
+"""Tests of tracebacks on request: UAM_DEBUG=1 turns one-line errors into tracebacks.
+
+Tracebacks on request: UAM_DEBUG=1 (UAM_TRACEBACK=1, `uam --debug`) turns the one-line
+errors of the command line and of the node processes into the full traceback.
+"""
 
 import os
 import subprocess

@@ -1,7 +1,10 @@
-"""Disturbances beyond the step (issue 9, item 4): Dryden turbulence (variance and
+"""Tests of the disturbances beyond the step (issue 9, item 4), in batch and on the graph.
+
+Disturbances beyond the step (issue 9, item 4): Dryden turbulence (variance and
 correlation time), the 1-cosine gust and the sinusoidal force (shape), seeding, and the
 same force and run (a payload picked up in flight too; its physics in
-tests/test_payload_pickup.py) in batch mode and on the node graph, bit for bit."""
+tests/test_payload_pickup.py) in batch mode and on the node graph, bit for bit.
+"""
 
 import math
 import os

@@ -1,4 +1,6 @@
-"""The control laws, CLIK, the helix and the metrics, each against the paper's equations
+"""Tests of the control laws, CLIK, the helix and the metrics against the paper's equations.
+
+The control laws, CLIK, the helix and the metrics, each against the paper's equations
 written out here at random states (eqs. 21-40, the RMSE and variation definitions).
 
 Each quantity is computed by hand from the equation and compared with what the library
@@ -37,8 +39,11 @@ def sgn(x):
 
 
 def _params(load, law='stwca', **extra):
-    """The configured parameters with unequal inertias and distinct gains per loop, so
-    that a loop, an axis or an inertia taken for another shows."""
+    """Return the configured parameters with unequal inertias and distinct gains per loop.
+
+    The configured parameters with unequal inertias and distinct gains per loop, so
+    that a loop, an axis or an inertia taken for another shows.
+    """
     over = {'uav.inertia': INERTIA}
     for i, loop in enumerate(QUAD_LOOPS + ARM_LOOPS):
         if law == 'stwca':
@@ -98,7 +103,9 @@ class Stw:
 
 def _quad_by_hand(p, meas, ref, h, state):
     """Eqs. 22-25, 28, 31-33: U1..U4 of the STWCA quadrotor controller at one tick.
-    `state` carries the outer integrals, the attitude filters and the loops between ticks."""
+
+    `state` carries the outer integrals, the attitude filters and the loops between ticks.
+    """
     x, y, z = meas.position
     vx, vy, vz = meas.velocity
     phi, th, psi = meas.euler
@@ -147,8 +154,11 @@ def _quad_by_hand(p, meas, ref, h, state):
 
 @pytest.mark.parametrize('eq', ['eq22', 'eq23', 'eq24', 'eq25', 'eq28', 'eq31', 'eq32', 'eq33'])
 def test_quad_controller_is_eqs_22_to_33_over_several_ticks(load, eq):
-    """Five ticks at random states and references: the outer integrals, the attitude
-    reference filters, the adapted gains and v all carried from tick to tick."""
+    """Five ticks at random states carry every controller state from tick to tick.
+
+    Five ticks at random states and references: the outer integrals, the attitude
+    reference filters, the adapted gains and v all carried from tick to tick.
+    """
     p = _params(load)
     h = 1.0 / p['rates.control']
     quad = QuadController(p, h)
@@ -181,8 +191,11 @@ def test_eq22_attitude_reference_turns_with_the_yaw(load):
 
 
 def test_eq26_eq29_sliding_variable_obeys_sigma_dot_equals_u_plus_disturbance(load):
-    """U1 of eq. 28 put into eq. 15 gives sigma_z_dot = u_z + f_Wz / m (eqs. 26, 29) at
-    any tilt, whatever the disturbance."""
+    """U1 of eq. 28 in eq. 15 gives sigma_z_dot = u_z + f_Wz / m (eqs. 26, 29) at any tilt.
+
+    U1 of eq. 28 put into eq. 15 gives sigma_z_dot = u_z + f_Wz / m (eqs. 26, 29) at
+    any tilt, whatever the disturbance.
+    """
     p = _params(load)
     h = 1.0 / p['rates.control']
     mass, g = p['uav.mass'] + 2 * p['arm.link_mass'], p['gravity']
@@ -219,8 +232,11 @@ def test_eq27_on_the_sliding_surface_the_error_decays_at_lambda(load):
 
 
 def test_pid_baseline_is_plain_feedback_at_the_acceleration_level(load):
-    """README: kp e + ki int(e) + kd e_dot times mass or inertia, gravity and tilt on z only,
-    no feed-forward, no gyroscopic terms; the outer loops are eqs. 23-24 as for STWCA."""
+    """The PID baseline is the README's law; its outer loops are eqs. 23-24.
+
+    README: kp e + ki int(e) + kd e_dot times mass or inertia, gravity and tilt on z only,
+    no feed-forward, no gyroscopic terms; the outer loops are eqs. 23-24 as for STWCA.
+    """
     p = _params(load, law='pid')
     h = 1.0 / p['rates.control']
     quad = QuadController(p, h)
@@ -288,8 +304,11 @@ def test_pid_integrates_after_use():
 # --- eqs. 30, 38-40: the adaptive super-twisting on its own --------------------------------
 
 def test_eq30_super_twisting_with_fixed_gains_in_closed_form():
-    """alpha = 0 and floor = ceiling = K: u_k = -K1 |s|^(1/2) sign(s) + v_k,
-    v_k = -k h K2 sign(s) for a constant sigma s."""
+    """With alpha = 0 and fixed gains, the law is the plain super-twisting of a constant s.
+
+    alpha = 0 and floor = ceiling = K: u_k = -K1 |s|^(1/2) sign(s) + v_k,
+    v_k = -k h K2 sign(s) for a constant sigma s.
+    """
     h, K1, K2, s = 1e-3, 2.5, 4.0, -0.36
     stw = AdaptiveSuperTwisting(StwGains(1.0, K1, K2, 0.0, 0.01, 0.01), h, 0.0, 0.0)
     for k in range(20):
@@ -315,9 +334,12 @@ def test_eq38_eq39_eq40_adaptation_at_random_sigma():
 
 
 def test_eq38_K1_grows_as_alpha_over_sigma_dot_plus_epsilon():
-    """Outside the band on a ramp sigma = s0 + a t, sigma_dot is the filtered slope
+    """Outside the band on a ramp, K1 grows by h alpha / (|sigma_dot| + eps) a tick (eq. 38).
+
+    Outside the band on a ramp sigma = s0 + a t, sigma_dot is the filtered slope
     a (1 - exp(-t/tau)) (eq. 40), and K1 grows by h alpha / (|sigma_dot| + eps) a tick:
-    K1 depends on |sigma_dot|, not on |sigma|."""
+    K1 depends on |sigma_dot|, not on |sigma|.
+    """
     h, alpha, eps, tau = 1e-3, 10.0, 0.05, 0.01
     finals = {}
     for a in (0.5, -2.0, 8.0):
@@ -351,8 +373,11 @@ def test_eq39_K2_grows_as_alpha_over_twice_the_root_of_sigma():
 
 @pytest.mark.parametrize('tau', [0.0, 0.003, 0.01, 0.05])
 def test_eq40_filtered_differentiator_on_a_ramp_is_a_first_order_lag(tau):
-    """s / (tau s + 1) on a ramp of slope a gives a (1 - exp(-t/tau)): at the samples the
-    exact discretisation does the same (tau = 0: the backward difference)."""
+    """The lag filter's exact discretisation matches a (1 - exp(-t/tau)) on a ramp.
+
+    s / (tau s + 1) on a ramp of slope a gives a (1 - exp(-t/tau)): at the samples the
+    exact discretisation does the same (tau = 0: the backward difference).
+    """
     h, a = 1e-3, -3.0
     d = FilteredDerivative(tau, h)
     for k in range(200):
@@ -368,8 +393,11 @@ def test_eq40_filtered_differentiator_on_a_ramp_is_a_first_order_lag(tau):
 
 
 def test_implicit_super_twisting_solves_its_own_equation():
-    """Brogliato et al.: s + h K1 |s|^(1/2) sign(s) + h^2 K2 sign(s) = sigma + h v, and
-    u = (s - sigma) / h."""
+    """The implicit super-twisting step solves Brogliato et al.'s equation.
+
+    Brogliato et al.: s + h K1 |s|^(1/2) sign(s) + h^2 K2 sign(s) = sigma + h v, and
+    u = (s - sigma) / h.
+    """
     h = 2e-3
     for _ in range(50):
         k1, k2 = RNG.uniform(1, 300), RNG.uniform(1, 300)
@@ -394,9 +422,12 @@ def test_implicit_super_twisting_solves_its_own_equation():
 # --- eqs. 34-37: the arm ---------------------------------------------------------------------
 
 def _arm_lagrangian(p, meas, nu):
-    """Gamma = M nu + C qdot + Q for the two rods on a base held still at the measured
+    """The arm's computed torque (eq. 34) equals a Lagrangian model of the two rods.
+
+    Gamma = M nu + C qdot + Q for the two rods on a base held still at the measured
     attitude: M from geometric Jacobians, the Coriolis term from the derivatives of M
-    (Christoffel form), Q from the potential energy."""
+    (Christoffel form), Q from the potential energy.
+    """
     phi, th, psi = meas.euler
     RB = rz(psi) @ ry(th) @ rx(phi)
     L, m, g = p['arm.link_length'], p['arm.link_mass'], p['gravity']
@@ -627,9 +658,12 @@ def test_tracking_errors_and_summary():
 # --- the schedule ----------------------------------------------------------------------------
 
 def test_schedule_measures_controls_holds_and_integrates_in_that_order(load):
-    """docs/design.md section 6, replayed by hand with fresh blocks: at t_k the state is
+    """A tick of docs/design.md section 6, replayed by hand with fresh blocks.
+
+    docs/design.md section 6, replayed by hand with fresh blocks: at t_k the state is
     measured, CLIK and both controllers compute from it, the plant holds the commands for
-    n physics steps. Control at 500 Hz, physics at 1 kHz (n = 2)."""
+    n physics steps. Control at 500 Hz, physics at 1 kHz (n = 2).
+    """
     p = load(scenario='uav_force_x', **{'rates.control': 500.0, 'scenario.uav_force_start': 0.004})
     sim = Simulation(p)
     assert sim.substeps == 2 and sim.tc == 0.002
@@ -672,8 +706,11 @@ def test_eq21_clik_starts_from_the_measured_configuration(load):
 
 
 def test_super_twisting_at_sigma_zero_and_inside_the_implicit_band():
-    """sign(0) = 0: on the surface u = v and v does not move (eq. 30); implicit inside
-    its band |sigma + h v| <= h^2 K2: s = 0 and sign(s) the set value (sigma + h v)/(h^2 K2)."""
+    """On the surface sign(0) = 0; inside its band the implicit law sets s = 0.
+
+    sign(0) = 0: on the surface u = v and v does not move (eq. 30); implicit inside
+    its band |sigma + h v| <= h^2 K2: s = 0 and sign(s) the set value (sigma + h v)/(h^2 K2).
+    """
     h = 1e-3
     stw = AdaptiveSuperTwisting(StwGains(1.0, 2.0, 3.0, 0.0, 0.01, 0.01), h, 0.0, 0.0)
     for _ in range(5):
@@ -703,8 +740,11 @@ def test_gain_ceiling_below_one_and_the_discretisation_option(load):
 
 
 def test_eq22_guard_against_no_thrust(load):
-    """Eq. 22 needs U1 != 0: with no thrust asked (far above the reference) the guard
-    m / max(U1, 1e-6 m g) keeps phi_d and theta_d finite."""
+    """With no thrust asked, eq. 22's guard keeps phi_d and theta_d finite.
+
+    Eq. 22 needs U1 != 0: with no thrust asked (far above the reference) the guard
+    m / max(U1, 1e-6 m g) keeps phi_d and theta_d finite.
+    """
     p = _params(load, law='pid')  # z error 49 m: kp e far above g
     quad = QuadController(p, 1.0 / p['rates.control'])
     m = Measurement(0.0, (0.3, 0.0, 50.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),

@@ -1,4 +1,6 @@
-"""Kinematics, angle conventions and the signals' frames, each against an independent
+"""Tests of kinematics, angle conventions and signal frames against independent formulas.
+
+Kinematics, angle conventions and the signals' frames, each against an independent
 formulation at random states (eqs. 19-20, theta_e, the odometry twist).
 
 The reference forward kinematics is written here by hand from the geometry of docs/design.md
@@ -67,8 +69,11 @@ def kin(geom):
 
 
 def fk(p, q):
-    """End-effector position and rotation, by hand: R_B = Rz(psi) Ry(theta) Rx(phi),
-    p_T = xi + R_B (o + Ry(q1) L d + Ry(q1) Rx(q2) L d)."""
+    """Return the end-effector position and rotation, by hand (eqs. 19-20).
+
+    End-effector position and rotation, by hand: R_B = Rz(psi) Ry(theta) Rx(phi),
+    p_T = xi + R_B (o + Ry(q1) L d + Ry(q1) Rx(q2) L d).
+    """
     x, y, z, psi, theta, phi, q1, q2 = q
     RB = rz(psi) @ ry(theta) @ rx(phi)
     L = p['arm.link_length']
@@ -80,8 +85,11 @@ def fk(p, q):
 
 
 def fk_jacobian(p, q, h=1e-6):
-    """World linear and angular velocity per unit rate of each coordinate, by central
-    differences of the hand-written forward kinematics."""
+    """Return world velocities per unit rate of each coordinate, by central differences.
+
+    World linear and angular velocity per unit rate of each coordinate, by central
+    differences of the hand-written forward kinematics.
+    """
     J = np.zeros((6, 8))
     _, R0 = fk(p, q)
     for i in range(8):
@@ -251,8 +259,11 @@ def test_odometry_orientation_is_Rz_Ry_Rx_as_a_quaternion(trial):
 
 @pytest.mark.parametrize('trial', range(6))
 def test_odometry_twist_is_in_the_body_frame(trial):
-    """nav_msgs/Odometry: twist in child_frame_id (the body). Linear: R^T xi_dot; angular:
-    the body rates, vee(R^T R_dot), with R_dot by a finite difference along the rates."""
+    """nav_msgs/Odometry: twist in child_frame_id (the body).
+
+    Linear: R^T xi_dot; angular:
+    the body rates, vee(R^T R_dot), with R_dot by a finite difference along the rates.
+    """
     q = random_q()
     v = RNG.normal(size=8)
     x, y, z, psi, theta, phi = q[:6]
@@ -279,8 +290,11 @@ def test_odometry_twist_is_in_the_body_frame(trial):
 
 
 def test_decode_reads_a_foreign_body_frame_twist():
-    """A twist written by someone else (not our encoder): a UAV yawed by 90 degrees moving
-    forward along its body x moves along world y."""
+    """A twist not written by our encoder: yawed by 90 degrees, body x moves along world y.
+
+    A twist written by someone else (not our encoder): a UAV yawed by 90 degrees moving
+    forward along its body x moves along world y.
+    """
     odom = S.Odometry((0.0, 0.0, 1.0), (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)),
                       (2.0, 0.0, 0.0), (0.0, 0.0, 0.5))
     m = S.decode_state(0.0, odom, S.Joints((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))

@@ -1,4 +1,6 @@
-"""The plants' equations at random states against independent formulations: the mixer from
+"""Tests of the plants' equations at random states against independent formulations.
+
+The plants' equations at random states against independent formulations: the mixer from
 rotor positions (section IV), eqs. 1-6 and 13-18 written out by hand, the arm's coupling
 (eqs. 7-12) against the multibody plant where the two models coincide, Newton-Euler for
 the multibody plant, RK4 against an accurate integrator, the motor lag in closed form.
@@ -42,8 +44,11 @@ def _random_state(n=8, rate=1.0):
 
 
 def _hand_uav(phys, q, v, U, fw):
-    """Eqs. 13-18 (eqs. 1-6 with fw = 0), written out: accelerations in the plant's order
-    [x y z psi theta phi]."""
+    """Return the accelerations of eqs. 13-18 (eqs. 1-6 with fw = 0), written out.
+
+    Eqs. 13-18 (eqs. 1-6 with fw = 0), written out: accelerations in the plant's order
+    [x y z psi theta phi].
+    """
     _, _, _, psi, th, ph = q[:6]
     _, _, _, dpsi, dth, dph = v[:6]
     m, g = phys.uav.mass, phys.gravity
@@ -62,8 +67,11 @@ def _hand_uav(phys, q, v, U, fw):
 # --- the mixer -----------------------------------------------------------------------------
 
 def test_mixer_wrench_from_rotor_positions_and_spin_directions(load):
-    """'+' layout: rotor i at l (cos, sin)(i-1) 90 degrees, thrust b W^2 along z_B, drag
-    torque d W^2 about -z_B for rotors 1 and 3, +z_B for 2 and 4 (README)."""
+    """The '+' mixer: rotor positions, thrusts and drag torques as the README states.
+
+    '+' layout: rotor i at l (cos, sin)(i-1) 90 degrees, thrust b W^2 along z_B, drag
+    torque d W^2 about -z_B for rotors 1 and 3, +z_B for 2 and 4 (README).
+    """
     uav = _phys(load()).uav
     mix = Mixer(uav)
     b, d, arm = uav.thrust_coefficient, uav.drag_coefficient, uav.rotor_arm_length
@@ -139,10 +147,13 @@ def test_paper_plant_uav_equations(load, eq):
 
 @pytest.mark.parametrize('eq', ['eq7', 'eq8', 'eq9', 'eq10', 'eq11', 'eq12'])
 def test_paper_plant_arm_coupling_equals_the_exact_dynamics_where_they_coincide(load, eq):
-    """Level (phi = theta = 0) and not rotating, Euler rates are body rates and their
+    """Level and not rotating, eqs. 13-18 with the RNE base wrench give the accelerations.
+
+    Level (phi = theta = 0) and not rotating, Euler rates are body rates and their
     derivatives are the body's angular acceleration, so eqs. 13-18 with the RNE base wrench
     (eqs. 8-12) and the arm's eq. 7 must give the multibody plant's accelerations exactly,
-    whatever the arm, the yaw, the UAV's velocity, the thrust and the joint torques."""
+    whatever the arm, the yaw, the UAV's velocity, the thrust and the joint torques.
+    """
     phys = _phys(load(), inertia=INERTIA)
     paper = make_plant('paper', phys, 1000.0)
     exact = make_plant('multibody', phys, 1000.0)
@@ -168,9 +179,12 @@ def test_paper_plant_arm_coupling_equals_the_exact_dynamics_where_they_coincide(
 
 @pytest.mark.parametrize('trial', range(4))
 def test_multibody_plant_is_newton_euler_for_a_uav_with_a_massless_arm(load, trial):
-    """m xi_dd = R e3 U1 + f_W - m g e3 and I w_dot + w x I w = [U2 U3 U4] in the body
+    """The base's Newton-Euler equations in the body frame give the plant's accelerations.
+
+    m xi_dd = R e3 U1 + f_W - m g e3 and I w_dot + w x I w = [U2 U3 U4] in the body
     frame; Euler accelerations from w_dot = E eta_dd + E_dot eta_d (E by finite differences
-    of the body rates)."""
+    of the body rates).
+    """
     phys = _massless_arm(_phys(load(), inertia=INERTIA))
     plant = make_plant('multibody', phys, 1000.0)
     q, v = _random_state()
@@ -357,8 +371,11 @@ def test_uav_force_x_scenario_is_1_5_N_along_world_x_from_5_s(load):
 
 
 def test_the_schedule_applies_the_force_from_its_tick_on(load):
-    """Sampled at each control tick and held: the plant gets the force from the first tick
-    at or after the start (here moved to 0.005 s to keep the test short)."""
+    """The force is sampled at each control tick and held from the first tick on.
+
+    Sampled at each control tick and held: the plant gets the force from the first tick
+    at or after the start (here moved to 0.005 s to keep the test short).
+    """
     p = load(scenario='uav_force_x', **{'scenario.uav_force_start': 0.005})
     sim = Simulation(p)
     seen = []
@@ -372,11 +389,14 @@ def test_the_schedule_applies_the_force_from_its_tick_on(load):
 
 @pytest.mark.parametrize('trial', range(4))
 def test_paper_plant_satisfies_eqs_7_to_18_at_any_attitude(load, trial):
-    """The accelerations the paper plant returns, put back into the equations: the arm's
+    """The paper plant's accelerations satisfy the arm's eq. 7 and the base's equations.
+
+    The accelerations the paper plant returns, put back into the equations: the arm's
     eq. 7 on the moving base (RNE of the arm alone), the base wrench it needs gives the
     reaction on the UAV, f_W in the world frame (eq. 11) and tau_B in the body frame
     (eq. 12: a world moment m_W does generalized work T^T m_W on the Euler coordinates,
-    tau_B = R^T m_W), and eqs. 13-18 with that reaction hold."""
+    tau_B = R^T m_W), and eqs. 13-18 with that reaction hold.
+    """
     import pinocchio as pin
     phys = _phys(load(), inertia=INERTIA)
     plant = make_plant('paper', phys, 1000.0)

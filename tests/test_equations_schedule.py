@@ -1,6 +1,9 @@
-"""Batch mode's bookkeeping around the equations: the trace and what it records at t_k,
+"""Tests of batch mode's bookkeeping around the equations (trace, limits, metrics).
+
+Batch mode's bookkeeping around the equations: the trace and what it records at t_k,
 run()'s limits, progress and stop, the metrics of a run, and live parameter changes of
-every block (the nodes' on-set callbacks call these set_params)."""
+every block (the nodes' on-set callbacks call these set_params).
+"""
 
 import math
 

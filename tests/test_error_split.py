@@ -23,8 +23,11 @@ def _configs(rng, n):
 
 
 def test_each_part_is_the_finite_difference_of_its_coordinates(kin):
-    """J dq of each group equals the central difference of p along that group's dq alone:
-    the Jacobian columns are matched to the right coordinates (x y z | psi theta phi | q)."""
+    """J dq of each group equals the central difference of p along that group's dq alone.
+
+    J dq of each group equals the central difference of p along that group's dq alone:
+    the Jacobian columns are matched to the right coordinates (x y z | psi theta phi | q).
+    """
     rng = np.random.default_rng(3)
     q = _configs(rng, 6)
     step = rng.normal(size=(6, 8))
@@ -125,8 +128,11 @@ def recorded(tmp_path_factory):
 
 
 def test_a_bag_gives_the_split_of_the_run_it_recorded(recorded, monkeypatch):
-    """uam analyze's split: q and zeta_r read back from the bag's state topics equal the
-    run's (in bulk and message by message), and so does the split."""
+    """The split of `uam analyze` from the bag's state topics equals the run's.
+
+    uam analyze's split: q and zeta_r read back from the bag's state topics equal the
+    run's (in bulk and message by message), and so does the split.
+    """
     from uam_tools import analysis
     sim, path = recorded
     a = sim.trace.arrays()

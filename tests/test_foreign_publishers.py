@@ -1,7 +1,10 @@
-"""Foreign publishers on the run's domain (issue 12, item 1): a node that answers each
+"""Tests of foreign publishers on the run's domain (issue 12, item 1).
+
+Foreign publishers on the run's domain (issue 12, item 1): a node that answers each
 /clock with its own wrench (U1 = 0 and large torques, or NaN) does not fly a composed run,
 is named by node and topic, and stays out of the bag; isolated, where a message cannot be
-told from the graph's, the run says it is degraded."""
+told from the graph's, the run says it is degraded.
+"""
 
 from __future__ import annotations
 
@@ -24,8 +27,11 @@ INTRUDER = 'uam_intruder'
 
 
 def _fly_with_intruder(tmp_path, domain, value, isolated=False):
-    """A run of DURATION s while INTRUDER answers every /clock with a wrench of `value`
-    (U1, U2, U3, U4) stamped with that clock's time."""
+    """Run for DURATION s while INTRUDER answers every /clock with a wrench of `value`.
+
+    A run of DURATION s while INTRUDER answers every /clock with a wrench of `value`
+    (U1, U2, U3, U4) stamped with that clock's time.
+    """
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.executors import SingleThreadedExecutor

@@ -1,5 +1,8 @@
-"""The Foxglove layout shipped in config/foxglove (docs/visualization.md): every topic it
-names is one a run records, and every plotted field path resolves in a recorded message."""
+"""Tests of the Foxglove layout in config/foxglove against what a run records.
+
+The Foxglove layout shipped in config/foxglove (docs/visualization.md): every topic it
+names is one a run records, and every plotted field path resolves in a recorded message.
+"""
 
 from __future__ import annotations
 
@@ -28,8 +31,11 @@ def _panels(node) -> list[str]:
 
 
 def test_the_layout_is_whole():
-    """Every panel of the mosaic has its configuration and every configuration is shown;
-    the 3D panel is in the world frame with the robot description and the desired path."""
+    """Every panel has its configuration; the 3D panel shows the robot and the desired path.
+
+    Every panel of the mosaic has its configuration and every configuration is shown;
+    the 3D panel is in the world frame with the robot description and the desired path.
+    """
     layout = _layout()
     assert sorted(_panels(layout['layout'])) == sorted(layout['configById'])
     (scene,) = [c for k, c in layout['configById'].items() if k.startswith('3D!')]

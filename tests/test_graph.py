@@ -92,8 +92,11 @@ def test_graph_equals_batch_5s(graph_5s):
 
 
 def test_two_lockstep_runs_identical_cli(graph_5s, tmp_path, domain):
-    """`uam run --json` (python -m uam_tools.run_commands) again: the same trajectory, bit for
-    bit."""
+    """A second `uam run --json` gives the same trajectory, bit for bit.
+
+    `uam run --json` (python -m uam_tools.run_commands) again: the same trajectory, bit for
+    bit.
+    """
     _, first, _ = graph_5s
     trace = tmp_path / 'again.npz'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -230,8 +233,11 @@ LIVE_DURATION = 12.0
 
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
-    """A 12 s lockstep run; meanwhile a plain rclpy node (default QoS, standard types)
-    listens to every documented topic and sends parameter set requests."""
+    """Run 12 s in lockstep while a plain rclpy node listens and sends parameter requests.
+
+    A 12 s lockstep run; meanwhile a plain rclpy node (default QoS, standard types)
+    listens to every documented topic and sends parameter set requests.
+    """
     import importlib
 
     import rclpy
@@ -384,8 +390,11 @@ def test_runtime_set_good_gain_takes_effect_next_tick(live_run):
 
 
 def test_live_changes_are_in_the_bag_as_parameter_events(live_run):
-    """What flew is in the bag: the accepted change on /parameter_events (the rejected
-    ones are not: a refused set publishes no event), filed at the run's sim time."""
+    """The bag holds the accepted parameter change, filed at the run's sim time.
+
+    What flew is in the bag: the accepted change on /parameter_events (the rejected
+    ones are not: a refused set publishes no event), filed at the run's sim time.
+    """
     assert 'error' not in live_run, live_run.get('error')
     from uam_tools import bag
     changes = []
@@ -533,8 +542,11 @@ def _after(seconds, action):
 
 @pytest.mark.parametrize('isolated', [False, True], ids=['composed', 'isolated'])
 def test_a_killed_plant_process_is_reported_as_killed(tmp_path, domain, isolated):
-    """SIGKILL of the process that drives the run (sim_node, or the container hosting it):
-    the run ends naming it and the signal, not with the last line it happened to log."""
+    """SIGKILL of the process driving the run ends it naming that process and the signal.
+
+    SIGKILL of the process that drives the run (sim_node, or the container hosting it):
+    the run ends naming it and the signal, not with the last line it happened to log.
+    """
     driver = 'sim_node' if isolated else 'uam_container'
     with pytest.raises(graph.GraphError) as info:
         graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
@@ -569,8 +581,11 @@ def test_killed_controller_ends_the_run_naming_it(tmp_path, domain):
 
 @pytest.mark.parametrize('silent', ['arm_controller', 'clik_node'])
 def test_silent_node_times_out_naming_it(tmp_path, domain, silent):
-    """A node that stops answering (SIGSTOP: alive, silent) ends a lockstep run after the
-    command timeout with the plant's one-line error naming it."""
+    """A node that stops answering ends a lockstep run with the plant's one-line error.
+
+    A node that stops answering (SIGSTOP: alive, silent) ends a lockstep run after the
+    command timeout with the plant's one-line error naming it.
+    """
     with pytest.raises(graph.GraphError) as info:
         graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0, progress=False,
                         domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
@@ -586,9 +601,12 @@ def test_silent_node_times_out_naming_it(tmp_path, domain, silent):
 
 
 def test_plant_rejects_bad_commands(tmp_path, domain):
-    """The test stands in for quad_controller: hover thrust, but NaN at tick 5 and a
+    """Stand in for quad_controller, sending NaN at tick 5 and a lateral force at tick 7.
+
+    The test stands in for quad_controller: hover thrust, but NaN at tick 5 and a
     lateral force at tick 7. The plant keeps the last valid wrench, counts both, reports
-    them in /uam/diagnostics and never integrates NaN."""
+    them in /uam/diagnostics and never integrates NaN.
+    """
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
@@ -656,9 +674,12 @@ def test_plant_rejects_bad_commands(tmp_path, domain):
 
 
 def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
-    """Real time at 0.5x with control at 200 Hz; the quad controller is stopped 3 s after
+    """In real time, a stopped quad controller's wrench goes stale and the run says so.
+
+    Real time at 0.5x with control at 200 Hz; the quad controller is stopped 3 s after
     the run starts ticking (the run lasts 4 s of wall time): its wrench goes stale and the
-    plant holds the failsafe, hover thrust of the UAV and links (README), until the end."""
+    plant holds the failsafe, hover thrust of the UAV and links (README), until the end.
+    """
     rates = tmp_path / 'rates.yaml'
     rates.write_text('/**:\n  ros__parameters:\n    rates:\n      control: 200.0\n')
     trace = tmp_path / 'trace.npz'
@@ -725,8 +746,11 @@ def _console_scripts():
 
 
 def _stub_launch(monkeypatch):
-    """Minimal stand-ins for launch and launch_ros (not on PyPI): they record what the
-    launch file builds, so that its structure can be checked without a ROS install."""
+    """Install minimal stand-ins for launch and launch_ros that record what is built.
+
+    Minimal stand-ins for launch and launch_ros (not on PyPI): they record what the
+    launch file builds, so that its structure can be checked without a ROS install.
+    """
     import types
 
     class Action:
@@ -816,8 +840,11 @@ def test_launch_file_starts_the_four_nodes_with_the_run_parameters(monkeypatch, 
 
 
 def test_realtime_report_warns_when_commands_lag_a_tick(capsys):
-    """The real-time summary says so when the held commands are older than half a tick
-    (latency is wall time; a tick lasts control period / real-time factor of it)."""
+    """The real-time summary says when the held commands are older than half a tick.
+
+    The real-time summary says so when the held commands are older than half a tick
+    (latency is wall time; a tick lasts control period / real-time factor of it).
+    """
     base = {'scenario': 'nominal', 'controller': 'pid', 'plant': 'multibody',
             'pos_rmse': 0.1, 'pos_max': 0.2, 'rot_rmse': 0.01, 'rot_max': 0.02,
             'variation': {'U1': 1.0}, 'sim_time': 3.0, 'wall_time': 3.0,

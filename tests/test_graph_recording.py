@@ -1,5 +1,8 @@
-"""Graph runs recorded to MCAP (issue 4): nothing lost, two readers, analysis equals batch,
-the recorder killed by SIGTERM (file finalised) and by SIGKILL (prefix recoverable)."""
+"""Tests of graph runs recorded to MCAP (issue 4).
+
+Graph runs recorded to MCAP (issue 4): nothing lost, two readers, analysis equals batch,
+the recorder killed by SIGTERM (file finalised) and by SIGKILL (prefix recoverable).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The plausible bugs of issue 14 (ten that once passed every test, ten more the weak tests
+"""Tests that the plausible bugs of issue 14 are each caught by the unit tests.
+
+The plausible bugs of issue 14 (ten that once passed every test, ten more the weak tests
 it lists would have missed): each is put into a scratch copy of uam_core and the unit
 tests named for it must fail there.
 

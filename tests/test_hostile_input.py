@@ -1,4 +1,6 @@
-"""Hostile and impossible input is refused with one line, before anything starts (issue 12
+"""Tests that hostile and impossible input is refused with one line, before anything starts.
+
+Hostile and impossible input is refused with one line, before anything starts (issue 12
 items 6 and 7): parameter files past a bound (size, nesting, aliases), inputs that are not
 regular files, a bad ROS_DOMAIN_ID, numbers outside what the nodes accept, an unwritable
 bag, a model the rotors cannot lift, a short paper over the full one, a closed pipe.
@@ -31,8 +33,11 @@ def uam(*args, cwd=ROOT, env=None, stdout=subprocess.PIPE):
 
 
 def refused(r, *words, code=2, usage=False):
-    """One line on stderr with every word, no traceback, the exit code; usage: argparse's
-    usage lines come first, the error is the last line."""
+    """Check one line on stderr with every word, no traceback, and the exit code.
+
+    One line on stderr with every word, no traceback, the exit code; usage: argparse's
+    usage lines come first, the error is the last line.
+    """
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == code, r.stderr[-2000:]
     assert 'Traceback' not in r.stderr, r.stderr[-2000:]

@@ -1,6 +1,9 @@
-"""The implicit adaptive super-twisting law (issue 11 item 5): the loop alone, and its
+"""Tests of the implicit adaptive super-twisting law (issue 11 item 5).
+
+The implicit adaptive super-twisting law (issue 11 item 5): the loop alone, and its
 claims against the paper's STWCA and the PID baseline on 10 s batch runs of every
-trajectory and scenario (targets of issue 11; figures in docs/implicit-stw.md)."""
+trajectory and scenario (targets of issue 11; figures in docs/implicit-stw.md).
+"""
 
 from concurrent.futures import ProcessPoolExecutor
 
@@ -47,8 +50,11 @@ def test_a_constant_perturbation_is_rejected_to_zero_without_chattering(horizon)
 
 
 def test_the_paper_form_of_the_implicit_step_leaves_h_d():
-    """The reason for taking v_k out of the implicit equation: with it in (the form of
-    the paper's ``discretisation: implicit``), sigma settles at h d, not 0."""
+    """With v_k in the implicit equation, sigma settles at h d, not 0.
+
+    The reason for taking v_k out of the implicit equation: with it in (the form of
+    the paper's ``discretisation: implicit``), sigma settles at h d, not 0.
+    """
     sigma, v, k1, k2, d = 0.0, 0.0, 2.0, 20.0, 3.0
     for _ in range(20000):
         u, sgn = implicit_step(sigma, v, k1, k2, H)

@@ -93,8 +93,11 @@ def test_clik_kernel_refuses_a_singular_system_as_the_reference(load):
 
 
 def test_whole_run_compiled_is_the_python_source_bit_for_bit(load, monkeypatch):
-    """The nominal helix with STWCA (the law most sensitive to a last bit), a whole 10 s
-    run: the compiled kernels against the same functions run by CPython."""
+    """A whole 10 s STWCA helix run: compiled kernels equal the same functions in CPython.
+
+    The nominal helix with STWCA (the law most sensitive to a last bit), a whole 10 s
+    run: the compiled kernels against the same functions run by CPython.
+    """
     p = load()
     runs = []
     for compiled in (True, False):

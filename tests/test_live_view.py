@@ -1,7 +1,10 @@
-"""The live view (issue 10, item 3): `uam run --view` serves the run on a Foxglove
+"""Tests of the live view (issue 10, item 3): `uam run --view` on a Foxglove server.
+
+The live view (issue 10, item 3): `uam run --view` serves the run on a Foxglove
 WebSocket server on 127.0.0.1; a client speaking the Foxglove protocol subscribes to /tf and
 receives the vehicle's transforms while the run goes on. The composed graph's bag carries
-/tf, /tf_static and /robot_description too (through the record stream)."""
+/tf, /tf_static and /robot_description too (through the record stream).
+"""
 
 from __future__ import annotations
 
@@ -53,8 +56,11 @@ async def _tf_messages(url: str, want: int) -> tuple[list[str], list[tuple[int, 
 
 @contextlib.contextmanager
 def _serving(argv, domain, err: Path):
-    """`argv` (a uam command with --view) in a session of its own; yields (process, the
-    ws:// URL it printed on stderr); ends it with SIGINT (SIGKILL if it hangs)."""
+    """Run a uam command with --view in its own session and yield it with its ws:// URL.
+
+    `argv` (a uam command with --view) in a session of its own; yields (process, the
+    ws:// URL it printed on stderr); ends it with SIGINT (SIGKILL if it hangs).
+    """
     with open(err, 'w') as stderr:
         proc = subprocess.Popen(argv, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
                                 stdout=subprocess.DEVNULL, stderr=stderr, text=True,
@@ -139,8 +145,11 @@ def test_view_needs_the_recorder(tmp_path):
 
 
 def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
-    """`uam replay --view`: the bag's topics on a Foxglove server as they are replayed;
-    /tf (no tf2_msgs class here) is streamed though it cannot go out on DDS."""
+    """`uam replay --view` serves the bag's topics, /tf included, as they are replayed.
+
+    `uam replay --view`: the bag's topics on a Foxglove server as they are replayed;
+    /tf (no tf2_msgs class here) is streamed though it cannot go out on DDS.
+    """
     from uam_tools import graph
     path = tmp_path / 'run.mcap'
     graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=2.0, progress=False,

@@ -1,7 +1,10 @@
-"""A node-named section of a params file means the same in batch mode and on the graph
+"""Tests that a node-named params section means the same in batch and on the graph.
+
+A node-named section of a params file means the same in batch mode and on the graph
 (issue 12, item 5): it may set what that node alone reads (then batch mode, which applies it
 to its one set of values, computes the same run), and a key other nodes read too is refused
-in both, with one line."""
+in both, with one line.
+"""
 
 from __future__ import annotations
 
@@ -123,8 +126,11 @@ def test_each_node_init_names_its_topics_qos_and_tick_callback(target):
 
 
 def test_node_files_stay_under_500_lines():
-    """sim_node keeps the plant's node logic; its start-up wait and its reports are files of
-    their own (issue 13 item 4)."""
+    """sim_node keeps the plant's node logic; start-up wait and reports are own files.
+
+    sim_node keeps the plant's node logic; its start-up wait and its reports are files of
+    their own (issue 13 item 4).
+    """
     for package in ('uam_sim_node', 'uam_clik_node', 'uam_control_node', 'uam_runtime'):
         for path in (ROOT / 'src' / package / package).glob('*.py'):
             n = len(path.read_text().splitlines())

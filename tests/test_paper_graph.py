@@ -1,6 +1,9 @@
-"""`uam paper` on the node graph with runs side by side (uam_tools.paper_runs): the same
+"""Tests of `uam paper` on the node graph with runs side by side (uam_tools.paper_runs).
+
+`uam paper` on the node graph with runs side by side (uam_tools.paper_runs): the same
 numbers as batch mode, a domain id per run, and a signal that stops every run and leaves
-the folder's paper as it was (the runs write into a staging folder beside it)."""
+the folder's paper as it was (the runs write into a staging folder beside it).
+"""
 
 from __future__ import annotations
 
@@ -18,8 +21,11 @@ UAM = str(ROOT / '.venv' / 'bin' / 'uam')
 
 
 def _env_without_domain() -> dict:
-    """Each run takes a free, locked domain id of its own (as scripts/run-paper.sh does);
-    discovery stays on loopback."""
+    """Each run takes a free, locked domain id of its own; discovery stays on loopback.
+
+    Each run takes a free, locked domain id of its own (as scripts/run-paper.sh does);
+    discovery stays on loopback.
+    """
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.pop('ROS_DOMAIN_ID', None)
     return env

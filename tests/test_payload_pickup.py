@@ -1,7 +1,10 @@
-"""A payload picked up in flight (issue 9, item 4): the tip mass appears at
+"""Tests of a payload picked up in flight (issue 9, item 4).
+
+A payload picked up in flight (issue 9, item 4): the tip mass appears at
 scenario.tip_weight_start, at rest, so the plant keeps its momentum and its velocity jumps;
 the run is the payload-free one up to that tick and the tip_mass one's model after it.
-(Batch == graph with a pickup: tests/test_disturbance.py.)"""
+(Batch == graph with a pickup: tests/test_disturbance.py.)
+"""
 
 import numpy as np
 import pinocchio as pin

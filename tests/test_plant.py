@@ -58,11 +58,14 @@ def test_multibody_conserves_energy_without_inputs(load):
 
 @pytest.mark.parametrize('lock', [True, False])
 def test_paper_plant_matches_multibody_plant(load, lock):
-    """Arm locked: both are one rigid body (the paper's UAV equations use Euler rates for
+    """The paper plant against the rigid-body one: arm locked, agree; arm free and slow, close.
+
+    Arm locked: both are one rigid body (the paper's UAV equations use Euler rates for
     body rates, so they agree to second order in the angles). Arm free and slow: close.
     The gyroscopic terms, which vanish here to first order, are pinned where the two models
     differ by them: test_equations_plant (eqs. 4-6, 16-18 at random rates with unequal
-    inertias, and the exact coupling where the models coincide)."""
+    inertias, and the exact coupling where the models coincide).
+    """
     p = load()
     out = {}
     for kind, cls in (('multibody', MultibodyPlant), ('paper', PaperPlant)):

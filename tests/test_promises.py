@@ -1,6 +1,9 @@
-"""README promises a user relies on, through the `uam` command line: compare and plot
+"""Tests of README promises a user relies on, through the `uam` command line.
+
+README promises a user relies on, through the `uam` command line: compare and plot
 contents, replay stopping on a signal in a long wait, exit codes, and "a ROS_DOMAIN_ID you
-set is used as it is"."""
+set is used as it is".
+"""
 
 import json
 import math
@@ -183,8 +186,11 @@ def _descendants(pid):
 
 
 def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
-    """`uam run` with ROS_DOMAIN_ID set runs in that domain: a plain node there hears its
-    /clock and odometry; unset, uam says which one it took."""
+    """`uam run` runs in the ROS_DOMAIN_ID set; unset, uam says which one it took.
+
+    `uam run` with ROS_DOMAIN_ID set runs in that domain: a plain node there hears its
+    /clock and odometry; unset, uam says which one it took.
+    """
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -233,8 +239,11 @@ def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
 
 
 def test_compare_marks_a_damaged_run(bags, tmp_path):
-    """A bag that lost a chunk is marked in the table (and carries its warnings in --json),
-    its neighbour not."""
+    """A bag that lost a chunk is marked in the table, its neighbour not.
+
+    A bag that lost a chunk is marked in the table (and carries its warnings in --json),
+    its neighbour not.
+    """
     _, runs = bags
     good, src = runs['stwca'][0], runs['pid'][0]
     data = bytearray(src.read_bytes())

@@ -1,5 +1,8 @@
-"""The record stream (uam_runtime.record_stream) and the readers' fast path (cdr.Template.match):
-what a composed process hands the recorder, and how the nodes read the graph's own layouts."""
+"""Tests of the record stream and the readers' fast path (cdr.Template.match).
+
+The record stream (uam_runtime.record_stream) and the readers' fast path (cdr.Template.match):
+what a composed process hands the recorder, and how the nodes read the graph's own layouts.
+"""
 
 from __future__ import annotations
 

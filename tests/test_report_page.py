@@ -115,8 +115,11 @@ BROWSER_NOTES = ('Automatic fallback to software WebGL', 'GL Driver Message',
 
 
 def _shoot(exe, page, png, size='1200,2400'):
-    """Load `page` in headless Chromium, save a screenshot; the page's console lines
-    (Chromium's BROWSER_NOTES left out)."""
+    """Load `page` in headless Chromium, save a screenshot, and return its console lines.
+
+    Load `page` in headless Chromium, save a screenshot; the page's console lines
+    (Chromium's BROWSER_NOTES left out).
+    """
     import subprocess
     r = subprocess.run([exe, '--headless=new', '--no-sandbox', '--disable-gpu',
                         '--enable-unsafe-swiftshader', '--enable-logging=stderr', '--v=0',

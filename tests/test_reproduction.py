@@ -79,8 +79,11 @@ def test_tip_mass_multiplies_pid_rotation_error_by_about_10_and_stwca_by_1_2(res
 
 @pytest.mark.parametrize('scenario', ['nominal', 'uav_force_x', 'tip_mass'])
 def test_stwca_input_variation_is_several_times_pids(results, scenario):
-    """Fig. 11: the torques STWCA commands vary several times more than PID's (measured
-    3.1x to 80x on U2, U3, tau1, tau2; U1 and U4 only 1.6x to 13x, not asserted)."""
+    """Fig. 11: the torques STWCA commands vary several times more than PID's.
+
+    Fig. 11: the torques STWCA commands vary several times more than PID's (measured
+    3.1x to 80x on U2, U3, tau1, tau2; U1 and U4 only 1.6x to 13x, not asserted).
+    """
     s = results[scenario, 'stwca']['variation']
     p = results[scenario, 'pid']['variation']
     print(scenario, {k: round(s[k] / p[k], 1) for k in s})

@@ -1,6 +1,9 @@
-"""A run that tells the truth about itself (issue 12, item 2): lost messages, a flight on
+"""Tests of a run that tells the truth about itself (issue 12, item 2).
+
+A run that tells the truth about itself (issue 12, item 2): lost messages, a flight on
 the failsafe and real time not held make a finished run 'degraded'; the recorder writes
-what it knows into the bag (uam_run_status); `uam run` ends such a run with exit 1."""
+what it knows into the bag (uam_run_status); `uam run` ends such a run with exit 1.
+"""
 
 from __future__ import annotations
 
@@ -67,8 +70,10 @@ def test_a_bag_whose_run_never_said_it_ended_is_incomplete(tmp_path: Path):
 
 
 def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, domain):
-    """--rtf 50 at 1 kHz asks for 20 us a tick: no machine here flies it. The run
-    finishes, prints its metrics, ends with one line and exit 1, and the bag is marked."""
+    """--rtf 50 at 1 kHz asks for 20 us a tick: no machine here flies it.
+
+    The run finishes, prints its metrics, ends with one line and exit 1, and the bag is marked.
+    """
     import subprocess
 
     from uam_tools import bag
@@ -133,9 +138,12 @@ def test_fig10_keeps_a_bar_for_each_of_two_runs_of_one_case():
 
 
 def test_a_recorder_stalled_past_the_end_makes_the_run_degraded(tmp_path, domain):
-    """The recorder stopped (SIGSTOP) from the first ticks to after the graph has gone
+    """A recorder stopped from the first ticks to the end: what it never got is reported.
+
+    The recorder stopped (SIGSTOP) from the first ticks to after the graph has gone
     (UAM_ACK_BUDGET=1: the nodes wait 1 s for its acknowledgements, not 30): what it never
-    took is lost, and the run says so: degraded, the bag marked incomplete, the loss named."""
+    took is lost, and the run says so: degraded, the bag marked incomplete, the loss named.
+    """
     import signal
     import threading
     import time
@@ -176,8 +184,11 @@ def test_a_recorder_stalled_past_the_end_makes_the_run_degraded(tmp_path, domain
 
 
 def test_a_stopped_graph_process_ends_the_run_naming_it(tmp_path, domain):
-    """SIGSTOP of the container holds the whole lockstep graph and nothing inside it can
-    say so: after UAM_STOPPED_LIMIT seconds `uam` ends the run, naming the process."""
+    """SIGSTOP of the container: after UAM_STOPPED_LIMIT s `uam` ends the run naming it.
+
+    SIGSTOP of the container holds the whole lockstep graph and nothing inside it can
+    say so: after UAM_STOPPED_LIMIT seconds `uam` ends the run, naming the process.
+    """
     import signal
     import threading
     import time
@@ -215,8 +226,11 @@ def test_a_stopped_graph_process_ends_the_run_naming_it(tmp_path, domain):
 
 
 def test_a_file_that_would_block_is_not_a_parameter_file(tmp_path, monkeypatch):
-    """/proc/kmsg is a 'regular' file whose non-blocking read returns nothing (None):
-    one line, no traceback."""
+    """A non-blocking read of /proc/kmsg that returns None: one line, no traceback.
+
+    /proc/kmsg is a 'regular' file whose non-blocking read returns nothing (None):
+    one line, no traceback.
+    """
     from uam_core import params
 
     f = tmp_path / 'looks_regular.yaml'

@@ -1,5 +1,8 @@
-"""`uam sweep`: specs and their errors, the local pool, a real local Dask cluster, results
-kept across Ctrl-C and --resume, diverged runs, figures."""
+"""Tests of `uam sweep`: specs, the local pool, a local Dask cluster, resume, figures.
+
+`uam sweep`: specs and their errors, the local pool, a real local Dask cluster, results
+kept across Ctrl-C and --resume, diverged runs, figures.
+"""
 
 import csv
 import json
@@ -141,8 +144,11 @@ def test_random_sweep_on_the_local_pool(local):
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """`dask scheduler` on 127.0.0.1 and two `dask worker` processes, each in a process
-    group of its own, ended by that group."""
+    """Start a `dask scheduler` and two `dask worker` processes on 127.0.0.1.
+
+    `dask scheduler` on 127.0.0.1 and two `dask worker` processes, each in a process
+    group of its own, ended by that group.
+    """
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         port = s.getsockname()[1]
@@ -242,8 +248,11 @@ def test_ctrl_c_keeps_finished_rows_and_resume_runs_only_what_is_missing(tmp_pat
 
 
 def test_a_killed_worker_fails_its_runs_and_the_sweep_goes_on(tmp_path):
-    """SIGKILL to a worker of the local pool: the runs in flight are `failed` with the
-    reason, the others run on a new pool, and --resume runs the failed ones again."""
+    """SIGKILL to a pool worker: in-flight runs fail with the reason; --resume reruns them.
+
+    SIGKILL to a worker of the local pool: the runs in flight are `failed` with the
+    reason, the others run on a new pool, and --resume runs the failed ones again.
+    """
     spec = write(tmp_path, 'k.yaml', 'controllers: [pid]\nduration: 1.0\ngrid:\n'
                                      '  helix.radius: [0.3, 0.4, 0.5, 0.6]\n')
     out = tmp_path / 'out'

@@ -1,5 +1,8 @@
-"""TF and the robot description in batch bags: the bytes, the schemas, the QoS, and the
-chain world -> end effector against /uam/ee_pose."""
+"""Tests of TF and the robot description in batch bags.
+
+TF and the robot description in batch bags: the bytes, the schemas, the QoS, and the
+chain world -> end effector against /uam/ee_pose.
+"""
 
 import xml.etree.ElementTree as ET
 
@@ -85,10 +88,13 @@ def test_tf_chain_equals_ee_pose_at_every_stamp(visual_bag):
 
 
 def assert_tf_chain(path, ticks: int, every: int = 1) -> None:
-    """The bag at `path` has /uam/ee_pose at `ticks` stamps and /tf (in one message or
+    """Check the bag's /tf chain world -> end effector against /uam/ee_pose.
+
+    The bag at `path` has /uam/ee_pose at `ticks` stamps and /tf (in one message or
     several) at every `every`-th of them from the first, whose chain world -> base_link ->
     link1 -> link2 -> end_effector (with /tf_static) equals /uam/ee_pose to 1e-9, and whose
-    world -> end_effector_desired is /uam/ee_desired."""
+    world -> end_effector_desired is /uam/ee_desired.
+    """
     static, moving, ee, desired = {}, {}, {}, {}
     for topic, msgtype, _, data in bag.read_messages(path, ['/tf', '/tf_static',
                                                             '/uam/ee_pose', '/uam/ee_desired']):

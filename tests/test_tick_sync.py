@@ -1,5 +1,8 @@
-"""TickSync (uam_runtime.ticks): a tick is computed once, in order, when its inputs and the
-clock are in; what it does not compute is counted. No DDS: a clock object stands in."""
+"""Tests of TickSync (uam_runtime.ticks) with a clock object standing in for DDS.
+
+TickSync (uam_runtime.ticks): a tick is computed once, in order, when its inputs and the
+clock are in; what it does not compute is counted. No DDS: a clock object stands in.
+"""
 
 from __future__ import annotations
 

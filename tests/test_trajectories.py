@@ -1,5 +1,8 @@
-"""The desired trajectories (issue 11 item 4): smooth from hover, waypoints reached, chosen
-by the YAML (``trajectory`` and config/trajectories/), refused with one line when wrong."""
+"""Tests of the desired trajectories (issue 11 item 4).
+
+The desired trajectories (issue 11 item 4): smooth from hover, waypoints reached, chosen
+by the YAML (``trajectory`` and config/trajectories/), refused with one line when wrong.
+"""
 
 import subprocess
 import sys
@@ -39,8 +42,11 @@ def test_the_yaml_selects_the_trajectory(kind):
 
 @pytest.mark.parametrize('kind', KINDS)
 def test_smooth_from_hover(kind):
-    """At rest at the anchor at t = 0 with zero acceleration; the rate is the derivative of
-    the pose, and the acceleration (the derivative of the rate) is continuous."""
+    """Each trajectory starts at rest at the anchor and is smooth in pose, rate, acceleration.
+
+    At rest at the anchor at t = 0 with zero acceleration; the rate is the derivative of
+    the pose, and the acceleration (the derivative of the rate) is continuous.
+    """
     traj, _ = _traj(kind)
     pose0, rate0 = traj.sample(0.0)
     assert pose0 == pytest.approx(KAPPA0, abs=1e-15) and np.array_equal(rate0, np.zeros(6))
@@ -143,8 +149,11 @@ def test_uam_batch_trajectory_option(tmp_path):
 
 
 def test_graph_equals_batch_on_a_new_trajectory(tmp_path, domain):
-    """`uam run --trajectory lemniscate --controller implicit_stw`: the node graph (the CLIK
-    node reading the same YAML) flies batch mode's trajectory, bit for bit to 1e-9."""
+    """The node graph flies batch mode's lemniscate with implicit_stw, bit for bit to 1e-9.
+
+    `uam run --trajectory lemniscate --controller implicit_stw`: the node graph (the CLIK
+    node reading the same YAML) flies batch mode's trajectory, bit for bit to 1e-9.
+    """
     import os
 
     from uam_core.schedule import Simulation

@@ -1,5 +1,8 @@
-"""The robot description (uam_core.urdf): the URDF parses, says what config/uam.yaml says,
-and the Pinocchio model built from it is today's hand-built model."""
+"""Tests of the robot description (uam_core.urdf) against config/uam.yaml and the model.
+
+The robot description (uam_core.urdf): the URDF parses, says what config/uam.yaml says,
+and the Pinocchio model built from it is today's hand-built model.
+"""
 
 import dataclasses
 import math
@@ -114,8 +117,11 @@ def _models(phys, **kw):
 
 
 def _compare(a, b, rng, tol, n=200):
-    """Largest difference of the mass matrix and of ABA (and of the end-effector pose)
-    between models a and b at n random states, relative to the values' size."""
+    """Return the largest relative differences between models a and b at n random states.
+
+    Largest difference of the mass matrix and of ABA (and of the end-effector pose)
+    between models a and b at n random states, relative to the values' size.
+    """
     A, B = a.pin, b.pin
     da, db = a.data(), b.data()
     worst = 0.0
@@ -153,8 +159,11 @@ def test_model_from_urdf_is_todays_model(phys, kw):
 
 
 def test_model_from_urdf_with_other_geometry(phys):
-    """Unaligned joint axes, a tilted link and a base offset: Pinocchio renormalises the
-    axis it parses, so here the models agree to rounding (1e-12 relative)."""
+    """Unaligned axes, a tilted link and a base offset: the models agree to rounding.
+
+    Unaligned joint axes, a tilted link and a base offset: Pinocchio renormalises the
+    axis it parses, so here the models agree to rounding (1e-12 relative).
+    """
     other = dataclasses.replace(phys, arm=dataclasses.replace(
         phys.arm, joint1_axis=(0.0, 2.0, 2.0), joint2_axis=(1.0, 0.1, 0.0),
         link_direction=(0.3, 0.1, -1.0), base_offset=(0.01, 0.02, -0.05)))

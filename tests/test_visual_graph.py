@@ -1,6 +1,9 @@
-"""What the node graph shows a 3D viewer (issue 10, item 2): /robot_description on DDS,
+"""Tests of what the node graph shows a 3D viewer (issue 10, item 2).
+
+What the node graph shows a 3D viewer (issue 10, item 2): /robot_description on DDS,
 transient local, for a subscriber that comes late; the CLIK's desired path (a Marker line
-strip) and desired end-effector frame; the TF chain of a graph bag against /uam/ee_pose."""
+strip) and desired end-effector frame; the TF chain of a graph bag against /uam/ee_pose.
+"""
 
 from __future__ import annotations
 
@@ -39,8 +42,11 @@ def test_marker_bytes_are_rosbags_serialization(n, frame):
 
 
 def test_the_path_ahead_samples_each_point_once(load):
-    """Consecutive markers (every 0.5 s) share 191 of their 201 points: sampled once each,
-    the same as sampling every point anew; a new trajectory starts afresh."""
+    """Consecutive markers share their common points and equal sampling every point anew.
+
+    Consecutive markers (every 0.5 s) share 191 of their 201 points: sampled once each,
+    the same as sampling every point anew; a new trajectory starts afresh.
+    """
     from uam_core.clik import Clik
 
     class Counted:
@@ -80,8 +86,11 @@ def _spin_until(executor, done, timeout: float) -> bool:
 
 @pytest.mark.parametrize('mode', ['composed', 'isolated'])
 def test_a_late_subscriber_gets_the_robot_description(mode, domain):
-    """Subscribed only once the plant has published (its /clock seen): a transient-local
-    reader gets the URDF, a volatile one does not (what transient local is for)."""
+    """Subscribed late, a transient-local reader gets the URDF and a volatile one does not.
+
+    Subscribed only once the plant has published (its /clock seen): a transient-local
+    reader gets the URDF, a volatile one does not (what transient local is for).
+    """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -142,9 +151,12 @@ def composed_bag(tmp_path_factory):
 
 
 def test_graph_bag_tf_chain_equals_ee_pose(composed_bag):
-    """The plant's /tf (100 Hz: every 10th of the 1200 ticks), composed (rosbags decodes
+    """The plant's /tf of a composed run equals /uam/ee_pose at each of its stamps.
+
+    The plant's /tf (100 Hz: every 10th of the 1200 ticks), composed (rosbags decodes
     it), equals /uam/ee_pose at each of its stamps, and the CLIK's world ->
-    end_effector_desired of the same stamps /uam/ee_desired."""
+    end_effector_desired of the same stamps /uam/ee_desired.
+    """
     from test_tf import assert_tf_chain
     path, r = composed_bag
     assert r['status'] == 'ok', r['problems']
@@ -152,8 +164,11 @@ def test_graph_bag_tf_chain_equals_ee_pose(composed_bag):
 
 
 def test_graph_bag_holds_the_desired_path(composed_bag):
-    """Twice a second, a line strip through the next 10 s of the desired end-effector path:
-    its first point is /uam/ee_desired of its own tick, its tenth that of 0.5 s later."""
+    """Twice a second, a line strip through the next 10 s of the desired end-effector path.
+
+    Twice a second, a line strip through the next 10 s of the desired end-effector path:
+    its first point is /uam/ee_desired of its own tick, its tenth that of 0.5 s later.
+    """
     path, r = composed_bag
     assert r['published'][topics.TOPIC_DESIRED_PATH] == 3
     assert r['recorded'] == r['published']
