@@ -87,10 +87,19 @@ if [ "${MUTATION_RECHECK:-}" = 1 ]; then
   # today's fast unit tests (those written for survivors since the run, those added to the
   # selection since) on the run's survivors
   fast_tests "$root"
-  nice -n "$nice" "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" -k "$select" \
-    $(for t in $tests; do echo "$root/$t"; done) || {
-    echo "mutation.sh: the re-check failed (exit $?, its line above): tests/MUTATION_SURVIVORS.md left as it is" >&2
-    exit 2; }
+  rm -f mutants/rechecked*.json
+  pids=()
+  for ((k = 0; k < jobs; k++)); do  # a part of the survivors on each core
+    nice -n "$nice" "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
+      --shard "$k/$jobs" -k "$select" $(for t in $tests; do echo "$root/$t"; done) &
+    pids+=($!)
+  done
+  rrc=0
+  for p in "${pids[@]}"; do wait "$p" || rrc=$?; done
+  if [ "$rrc" -ne 0 ]; then
+    echo "mutation.sh: the re-check failed (exit $rrc, its line above): tests/MUTATION_SURVIVORS.md left as it is" >&2
+    exit 2
+  fi
   # the run's wall time: from its set-up to the last mutant's result
   last=$(find mutants -name '*.meta' -printf '%T@\n' | sort -n | tail -n 1)
   wall=$(( ${last%.*} - $(stat -c %Y setup.cfg) ))

@@ -2,7 +2,7 @@
 
 Run by ``MUTATION_RECHECK=1 scripts/mutation.sh`` in the run's work folder:
 
-    python mutation_recheck.py [-k EXPRESSION] TEST_FILE...
+    python mutation_recheck.py [--shard K/N] [-k EXPRESSION] TEST_FILE...
 
 A full run takes tens of minutes; a test written to kill some survivors should not need
 another. This copies the TEST_FILEs (paths in the repository) into the run's
@@ -11,8 +11,10 @@ once per survivor of ``mutmut-results.txt`` with that mutant switched on, the wa
 switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
 the tests that call the mutated function (found as mutmut finds them; ``-k`` leaves out
 tests by name as the run's selection does), and writes
-``mutants/rechecked.json``: {mutant: 'killed' | 'survived'}, which
-scripts/mutation_report.py counts. Prints a line per killed mutant and the totals.
+``mutants/rechecked.json``: {mutant: 'killed' | 'survived'} (with ``--shard K/N``, the
+K-th of N interleaved parts of the survivors, into ``rechecked-K.json``: N processes side
+by side), which scripts/mutation_report.py counts, as it goes. Prints a line per killed
+mutant and the totals.
 
 Exit status 0; 2 with one line if the run folder is missing or the tests cannot run (a test
 that fails unmutated is left out, named).
@@ -123,9 +125,13 @@ def _tests_by_function(tests: list[str], select: list[str]) -> dict[str, list[st
 def main(argv: list[str]) -> int:
     """Re-test the survivors with the test files ``argv`` (repository paths).
 
-    :param argv: ``[-k EXPRESSION] TEST_FILE...``.
+    :param argv: ``[--shard K/N] [-k EXPRESSION] TEST_FILE...``.
     :return: the exit status (0; 2 if there is no run or the tests fail unmutated).
     """
+    shard, shards = 0, 1
+    if argv[:1] == ['--shard']:  # K/N: the K-th of N interleaved parts of the survivors
+        shard, shards = (int(x) for x in argv[1].split('/'))
+        argv = argv[2:]
     select = argv[:2] if argv[:1] == ['-k'] else []
     argv = argv[len(select):]
     run = Path.cwd()
@@ -148,16 +154,18 @@ def main(argv: list[str]) -> int:
               'without a mutant', file=sys.stderr)
         return 2
     verdict = {}
-    for name in survivors:
+    out = Path('rechecked.json' if shards == 1 else f'rechecked-{shard}.json')
+    for name in survivors[shard::shards]:
         calling = by_function.get(re.sub(r'__mutmut_\d+$', '', name), [])
         os.environ['MUTANT_UNDER_TEST'] = name
         verdict[name] = 'killed' if calling and _pytest(calling) != 0 else 'survived'
         if verdict[name] == 'killed':
             print('   killed', name)
+        out.write_text(json.dumps(verdict, indent=1))  # as it goes: a stopped re-check counts
     os.environ['MUTANT_UNDER_TEST'] = ''
-    Path('rechecked.json').write_text(json.dumps(verdict, indent=1))
+    out.write_text(json.dumps(verdict, indent=1))
     killed = sum(v == 'killed' for v in verdict.values())
-    print(f'mutation_recheck: {killed} of {len(survivors)} survivors killed by {" ".join(argv)}')
+    print(f'mutation_recheck: {killed} of {len(verdict)} survivors killed by {" ".join(argv)}')
     return 0
 
 

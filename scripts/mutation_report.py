@@ -145,8 +145,9 @@ def main(argv: list[str]) -> int:
     survivors = [ln.split(':')[0].strip() for ln in results
                  if ln.strip() and ln.rsplit(':', 1)[-1].strip() in UNDETECTED]
     # survivors killed since by scripts/mutation_recheck.py (tests written after the run)
-    recheck = Path('mutants/rechecked.json')
-    rechecked = json.loads(recheck.read_text()) if recheck.exists() else {}
+    rechecked: dict = {}
+    for recheck in sorted(Path('mutants').glob('rechecked*.json')):  # one, or a file a shard
+        rechecked.update(json.loads(recheck.read_text()))
     late = [n for n in survivors if rechecked.get(n) == 'killed']
     survivors = [n for n in survivors if n not in late]
     header, entries = read_list(listing)
