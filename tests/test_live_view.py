@@ -144,6 +144,24 @@ def test_view_needs_the_recorder(tmp_path):
     assert bad.returncode == 2 and 'a port is 0 to 65535' in bad.stderr
 
 
+def test_a_busy_view_port_is_refused_before_anything_starts(tmp_path):
+    """A port another program listens on: one line, exit 2, no bag, no node started."""
+    import socket
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        bag = tmp_path / 'vp.mcap'
+        out = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view',
+                              '--view-port', str(port), '--duration', '1', '--record',
+                              str(bag)], capture_output=True, text=True, timeout=60,
+                             cwd=tmp_path)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1, out.stderr
+    assert f'--view-port {port}: cannot listen on 127.0.0.1:{port}' in lines[0], lines[0]
+    assert list(tmp_path.iterdir()) == []  # no bag, no time series
+
+
 def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
     """`uam replay --view` serves the bag's topics, /tf included, as they are replayed.
 

@@ -352,6 +352,28 @@ def _fail(exc: GraphError) -> int:
     return exc.code
 
 
+def check_port_free(host: str, port: int) -> None:
+    """Refuse a live-view address that another program already listens on.
+
+    The recorder opens the server only once the graph runs; checked here, a busy port is
+    one line before anything starts instead of a failed run with an empty bag.
+
+    :param host: the address the server is to listen on (--view-host).
+    :param port: its TCP port (--view-port).
+    :raises ValueError: if the address cannot be bound now.
+    """
+    import socket
+    probe = socket.socket(socket.AF_INET6 if ':' in host else socket.AF_INET)
+    try:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a closed one may linger
+        probe.bind((host, port))
+    except OSError as exc:
+        raise ValueError(f'--view-port {port}: cannot listen on {host}:{port}: '
+                         f'{exc.strerror or exc}') from None
+    finally:
+        probe.close()
+
+
 def main_run(args: argparse.Namespace) -> int:
     """Run `uam run`: the node graph once, checked before anything starts.
 
@@ -386,6 +408,8 @@ def main_run(args: argparse.Namespace) -> int:
             check_output_kind(option, path)
         if record is not None:
             check_new_file('--record', record)
+        if view is not None:
+            check_port_free(*view)
     except params_mod.ParamError as exc:  # the very line `uam batch` prints for the files
         debug.reraise(exc)
         print(f'uam: error: {exc}', file=sys.stderr)
