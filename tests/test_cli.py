@@ -166,6 +166,18 @@ def test_signal_during_batch_keeps_the_bag_and_the_series(tmp_path):
         assert report.readable, report.error  # closed whole, summary and all
         rows = sum(1 for _ in open(out)) - 1
         assert rows > 100 and report.messages['/uam/odom'] == rows  # the same ticks
+        # the bag says the run was stopped, as a graph bag does (uam bag check, analyze)
+        status = report.metadata['uam_run_status']
+        assert status['complete'] == 'false', status
+        assert json.loads(status['problems']) == [
+            f'the run was stopped by a signal at t={rows * 0.001:.3f} s of 60 s']
+        check = uam('bag', 'check', str(rec))
+        assert 'run: INCOMPLETE: the run was stopped by a signal' in check.stdout, check.stdout
+    # a run that reached its end says so
+    done = tmp_path / 'done.mcap'
+    assert uam('batch', '--duration', '0.05', '--record', str(done),
+               '--out', str(tmp_path / 'done.csv')).returncode == 0
+    assert bag.check(done).metadata['uam_run_status'] == {'complete': 'true', 'problems': '[]'}
 
 
 def test_signal_while_loading_is_one_line(tmp_path):

@@ -121,8 +121,17 @@ class BatchRecorder:
             write(tf_wire.TOPIC_DESIRED_PATH, self.marker.encode(
                 ns, self.path_ahead(sim.clik.helix, t)), ns, ns)
 
-    def close(self) -> None:
-        """Close the bag (its summary and metadata written)."""
+    def close(self, problems: list[str] | None = None) -> None:
+        """Close the bag (its summary and metadata written).
+
+        :param problems: what kept the run from finishing (a signal, an error), one line
+            each; none: it ran to its end. Written as the ``uam_run_status`` metadata of
+            graph bags, so that `uam bag check` and `uam analyze` say a stopped run is
+            incomplete.
+        """
+        self.writer.add_metadata('uam_run_status', {
+            'complete': 'false' if problems else 'true',
+            'problems': json.dumps(list(problems or ()))})
         self.writer.close()
 
 

@@ -127,6 +127,23 @@ class Interrupted(Exception):
         self.sim, self.result = sim, result
 
 
+def _stop_problems(sim, error, duration: float) -> list[str]:
+    """Return why a recorded batch run did not reach its end (empty if it did).
+
+    :param sim: the run (uam_core.schedule.Simulation).
+    :param error: the exception that ended it, or None.
+    :param duration: the simulated time asked for [s].
+    :return: one line per cause.
+    """
+    t = sim.k * sim.tc
+    if error is not None:
+        return [f'the run failed at t={t:.3f} s of {duration:g} s: '
+                f'{type(error).__name__}: {error}'.rstrip(': ')]
+    if sim.stop_requested:
+        return [f'the run was stopped by a signal at t={t:.3f} s of {duration:g} s']
+    return []
+
+
 def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
               visual=False):
     """Run in-process; with ``record``, every topic also goes to that MCAP file.
@@ -162,8 +179,8 @@ def run_batch(p: dict, duration=None, label='batch', progress=True, record=None,
             result = sim.run(duration, progress=prog)
         finally:
             prog.done()
-            if rec is not None:
-                rec.close()  # a failed run keeps what was recorded
+            if rec is not None:  # a failed or stopped run keeps what was recorded, marked
+                rec.close(_stop_problems(sim, sys.exc_info()[1], p['scenario.duration']))
     if sim.stop_requested:
         if sim.k == 0:
             raise KeyboardInterrupt  # nothing ran
@@ -387,7 +404,7 @@ def run_status_line(metadata: dict) -> str:
     The ``uam_run_status`` the recorder writes.
 
     :param metadata: the bag's metadata records.
-    :return: the line; '' for a bag without it (batch bags, older bags).
+    :return: the line; '' for a bag without it (bags older than the status).
     """
     status = metadata.get('uam_run_status')
     if not status:
