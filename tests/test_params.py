@@ -1,6 +1,7 @@
 """Bad parameter files give one-line errors naming the file and the key (issue 2 item 2)."""
 
 import shutil
+import sys
 
 import pytest
 
@@ -348,3 +349,19 @@ def test_config_files_order_and_errors(tmp_path):
         params.config_files(CONFIG, 'storm', 'pid')
     assert str(err.value).endswith(
         'no such scenario "storm" (choices: nominal, tip_mass, uav_force_x)')
+
+
+def test_a_node_names_where_a_refused_value_came_from(tmp_path, monkeypatch):
+    """A `-p` override is named as such; otherwise the last --params-file that set the key."""
+    from uam_runtime import parameters
+    first, second = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    first.write_text('/**:\n  ros__parameters:\n    clik:\n      damping: 0.1\n')
+    second.write_text('clik_node:\n  ros__parameters:\n    clik:\n      damping: 0.2\n')
+    files = ['--ros-args', '--params-file', str(first), '--params-file', str(second)]
+    monkeypatch.setattr(sys, 'argv', ['clik_node', *files])
+    assert parameters._from_file('clik_node', 'clik.damping') == f' (from {second})'
+    assert parameters._from_file('sim_node', 'clik.damping') == f' (from {first})'
+    assert parameters._from_file('clik_node', 'helix.radius') == ''
+    monkeypatch.setattr(sys, 'argv', ['clik_node', *files, '-p', 'clik.damping:=-1.0'])
+    assert parameters._from_file('clik_node', 'clik.damping') == (
+        ' (from the command line: -p clik.damping:=-1.0)')

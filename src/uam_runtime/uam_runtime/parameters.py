@@ -280,13 +280,19 @@ class NodeConfig:
 
 
 def _from_file(node: str, key: str) -> str:
-    """Return ' (from FILE)' of the last --params-file of this process setting `key`.
+    """Return where this process's arguments set `key`: ' (from ...)', or ''.
 
-    For `node`'s section or '/**' (rclpy keeps no record of where an override came from);
-    '' if none does.
+    A `-p key:=value` override (it wins over every file), else the last --params-file
+    setting it in `node`'s section or '/**' (rclpy keeps no record of where a value came
+    from).
     """
     argv, found = sys.argv, ''
     for i, arg in enumerate(argv[:-1]):
+        if arg in ('-p', '--param'):
+            # `-p key:=value` (or `-p node:key:=value`) wins over every --params-file
+            name = argv[i + 1].partition(':=')[0]
+            if name == key or name == f'{node}:{key}':
+                return f' (from the command line: {arg} {argv[i + 1]})'
         if arg == '--params-file':
             try:
                 if key in uam_params.read_yaml_params(argv[i + 1], node):
