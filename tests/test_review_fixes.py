@@ -161,6 +161,40 @@ def test_a_refused_paper_leaves_no_staging_folder(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ['paper']
 
 
+def test_a_batch_paper_does_not_replace_a_graph_paper(tmp_path):
+    """Its bags would stay beside a page that no longer shows them: refused, or --force."""
+    out = tmp_path / 'paper'
+    out.mkdir()
+    (out / 'paper.json').write_text('{"duration": 0.05, "mode": "graph"}\n')
+    (out / 'nominal-stwca.mcap').write_bytes(b'a graph bag')
+    r = uam('paper', '--batch', '--duration', '0.05', '--out', out)
+    assert 'holds a paper of graph runs and their bags' in one_line(r)
+    assert sorted(p.name for p in out.iterdir()) == ['nominal-stwca.mcap', 'paper.json']
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--force', '--out', out)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / 'paper.json').read_text())['mode'] == 'batch'
+
+
+def test_an_interrupted_first_paper_leaves_no_empty_folder(tmp_path):
+    """Its folder is made only when the finished runs move in: "as it was" is no folder."""
+    out = tmp_path / 'paper'
+    p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', '--no-progress',
+                          '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + GUARD
+        while time.monotonic() < deadline and not list(tmp_path.glob('paper.partial-*/*.csv')):
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=GUARD)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 130, err
+    assert not out.exists() and f'{out} is as it was' in err
+
+
 def test_publish_replaces_the_outputs_and_keeps_other_files(tmp_path):
     from uam_tools.paper import STAMP, publish, staging_dir
     out = tmp_path / 'paper'

@@ -188,6 +188,13 @@ def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = Fa
         raise ValueError(f'{out} holds a paper of {said(before.get("duration"))} ({STAMP}); '
                          f'refusing to replace it with {said(duration)}: pass --force, or '
                          f'another --out')
-    out.mkdir(parents=True, exist_ok=True)
+    # a batch paper would leave a graph paper's bags beside a page that no longer shows them
+    # (a graph paper over a batch one replaces all it had)
+    if before is not None and before.get('mode') == 'graph' and mode == 'batch' and not force:
+        raise ValueError(f'{out} holds a paper of graph runs and their bags ({STAMP}); '
+                         f'refusing to replace it with batch runs: pass --force, or '
+                         f'another --out')
+    if stamp_dir is None:  # else `out` is made only when the finished runs move in
+        out.mkdir(parents=True, exist_ok=True)
     (stamp_dir or out).joinpath(STAMP).write_text(
         json.dumps({'duration': duration, 'mode': mode}) + '\n')
