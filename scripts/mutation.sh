@@ -64,7 +64,7 @@ fast_tests() {
            tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
            tests/test_control_switches.py tests/test_debug.py tests/test_trajectories.py \
            tests/test_implicit_stw.py tests/test_typed_params.py tests/test_payload_pickup.py \
-           tests/test_mutation_kills.py; do
+           tests/test_kernels.py tests/test_mutation_kills.py; do
     [ -f "$1/$t" ] && tests="$tests $t"
   done
   return 0
@@ -75,7 +75,7 @@ slow='test_hover_holds test_hover_recovers equal_the_graph test_uam_ test_nomina
       test_debug_re_raises test_node_processes test_smooth_from_hover
       test_graph_equals_batch_on_a_new_trajectory test_position_below_pid
       test_input_variation_at_most test_a_shared_model_gives_the_run test_run_with_a_pickup
-      test_no_module_of_src_imports'
+      test_no_module_of_src_imports test_whole_run_compiled'
 select=$(printf ' and not %s' $slow)
 select=${select# and }
 
@@ -163,6 +163,7 @@ tail -n 5 mutmut-run.log | tr '\r' '\n' | tail -n 3
 if [ "$rc" -ne 0 ]; then
   # mutmut's own last words (which step failed) and the tests that failed, if any
   why=$(tr '\r' '\n' < mutmut-run.log | { grep -E "$mutmut_failures" || true; } | tail -n 1)
+  [ "$rc" -le 128 ] || why="stopped by signal $((rc - 128)) before its end${why:+; $why}"
   echo "mutation.sh: mutmut failed (exit $rc): ${why:-see the log}; log: $work/mutmut-run.log" >&2
   tr '\r' '\n' < mutmut-run.log | { grep -E '^(FAILED|ERROR) ' || true; } | head -n 10 | sed 's/^/    /' >&2
   echo "mutation.sh: tests/MUTATION_SURVIVORS.md left as it is (no report of a failed run)" >&2

@@ -753,4 +753,5 @@ def test_an_implicit_stw_loop_takes_new_gains_live(load):
     for loop, lp in zip(quad.inner.values(), new.loops):
         assert loop.stw.gains == lp.stw
         assert lp.stw.k1_min <= loop.stw.k1 <= lp.stw.k1_max
+        assert loop.stw.k2 == lp.stw.k2(loop.stw.k1)
     assert quad.inner['z'].stw.gains.band == 3.0 * p['control.implicit_stw.z.band']
