@@ -755,3 +755,43 @@ def test_an_implicit_stw_loop_takes_new_gains_live(load):
         assert lp.stw.k1_min <= loop.stw.k1 <= lp.stw.k1_max
         assert loop.stw.k2 == lp.stw.k2(loop.stw.k1)
     assert quad.inner['z'].stw.gains.band == 3.0 * p['control.implicit_stw.z.band']
+
+
+def test_step_sine_and_wind_drag_forces_add(load):
+    """The force on the UAV is the step force plus the sinusoid A sin(2 pi f (t - start))
+    from its start plus the wind's drag k |w| w: the three add, none replaces another, and
+    the sine's phase counts from its own start."""
+    from uam_core.disturbance import Disturbance
+
+    A, f, t0, k = (0.4, -0.3, 0.2), 0.7, 1.3, 0.05
+    p = dict(load(scenario='uav_force_x'),
+             **{'scenario.sine_force.amplitude': A, 'scenario.sine_force.frequency': f,
+                'scenario.sine_force.start': t0, 'scenario.wind.speed': 4.0,
+                'scenario.wind.drag_coefficient': k, 'scenario.wind.start': 0.0})
+    d = Disturbance(p)
+    for t in (0.5, 1.3, 2.0, 4.9, 5.0, 6.25):
+        w = d.wind(t)
+        want = (d.step_force(t) + k * np.linalg.norm(w) * w
+                + (np.array(A) * math.sin(2 * math.pi * f * (t - t0)) if t >= t0 else 0.0))
+        np.testing.assert_allclose(d.sample(t), want, rtol=0, atol=1e-12, err_msg=str(t))
+    assert np.any(d.step_force(6.25) != 0.0) and np.any(d.wind(6.25) != 0.0)
+
+
+def test_a_plant_with_the_arm_held_carries_a_payload_with_the_arm_still_held(load):
+    """carry() on a plant whose arm joints are held (six coordinates): the new model holds
+    them too, the state keeps its size, and the vehicle slows (its momentum is shared with
+    the payload; tests/test_payload_pickup.py checks the momentum itself)."""
+    from uam_core.physical import PhysicalParams
+    from uam_core.plant import make_plant
+
+    phys = PhysicalParams.from_params(load())
+    plant = make_plant('multibody', phys, 1000.0, lock_arm=True)
+    plant.reset(np.array([0, 0, 1.0, 0, 0, 0, 0, 0]))
+    plant.x[plant.n:plant.n + 3] = [0.3, 0.1, 0.0]
+    m0, nq = plant.model.total_mass, plant.model.nq
+    plant.carry(0.2)
+    assert (plant.n, plant.model.nq, plant.x.shape) == (6, nq, (12,))
+    assert plant.model.total_mass == pytest.approx(m0 + 0.2, rel=1e-12)
+    assert 0.0 < np.linalg.norm(plant.x[6:9]) < np.linalg.norm([0.3, 0.1, 0.0])  # slowed
+    plant.step()
+    assert np.isfinite(plant.x).all()
