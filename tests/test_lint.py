@@ -1,12 +1,12 @@
-"""The linters ROS 2 packages carry (ament_flake8, ament_pep257), run on the covered files.
+"""The linters ROS 2 packages carry (ament_flake8, ament_pep257), run on the whole tree.
 
 flake8 and pydocstyle (PEP 257) with the repository's configuration (setup.cfg: line
-length 99, the ignored codes listed there with their reasons). Covered: src/uam_core,
-scripts/, and the tests and benchmarks (pydocstyle's default match skips test_*.py), less
-the files listed in NOT_COVERED, which their owners are cleaning up (docs/contributing.md).
+length 99, the ignored codes listed there with their reasons), on every Python file of
+src/, scripts/, benchmarks/ and tests/ (docs/contributing.md). Test files are held to
+PEP 257's form (summary line, blank line, closing quotes) but, as ament_pep257 does by
+default, not to a docstring on every test function: a test's name says what it checks.
 """
 
-import re
 import subprocess
 import sys
 
@@ -14,18 +14,24 @@ import pytest
 
 from conftest import ROOT
 
-COVERED = ['src/uam_core', 'scripts', 'tests', 'benchmarks']
-# not clean yet (the node runtime's tests and benchmarks, another change's): left out by name
-NOT_COVERED = ['test_composed.py', 'test_graph.py', 'test_tick_sync.py', 'test_cdr.py',
-               'test_node_sections.py', 'test_record_stream.py', 'test_visual_graph.py',
-               'test_graph_recording.py', 'bench_composed.py', 'bench_graph.py', 'bench_wire.py']
+TREE = ['src', 'scripts', 'benchmarks', 'tests']
+# what ament_pep257 leaves out by default: the missing-docstring codes (tests only here)
+TESTS_IGNORE = 'D100,D101,D102,D103,D104,D105,D106,D107'
 
 
-def _lint(tool, *args):
-    skip = (['--extend-exclude', ','.join(NOT_COVERED)] if tool == 'flake8' else
-            ['--match', rf'(?!test_)(?!({"|".join(map(re.escape, NOT_COVERED))})$).*\.py'])
-    return subprocess.run([sys.executable, '-m', tool, *skip, *args, *COVERED], cwd=ROOT,
+def _run(tool, *args):
+    return subprocess.run([sys.executable, '-m', tool, *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
+
+
+def _lint(tool):
+    if tool == 'flake8':
+        return _run('flake8', *TREE)
+    code = _run('pydocstyle', '--match', r'(?!test_|conftest).*\.py', *TREE)
+    tests = _run('pydocstyle', '--match', r'(test_.*|conftest)\.py',
+                 f'--add-ignore={TESTS_IGNORE}', 'tests')
+    return subprocess.CompletedProcess(code.args, code.returncode or tests.returncode,
+                                       code.stdout + tests.stdout, code.stderr + tests.stderr)
 
 
 def test_flake8_is_clean():
@@ -36,6 +42,16 @@ def test_flake8_is_clean():
 def test_pep257_is_clean():
     r = _lint('pydocstyle')
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_a_test_file_is_held_to_pep257_form(tmp_path):
+    """A test docstring whose summary runs on is flagged, a test without one is not."""
+    bad = tmp_path / 'test_bad.py'
+    bad.write_text('"""Tests."""\n\n\ndef test_a():\n    """It checks\n    a thing"""\n\n\n'
+                   'def test_b():\n    pass\n')
+    r = _run('pydocstyle', '--match', r'test_.*\.py', f'--add-ignore={TESTS_IGNORE}',
+             str(tmp_path))
+    assert r.returncode != 0 and 'D205' in r.stdout and '`test_b`' not in r.stdout, r.stdout
 
 
 @pytest.mark.parametrize('tool,code,text', [

@@ -32,8 +32,11 @@ def _stamp(msg) -> int:
 # -- codecs: writing ---------------------------------------------------------------------
 
 def test_template_stamps_and_long_sequences_read_back_by_rclpy():
-    """A stamp is split at 10^9 ns; a block of ten or more doubles (no precompiled struct)
-    and a one-element sequence are slots like any other; the frame is empty by default."""
+    """Template stamps and long sequences read back by rclpy.
+
+    A stamp is split at 10^9 ns; a block of ten or more doubles (no precompiled struct)
+    and a one-element sequence are slots like any other; the frame is empty by default.
+    """
     from sensor_msgs.msg import JointState
 
     names = [f'j{i}' for i in range(12)]
@@ -65,8 +68,11 @@ def test_world_force_and_diagnostics_carry_every_component_and_the_stamp():
 # -- codecs: reading ---------------------------------------------------------------------
 
 def test_readers_take_long_sequences_empty_and_undecodable_names():
-    """A reader takes any valid layout: more than ten values in a sequence, an empty name
-    before others (its NUL is skipped), a name that is not UTF-8 (replaced, not refused)."""
+    """Readers take long sequences empty and undecodable names.
+
+    A reader takes any valid layout: more than ten values in a sequence, an empty name
+    before others (its NUL is skipped), a name that is not UTF-8 (replaced, not refused).
+    """
     from sensor_msgs.msg import JointState
 
     pos = [0.25 * i for i in range(12)]
@@ -114,11 +120,11 @@ def test_decoded_once_caches_the_last_object_only():
     calls = []
 
     def decode(data):
-        """doc"""
+        """Return the doc."""
         calls.append(data)
         return ('out', data)
     once = wire._decoded_once(decode)
-    assert once.__name__ == 'decode' and once.__doc__ == 'doc'
+    assert once.__name__ == 'decode' and once.__doc__ == 'Return the doc.'
     a, b = bytes([1, 2]), bytes([3, 4])
     assert once(a) == ('out', a) and once(a) == ('out', a)
     assert len(calls) == 1
@@ -128,10 +134,10 @@ def test_decoded_once_caches_the_last_object_only():
 
 def test_reader_wrapper_reads_from_the_payload_and_turns_struct_errors_into_value_error():
     def first_u32(r):
-        """doc"""
+        """Return the doc."""
         return r.u32()
     read = cdr._reader(first_u32)
-    assert read.__name__ == 'first_u32' and read.__doc__ == 'doc'
+    assert read.__name__ == 'first_u32' and read.__doc__ == 'Return the doc.'
     assert read(b'\x00\x01\x00\x00' + struct.pack('<I', 42) + bytes(8)) == 42
 
     def past_the_end(r):
@@ -224,9 +230,12 @@ def _parts(scale, n=40, seed=8):
 
 
 def test_summary_of_small_zero_and_empty_errors():
-    """Errors of millimetres (MSE far below 1) have shares and a relative residual; a zero
+    """Summary of small zero and empty errors.
+
+    Errors of millimetres (MSE far below 1) have shares and a relative residual; a zero
     error or no samples give NaN without a warning; the UAV position part is split into its
-    horizontal and vertical RMS."""
+    horizontal and vertical RMS.
+    """
     import warnings
     from uam_core import error_split as S
 
@@ -333,9 +342,12 @@ def test_a_parameter_path_that_is_no_file_is_named_by_its_kind():
     ('control.stwca.q1.lambda', 'arm'), ('control.pid.q2.kp', 'arm'),
     ('control.outer.x.kp', 'quad')])
 def test_which_node_reads_a_key(key, readers):
-    """The node sections' rule (params.node_uses): the model and rates for every node, the
+    """Which node reads a key.
+
+    The node sections' rule (params.node_uses): the model and rates for every node, the
     scenario for the sim, the trajectory for CLIK, the loops' gains for the controller of
-    those loops, the shared STWCA options and the law for both controllers."""
+    those loops, the shared STWCA options and the law for both controllers.
+    """
     from uam_core import params
 
     short = {'sim': 'sim_node', 'clik': 'clik_node', 'quad': 'quad_controller',
@@ -427,9 +439,12 @@ def test_debug_variable_of_zero_or_empty_is_off(monkeypatch, value, on):
 
 
 def test_wind_is_the_mean_plus_turbulence_plus_gust_from_its_start(load):
-    """The wind's three parts add (none replaces another), the mean wind blows from
+    """Wind is the mean plus turbulence plus gust from its start.
+
+    The wind's three parts add (none replaces another), the mean wind blows from
     scenario.wind.start itself, the turbulence is the Dryden sample of the tick, and a gust
-    of any length rises as 1 - cos over that length."""
+    of any length rises as 1 - cos over that length.
+    """
     from uam_core.disturbance import Disturbance
 
     p = dict(load(), **{'scenario.wind.speed': 4.0, 'scenario.wind.drag_coefficient': 0.05,
@@ -446,8 +461,11 @@ def test_wind_is_the_mean_plus_turbulence_plus_gust_from_its_start(load):
 
 
 def test_controller_set_params_is_a_controller_built_with_them(load):
-    """A live change gives the same commands as a controller built with the new values:
-    the model terms stay on for STWCA and for PID with feed-forward."""
+    """Controller set params is a controller built with them.
+
+    A live change gives the same commands as a controller built with the new values:
+    the model terms stay on for STWCA and for PID with feed-forward.
+    """
     from uam_core.control.quad import QuadController
     from uam_core.signals import References
     from uam_core.schedule import Simulation, measure
@@ -508,8 +526,11 @@ def test_violations_name_every_missing_uncallable_or_over_demanding_member():
 
 @pytest.mark.parametrize('T', [0.7, 2.5])
 def test_dryden_filters_are_the_documented_transfer_functions(T):
-    """H_u = 1 / (1 + T s) and H_v = H_w = (1 + sqrt(3) T s) / (1 + T s)^2 (unit gain,
-    before the scaling to the intensities), at a few frequencies."""
+    """Dryden filters are the documented transfer functions.
+
+    H_u = 1 / (1 + T s) and H_v = H_w = (1 + sqrt(3) T s) / (1 + T s)^2 (unit gain,
+    before the scaling to the intensities), at a few frequencies.
+    """
     from uam_core.disturbance import _shape
 
     for w in (0.3, 1.0, 4.0):
@@ -522,8 +543,11 @@ def test_dryden_filters_are_the_documented_transfer_functions(T):
 
 
 def test_dryden_starts_from_its_stationary_state():
-    """Sample 0 is the output of the initial state drawn from the stationary distribution
-    (not a zero row before it), and sample k is the k-th step of the recursion."""
+    """Dryden starts from its stationary state.
+
+    Sample 0 is the output of the initial state drawn from the stationary distribution
+    (not a zero row before it), and sample k is the k-th step of the recursion.
+    """
     from uam_core.disturbance import Dryden
 
     d = Dryden((1.0, 1.0, 0.5), (2.0, 2.0, 1.0), 4.0, 0.001, 7)
@@ -543,11 +567,14 @@ def _min_jerk(tau: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize('move,hold', [(1.7, 0.6), (0.45, 0.25)])  # legs over and under 1 s
 def test_pick_and_place_is_its_piecewise_minimum_jerk_definition(move, hold):
-    """The pick-and-place at times all over its legs, against its definition written out:
+    """Pick and place is its piecewise minimum jerk definition.
+
+    The pick-and-place at times all over its legs, against its definition written out:
     hold the start for hold_time; leg k moves from waypoint k to k + 1 in move_time with
     s(tau) of the minimum-jerk profile, then holds; after the last, stays. Waypoints are
     offsets (dx dy dz dyaw) onto x, y, z and yaw; roll and pitch never move. The rate is
-    the profile's too, and the position's finite difference."""
+    the profile's too, and the position's finite difference.
+    """
     from uam_core.trajectory import PickAndPlace, PickAndPlaceParams
 
     wps = [(0.3, -0.2, 0.1, 0.5), (-0.1, 0.4, -0.25, -0.7), (0.05, 0.05, 0.3, 0.2)]
@@ -601,11 +628,14 @@ def _implicit_s(sigma: float, k1: float, k2: float, H: float) -> tuple[float, fl
 
 @pytest.mark.parametrize('horizon', [0.0005, 0.02])  # under two periods (taken as two); over
 def test_implicit_stw_step_is_its_definition(horizon):
-    """implicit_stw, period by period against its module docstring: s of the implicit
+    """Implicit stw step is its definition.
+
+    implicit_stw, period by period against its module docstring: s of the implicit
     equation over H = max(horizon, 2 h) (solved here by bisection), u_k = v_k + (s -
     sigma_k) / H, v_k+1 = v_k - h K2 sign(s); K1 += h rate (-h rate inside the band mu),
     kept in [k1_min, k1_max]; K2 = 2 epsilon K1 + beta_0 + 4 epsilon^2; reset: K1 = k1_0
-    (within its bounds), v = 0."""
+    (within its bounds), v = 0.
+    """
     from uam_core.control.implicit_stw import ImplicitAdaptiveSuperTwisting, ImplicitStwGains
 
     h = 0.001
@@ -635,12 +665,15 @@ def test_implicit_stw_step_is_its_definition(horizon):
 
 
 def test_lemniscate_is_its_definition_and_its_rate_the_positions_derivative():
-    """The lemniscate of Gerono against its docstring, at times before, in and after the
+    """Lemniscate is its definition and its rate the positions derivative.
+
+    The lemniscate of Gerono against its docstring, at times before, in and after the
     ramp: s = w g(t) with w = 2 pi / period and g the ramp's integral (written out here:
     T u^4 (2.5 - 3 u + u^2) in the ramp, t - T/2 after it); x = A sin s, y = B sin 2s,
     z = a_z (1 - cos s), yaw = a_psi sin s about the anchor, roll and pitch the anchor's;
     the rate is the time derivative (finite difference), and the typed parameters give the
-    trajectory the flat ones give."""
+    trajectory the flat ones give.
+    """
     from uam_core.trajectory import Lemniscate, LemniscateParams
 
     A, B, P, T, a_psi, a_z = 0.7, 0.3, 9.0, 2.0, 0.4, 0.15
@@ -668,9 +701,12 @@ def test_lemniscate_is_its_definition_and_its_rate_the_positions_derivative():
 
 
 def test_check_model_names_the_file_that_made_the_conflict(tmp_path):
-    """Two override files, one raising the lowest rotor speed, one lowering the highest:
+    """Check model names the file that made the conflict.
+
+    Two override files, one raising the lowest rotor speed, one lowering the highest:
     together they conflict, and the error names the later of the two in override order,
-    the one that made the conflict (not the file of the first key)."""
+    the one that made the conflict (not the file of the first key).
+    """
     from uam_core import params
     from conftest import CONFIG
 
@@ -686,8 +722,11 @@ def test_check_model_names_the_file_that_made_the_conflict(tmp_path):
 
 
 def test_the_clik_node_alone_reads_the_trajectory_choice():
-    """``trajectory`` (which path to fly) is the CLIK's, as its groups are: no other node
-    declares it."""
+    """The clik node alone reads the trajectory choice.
+
+    ``trajectory`` (which path to fly) is the CLIK's, as its groups are: no other node
+    declares it.
+    """
     from uam_core import params
 
     assert params.node_uses('clik_node', 'trajectory')
@@ -697,8 +736,11 @@ def test_the_clik_node_alone_reads_the_trajectory_choice():
 
 
 def test_implicit_step_without_k2_at_sigma_zero_stays_put():
-    """K2 = 0 leaves no band: at sigma = 0 (and v = 0) the step asks nothing and its sign
-    is 0, not a division by the empty band; off zero it is the plain sign."""
+    """Implicit step without k2 at sigma zero stays put.
+
+    K2 = 0 leaves no band: at sigma = 0 (and v = 0) the step asks nothing and its sign
+    is 0, not a division by the empty band; off zero it is the plain sign.
+    """
     from uam_core.control.super_twisting import implicit_step
 
     assert implicit_step(0.0, 0.0, 3.0, 0.0, 0.002) == (0.0, 0.0)
@@ -707,9 +749,12 @@ def test_implicit_step_without_k2_at_sigma_zero_stays_put():
 
 
 def test_the_paper_plant_lags_its_rotors_in_closed_form_too(load):
-    """The rotor speeds of the paper plant (eqs. 1-18) follow the first-order lag of the
+    """The paper plant lags its rotors in closed form too.
+
+    The rotor speeds of the paper plant (eqs. 1-18) follow the first-order lag of the
     motors as the multibody plant's do: w_cmd + (w0 - w_cmd) exp(-k h / tau) after k
-    steps, with a time constant under a second; a state that stops being finite is named."""
+    steps, with a time constant under a second; a state that stops being finite is named.
+    """
     import dataclasses
 
     from uam_core.physical import PhysicalParams
@@ -737,8 +782,11 @@ def test_the_paper_plant_lags_its_rotors_in_closed_form_too(load):
 
 
 def test_an_implicit_stw_loop_takes_new_gains_live(load):
-    """QuadController.configure on implicit_stw loops: each loop's law gets the new gains
-    (its K1 kept within the new bounds), as uam set does on the graph."""
+    """An implicit stw loop takes new gains live.
+
+    QuadController.configure on implicit_stw loops: each loop's law gets the new gains
+    (its K1 kept within the new bounds), as uam set does on the graph.
+    """
     from uam_core.control.gains import QuadParams
     from uam_core.control.quad import QuadController
 
@@ -758,9 +806,12 @@ def test_an_implicit_stw_loop_takes_new_gains_live(load):
 
 
 def test_step_sine_and_wind_drag_forces_add(load):
-    """The force on the UAV is the step force plus the sinusoid A sin(2 pi f (t - start))
+    """Step sine and wind drag forces add.
+
+    The force on the UAV is the step force plus the sinusoid A sin(2 pi f (t - start))
     from its start plus the wind's drag k |w| w: the three add, none replaces another, and
-    the sine's phase counts from its own start."""
+    the sine's phase counts from its own start.
+    """
     from uam_core.disturbance import Disturbance
 
     A, f, t0, k = (0.4, -0.3, 0.2), 0.7, 1.3, 0.05
@@ -778,9 +829,12 @@ def test_step_sine_and_wind_drag_forces_add(load):
 
 
 def test_a_plant_with_the_arm_held_carries_a_payload_with_the_arm_still_held(load):
-    """carry() on a plant whose arm joints are held (six coordinates): the new model holds
+    """A plant with the arm held carries a payload with the arm still held.
+
+    carry() on a plant whose arm joints are held (six coordinates): the new model holds
     them too, the state keeps its size, and the vehicle slows (its momentum is shared with
-    the payload; tests/test_payload_pickup.py checks the momentum itself)."""
+    the payload; tests/test_payload_pickup.py checks the momentum itself).
+    """
     from uam_core.physical import PhysicalParams
     from uam_core.plant import make_plant
 
