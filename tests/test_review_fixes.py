@@ -119,6 +119,15 @@ def _contents(folder: Path) -> dict:
     return {f.name: f.read_bytes() for f in sorted(folder.iterdir()) if f.is_file()}
 
 
+def _ctrl_c_kills():
+    """Give the child SIGINT's default action, as a terminal's Ctrl-C finds it.
+
+    A pytest-xdist worker ignores SIGINT, and an ignored signal stays ignored in its
+    children: Python would then never raise KeyboardInterrupt in `uam`.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
     out = tmp_path / 'paper'
     r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--out', out)
@@ -130,7 +139,8 @@ def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
     # a second paper into the same folder, interrupted once its first run is written
     p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', '--force',
                           '--no-progress', '--out', str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_ctrl_c_kills)
     try:
         deadline = time.monotonic() + GUARD
         staged = []
@@ -180,7 +190,7 @@ def test_an_interrupted_first_paper_leaves_no_empty_folder(tmp_path):
     out = tmp_path / 'paper'
     p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', '--no-progress',
                           '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, start_new_session=True)
+                         text=True, start_new_session=True, preexec_fn=_ctrl_c_kills)
     try:
         deadline = time.monotonic() + GUARD
         while time.monotonic() < deadline and not list(tmp_path.glob('paper.partial-*/*.csv')):
