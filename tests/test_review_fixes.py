@@ -128,16 +128,12 @@ def _ctrl_c_kills():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
-    out = tmp_path / 'paper'
-    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--out', out)
-    assert r.returncode == 0, r.stderr
-    before = _contents(out)
-    assert 'index.html' in before and 'nominal-stwca.csv' in before and 'paper.json' in before
-    assert [p.name for p in tmp_path.iterdir()] == ['paper']  # no staging folder left
-    assert f'the page: {out / "index.html"}' in r.stdout
-    # a second paper into the same folder, interrupted once its first run is written
-    p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', '--force',
+def _paper_stopped_once_staged(tmp_path, out, *extra):
+    """Start a 3 s batch paper into ``out``, SIGINT it once a run is staged.
+
+    :return: (its exit code, its stderr, the staged CSVs seen when the signal went).
+    """
+    p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', *extra,
                           '--no-progress', '--out', str(out)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          preexec_fn=_ctrl_c_kills)
@@ -147,14 +143,27 @@ def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
         while time.monotonic() < deadline and not staged:
             staged = [f for d in tmp_path.glob('paper.partial-*') for f in d.glob('*.csv')]
             time.sleep(0.05)
-        assert staged, 'no run reached the staging folder'
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=GUARD)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
-    assert p.returncode == 130, err
+    return p.returncode, err, staged
+
+
+def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
+    out = tmp_path / 'paper'
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--out', out)
+    assert r.returncode == 0, r.stderr
+    before = _contents(out)
+    assert 'index.html' in before and 'nominal-stwca.csv' in before and 'paper.json' in before
+    assert [p.name for p in tmp_path.iterdir()] == ['paper']  # no staging folder left
+    assert f'the page: {out / "index.html"}' in r.stdout
+    # a second paper into the same folder, interrupted once its first run is written
+    code, err, staged = _paper_stopped_once_staged(tmp_path, out, '--force')
+    assert staged, 'no run reached the staging folder'
+    assert code == 130, err
     assert _contents(out) == before  # the first paper, whole: its page, table and series
     staging = staged[0].parent
     assert f'{out} is as it was; the runs done so far are in {staging}' in err
@@ -188,20 +197,8 @@ def test_a_batch_paper_does_not_replace_a_graph_paper(tmp_path):
 def test_an_interrupted_first_paper_leaves_no_empty_folder(tmp_path):
     """Its folder is made only when the finished runs move in: "as it was" is no folder."""
     out = tmp_path / 'paper'
-    p = subprocess.Popen([UAM, 'paper', '--batch', '--duration', '3', '--no-progress',
-                          '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, start_new_session=True, preexec_fn=_ctrl_c_kills)
-    try:
-        deadline = time.monotonic() + GUARD
-        while time.monotonic() < deadline and not list(tmp_path.glob('paper.partial-*/*.csv')):
-            time.sleep(0.05)
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=GUARD)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-    assert p.returncode == 130, err
+    code, err, _ = _paper_stopped_once_staged(tmp_path, out)
+    assert code == 130, err
     assert not out.exists() and f'{out} is as it was' in err
 
 
