@@ -716,11 +716,13 @@ def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
     # before it, the controller's own commands (never exactly hover thrust once the helix
     # moves; at t = 0 from rest STWCA's command is exactly hover thrust)
     start = int(np.argmin(failsafe))
-    # (its first answer can come late: an isolated real-time run starts on the wall clock
-    # once the plant's readers are matched, and the CLIK -> controller link may still be in
-    # discovery; tick 254 of 400 seen once in CI, usually < 5: a known start-up race)
-    assert start < first and not failsafe[start:first].any(), (start, first)
-    assert n - first <= r['failsafe_ticks'] <= n - first + start
+    # (the wall clock starts once tick 0 is answered by both controllers: the first
+    # answer is not late even when the CLIK -> controller link is discovered last)
+    assert start < 5 and not failsafe[start:first].any(), (start, first)
+    by_channel = r['failsafe_ticks_by_channel']
+    assert n - first <= by_channel['wrench'] <= n - first + start, by_channel
+    # (the arm's channel may go stale too on a loaded machine: counted in the total)
+    assert max(by_channel.values()) <= r['failsafe_ticks'] <= sum(by_channel.values())
     # a flight that ended on the failsafe is not the controller's: the run says so
     assert r['status'] == 'degraded'
     assert any(f'{r["failsafe_ticks"]} of {n} ticks flew on the failsafe' in p

@@ -150,7 +150,8 @@ class SimNode(UamNode):
         self.k = 0
         self.pub_wall: dict[int, float] = {}  # tick -> wall time its state went out
         self.latency: list[float] = []  # s, state published -> command in (both channels)
-        self.failsafe_ticks = 0
+        self.failsafe_ticks = 0  # ticks with either channel on its failsafe
+        self.failsafe_by_channel = {'wrench': 0, 'effort': 0}
         self.missed_ticks = 0  # real-time mode: ticks stepped on an older command
         self._failsafe = {'wrench': False, 'effort': False}
         self.trace = {n: [] for n in ('t', 'x', 'wrench_cmd', 'wrench', 'effort',
@@ -411,7 +412,38 @@ class SimNode(UamNode):
                 return self.last_reference
             self.executor_.spin_once(timeout_sec=0.05)
 
+    def _first_answer(self) -> None:
+        """Publish tick 0 and wait, re-sending, until both commands of tick 0 are in.
+
+        The real-time clock starts only then: matched endpoints at the plant do not mean
+        the CLIK -> controller links are matched too (in an isolated graph they can still be
+        in discovery, and a wall clock started before would fly hundreds of ticks on the
+        failsafe). Tick 0's answer is not a latency sample (it includes discovery).
+
+        :raises NodeFailure: no answer within ``command_timeout`` plus the first-publish
+            settle time, naming the silent node.
+        """
+        p = self.cfg.p
+        w, e = self.wrench, self.effort
+        self._publish_state(0)
+        sent = last_send = self.pub_wall[0]
+        limit = p['command_timeout'] + 2 * FIRST_PUBLISH_SETTLE
+        while w.k < 0 or e.k < 0:
+            now = time.monotonic()
+            if now - sent > limit:
+                raise NodeFailure(self._timeout_message(0))
+            if now - last_send > p['resend_period']:
+                self._publish_state(0)
+                last_send = now
+                self.resends += 1
+            self._spin(_WAIT_STEP)
+        self.get_logger().info(f'tick 0 answered after {time.monotonic() - sent:.3f} s; '
+                               'the wall clock starts')
+        self.latency.clear()
+        w.received = e.received = 0  # (the summary counts from the clock's start)
+
     def _run_realtime(self) -> None:
+        self._first_answer()
         start = time.monotonic()
         w, e = self.wrench, self.effort
         hover, zero = self.plant.nominal_hover_wrench(), np.zeros(2)
@@ -423,12 +455,15 @@ class SimNode(UamNode):
                 if left <= 0.0:
                     break
                 self._spin(min(left, _WAIT_STEP))
-            self._publish_state(k)
+            if k > 0:  # (tick 0 went out, and was answered, before the clock started)
+                self._publish_state(k)
             age = self.cfg.p['stale_command_age']
             wrench = self._fresh('wrench', w, k, age, hover)
             effort = self._fresh('effort', e, k, age, zero)
             if self._failsafe['wrench'] or self._failsafe['effort']:
                 self.failsafe_ticks += 1
+            for name, on in self._failsafe.items():
+                self.failsafe_by_channel[name] += on
             if w.k_valid < k or e.k_valid < k:  # stepped without this tick's own commands
                 self.missed_ticks += 1
             self._step(k, wrench, effort)

@@ -104,6 +104,9 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
         out['kappa_d_missing'] = int(n - have.sum())
     if not meta['lockstep']:
         out['failsafe_ticks'] = meta['failsafe_ticks']
+        out['failsafe_ticks_by_channel'] = {
+            'wrench': meta.get('failsafe_ticks_wrench', 0),
+            'effort': meta.get('failsafe_ticks_effort', 0)}
         out['missed_ticks'] = meta.get('missed_ticks', 0)
         out['commands_received'] = {'wrench': meta.get('received_wrench', 0),
                                     'effort': meta.get('received_effort', 0)}
