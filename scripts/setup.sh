@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set up the project on a fresh clone, idempotently: .venv, the pinned requirements, uam_core,
-# uam_runtime and uam_tools editable in the venv (.venv/bin/uam), and the colcon workspace ros_ws.
+# uam_runtime and uam_tools editable in the venv (.venv/bin/uam), tf2_msgs built into the venv
+# (scripts/build_tf2_msgs.py), and the colcon workspace ros_ws.
 # Each step runs only when its inputs changed since its last success (sha256 stamps), so a
 # second run takes well under a second. Tool output goes to a log shown only on failure.
 set -euo pipefail
@@ -72,7 +73,20 @@ else
   echo "setup: editable packages up to date"
 fi
 
-# 4. colcon workspace. With --symlink-install, build/<pkg>/<pkg> is a symlink to the source
+# 4. tf2_msgs (TFMessage) for the venv: the ROS wheels lack it, and without it rclpy cannot
+# publish /tf on DDS (docs/design.md section 11). scripts/build_tf2_msgs.py runs the wheels'
+# rosidl generators and gcc (~5 s) and is a no-op when up to date. Exit 2 means a
+# prerequisite (g++, Python.h) is missing: the project runs without /tf on DDS then.
+tf2_rc=0
+"$venv/bin/python" scripts/build_tf2_msgs.py >"$venv/build-tf2-msgs.out" 2>&1 || tf2_rc=$?
+case $tf2_rc in
+  0) echo "setup: $(tail -n 1 "$venv/build-tf2-msgs.out")" ;;
+  2) echo "setup: $(tail -n 1 "$venv/build-tf2-msgs.out"); /tf stays off DDS" ;;
+  *) tail -n 1 "$venv/build-tf2-msgs.out" >&2
+     echo "setup.sh: step 'tf2_msgs' failed" >&2; exit 1 ;;
+esac
+
+# 5. colcon workspace. With --symlink-install, build/<pkg>/<pkg> is a symlink to the source
 # package, so editing a module needs no rebuild; packaging files, the file list (new
 # modules, launch files, packages) and the venv's requirements do. The stamp lives in
 # install/ so that deleting install/ forces a build.

@@ -1,0 +1,210 @@
+"""Tests of tf2_msgs built into the venv (scripts/build_tf2_msgs.py) and /tf on DDS.
+
+The ROS wheels have no tf2_msgs; scripts/setup.sh builds TFMessage from the wheels' rosidl
+generators (docs/design.md section 11). Here: it imports, a TFMessage crosses DDS between two
+processes with its values, and rclpy's serialization of it is the project's own CDR layout
+(uam_runtime.visual) byte for byte outside the alignment padding.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
+
+from uam_runtime import visual  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+# (parent, child, translation xyz, rotation xyzw): frame names of 1..9 characters, so that
+# the strings end at every alignment phase
+FRAMES = [('world', 'base_link', (1.5, -2.25, 3.0), (0.0, 0.0, 0.6, 0.8)),
+          ('base_link', 'l1', (0.0, 0.0, -0.05), (0.5, -0.5, 0.5, 0.5)),
+          ('l1', 'end_eff', (0.1, 1e-9, -7.0), (0.0, 1.0, 0.0, 0.0)),
+          ('', 'a', (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))]
+NS = 12_345_678_901  # 12.345678901 s
+
+
+def _tf2_msgs():
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError as exc:
+        pytest.fail(f'tf2_msgs does not import ({exc}): run scripts/setup.sh')
+    return TFMessage
+
+
+def _message(frames, ns):
+    from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
+    from std_msgs.msg import Header
+    from builtin_interfaces.msg import Time
+    TFMessage = _tf2_msgs()
+    sec, nsec = divmod(ns, 10**9)
+    out = []
+    for parent, child, xyz, q in frames:
+        t = TransformStamped(header=Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=parent),
+                             child_frame_id=child)
+        t.transform.translation = Vector3(x=xyz[0], y=xyz[1], z=xyz[2])
+        t.transform.rotation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
+        out.append(t)
+    return TFMessage(transforms=out)
+
+
+def _padding(frames) -> set[int]:
+    """The offsets of the alignment padding in a TFMessage's CDR (XCDR1, little endian).
+
+    Laid out here from the rules, apart from uam_runtime.cdr: alignment counts from the end
+    of the 4-byte encapsulation header; strings are uint32 length (with the NUL) + bytes.
+    """
+    pads, pos = set(), 4 + 4  # encapsulation header, then the sequence length
+
+    def align(k):
+        nonlocal pos
+        while (pos - 4) % k:
+            pads.add(pos)
+            pos += 1
+
+    for parent, child, _, _ in frames:
+        align(4)
+        pos += 8  # stamp
+        for name in (parent, child):
+            align(4)
+            pos += 4 + len(name) + 1
+        align(8)
+        pos += 7 * 8
+    return pads
+
+
+def _fields(msg):
+    return [(t.header.stamp.sec, t.header.stamp.nanosec, t.header.frame_id, t.child_frame_id,
+             t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+             t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+             t.transform.rotation.w) for t in msg.transforms]
+
+
+@pytest.mark.parametrize('n', [1, 2, 4])
+def test_rclpy_serializes_a_tfmessage_as_our_cdr(n):
+    """serialize_message(TFMessage) is visual.TfTemplate's bytes outside the padding.
+
+    Fast CDR leaves the alignment padding uninitialised (whatever the buffer held), which
+    the project's writer zeroes: every other byte is equal, and each side reads the other's.
+    """
+    from rclpy.serialization import deserialize_message, serialize_message
+    frames = FRAMES[:n]
+    msg = _message(frames, NS)
+    ours = visual.TfTemplate([(p, c) for p, c, _, _ in frames]).encode(
+        NS, [(*xyz, *q) for _, _, xyz, q in frames])
+    theirs = serialize_message(msg)
+    assert len(theirs) == len(ours)
+    pads = _padding(frames)
+    assert all(ours[i] == 0 for i in pads)
+    assert [i for i in range(len(ours)) if i not in pads and ours[i] != theirs[i]] == []
+    assert _fields(deserialize_message(ours, type(msg))) == _fields(msg)
+    assert struct.unpack_from('<d', theirs, len(theirs) - 8)[0] == frames[-1][3][3]
+
+
+def test_the_build_is_up_to_date_and_installed_like_the_wheels():
+    """--check says up to date quickly; the files sit where the wheels put std_msgs'."""
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, str(ROOT / 'scripts/build_tf2_msgs.py'), '--check'],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert time.monotonic() - t0 < 5
+    prefix = Path(sys.prefix)
+    index = prefix / 'share/ament_index/resource_index'  # on AMENT_PREFIX_PATH (env.sh)
+    assert 'msg/TFMessage.msg' in (index / 'rosidl_interfaces/tf2_msgs').read_text().split()
+    assert (index / 'packages/tf2_msgs').is_file()
+    for kind in ('generator_c', 'generator_py', 'typesupport_c', 'typesupport_fastrtps_c',
+                 'typesupport_introspection_c'):
+        assert (prefix / 'lib' / f'libtf2_msgs__rosidl_{kind}.so').is_file()
+    import tf2_msgs
+    pkg = Path(tf2_msgs.__file__).parent
+    assert (pkg / 'tf2_msgs_s__rosidl_typesupport_c.so').is_file()
+    assert (prefix / 'share/tf2_msgs/msg/TFMessage.msg').read_text().strip() == \
+        'geometry_msgs/TransformStamped[] transforms'
+
+
+PUBLISHER = textwrap.dedent('''
+    import sys, time
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from tf2_msgs.msg import TFMessage
+    sys.path.insert(0, {tests!r})
+    import test_tf_dds as t
+    from uam_runtime import visual
+    rclpy.init(domain_id={domain})
+    node = rclpy.create_node('tf_dds_test_publisher')
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(TFMessage, '/tf', qos)
+    raw = node.create_publisher(TFMessage, '/tf_raw', qos)
+    frames = t.FRAMES
+    msg = t._message(frames, t.NS)
+    data = visual.TfTemplate([(p, c) for p, c, _, _ in frames]).encode(
+        t.NS + 1, [(*xyz, *q) for _, _, xyz, q in frames])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # until the test kills it
+        pub.publish(msg)
+        raw.publish(data)  # serialized bytes, as the plant publishes them
+        time.sleep(0.05)
+''')
+
+
+def test_a_tfmessage_crosses_dds_between_two_processes(domain):
+    """A TFMessage published in another process arrives here with the values sent.
+
+    Both as a message object and as our serialized bytes (the plant's way).
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    TFMessage = _tf2_msgs()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    code = PUBLISHER.format(tests=str(ROOT / 'tests'), domain=domain)
+    proc = subprocess.Popen([sys.executable, '-c', code], env=env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node('tf_dds_test_subscriber', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    got: dict = {'/tf': [], '/tf_raw': []}
+    try:
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, box in got.items():
+            node.create_subscription(TFMessage, topic, box.append, qos)
+        deadline = time.monotonic() + 60
+        while (not all(got.values()) and time.monotonic() < deadline
+               and proc.poll() is None):
+            ex.spin_once(timeout_sec=0.05)
+        assert all(got.values()), (got, proc.poll(),
+                                   proc.stdout.read().decode() if proc.poll() is not None
+                                   else '')
+        sec, nsec = divmod(NS, 10**9)
+        want = [(sec, nsec, p, c, *xyz, *q) for p, c, xyz, q in FRAMES]
+        assert _fields(got['/tf'][0]) == want
+        assert _fields(got['/tf_raw'][0]) == [(sec, nsec + 1, *w[2:]) for w in want]
+        (info,) = node.get_publishers_info_by_topic('/tf')
+        assert info.topic_type == 'tf2_msgs/msg/TFMessage'
+        assert info.node_name == 'tf_dds_test_publisher'
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        if proc.poll() is None:
+            os.killpg(proc.pid, 15)
+        proc.wait(30)
+        proc.stdout.close()
+
+
+def test_padding_offsets_match_the_layout():
+    """The test's padding map: a known case by hand ('world' -> 'base_link', one frame)."""
+    # after the header (4) and n (4): stamp 8..15, 'world\\0' len at 16, bytes 20..25,
+    # pad 26..27, 'base_link\\0' len at 28, bytes 32..41, pad 42..43 (to 8 from byte 4)
+    assert _padding(FRAMES[:1]) == {26, 27, 42, 43}
