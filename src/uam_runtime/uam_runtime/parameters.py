@@ -44,7 +44,9 @@ _CONTROLLER_PARAMS = {
     'timing_file': NodeParam('string', '', 'write per-tick wall times to this .npz'),
     'trace_file': NodeParam('string', '', 'write the command and the K1, K2 of each loop '
                             'of every tick to this .npz at the end (empty: off)'),
-    'diagnostics_period': NodeParam('double', 0.01, 'sim seconds between /uam/diagnostics '
+    # 10 Hz: sigma, K1, K2 to watch live (the per-tick gains are in the trace file); at 100 Hz
+    # its strings cost a recorded composed tick about 12 us
+    'diagnostics_period': NodeParam('double', 0.1, 'sim seconds between /uam/diagnostics '
                                     'messages (0: every tick; only published while '
                                     'someone subscribes)', 0.0, 3600.0, read_only=False),
 }
