@@ -16,6 +16,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loaded
@@ -208,3 +209,122 @@ def test_padding_offsets_match_the_layout():
     # after the header (4) and n (4): stamp 8..15, 'world\\0' len at 16, bytes 20..25,
     # pad 26..27, 'base_link\\0' len at 28, bytes 32..41, pad 42..43 (to 8 from byte 4)
     assert _padding(FRAMES[:1]) == {26, 27, 42, 43}
+
+
+def _spin_until(executor, done, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+def _stamp(header) -> int:
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
+
+
+@pytest.mark.parametrize('mode', ['composed', 'isolated'])
+def test_a_run_publishes_tf_on_dds(mode, domain):
+    """While a run goes on, /tf reaches a reader here; /tf_static a reader that comes late.
+
+    The plant's chain world -> base_link -> link1 -> link2 -> end_effector (with
+    /tf_static) equals /uam/ee_pose at each /tf stamp to 1e-9, the CLIK's world ->
+    end_effector_desired is /uam/ee_desired; the stamps are on the 100 Hz grid
+    (uam_runtime.visual.TF_PERIOD). The run's status stays ok (TF on DDS is not counted
+    against the bag).
+    """
+    import threading
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from test_tf import _matrix
+    from uam_core import urdf
+    from uam_runtime import topics
+    from uam_tools import graph
+    TFMessage = _tf2_msgs()
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node('uam_tf_viewer', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    moving: dict[int, dict] = {}
+    poses: dict[str, dict[int, np.ndarray]] = {topics.TOPIC_EE_POSE: {},
+                                               topics.TOPIC_EE_DESIRED: {}}
+
+    def on_tf(msg):
+        for t in msg.transforms:
+            frames = moving.setdefault(_stamp(t.header), {})
+            key = (t.header.frame_id, t.child_frame_id)
+            assert key not in frames, key
+            frames[key] = _matrix(t.transform)
+
+    def on_pose(topic, msg):
+        p, q = msg.pose.position, msg.pose.orientation
+        M = np.eye(4)
+        M[:3, :3] = topics.rotation_from_quat(q.x, q.y, q.z, q.w)
+        M[:3, 3] = (p.x, p.y, p.z)
+        poses[topic][_stamp(msg.header)] = M
+
+    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(TFMessage, '/tf', on_tf, reliable)
+    for topic in poses:
+        node.create_subscription(PoseStamped, topic, lambda m, _t=topic: on_pose(_t, m),
+                                 reliable)
+    box: dict = {}
+
+    def run():
+        try:
+            box['result'] = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=8.0,
+                                            progress=False, domain_id=domain, json_out=None,
+                                            isolated=mode == 'isolated')
+        except Exception as exc:  # noqa: BLE001 - reported below
+            box['error'] = exc
+
+    runner = threading.Thread(target=run, daemon=True)
+    runner.start()
+    try:
+        assert _spin_until(ex, lambda: len(moving) > 5 or not runner.is_alive(), 120) \
+            and moving, ('no /tf while the run went on', box)
+        static = []
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(TFMessage, '/tf_static', static.append, latched)
+        assert _spin_until(ex, lambda: static, 20), 'no /tf_static for a late reader'
+        assert runner.is_alive(), 'the run ended before the late /tf_static reader'
+        infos = node.get_publishers_info_by_topic('/tf_static')
+        _spin_until(ex, lambda: not runner.is_alive(), 120)
+        ex.spin_once(timeout_sec=0.5)  # what is still on its way
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        runner.join(120)
+    assert 'error' not in box, box.get('error')
+    assert box['result']['status'] == 'ok', box['result'].get('problems')
+    assert [i.node_name for i in infos] == ['sim_node']
+    assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    (msg,) = static
+    fixed = {(t.header.frame_id, t.child_frame_id): _matrix(t.transform)
+             for t in msg.transforms}
+    assert set(fixed) == {('base_link', r) for r in urdf.ROTORS} | {('link2', 'end_effector')}
+    step = int(round(visual.TF_PERIOD * 1e9))
+    assert all(ns % step == 0 for ns in moving)
+    chain = {('world', 'base_link'), ('base_link', 'link1'), ('link1', 'link2')}
+    desired = ('world', visual.DESIRED_FRAME)
+    ee, ee_desired = poses[topics.TOPIC_EE_POSE], poses[topics.TOPIC_EE_DESIRED]
+    checked = {'plant': 0, 'clik': 0}
+    worst = 0.0
+    for ns, frames in moving.items():
+        assert set(frames) <= chain | {desired}, frames.keys()
+        if chain <= set(frames) and ns in ee:
+            M = (frames['world', 'base_link'] @ frames['base_link', 'link1']
+                 @ frames['link1', 'link2'] @ fixed['link2', 'end_effector'])
+            worst = max(worst, np.abs(M - ee[ns]).max())
+            checked['plant'] += 1
+        if desired in frames and ns in ee_desired:
+            np.testing.assert_allclose(frames[desired], ee_desired[ns], atol=1e-15)
+            checked['clik'] += 1
+    assert worst < 1e-9
+    assert min(checked.values()) > 50, checked  # of the run's 800 stamps

@@ -13,9 +13,10 @@ Inputs and outputs travel as serialized messages (uam_runtime.wire). Publishes, 
 * /uam/desired_path    visualization_msgs/Marker: a line strip through the desired
   end-effector positions of the next 10 s, every 0.5 s of sim time (while someone
   subscribes: the recorder does);
-* composed, to the record stream (for the bag and the live view; tf2_msgs has no message
-  class here to publish it with): /tf world -> end_effector_desired, kappa_d, every
-  0.01 s of sim time (100 Hz, as the plant's /tf; uam_runtime.visual.TF_PERIOD).
+* /tf world -> end_effector_desired, kappa_d, every 0.01 s of sim time (100 Hz, as the
+  plant's /tf; uam_runtime.visual.TF_PERIOD): composed, to the record stream (for the bag
+  and the live view); on DDS while a reader is matched, where tf2_msgs imports
+  (uam_runtime.visual.DdsTf).
 
 With ``trace_file`` set it writes kappa_d and zeta_r (as published) of every tick, exact
 float64, to an
@@ -40,7 +41,7 @@ from uam_runtime.ticks import period_ns, save_timing, save_trace
 from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_REF_ARM,
                                 TOPIC_REF_BASE)
 from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TF_PERIOD,
-                                TOPIC_TF,
+                                TOPIC_TF, DdsTf,
                                 MarkerTemplate, TfTemplate, enabled as visual_enabled,
                                 PathAhead)
 
@@ -70,6 +71,7 @@ class ClikNode(UamNode):
         self.marker = MarkerTemplate(len(PATH_AHEAD))
         self.path_ahead = PathAhead()
         self.tf_desired = TfTemplate([(WORLD, DESIRED_FRAME)])
+        self.dds_tf = DdsTf(self)  # its writer made at the first tick (DdsTf says why)
         self.visual = visual_enabled()  # the desired frame and path (UAM_VISUAL)
         self.wire = wire.Wire()
         self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
@@ -114,14 +116,22 @@ class ClikNode(UamNode):
     def _visual(self, k: int, ns: int, kappa_d) -> None:
         """Publish the desired end-effector frame and the desired path ahead.
 
-        The frame in /tf every tf_every ticks (to the record stream, composed), the path
-        every path_every ticks; only when someone takes them.
+        The frame in /tf every tf_every ticks (to the record stream, composed, and to DDS
+        readers), the path every path_every ticks; only when someone takes them.
         """
-        stream = self.record_stream
-        if k % self.tf_every == 0 and stream is not None and stream.active():
-            x = kappa_d
-            stream.add(TOPIC_TF, self.tf_desired.encode(
-                ns, [(x[0], x[1], x[2], *quat_from_euler(x[3], x[4], x[5]))]))
+        if k % self.tf_every == 0:
+            stream, dds = self.record_stream, self.dds_tf
+            dds.start()
+            record = stream is not None and stream.active()
+            live = dds.listened()
+            if record or live:
+                x = kappa_d
+                data = self.tf_desired.encode(
+                    ns, [(x[0], x[1], x[2], *quat_from_euler(x[3], x[4], x[5]))])
+                if record:
+                    stream.add(TOPIC_TF, data)
+                if live:
+                    dds.publish(data)
         if k % self.path_every == 0 and self.listened(self.pub_path):
             self.pub_path.publish(self.marker.encode(ns, self.path_ahead(self.clik.helix,
                                                                          k * self.tc)))

@@ -1,9 +1,11 @@
 """TF and the robot description as CDR bytes: tf2_msgs/TFMessage and std_msgs/String.
 
-tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is no message class
-to serialize and no publisher to create: the bytes are laid out here with the project's CDR
-writer (uam_runtime.cdr) and checked against rosbags' serialization (tests/test_tf.py).
-They reach bags (batch mode; the graph's record stream when composed) and the live view.
+tf2_msgs is not among the rclpy wheels (docs/design.md section 11): the bytes are laid out
+here with the project's CDR writer (uam_runtime.cdr) and checked against rosbags'
+serialization (tests/test_tf.py) and, where scripts/build_tf2_msgs.py built tf2_msgs into the
+venv, rclpy's (tests/test_tf_dds.py). They reach bags (batch mode; the graph's record stream
+when composed), the live view and, when tf2_msgs imports, /tf and /tf_static on DDS
+(:class:`DdsTf`: RViz, tf2_echo, Foxglove on a live graph).
 The desired path (visualization_msgs/Marker, an ordinary type) is laid out here too, by
 :class:`MarkerTemplate`, because rosbags' serializer takes 7 ms for one, too long for a
 node's tick; its bytes equal rosbags' (tests/test_visual_graph.py).
@@ -194,6 +196,74 @@ class PathAhead:
                 p = points[n] = trajectory.sample(n * PATH_STEP)[0][:3]
             out.append(p)
         return out
+
+
+def tf_message_class():
+    """Return tf2_msgs.msg.TFMessage, or None where tf2_msgs is not installed.
+
+    The ROS wheels lack it; scripts/setup.sh builds it into the venv when a C/C++ compiler
+    and Python.h are there (scripts/build_tf2_msgs.py). A full ROS install has it.
+    """
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    return TFMessage
+
+
+def _qos(spec: dict):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy[spec['history'].upper()], depth=spec['depth'],
+                      reliability=ReliabilityPolicy[spec['reliability'].upper()],
+                      durability=DurabilityPolicy[spec['durability'].upper()])
+
+
+class DdsTf:
+    """A node's /tf (and /tf_static) writers on DDS, from the CDR bytes it builds anyway.
+
+    As tf2's broadcasters offer them: /tf reliable, volatile, depth 100; /tf_static
+    reliable, transient local, depth 1 (a viewer opened later still gets it), published
+    once. Inactive (every call a no-op) where tf2_msgs does not import.
+
+    The writers are made at the node's first tick (:meth:`start`), after the process
+    counted its publishers (uam_runtime.process) and a composed process routed them
+    (uam_runtime.composition): TF on DDS is neither counted against the bag (the bag's TF
+    comes from the record stream, composed; an isolated recorder has no TF reader) nor
+    recorded twice, so bags and run status are what they were without it. /tf is published
+    only while a reader is matched (asked at most every 0.1 s, like the nodes' other
+    optional topics), inline: one message every TF_PERIOD of sim time.
+
+    :param node: the rclpy node that owns the writers.
+    """
+
+    def __init__(self, node):
+        self._node = node
+        self.available = tf_message_class() is not None
+        self._tf = None
+        self.started = False
+        self.listened = lambda: False  # until start()
+
+    def start(self, static: bytes | None = None) -> None:
+        """Create the writers (once); publish `static` on /tf_static if given.
+
+        :param static: a TFMessage's CDR bytes (the fixed frames), or None for no
+            /tf_static writer.
+        """
+        if self.started or not self.available:
+            return
+        self.started = True
+        from .node import Cached
+        msg_type = tf_message_class()
+        node = self._node
+        self._tf = node.create_publisher(msg_type, TOPIC_TF, _qos(TF_QOS))
+        self.listened = Cached(self._tf.get_subscription_count, 0.1)
+        if static is not None:
+            self._static = node.create_publisher(msg_type, TOPIC_TF_STATIC, _qos(LATCHED_QOS))
+            self._static.publish(static)  # kept by the writer for readers that come later
+
+    def publish(self, data: bytes) -> None:
+        """Publish a TFMessage's CDR bytes on /tf (call only when :attr:`listened`)."""
+        self._tf.publish(data)
 
 
 def enabled() -> bool:

@@ -1,16 +1,17 @@
-"""The plant's frames for viewers: /robot_description on DDS, TF to the record stream.
+"""The plant's frames for viewers: /robot_description, TF to the record stream and DDS.
 
-Part of the sim node (uam_sim_node.sim_node): what 3D viewers (Foxglove, the live view) and
-the bag get of the vehicle and arm, apart from the plant's tick logic. tf2_msgs has no
-message class here to publish TF with, so /tf and /tf_static go to the record stream only
-(a composed process's recorder writes them to the bag).
+Part of the sim node (uam_sim_node.sim_node): what 3D viewers (Foxglove, the live view,
+RViz, tf2_echo) and the bag get of the vehicle and arm, apart from the plant's tick logic.
+/tf and /tf_static go to the record stream (a composed process's recorder writes them to
+the bag) and, where tf2_msgs imports (scripts/build_tf2_msgs.py), on DDS
+(uam_runtime.visual.DdsTf): the same bytes.
 """
 
 from __future__ import annotations
 
 from uam_runtime.interfaces import LATCHED_QOS
-from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC, TfTemplate,
-                                string_message, tf_message)
+from uam_runtime.visual import (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC, DdsTf,
+                                TfTemplate, string_message, tf_message)
 
 
 def publish_description(node, phys):
@@ -19,7 +20,7 @@ def publish_description(node, phys):
     As robot_state_publisher offers it: reliable, transient local, depth 1, so that a viewer
     that subscribes later still gets it. Published before the node's publishers are counted
     (uam_runtime.process) and, composed, routed: the bag's copy comes from the record stream
-    (:meth:`PlantFrames.record`), this one is for DDS readers.
+    (:meth:`PlantFrames.tick`), this one is for DDS readers.
 
     :param node: the sim node.
     :param phys: the run's uam_core.model.PhysicalParams.
@@ -32,34 +33,57 @@ def publish_description(node, phys):
 
 
 class PlantFrames:
-    """TF of the vehicle and arm for the record stream, its template made at first use.
+    """TF of the vehicle and arm for the record stream and DDS, its template made at first use.
 
     :param cfg: the node's uam_runtime.parameters.NodeConfig (its parameters as they are at
-        the first recorded tick).
+        the first tick that needs the frames).
+    :param node: the sim node, owner of the DDS writers; None for the record stream only.
     """
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, node=None):
         self._cfg = cfg
         self._tree = None
         self._template = None
+        self._recorded = False
+        self.dds = DdsTf(node) if node is not None else None
 
-    def record(self, stream, odom, joints, ns: int) -> None:
-        """Hand /tf of the tick to the record stream (the first time /tf_static too).
-
-        The first time also the robot description.
-
-        :param stream: the process's uam_runtime.composition.RecordStream.
-        :param odom: the tick's Odometry signal; ``joints`` its Joints.
-        :param ns: the stamp [ns].
-        """
+    def _setup(self) -> None:
         if self._template is None:
             from uam_core.model import PhysicalParams
             from uam_core.tf_frames import TfTree
-            from uam_core.urdf import robot_description
-            phys = PhysicalParams.from_params(self._cfg.p)
-            self._tree = tree = TfTree(phys)
-            self._template = TfTemplate(tree.moving_frames)
-            stream.add(TOPIC_ROBOT_DESCRIPTION, string_message(robot_description(phys)))
-            stream.add(TOPIC_TF_STATIC, tf_message(ns, tree.static))
-        stream.add(TOPIC_TF, self._template.encode(ns, self._tree.moving(
-            odom.position, odom.orientation, joints.position)))
+            self._phys = PhysicalParams.from_params(self._cfg.p)
+            self._tree = TfTree(self._phys)
+            self._template = TfTemplate(self._tree.moving_frames)
+
+    def tick(self, stream, odom, joints, ns: int) -> None:
+        """Hand /tf of the tick to whoever takes it: the record stream, DDS readers.
+
+        The first time it is recorded also the robot description and /tf_static; the first
+        call starts the DDS writers (/tf_static published then, stamped `ns`). Nothing is
+        built when nobody takes it.
+
+        :param stream: the process's uam_runtime.composition.RecordStream, or None
+            (isolated).
+        :param odom: the tick's Odometry signal; ``joints`` its Joints.
+        :param ns: the stamp [ns].
+        """
+        dds = self.dds
+        if dds is not None and dds.available and not dds.started:
+            self._setup()
+            dds.start(tf_message(ns, self._tree.static))
+        record = stream is not None and stream.active()
+        live = dds is not None and dds.listened()
+        if not (record or live):
+            return
+        self._setup()
+        data = self._template.encode(ns, self._tree.moving(
+            odom.position, odom.orientation, joints.position))
+        if record:
+            if not self._recorded:
+                from uam_core.urdf import robot_description
+                stream.add(TOPIC_ROBOT_DESCRIPTION, string_message(robot_description(self._phys)))
+                stream.add(TOPIC_TF_STATIC, tf_message(ns, self._tree.static))
+                self._recorded = True
+            stream.add(TOPIC_TF, data)
+        if live:
+            dds.publish(data)

@@ -124,7 +124,7 @@ class SimNode(UamNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
         self.wire = wire.Wire()
         self.pub_description = publish_description(self, PhysicalParams.from_params(p))
-        self.visual = visual_enabled()  # /tf to the record stream (UAM_VISUAL)
+        self.visual = visual_enabled()  # /tf to the record stream and DDS (UAM_VISUAL)
         self.tf_every = max(1, int(round(TF_PERIOD * rate)))  # ticks between two /tf
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
@@ -165,7 +165,7 @@ class SimNode(UamNode):
         self._ok_checked = 0.0
         self._serviced = 0.0
         self.watch: PublisherWatch | None = None  # foreign publishers, from tick 0 on
-        self.frames = PlantFrames(self.cfg)  # /tf to the record stream (composed)
+        self.frames = PlantFrames(self.cfg, self)  # /tf to the record stream and DDS
         self.resends = 0
 
     # -- parameters ---------------------------------------------------------------------
@@ -245,9 +245,8 @@ class SimNode(UamNode):
             self.pub_rotors.publish(w.rotor_speeds(pl.speeds, ns))
         if self.listened(self.pub_dist):
             self.pub_dist.publish(w.world_force(self.disturbance.sample(k * self.tc), ns))
-        stream = self.record_stream
-        if self.visual and k % self.tf_every == 0 and stream is not None and stream.active():
-            self.frames.record(stream, odom, joints, ns)
+        if self.visual and k % self.tf_every == 0:  # (built only if someone takes it)
+            self.frames.tick(self.record_stream, odom, joints, ns)
 
     def _diagnostics(self, k: int, force: bool = False) -> None:
         t = k * self.tc
