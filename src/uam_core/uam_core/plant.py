@@ -50,6 +50,11 @@ class Mixer:
         self.A_inv = np.linalg.inv(self.A)
         self._A_inv_rows = self.A_inv.tolist()
         self.w_min, self.w_max = uav.rotor_speed_min, uav.rotor_speed_max
+        self._fast = None  # the compiled rotor_speeds (uam_core.kernels), when enabled
+        if kernels.ENABLED:
+            from .kernels import mixer_fast
+            self._fast = mixer_fast.rotor_speeds
+            self._fast.compile('(f8[:, ::1], f8, f8, f8, f8, f8, f8)')  # now, not at a tick
 
     def rotor_speeds(self, wrench) -> np.ndarray:
         """Return the rotor speeds [rad/s] for a wrench within the speed limits.
@@ -71,6 +76,8 @@ class Mixer:
         """
         U1, U2, U3, U4 = wrench.tolist() if isinstance(wrench, np.ndarray) else map(float, wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
+        if self._fast is not None:  # the same arithmetic compiled (kernels.mixer_fast)
+            return self._fast(self.A_inv, lo, hi, U1, U2, U3, U4)
         rows = self._A_inv_rows
         # Scalar math: this runs at every control tick.
         exact = [r[0] * U1 + r[1] * U2 + r[2] * U3 + r[3] * U4 for r in rows]

@@ -157,7 +157,6 @@ class Simulation:
         self.kin = Kinematics(self.model)
         self.k = 0
         self.trace = Trace()
-        self._loops = (*self.quad.inner.values(), *self.arm.loops)
         self._no_gains = [0.0] * 12
         self.listeners = []  # callables (sim, t, odom, joints, ref, wrench, effort)
         self.stop_requested = False
@@ -196,10 +195,12 @@ class Simulation:
                           zeta_r=ref.zeta, wrench_cmd=wrench_cmd, wrench=pl.wrench,
                           effort=pl.effort, rotor_speeds=pl.speeds, gains=self._gains())
 
-    def _gains(self) -> list[float]:
+    def _gains(self):
         if self.p['control.law'] not in STW_LAWS:  # stwca and implicit_stw adapt K1, K2
             return self._no_gains
-        return [k for loop in self._loops for k in (loop.stw.k1, loop.stw.k2)]
+        # K1, K2 of each loop, z roll pitch yaw q1 q2: read from the blocks' state arrays
+        # (those of loop.stw.k1, .k2) at once
+        return np.concatenate((self.quad.adapted_gains(), self.arm.adapted_gains()))
 
     def run(self, duration: float | None = None, progress=None) -> dict:
         """Run to ``duration`` and return the metrics and timing (:func:`run_result`).

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .. import kernels
+from ..kernels import loops_fast as lay
 from ..model import NQ, UamModel
 from ..physical import PhysicalParams
 from ..params import ARM_LOOPS
@@ -35,11 +37,19 @@ class ComputedTorque:
         self.model = UamModel(PhysicalParams.from_params(p)) if model is None else model
         self._data = self.model.data()
         self.law = p['control.law']
-        self.loops = [InnerLoop(lp, loop, period) for loop, lp in zip(ARM_LOOPS, arm_loops(p))]
+        # the loops' states and gains, in arrays the compiled step reads too
+        self._ls = np.zeros((len(ARM_LOOPS), lay.LOOP_STATE))
+        self._lp = np.zeros((len(ARM_LOOPS), lay.LOOP_PARAMS))
+        self.loops = [InnerLoop(lp, loop, period, state=self._ls[i], param_array=self._lp[i])
+                      for i, (loop, lp) in enumerate(zip(ARM_LOOPS, arm_loops(p)))]
         self._q = np.zeros(NQ)
         self._v = np.zeros(NQ)
         self._a = np.zeros(NQ)
-        self.nu = np.zeros(2)
+        self.nu = self._a[6:8]  # nu_q of eq. 36, the joints' accelerations RNEA takes
+        self._fast = kernels.ENABLED  # the compiled scalar part (read once, here)
+        if self._fast:  # compiled (or loaded from the cache) now, not at the first tick
+            lay.joint_loops.compile('(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], '
+                                    'f8[::1])')
 
     def set_params(self, p: dict) -> None:
         """Take the joint loops' gains from ``p`` from the next period on."""
@@ -54,6 +64,12 @@ class ComputedTorque:
         :return: Gamma = (tau_q1, tau_q2) [N m], a new array.
         """
         zr, dzr, ddzr = ref.zeta, ref.zeta_dot, ref.zeta_ddot
+        if self._fast:  # the same arithmetic compiled (uam_core.kernels.loops_fast)
+            inp = np.array((*meas.q, *meas.dq, zr[4], zr[5], dzr[4], dzr[5], ddzr[4], ddzr[5],
+                            *meas.euler), dtype=float)
+            lay.joint_loops(self._lp, self._ls, inp, self._q, self._v, self._a)
+            tau = pin.rnea(self.model.pin, self._data, self._q, self._v, self._a)
+            return tau[6:8].copy()
         for i, loop in enumerate(self.loops):
             # sigma_qi = q_dot_i - q_dot_ri + lambda_i (q_i - q_ri)  (eq. 37)
             self.nu[i] = loop(meas.q[i] - zr[4 + i], meas.dq[i] - dzr[4 + i], ddzr[4 + i])
@@ -65,6 +81,10 @@ class ComputedTorque:
         a[6:8] = self.nu
         tau = pin.rnea(self.model.pin, self._data, q, v, a)
         return tau[6:8].copy()
+
+    def adapted_gains(self) -> np.ndarray:
+        """Return K1, K2 of the q1 and q2 loops (4,), a new array (0 for PID)."""
+        return self._ls[:, lay.K1:lay.K2 + 1].ravel()  # (a copy: not contiguous)
 
     def diagnostics(self) -> dict:
         """Return the q1, q2 loops' diagnostics by loop name."""

@@ -72,3 +72,72 @@ class LowPass:
         else:
             self._y = self._y + self._a * (x - self._y)
         return self._y
+
+
+class _HeldIn:
+    """A filter on floats whose state [started, value] and gains live in a block's arrays.
+
+    :param state: the block's state array; the filter's is at ``state[at]``,
+        ``state[at + 1]``.
+    :param params: the block's parameter array; the filter's 1 - exp(-h/tau) at
+        ``params[a_at]``, and tau at ``params[tau_at]`` if given.
+    """
+
+    def __init__(self, state, at: int, params, a_at: int, tau_at: int | None = None):
+        self._s, self._at = state, at
+        self._p, self._a_at, self._tau_at = params, a_at, tau_at
+
+    @property
+    def _a(self) -> float:
+        return float(self._p[self._a_at])
+
+    @_a.setter
+    def _a(self, a: float) -> None:
+        self._p[self._a_at] = a
+
+    def _get(self):
+        return float(self._s[self._at + 1]) if self._s[self._at] else None
+
+    def _put(self, value) -> None:
+        if value is None:
+            self._s[self._at] = 0.0
+        else:
+            self._s[self._at], self._s[self._at + 1] = 1.0, value
+
+
+class HeldFilteredDerivative(_HeldIn, FilteredDerivative):
+    """A :class:`FilteredDerivative` on floats, held in a block's arrays (see _HeldIn).
+
+    :param tau: the time constant [s] >= 0; ``period`` the sampling period h [s] > 0.
+    :param state: ``at``, ``params``, ``a_at``: where it is held (:class:`_HeldIn`).
+    """
+
+    _z = property(_HeldIn._get, _HeldIn._put)
+
+    def __init__(self, tau: float, period: float, state, at: int, params, a_at: int):
+        _HeldIn.__init__(self, state, at, params, a_at)
+        FilteredDerivative.__init__(self, tau, period)
+
+
+class HeldLowPass(_HeldIn, LowPass):
+    """A :class:`LowPass` on floats, held in a block's arrays (see _HeldIn).
+
+    :param tau: the time constant [s] >= 0; ``period`` the sampling period h [s] > 0.
+    :param state: ``at``, ``params``, ``a_at``, ``tau_at``: where it is held.
+    """
+
+    _y = property(_HeldIn._get, _HeldIn._put)
+
+    @property
+    def tau(self) -> float:
+        """The time constant [s] (0: no filter)."""
+        return float(self._p[self._tau_at])
+
+    @tau.setter
+    def tau(self, tau: float) -> None:
+        self._p[self._tau_at] = tau
+
+    def __init__(self, tau: float, period: float, state, at: int, params, a_at: int,
+                 tau_at: int):
+        _HeldIn.__init__(self, state, at, params, a_at, tau_at)
+        LowPass.__init__(self, tau, period)

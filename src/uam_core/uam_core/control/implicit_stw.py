@@ -60,6 +60,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
+from ..kernels import loops_fast as lay
+from .slots import param_slot, state_slot
 from .super_twisting import implicit_step
 
 
@@ -96,12 +100,36 @@ class ImplicitAdaptiveSuperTwisting:
 
     :param gains: the loop's gains.
     :param period: the control period h [s] (> 0).
+    :param state: the loop's state array (LOOP_STATE floats of
+        uam_core.kernels.loops_fast) that holds K1, K2 and v (default: its own).
+    :param params: the loop's parameter array (LOOP_PARAMS) for the gains (default: its own).
     """
 
-    def __init__(self, gains: ImplicitStwGains, period: float):
+    k1 = state_slot(lay.K1, 'the adapted gain K1')
+    k2 = state_slot(lay.K2, 'K2 of K1 (ImplicitStwGains.k2)')
+    v = state_slot(lay.V, 'the estimate v of the perturbation [sigma\'s units/s]')
+    period = param_slot(lay.PERIOD, 'the control period h [s]')
+
+    def __init__(self, gains: ImplicitStwGains, period: float, state=None, params=None):
+        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
+        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
+        self._p[lay.LAW] = lay.LAW_IMPLICIT_STW
         self.period = period
         self.gains = gains
         self.reset()
+
+    @property
+    def gains(self) -> ImplicitStwGains:
+        """Return the ImplicitStwGains (held in the parameter array too)."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, g: ImplicitStwGains) -> None:
+        self._gains = g
+        p = self._p
+        p[lay.LAM], p[lay.HORIZON], p[lay.RATE], p[lay.BAND] = g.lam, g.horizon, g.rate, g.band
+        p[lay.K1_MIN], p[lay.K1_MAX] = g.k1_min, g.k1_max
+        p[lay.IMPL_EPSILON], p[lay.BETA_0] = g.epsilon, g.beta_0
 
     def set_gains(self, gains: ImplicitStwGains) -> None:
         """Take these gains from the next period on; the adapted K1 and v are kept."""

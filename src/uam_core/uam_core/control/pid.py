@@ -1,5 +1,10 @@
 """PID on one axis (Table I gains; eqs. 23-24 for the outer x/y loops)."""
 
+import numpy as np
+
+from ..kernels import loops_fast as lay
+from .slots import param_slot, state_slot
+
 
 class Pid:
     """u = kp e + ki int(e) + kd e_rate, the integral advanced by forward Euler after use.
@@ -10,9 +15,21 @@ class Pid:
     :param kp: the proportional gain; ``ki`` the integral gain [1/s]; ``kd`` the
         derivative gain [s] (units over those of the error).
     :param period: the control period [s].
+    :param state: the loop's state array (LOOP_STATE floats of
+        uam_core.kernels.loops_fast) to keep the integral in (default: its own).
+    :param params: the loop's parameter array (LOOP_PARAMS) for the gains (default: its own).
     """
 
-    def __init__(self, kp: float, ki: float, kd: float, period: float):
+    kp = param_slot(lay.KP, 'the proportional gain')
+    ki = param_slot(lay.KI, 'the integral gain [1/s]')
+    kd = param_slot(lay.KD, 'the derivative gain [s]')
+    period = param_slot(lay.PERIOD, 'the control period [s]')
+    integral = state_slot(lay.INTEGRAL, 'the integral of the error [e s]')
+
+    def __init__(self, kp: float, ki: float, kd: float, period: float, state=None,
+                 params=None):
+        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
+        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
         self.kp, self.ki, self.kd = kp, ki, kd
         self.period = period
         self.integral = 0.0

@@ -25,14 +25,19 @@ import math
 
 import numpy as np
 
+from .. import kernels
+from ..kernels import loops_fast as lay
 from ..kinematics import wrap_angle
 from ..params import QUAD_LOOPS
 from ..signals import Measurement, References
-from .filters import FilteredDerivative, LowPass
+from .filters import HeldFilteredDerivative, HeldLowPass
 from .gains import STW_LAWS, LoopParams, QuadParams, model_mass  # noqa: F401 - imported from here
 from .implicit_stw import ImplicitAdaptiveSuperTwisting
 from .pid import Pid
+from .slots import param_slot, state_slot
 from .super_twisting import AdaptiveSuperTwisting
+
+_LAW_CODE = {'pid': lay.LAW_PID, 'stwca': lay.LAW_STWCA, 'implicit_stw': lay.LAW_IMPLICIT_STW}
 
 
 class InnerLoop:
@@ -46,19 +51,30 @@ class InnerLoop:
     :param loop: the loop's name (z, roll, pitch, yaw, q1, q2).
     :param period: the control period [s].
     :param feedforward: the PID adds the reference acceleration a_ref.
+    :param state: the array (LOOP_STATE floats of uam_core.kernels.loops_fast) that holds
+        the loop's state, its controller's compiled kernel reading it too (default: its own).
+    :param param_array: the array (LOOP_PARAMS floats) that holds its gains (default: its own).
     """
 
-    def __init__(self, params: LoopParams, loop: str, period: float, feedforward: bool = True):
+    sigma = state_slot(lay.SIGMA, 'sigma (STWCA) or the error rate (PID) of the last period')
+    feedforward = param_slot(lay.FEEDFORWARD, 'the PID adds a_ref', bool)
+
+    def __init__(self, params: LoopParams, loop: str, period: float, feedforward: bool = True,
+                 state=None, param_array=None):
+        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
+        self._p = np.zeros(lay.LOOP_PARAMS) if param_array is None else param_array
         self.law, self.loop = params.law, loop
+        self._p[lay.LAW], self._p[lay.PERIOD] = _LAW_CODE[self.law], period
         self.feedforward = feedforward
+        held = {'state': self._s, 'params': self._p}
         if self.law == 'stwca':
             self.stw = AdaptiveSuperTwisting(params.stw, period, params.gain_floor,
-                                             params.gain_ceiling, params.discretisation)
+                                             params.gain_ceiling, params.discretisation, **held)
         elif self.law == 'implicit_stw':
-            self.stw = ImplicitAdaptiveSuperTwisting(params.stw, period)
+            self.stw = ImplicitAdaptiveSuperTwisting(params.stw, period, **held)
         else:
             g = params.pid
-            self.pid = Pid(g.kp, g.ki, g.kd, period)
+            self.pid = Pid(g.kp, g.ki, g.kd, period, **held)
         self.sigma = 0.0
 
     def set_params(self, p: dict) -> None:
@@ -110,28 +126,58 @@ class QuadController:
     :raises ValueError: for an unknown ``control.mass_model`` or STW discretisation.
     """
 
+    Ixx = param_slot(lay.Q_IXX, 'the UAV inertia about x_B [kg m^2]')
+    Iyy = param_slot(lay.Q_IYY, 'about y_B [kg m^2]')
+    Izz = param_slot(lay.Q_IZZ, 'about z_B [kg m^2]')
+    mass = param_slot(lay.Q_MASS, 'the mass of eqs. 22 and 28 [kg]')
+    g = param_slot(lay.Q_GRAVITY, 'gravity [m/s^2]')
+    model_based = param_slot(lay.Q_MODEL_BASED, 'the inner loops carry the model terms', bool)
+    phi_d = state_slot(lay.Q_PHI_D, 'phi_d of eq. 22 of the last period [rad]')
+    theta_d = state_slot(lay.Q_THETA_D, 'theta_d of eq. 22 of the last period [rad]')
+
     def __init__(self, p: dict, period: float):
         self.period = period
         params = QuadParams.from_params(p)
         self.params = params
         self.law = params.law
+        # Every state and gain in four arrays (layout: uam_core.kernels.loops_fast), which
+        # the objects below read and write, and the compiled step too when it is enabled.
+        self._s, self._p = np.zeros(lay.QUAD_STATE), np.zeros(lay.QUAD_PARAMS)
+        self._ls = np.zeros((lay.QUAD_ROWS, lay.LOOP_STATE))  # z roll pitch yaw, outer x y
+        self._lp = np.zeros((lay.QUAD_ROWS, lay.LOOP_PARAMS))
+        self._p[lay.Q_PERIOD] = period
         self.Ixx, self.Iyy, self.Izz = params.inertia
         self.mass = params.mass  # nominal: no payload
         self.g = params.gravity
-        self.outer = {ax: Pid(g.kp, g.ki, g.kd, period) for ax, g in zip('xy', params.outer)}
+        self.outer = {ax: Pid(g.kp, g.ki, g.kd, period, self._ls[i], self._lp[i])
+                      for i, (ax, g) in enumerate(zip('xy', params.outer), 4)}
         # The PID baseline is plain feedback (no reference feed-forward, no gyroscopic
         # compensation; gravity and tilt compensation on z only) unless its feed-forward
         # switch is on; STWCA is eqs. 28, 31-33.
         self.model_based = params.model_based
-        self.inner = {loop: InnerLoop(lp, loop, period, self.model_based)
-                      for loop, lp in zip(QUAD_LOOPS, params.loops)}
-        self._u1 = LowPass(params.thrust_filter, period)  # the U1 of eq. 22
+        self.inner = {loop: InnerLoop(lp, loop, period, self.model_based, self._ls[i],
+                                      self._lp[i])
+                      for i, (loop, lp) in enumerate(zip(QUAD_LOOPS, params.loops))}
+        s, q = self._s, self._p
+        # the U1 of eq. 22
+        self._u1 = HeldLowPass(params.thrust_filter, period, s, lay.Q_U1, q, lay.Q_U1_A,
+                               lay.Q_U1_TAU)
         tau = params.attitude_reference_filter
         # phi_d, theta_d come from eq. 22 each tick; their rates and accelerations, which
         # eqs. 31-32 need, by filtered differentiation.
-        self._d1 = {a: FilteredDerivative(tau, period) for a in ('phi', 'theta')}
-        self._d2 = {a: FilteredDerivative(tau, period) for a in ('phi', 'theta')}
+        self._d1 = {'phi': HeldFilteredDerivative(tau, period, s, lay.Q_D1_PHI, q,
+                                                  lay.Q_D1_PHI_A),
+                    'theta': HeldFilteredDerivative(tau, period, s, lay.Q_D1_THETA, q,
+                                                    lay.Q_D1_THETA_A)}
+        self._d2 = {'phi': HeldFilteredDerivative(tau, period, s, lay.Q_D2_PHI, q,
+                                                  lay.Q_D2_PHI_A),
+                    'theta': HeldFilteredDerivative(tau, period, s, lay.Q_D2_THETA, q,
+                                                    lay.Q_D2_THETA_A)}
         self.phi_d = self.theta_d = 0.0
+        self._fast = kernels.ENABLED  # the compiled step (read once, at construction)
+        if self._fast:  # compiled (or loaded from the cache) now, not at the first tick
+            lay.quad_step.compile('(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], '
+                                  'f8[::1])')
 
     def set_params(self, p: dict) -> None:
         """Live gain change: takes effect at the next tick; integrators are kept."""
@@ -158,6 +204,13 @@ class QuadController:
         :param ref: the references of t_k (zeta_r [m, rad] and its two derivatives).
         :return: U1..U4 [N, N m, N m, N m], a new array (before the mixer's limits).
         """
+        if self._fast:  # the same arithmetic compiled (uam_core.kernels.loops_fast)
+            out = np.empty(4)
+            lay.quad_step(self._p, self._s, self._lp, self._ls,
+                          np.array((*meas.euler, *meas.euler_rate, *meas.position,
+                                    *meas.velocity, *ref.zeta, *ref.zeta_dot, *ref.zeta_ddot),
+                                   dtype=float), out)
+            return out
         phi, theta, psi = meas.euler
         dphi, dtheta, dpsi = meas.euler_rate
         x, y, z = meas.position
@@ -190,6 +243,10 @@ class QuadController:
             U3 -= (Izz - Ixx) * dphi * dpsi  # eq. 32
             U4 -= (Ixx - Iyy) * dtheta * dphi  # eq. 33
         return np.array([U1, U2, U3, U4])
+
+    def adapted_gains(self) -> np.ndarray:
+        """Return K1, K2 of the z, roll, pitch and yaw loops (8,), a new array (0 for PID)."""
+        return self._ls[:4, lay.K1:lay.K2 + 1].ravel()  # (a copy: not contiguous)
 
     def diagnostics(self) -> dict:
         """Return each inner loop's diagnostics and phi_d, theta_d [rad] of the period."""

@@ -36,7 +36,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .filters import FilteredDerivative
+import numpy as np
+
+from ..kernels import loops_fast as lay
+from .filters import HeldFilteredDerivative
+from .slots import param_slot, state_slot
 
 
 @dataclass
@@ -64,20 +68,49 @@ class AdaptiveSuperTwisting:
     :param gain_floor: K1, K2 kept >= it when > 0.
     :param gain_ceiling: K1, K2 kept <= it when > 0.
     :param discretisation: ``explicit`` (forward Euler) or ``implicit``.
+    :param state: the loop's state array (LOOP_STATE floats of
+        uam_core.kernels.loops_fast) that holds K1, K2, v and the differentiator
+        (default: its own).
+    :param params: the loop's parameter array (LOOP_PARAMS) for the gains (default: its own).
     :raises ValueError: for another discretisation.
     """
 
+    k1 = state_slot(lay.K1, 'the adapted gain K1')
+    k2 = state_slot(lay.K2, 'the adapted gain K2')
+    v = state_slot(lay.V, 'the integral term v [sigma\'s units/s]')
+    sigma_dot = state_slot(lay.SIGMA_DOT, 'the filtered rate of sigma of the last period')
+    period = param_slot(lay.PERIOD, 'the control period h [s]')
+    floor = param_slot(lay.FLOOR, 'K1, K2 kept >= it when > 0')
+    ceiling = param_slot(lay.CEILING, 'K1, K2 kept <= it when > 0')
+    implicit = param_slot(lay.IMPLICIT, 'the implicit discretisation', bool)
+
     def __init__(self, gains: StwGains, period: float, gain_floor: float = 0.0,
-                 gain_ceiling: float = 0.0, discretisation: str = 'explicit'):
+                 gain_ceiling: float = 0.0, discretisation: str = 'explicit', state=None,
+                 params=None):
         if discretisation not in ('explicit', 'implicit'):
             raise ValueError(f'discretisation: {discretisation!r} is not explicit or implicit')
+        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
+        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
+        self._p[lay.LAW] = lay.LAW_STWCA
         self.period = period
         self.gains = gains
         self.floor = gain_floor
         self.ceiling = gain_ceiling
         self.implicit = discretisation == 'implicit'
-        self._diff = FilteredDerivative(gains.tau, period)
+        self._diff = HeldFilteredDerivative(gains.tau, period, self._s, lay.DIFF_STARTED,
+                                            self._p, lay.DIFF_A)
         self.reset()
+
+    @property
+    def gains(self) -> StwGains:
+        """Return the StwGains (lambda, alpha and epsilon held in the parameter array too)."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: StwGains) -> None:
+        self._gains = gains
+        p = self._p
+        p[lay.LAM], p[lay.ALPHA], p[lay.EPSILON] = gains.lam, gains.alpha, gains.epsilon
 
     def set_gains(self, gains: StwGains) -> None:
         """Change alpha, epsilon, lambda, tau live; the adapted K1, K2 are kept."""
