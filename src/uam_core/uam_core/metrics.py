@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .kinematics import rot_zyx, rotation_error
+# (theta_e: uam_core.kinematics.rot_zyx and rotation_error, all samples at once)
 
 INPUT_NAMES = ('U1', 'U2', 'U3', 'U4', 'tau1', 'tau2')
 
@@ -26,8 +26,20 @@ def tracking_errors(p_des, eul_des, p_act, R_act) -> tuple[np.ndarray, np.ndarra
     eul_des: desired [phi theta psi] rows; R_act: actual rotation matrices (N x 3 x 3).
     """
     e_pos = np.linalg.norm(np.asarray(p_des) - np.asarray(p_act), axis=1)
-    e_rot = np.array([rotation_error(R, rot_zyx(*eul)) for R, eul in zip(R_act, eul_des)])
-    return e_pos, e_rot
+    eul = np.asarray(eul_des, dtype=float).reshape(-1, 3)
+    R = np.asarray(R_act, dtype=float).reshape(-1, 3, 3)
+    # rot_zyx and rotation_error (uam_core.kinematics) for all samples at once
+    cf, sf = np.cos(eul[:, 0]), np.sin(eul[:, 0])
+    ct, st = np.cos(eul[:, 1]), np.sin(eul[:, 1])
+    cp, sp = np.cos(eul[:, 2]), np.sin(eul[:, 2])
+    Rd = np.stack([cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
+                   sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,
+                   -st, ct * sf, ct * cf], axis=1).reshape(-1, 3, 3)
+    E = np.einsum('nki,nkj->nij', R, Rd)  # R_actual^T R_desired
+    s = 0.5 * np.sqrt((E[:, 2, 1] - E[:, 1, 2]) ** 2 + (E[:, 0, 2] - E[:, 2, 0]) ** 2
+                      + (E[:, 1, 0] - E[:, 0, 1]) ** 2)
+    c = 0.5 * (E[:, 0, 0] + E[:, 1, 1] + E[:, 2, 2] - 1.0)
+    return e_pos, np.arctan2(s, c)
 
 
 def rmse(x) -> float:

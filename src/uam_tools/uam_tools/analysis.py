@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uam_core import error_split
-from uam_core.kinematics import Kinematics, euler_zyx
+from uam_core.kinematics import Kinematics
 from uam_core.model import UamModel
 from uam_core.physical import PhysicalParams
 
@@ -82,7 +82,7 @@ def _bulk(datas: list[bytes], raw) -> tuple[np.ndarray, np.ndarray] | None:
     probes = sorted({0, 1, n // 3, n // 2, n - 1})
     decoded = {i: raw(datas[i]) for i in probes}
     k = len(decoded[0][1])
-    offsets = []
+    offsets, last = [], -8
     for j in range(k):
         common = None
         for i in probes:
@@ -90,9 +90,14 @@ def _bulk(datas: list[bytes], raw) -> tuple[np.ndarray, np.ndarray] | None:
             while (at := datas[i].find(pattern, at + 1)) >= 0:
                 found.add(at)
             common = found if common is None else common & found
-        if common is None or len(common) != 1:
+        # The readers give the doubles in the message's order: a value that also appears
+        # elsewhere (a zero quaternion component in every probe) is the first place after
+        # the previous one; a wrong guess fails the check below.
+        after = sorted(o for o in (common or ()) if o >= last + 8)
+        if not after:
             return None
-        offsets.append(common.pop())
+        last = after[0]
+        offsets.append(last)
     buf = np.frombuffer(b''.join(datas), dtype=np.uint8).reshape(n, size)
     values = np.stack([buf[:, o:o + 8].copy().view('<f8')[:, 0] for o in offsets], axis=1)
     stamps = (buf[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
@@ -188,18 +193,14 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             t, (said, n) = next(iter(short.items()))
             warn(f'{path}: the summary counts {said} messages on {t} but the file holds {n}'
                  f'{f" (and {len(short) - 1} more topics differ)" if len(short) > 1 else ""}')
-    raw_state: dict[str, list[bytes]] = {t: [] for t in STATE}
+    raw: dict[str, list[bytes]] = {t: [] for t in wanted}
     for topic, msgtype, _, data in messages:
         if msgtype != topics.TOPICS[topic]:
             raise AnalysisError(f'{path}: {topic} is {msgtype}, expected {topics.TOPICS[topic]}')
-        if topic in raw_state:
-            raw_state[topic].append(data)
-            continue
-        try:
-            stamp, values = _DECODE[topic](data)
-        except ValueError as exc:
-            raise AnalysisError(f'{path}: {topic}: malformed message: {exc}') from None
-        series[topic][stamp] = values
+        raw[topic].append(data)
+    raw_state = {t: raw[t] for t in STATE if t in raw}
+    for topic in NEEDED:
+        series[topic] = _series(path, topic, raw[topic])
     missing = [t for t in NEEDED if not series[t]]
     if missing:
         raise AnalysisError(f'{path}: no messages on {", ".join(missing)} '
@@ -225,15 +226,15 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
             raise AnalysisError(f'{path}: {name} at t={t[bad[0]]:.4f}s: non-finite value or '
                                 f'zero quaternion')
     ee_pos = pose[:, :3]
-    ee_rot = np.array([topics.rotation_from_quat(*q) for q in pose[:, 3:7]]).reshape(n, 3, 3)
+    ee_rot = _rotations(pose[:, 3:7])
     kappa_d = np.zeros((n, 6))
     kappa_d[:, :3] = des[:, :3]
-    kappa_d[:, 3:] = [euler_zyx(topics.rotation_from_quat(*q)) for q in des[:, 3:7]]
+    kappa_d[:, 3:] = _euler_zyx(_rotations(des[:, 3:7]))
     scenario = info_meta.get('scenario', path.stem)
     controller = info_meta.get('controller', '?')
     extra = {'source': info_meta.get('source', '?'), 'path': str(path),
              'plant': info_meta.get('plant', '?'), 'recovered': recover}
-    if state and all(raw_state.values()):
+    if state and len(raw_state) == len(STATE) and all(raw_state.values()):
         cols = {topic: _state_series(path, topic, raw_state[topic], stamps)
                 for topic in STATE}
         if all(c is not None for c in cols.values()):
@@ -245,6 +246,45 @@ def read_run(path, warn=None, state: bool = True) -> RunData:
     except (KeyError, TypeError, ValueError):
         pass
     return RunData(scenario, controller, t, ee_pos, ee_rot, kappa_d, wrench, effort, extra)
+
+
+def _rotations(quats: np.ndarray) -> np.ndarray:
+    """N x 3 x 3 rotation matrices of N quaternions x, y, z, w (each normalised first).
+
+    uam_runtime.topics.rotation_from_quat row by row, in one numpy pass.
+    """
+    q = quats / np.linalg.norm(quats, axis=1)[:, None]
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                    axis=1).reshape(-1, 3, 3)
+
+
+def _euler_zyx(R: np.ndarray) -> np.ndarray:
+    """N x 3 (phi, theta, psi) of N rotation matrices (uam_core.kinematics.euler_zyx)."""
+    return np.column_stack((np.arctan2(R[:, 2, 1], R[:, 2, 2]),
+                            np.arctan2(-R[:, 2, 0], np.hypot(R[:, 2, 1], R[:, 2, 2])),
+                            np.arctan2(R[:, 1, 0], R[:, 0, 0])))
+
+
+def _series(path, topic: str, datas: list[bytes]) -> dict[int, tuple]:
+    """{stamp [ns]: the values :data:`_DECODE` reads} of one topic's messages.
+
+    In bulk when the messages share one layout (:func:`_bulk`; a 30 s run's 120,000
+    messages one by one cost seconds), else message by message; the last message of a
+    stamp wins either way.
+
+    :raises AnalysisError: for a malformed message.
+    """
+    decode = _DECODE[topic]
+    try:
+        bulk = _bulk(datas, decode)
+        if bulk is not None:
+            return dict(zip(bulk[0].tolist(), map(tuple, bulk[1].tolist())))
+        return dict(decode(d) for d in datas)
+    except ValueError as exc:
+        raise AnalysisError(f'{path}: {topic}: malformed message: {exc}') from None
 
 
 def _state_series(path, topic: str, datas: list[bytes], stamps: list[int]):
