@@ -190,8 +190,8 @@ def test_compiled_controllers_are_the_python_classes_tick_by_tick(load, monkeypa
             assert np.array_equal(u_ref, u_fast), (k, type(a).__name__, u_ref, u_fast)
             assert a.diagnostics() == b.diagnostics(), k
     quad_ref, quad_fast = ref_blocks[0], fast_blocks[0]
-    assert np.array_equal(quad_ref._ls, quad_fast._ls) and np.array_equal(quad_ref._s,
-                                                                           quad_fast._s)
+    assert np.array_equal(quad_ref._ls, quad_fast._ls)
+    assert np.array_equal(quad_ref._s, quad_fast._s)
     if law != 'pid':  # the adapted gains moved and are read back as the node reads them
         assert quad_fast.inner['roll'].stw.k1 != p[f'control.{law}.roll.k1_0']
 
