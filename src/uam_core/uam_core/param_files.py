@@ -192,3 +192,32 @@ def parse_yaml(text: str, where: str) -> Any:
         raise ParamError(f'{where}:{line} not valid YAML ({problem})') from None
     except RecursionError:  # a bound above should come first; never a traceback
         raise ParamError(f'{where}: refused: nested too deep') from None
+
+
+def config_files(config_dir: str | Path, scenario: str, controller: str,
+                 trajectory: str | None = None) -> list[Path]:
+    """The files of one run, in override order (the nodes get the same list).
+
+    ``trajectory``: a file of trajectories/ read after mission.yaml (None: mission.yaml's,
+    the helix). Raises ParamError for a folder without uam.yaml or a missing file.
+    """
+    root = Path(config_dir)
+    for kind, name in (('scenario', scenario), ('controller', controller),
+                       ('trajectory', trajectory)):
+        if name is not None and (not name or Path(name).name != name or name in ('.', '..')):
+            folder = 'trajectories' if kind == 'trajectory' else f'{kind}s'
+            raise ParamError(f'{kind} {name!r}: a file name of {root / folder} without '
+                             f'.yaml, not a path')
+    if not (root / 'uam.yaml').is_file():
+        raise ParamError(f'{root}: not a config folder (no uam.yaml in it)')
+    files = [root / 'uam.yaml', root / 'mission.yaml',
+             root / 'controllers' / f'{controller}.yaml',
+             root / 'scenarios' / f'{scenario}.yaml']
+    if trajectory is not None:
+        files.insert(2, root / 'trajectories' / f'{trajectory}.yaml')
+    for f in files[2:]:
+        if not f.exists():
+            kind = f.parent.name[:-1] if f.parent.name != 'trajectories' else 'trajectory'
+            choices = sorted(p.stem for p in f.parent.glob('*.yaml'))
+            raise ParamError(f'{f}: no such {kind} "{f.stem}" (choices: {", ".join(choices)})')
+    return files

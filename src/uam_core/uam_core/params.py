@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from .param_files import config_files  # noqa: F401 - (the files of a run: params.config_files)
 from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError, _Loader,  # noqa: F401,E501
                           YamlBoundError, parse_yaml, read_text_file)
 
@@ -385,6 +386,11 @@ def _values(paths, node_name, specs, strict_unknown, node_setting=None):
         if spec is None:
             if (strict_unknown and key not in ALL_SPECS
                     and not (node_setting is not None and node_setting(key))):
+                group = sorted(k for k in ALL_SPECS if k.startswith(key + '.'))
+                if group:  # `helix: 5.0`: a group's name given a value
+                    more = ', ...' if len(group) > 3 else ''
+                    raise ParamError(f'{where}: {key}: a group of parameters '
+                                     f'({", ".join(group[:3])}{more}), not a value')
                 raise ParamError(f'{where}: {key}: unknown parameter')
             continue
         try:
@@ -525,26 +531,3 @@ def substeps(physics_rate: float, control_rate: float) -> int | None:
     if n < 1 or abs(ratio - n) > 1e-9 * ratio:
         return None
     return n
-
-
-def config_files(config_dir: str | Path, scenario: str, controller: str,
-                 trajectory: str | None = None) -> list[Path]:
-    """The files of one run, in override order (the nodes get the same list).
-
-    ``trajectory``: a file of trajectories/ read after mission.yaml (None: mission.yaml's,
-    the helix). Raises ParamError for a folder without uam.yaml or a missing file.
-    """
-    root = Path(config_dir)
-    if not (root / 'uam.yaml').is_file():
-        raise ParamError(f'{root}: not a config folder (no uam.yaml in it)')
-    files = [root / 'uam.yaml', root / 'mission.yaml',
-             root / 'controllers' / f'{controller}.yaml',
-             root / 'scenarios' / f'{scenario}.yaml']
-    if trajectory is not None:
-        files.insert(2, root / 'trajectories' / f'{trajectory}.yaml')
-    for f in files[2:]:
-        if not f.exists():
-            kind = f.parent.name[:-1] if f.parent.name != 'trajectories' else 'trajectory'
-            choices = sorted(p.stem for p in f.parent.glob('*.yaml'))
-            raise ParamError(f'{f}: no such {kind} "{f.stem}" (choices: {", ".join(choices)})')
-    return files

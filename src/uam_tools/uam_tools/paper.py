@@ -169,6 +169,9 @@ def claim_out_dir(out: Path, duration: float | None, mode: str, force: bool = Fa
     :raises ValueError: one line naming the folder, when refused.
     :raises OSError: when the folder cannot be written.
     """
+    if out.exists() and not out.is_dir():
+        raise ValueError(f'--out {out}: not a folder (the paper writes a folder of tables, '
+                         f'figures and bags)')
     stamp = out / STAMP
     before = None
     try:
