@@ -42,8 +42,8 @@ MSG_NAME = 'TFMessage'
 MSG_TEXT = 'geometry_msgs/TransformStamped[] transforms\n'
 # The interfaces TFMessage depends on, directly or through TransformStamped.
 DEPS = ('geometry_msgs', 'std_msgs', 'builtin_interfaces')
-# The typesupports the wheels build for every message package's C side, in the order
-# rosidl_typesupport_c's dispatch tries them (Fast DDS first, the RMW here).
+# The C typesupports the wheels build for every message package: rmw_fastrtps_cpp asks
+# rosidl_typesupport_c's dispatch for the Fast DDS one; introspection is for dynamic readers.
 TYPESUPPORTS = ('rosidl_typesupport_fastrtps_c', 'rosidl_typesupport_introspection_c')
 PY_EXTENSIONS = ('rosidl_typesupport_c',) + TYPESUPPORTS
 STAMP_NAME = '.uam-build-stamp'

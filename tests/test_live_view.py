@@ -166,7 +166,7 @@ def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
     """`uam replay --view` serves the bag's topics, /tf included, as they are replayed.
 
     `uam replay --view`: the bag's topics on a Foxglove server as they are replayed;
-    /tf (no tf2_msgs class here) is streamed though it cannot go out on DDS.
+    /tf is streamed, and goes out on DDS only where tf2_msgs is installed.
     """
     from uam_tools import graph
     path = tmp_path / 'run.mcap'
@@ -178,5 +178,7 @@ def test_replay_streams_a_graph_bag_to_the_view_tf_included(tmp_path, domain):
     with _serving(argv, domain, err) as (rep, url):
         topics, got = asyncio.run(_tf_messages(url, 20))
         assert rep.poll() is None and '/tf' in topics
-        assert 'tf2_msgs/msg/TFMessage is not installed here: not published' in \
-            err.read_text()
+        # where scripts/build_tf2_msgs.py built tf2_msgs (setup.sh), /tf goes out on DDS too
+        from uam_runtime.visual import tf_message_class
+        assert ('tf2_msgs/msg/TFMessage is not installed here: not published' in
+                err.read_text()) == (tf_message_class() is None)

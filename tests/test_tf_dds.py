@@ -31,6 +31,8 @@ FRAMES = [('world', 'base_link', (1.5, -2.25, 3.0), (0.0, 0.0, 0.6, 0.8)),
           ('l1', 'end_eff', (0.1, 1e-9, -7.0), (0.0, 1.0, 0.0, 0.0)),
           ('', 'a', (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))]
 NS = 12_345_678_901  # 12.345678901 s
+# RIHS01 of tf2_msgs/msg/TFMessage in ROS 2 Jazzy (published; rosidl's golden-hash tests)
+TF_MESSAGE_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
 
 
 def _tf2_msgs():
@@ -193,6 +195,8 @@ def test_a_tfmessage_crosses_dds_between_two_processes(domain):
         assert _fields(got['/tf_raw'][0]) == [(sec, nsec + 1, *w[2:]) for w in want]
         (info,) = node.get_publishers_info_by_topic('/tf')
         assert info.topic_type == 'tf2_msgs/msg/TFMessage'
+        # the type hash a ROS install's tf2_msgs announces (rosidl's RIHS01 of the type)
+        assert str(info.topic_type_hash) == TF_MESSAGE_HASH
         assert info.node_name == 'tf_dds_test_publisher'
     finally:
         ex.shutdown()
