@@ -134,6 +134,10 @@ def _tree(tmp, name, mutation):
 def _run(root, tests):
     env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
     env['PYTHONPATH'] = f'{root}/src/uam_core'  # the copy, never the original
+    # The mutations are of the readable Python, so that is what runs (UAM_KERNELS=0): the
+    # controllers' compiled kernels are their own code, checked against it bit for bit by
+    # tests/test_kernels.py.
+    env['UAM_KERNELS'] = '0'
     return subprocess.run([sys.executable, '-m', 'pytest', '-q', '-x', '-p', 'no:cacheprovider',
                            *tests], cwd=root, env=env, capture_output=True, text=True,
                           timeout=300)
