@@ -280,7 +280,10 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
 
     def run():
         try:
-            box['result'] = graph.run_graph(ROOT / 'config', 'nominal', 'stwca', duration=8.0,
+            # long enough for two discoveries on a loaded machine (up to 3 s each seen):
+            # the /tf reader's, then the late /tf_static reader's while the run goes on
+            box['result'] = graph.run_graph(ROOT / 'config', 'nominal', 'stwca',
+                                            duration=20.0 if mode == 'composed' else 10.0,
                                             progress=False, domain_id=domain, json_out=None,
                                             isolated=mode == 'isolated')
         except Exception as exc:  # noqa: BLE001 - reported below
@@ -331,4 +334,4 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
             np.testing.assert_allclose(frames[desired], ee_desired[ns], atol=1e-15)
             checked['clik'] += 1
     assert worst < 1e-9
-    assert min(checked.values()) > 50, checked  # of the run's 800 stamps
+    assert min(checked.values()) > 50, checked  # of the run's 1000-2000 stamps
