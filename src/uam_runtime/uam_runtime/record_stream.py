@@ -25,7 +25,8 @@ from .visual import TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC
 TOPIC_RECORD_STREAM = '/uam/record_stream'
 STREAM_TYPE = 'std_msgs/msg/UInt8MultiArray'
 # index -> topic: the graph's topics, then what only the record stream carries (TF and the
-# robot description: tf2_msgs has no message class here to publish them with)
+# robot description: on DDS only while a reader outside the process is matched, and only
+# where tf2_msgs imports, uam_runtime.visual.DdsTf)
 STREAM_TOPICS = tuple(TOPICS) + (TOPIC_TF, TOPIC_TF_STATIC, TOPIC_ROBOT_DESCRIPTION)
 STREAM_INDEX = {topic: i for i, topic in enumerate(STREAM_TOPICS)}
 

@@ -11,8 +11,8 @@ vehicle: /robot_description (the URDF of uam_core.urdf, std_msgs/String) and /tf
 (rotors, end effector), both once at t = 0 and transient local, as robot_state_publisher
 offers them, and /tf (world -> base_link -> link1 -> link2, and world ->
 end_effector_desired, kappa_d) at every control tick (uam_core.tf_frames, bytes by
-uam_tools.tf_wire). Off by default: `uam replay` of all topics needs a message class per
-topic and tf2_msgs is not among the rclpy wheels.
+uam_tools.tf_wire). Off by default (`--visual`): 7.5% more bytes in a bag (5.37 against
+4.99 MB for 5 s of the nominal helix, 2026-12-17), which the analysis does not read.
 """
 
 from __future__ import annotations

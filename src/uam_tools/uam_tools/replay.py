@@ -19,8 +19,8 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
            view: tuple[str, int] | None = None) -> dict:
     """Publish the messages of `path` with their timing and /clock.
 
-    A topic whose message type is not installed here (tf2_msgs/TFMessage: not among the
-    wheels) is left out of DDS with a warning, unless ``topics`` names it (an error).
+    A topic whose message type is not installed here (tf2_msgs/TFMessage where set-up could
+    not build it) is left out of DDS with a warning, unless ``topics`` names it (an error).
 
     :param path: the bag.
     :param rate: sim seconds per wall second (> 0).

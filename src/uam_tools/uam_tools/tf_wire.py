@@ -3,8 +3,9 @@
 The messages: tf2_msgs/TFMessage, std_msgs/String (uam_runtime.visual, which the nodes use
 too) and visualization_msgs/Marker.
 
-tf2_msgs is not among the rclpy wheels (docs/design.md section 11), so there is no message class
-to serialize: the bytes are laid out here with the project's CDR writer (uam_runtime.cdr:
+tf2_msgs is not among the rclpy wheels (scripts/build_tf2_msgs.py builds it at set-up where a
+compiler is there: docs/design.md section 11), and the writers do not need its class: the
+bytes are laid out here with the project's CDR writer (uam_runtime.cdr:
 XCDR1 little endian, alignment from the end of the encapsulation header) and checked
 against rosbags' serialization of the same messages (tests/test_tf.py). The MCAP schema is
 the ros2msg text of tf2_msgs/msg/TFMessage with its dependencies, which the bag writer
