@@ -16,6 +16,7 @@ import sys
 
 import pytest
 
+import uam_fork
 from conftest import CONFIG, ROOT
 
 from uam_core import params
@@ -27,6 +28,8 @@ def uam(*args, cwd=ROOT, env=None, stdout=subprocess.PIPE):
     base = {**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_runtime:'
                                         f'{ROOT}/src/uam_tools'}
     base.update(env or {})
+    if stdout is subprocess.PIPE:  # captured: a child of tests/uam_fork.py's loaded server
+        return uam_fork.run(args, cwd=cwd, env=base, timeout=HANG_GUARD)
     return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], cwd=cwd,
                           env=base, stdout=stdout, stderr=subprocess.PIPE, text=True,
                           timeout=HANG_GUARD)

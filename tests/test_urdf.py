@@ -6,14 +6,13 @@ and the Pinocchio model built from it is today's hand-built model.
 
 import dataclasses
 import math
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import uam_fork
 from conftest import ROOT
 from uam_core import urdf
 from uam_core.model import PhysicalParams, UamModel
@@ -199,8 +198,7 @@ def uam_command(*args):
     """`uam ARGS` from the sources as a user runs it (uam_tools.entry), captured."""
     env = {'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_runtime:{ROOT}/src/uam_tools',
            'PATH': '/usr/bin:/bin'}
-    return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=300)
+    return uam_fork.run(args, cwd=ROOT, env=env, timeout=300)  # a child of its server
 
 
 def test_uam_urdf_prints_it_and_takes_params_files(tmp_path, phys):
