@@ -54,7 +54,8 @@ class Mixer:
         if kernels.ENABLED:
             from .kernels import mixer_fast
             self._fast = mixer_fast.rotor_speeds
-            self._fast.compile('(f8[:, ::1], f8, f8, f8, f8, f8, f8)')  # now, not at a tick
+            # compiled (or loaded from the cache) now, not at a tick
+            self._fast.compile('(f8[:, ::1], f8, f8, f8, f8, f8, f8, f8[::1])')
 
     def rotor_speeds(self, wrench) -> np.ndarray:
         """Return the rotor speeds [rad/s] for a wrench within the speed limits.
@@ -77,7 +78,9 @@ class Mixer:
         U1, U2, U3, U4 = wrench.tolist() if isinstance(wrench, np.ndarray) else map(float, wrench)
         lo, hi = self.w_min * self.w_min, self.w_max * self.w_max
         if self._fast is not None:  # the same arithmetic compiled (kernels.mixer_fast)
-            return self._fast(self.A_inv, lo, hi, U1, U2, U3, U4)
+            speeds = np.empty(4)
+            self._fast(self.A_inv, lo, hi, U1, U2, U3, U4, speeds)
+            return speeds
         rows = self._A_inv_rows
         # Scalar math: this runs at every control tick.
         exact = [r[0] * U1 + r[1] * U2 + r[2] * U3 + r[3] * U4 for r in rows]

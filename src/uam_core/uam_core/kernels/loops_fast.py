@@ -51,32 +51,17 @@ ARM_INPUT = 13
 
 
 @jit
-def _max(a, b):
-    return b if b > a else a  # Python's max(a, b)
-
-
-@jit
-def _min(a, b):
-    return b if b < a else a  # Python's min(a, b)
-
-
-@jit
-def _sign(x):
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
-@jit
-def filtered_derivative(S, i, a, h, x):
-    """FilteredDerivative: its state [started, z] at S[i], S[i + 1]; return dx/dt.
+def filtered_derivative(F, a, h, x):
+    """FilteredDerivative on a float: its state [started, z] in F (2,); return dx/dt.
 
     :param a: its 1 - exp(-h / tau); ``h`` the period [s]; ``x`` the sample.
     """
-    if S[i] == 0.0:
-        S[i] = 1.0
-        S[i + 1] = x * 1.0
+    if F[0] == 0.0:
+        F[0] = 1.0
+        F[1] = x * 1.0
         return 0.0 * x
-    step = a * (x - S[i + 1])
-    S[i + 1] = S[i + 1] + step
+    step = a * (x - F[1])
+    F[1] = F[1] + step
     return step / h
 
 
@@ -91,55 +76,9 @@ def _implicit_step(sigma, v, k1, k2, h):
     else:
         b = h * k1
         r = 0.5 * (-b + math.sqrt(b * b + 4.0 * (abs(target) - band)))
-        sgn = _sign(target)
+        sgn = 1.0 if target > 0.0 else (-1.0 if target < 0.0 else 0.0)
         s_next = sgn * r * r
     return (s_next - sigma) / h, sgn
-
-
-@jit
-def _stwca(P, S, sigma):
-    # super_twisting.AdaptiveSuperTwisting.__call__
-    h = P[PERIOD]
-    sigma_dot = filtered_derivative(S, DIFF_STARTED, P[DIFF_A], h, sigma)
-    S[SIGMA_DOT] = sigma_dot
-    s = _sign(sigma)
-    k1, k2, v = S[K1], S[K2], S[V]
-    if P[IMPLICIT] != 0.0:
-        u, s = _implicit_step(sigma, v, k1, k2, h)
-    else:
-        u = -k1 * math.sqrt(abs(sigma)) * s + v  # eq. 30
-    v -= h * k2 * s
-    alpha, eps = P[ALPHA], P[EPSILON]
-    if abs(sigma) > eps:  # eqs. 38-40
-        k1 += h * alpha / (abs(sigma_dot) + eps)
-        k2 += h * alpha / (2.0 * math.sqrt(abs(sigma)))
-    else:
-        k1 -= h * k1
-        k2 -= h * k2
-    floor, ceiling = P[FLOOR], P[CEILING]
-    if floor > 0.0:
-        k1 = _max(k1, floor)
-        k2 = _max(k2, floor)
-    if ceiling > 0.0:
-        k1 = _min(k1, ceiling)
-        k2 = _min(k2, ceiling)
-    S[K1], S[K2], S[V] = k1, k2, v
-    return u
-
-
-@jit
-def _implicit_stw(P, S, sigma):
-    # implicit_stw.ImplicitAdaptiveSuperTwisting.__call__
-    h = P[PERIOD]
-    du, sgn = _implicit_step(sigma, 0.0, S[K1], S[K2], _max(P[HORIZON], 2.0 * h))
-    u = S[V] + du
-    S[V] = S[V] - h * S[K2] * sgn
-    grow = 1.0 if abs(sigma) > P[BAND] else -1.0
-    k1 = _min(_max(S[K1] + h * P[RATE] * grow, P[K1_MIN]), P[K1_MAX])
-    eps = P[IMPL_EPSILON]
-    S[K1] = k1
-    S[K2] = 2.0 * eps * k1 + P[BETA_0] + 4.0 * eps ** 2  # ImplicitStwGains.k2
-    return u
 
 
 @jit
@@ -154,6 +93,8 @@ def pid_step(P, S, e, e_rate):
 def loop_step(P, S, e, e_dot, a_ref):
     """InnerLoop.__call__: return the commanded acceleration, advance the loop's state.
 
+    One function, not one per law: numba's compile time grows with the functions.
+
     :param P: the loop's parameters (LOOP_PARAMS); ``S`` its state (LOOP_STATE).
     :param e: the error [m or rad]; ``e_dot`` its rate; ``a_ref`` the reference
         acceleration [m/s^2 or rad/s^2].
@@ -162,16 +103,48 @@ def loop_step(P, S, e, e_dot, a_ref):
     if law == LAW_PID:
         S[SIGMA] = e_dot
         return (a_ref if P[FEEDFORWARD] != 0.0 else 0.0) - pid_step(P, S, e, e_dot)
-    lam = P[LAM]
+    lam, h = P[LAM], P[PERIOD]
     sigma = e_dot + lam * e  # eq. 25
     S[SIGMA] = sigma
-    u = _stwca(P, S, sigma) if law == LAW_STWCA else _implicit_stw(P, S, sigma)
+    k1, k2, v = S[K1], S[K2], S[V]
+    if law == LAW_STWCA:  # super_twisting.AdaptiveSuperTwisting.__call__
+        sigma_dot = filtered_derivative(S[DIFF_STARTED:DIFF_Z + 1], P[DIFF_A], h, sigma)
+        S[SIGMA_DOT] = sigma_dot
+        s = 1.0 if sigma > 0.0 else (-1.0 if sigma < 0.0 else 0.0)
+        if P[IMPLICIT] != 0.0:
+            u, s = _implicit_step(sigma, v, k1, k2, h)
+        else:
+            u = -k1 * math.sqrt(abs(sigma)) * s + v  # eq. 30
+        v -= h * k2 * s
+        alpha, eps = P[ALPHA], P[EPSILON]
+        if abs(sigma) > eps:  # eqs. 38-40
+            k1 += h * alpha / (abs(sigma_dot) + eps)
+            k2 += h * alpha / (2.0 * math.sqrt(abs(sigma)))
+        else:
+            k1 -= h * k1
+            k2 -= h * k2
+        # max(k, floor), min(k, ceiling) as Python's builtins (the first of equals)
+        floor, ceiling = P[FLOOR], P[CEILING]
+        if floor > 0.0:
+            k1 = floor if floor > k1 else k1
+            k2 = floor if floor > k2 else k2
+        if ceiling > 0.0:
+            k1 = ceiling if ceiling < k1 else k1
+            k2 = ceiling if ceiling < k2 else k2
+    else:  # implicit_stw.ImplicitAdaptiveSuperTwisting.__call__
+        horizon = P[HORIZON]
+        horizon = 2.0 * h if 2.0 * h > horizon else horizon  # max(horizon, 2 h)
+        du, sgn = _implicit_step(sigma, 0.0, k1, k2, horizon)
+        u = v + du
+        v -= h * k2 * sgn
+        grow = 1.0 if abs(sigma) > P[BAND] else -1.0
+        k1 += h * P[RATE] * grow
+        k1 = P[K1_MIN] if P[K1_MIN] > k1 else k1  # min(max(k1, k1_min), k1_max)
+        k1 = P[K1_MAX] if P[K1_MAX] < k1 else k1
+        eps = P[IMPL_EPSILON]
+        k2 = 2.0 * eps * k1 + P[BETA_0] + 4.0 * eps ** 2  # ImplicitStwGains.k2
+    S[K1], S[K2], S[V] = k1, k2, v
     return a_ref - lam * e_dot + u
-
-
-@jit
-def _wrap(a):
-    return math.atan2(math.sin(a), math.cos(a))  # kinematics.wrap_angle
 
 
 @jit
@@ -200,19 +173,22 @@ def quad_step(QP, QS, LP, LS, inp, out):
         else:
             QS[Q_U1 + 1] = QS[Q_U1 + 1] + QP[Q_U1_A] * (U1 - QS[Q_U1 + 1])
         u1 = QS[Q_U1 + 1]
-    k = m / _max(u1, 1e-6 * m * g)  # eq. 22
+    least = 1e-6 * m * g
+    k = m / (least if least > u1 else u1)  # eq. 22 (max as Python's)
     sp, cp = math.sin(psi), math.cos(psi)
     phi_d = k * (sp * v_phi - cp * v_theta)
     theta_d = k * (cp * v_phi + sp * v_theta)
     QS[Q_PHI_D], QS[Q_THETA_D] = phi_d, theta_d
-    dphi_d = filtered_derivative(QS, Q_D1_PHI, QP[Q_D1_PHI_A], h, phi_d)
-    dtheta_d = filtered_derivative(QS, Q_D1_THETA, QP[Q_D1_THETA_A], h, theta_d)
-    ddphi_d = filtered_derivative(QS, Q_D2_PHI, QP[Q_D2_PHI_A], h, dphi_d)
-    ddtheta_d = filtered_derivative(QS, Q_D2_THETA, QP[Q_D2_THETA_A], h, dtheta_d)
+    dphi_d = filtered_derivative(QS[Q_D1_PHI:Q_D1_PHI + 2], QP[Q_D1_PHI_A], h, phi_d)
+    dtheta_d = filtered_derivative(QS[Q_D1_THETA:Q_D1_THETA + 2], QP[Q_D1_THETA_A], h, theta_d)
+    ddphi_d = filtered_derivative(QS[Q_D2_PHI:Q_D2_PHI + 2], QP[Q_D2_PHI_A], h, dphi_d)
+    ddtheta_d = filtered_derivative(QS[Q_D2_THETA:Q_D2_THETA + 2], QP[Q_D2_THETA_A], h, dtheta_d)
     Ixx, Iyy, Izz = QP[Q_IXX], QP[Q_IYY], QP[Q_IZZ]
     a_phi = loop_step(LP[1], LS[1], phi - phi_d, dphi - dphi_d, ddphi_d)
     a_theta = loop_step(LP[2], LS[2], theta - theta_d, dtheta - dtheta_d, ddtheta_d)
-    a_psi = loop_step(LP[3], LS[3], _wrap(psi - inp[15]), dpsi - inp[21], inp[27])
+    e_psi = psi - inp[15]
+    e_psi = math.atan2(math.sin(e_psi), math.cos(e_psi))  # kinematics.wrap_angle
+    a_psi = loop_step(LP[3], LS[3], e_psi, dpsi - inp[21], inp[27])
     U2, U3, U4 = Ixx * a_phi, Iyy * a_theta, Izz * a_psi
     if QP[Q_MODEL_BASED] != 0.0:
         U2 -= (Iyy - Izz) * dtheta * dpsi  # eqs. 31-33

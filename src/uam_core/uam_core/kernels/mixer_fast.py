@@ -9,42 +9,21 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from . import jit
 
 
 @jit
-def _clamp(x, lo, hi):
-    x = lo if lo > x else x  # min(max(x, lo), hi) as Python's builtins
-    return hi if hi < x else x
+def rotor_speeds(A_inv, lo, hi, U1, U2, U3, U4, out):
+    """Write the rotor speeds [rad/s] of wrench U1..U4 within [lo, hi] into ``out``.
 
-
-@jit
-def _fit(base, part, lo, hi):
-    # plant._fit
-    s = 1.0
-    for i in range(4):
-        b, c = base[i], part[i]
-        if c > 0.0 and b + c > hi:
-            r = (hi - b) / c
-            s = r if r < s else s
-        elif c < 0.0 and b + c < lo:
-            r = (lo - b) / c
-            s = r if r < s else s
-    return 0.0 if 0.0 > s else s
-
-
-@jit
-def rotor_speeds(A_inv, lo, hi, U1, U2, U3, U4):
-    """Return the rotor speeds [rad/s] of wrench U1..U4 within [lo, hi] (squared speeds).
+    One function without allocations (numba's compile time grows with both): the
+    reference's lists are recomputed where they are read, the same operations each time.
 
     :param A_inv: the inverse of the mixer matrix (4, 4).
     :param lo: the lowest squared speed [rad^2/s^2]; ``hi`` the highest.
     :param U1: the thrust [N]; ``U2``..``U4`` the torques [N m].
-    :return: the four speeds, a new array.
+    :param out: the four speeds (4,), overwritten.
     """
-    out = np.empty(4)
     inside = True
     for i in range(4):
         w2 = A_inv[i, 0] * U1 + A_inv[i, 1] * U2 + A_inv[i, 2] * U3 + A_inv[i, 3] * U4
@@ -54,17 +33,33 @@ def rotor_speeds(A_inv, lo, hi, U1, U2, U3, U4):
     if inside:  # within reach: the wrench as asked
         for i in range(4):
             out[i] = math.sqrt(out[i])
-        return out
-    b0 = _clamp(A_inv[0, 0] * U1, lo, hi)
-    base, tilt, yaw = np.empty(4), np.empty(4), np.empty(4)
+        return
+    # min(max(x, lo), hi) and min(s, r) as Python's builtins (the first of equals)
+    b0 = A_inv[0, 0] * U1
+    b0 = lo if lo > b0 else b0
+    b0 = hi if hi < b0 else b0
+    s_tilt = 1.0  # plant._fit of the tilt part on the collective
     for i in range(4):
-        base[i] = b0
-        tilt[i] = A_inv[i, 1] * U2 + A_inv[i, 2] * U3
-    s_tilt = _fit(base, tilt, lo, hi)
+        c = A_inv[i, 1] * U2 + A_inv[i, 2] * U3
+        if c > 0.0 and b0 + c > hi:
+            r = (hi - b0) / c
+            s_tilt = r if r < s_tilt else s_tilt
+        elif c < 0.0 and b0 + c < lo:
+            r = (lo - b0) / c
+            s_tilt = r if r < s_tilt else s_tilt
+    s_tilt = 0.0 if 0.0 > s_tilt else s_tilt
+    s_yaw = 1.0  # _fit of the yaw part on what is left
     for i in range(4):
-        base[i] = base[i] + s_tilt * tilt[i]
-        yaw[i] = A_inv[i, 3] * U4
-    s_yaw = _fit(base, yaw, lo, hi)
+        b = b0 + s_tilt * (A_inv[i, 1] * U2 + A_inv[i, 2] * U3)
+        c = A_inv[i, 3] * U4
+        if c > 0.0 and b + c > hi:
+            r = (hi - b) / c
+            s_yaw = r if r < s_yaw else s_yaw
+        elif c < 0.0 and b + c < lo:
+            r = (lo - b) / c
+            s_yaw = r if r < s_yaw else s_yaw
+    s_yaw = 0.0 if 0.0 > s_yaw else s_yaw
     for i in range(4):
-        out[i] = math.sqrt(_clamp(base[i] + s_yaw * A_inv[i, 3] * U4, lo, hi))
-    return out
+        w2 = b0 + s_tilt * (A_inv[i, 1] * U2 + A_inv[i, 2] * U3) + s_yaw * A_inv[i, 3] * U4
+        w2 = lo if lo > w2 else w2
+        out[i] = math.sqrt(hi if hi < w2 else w2)
