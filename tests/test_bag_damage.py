@@ -16,6 +16,7 @@ import sys
 
 import pytest
 
+import uam_fork
 from conftest import ROOT
 
 from uam_tools import bag
@@ -145,8 +146,7 @@ def test_damaged_message_index_costs_no_message(intact, tmp_path):
 
 def uam(*args):
     env = {**os.environ, "PYTHONPATH": f"{ROOT}/src/uam_core:{ROOT}/src/uam_tools"}
-    return subprocess.run([sys.executable, "-m", "uam_tools.entry", *args],
-                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    return uam_fork.run(args, cwd=ROOT, env=env, timeout=300)  # a child of its server
 
 
 @pytest.fixture(scope="module")

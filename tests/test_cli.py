@@ -10,14 +10,15 @@ import time
 import numpy as np
 import pytest
 
+import uam_fork
 from conftest import ROOT
 
 
 def uam(*args, cwd=ROOT):
     env = {**os.environ, 'PYTHONPATH': f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools'}
-    # uam_tools.entry:main is what the `uam` console script calls
-    return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=300)
+    # uam_tools.entry:main is what the `uam` console script calls, here in a child of
+    # tests/uam_fork.py's server (the signal-while-loading test below starts its own)
+    return uam_fork.run(args, cwd=cwd, env=env, timeout=300)
 
 
 def test_batch_json_has_metrics_and_timing(tmp_path):

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+import uam_fork
 from conftest import CONFIG, ROOT
 
 from uam_core import params
@@ -34,8 +35,7 @@ GUARD = 300  # seconds: a hang guard only; no test here measures time
 def uam(*args, cwd=ROOT, env=None):
     base = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     base.update(env or {})
-    return subprocess.run([UAM, *map(str, args)], cwd=cwd, env=base, capture_output=True,
-                          text=True, timeout=GUARD)
+    return uam_fork.run(args, cwd=cwd, env=base, timeout=GUARD)  # a child of its server
 
 
 def one_line(r, code=2):
