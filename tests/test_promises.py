@@ -17,6 +17,7 @@ import time
 import numpy as np
 import pytest
 
+import uam_fork
 from conftest import ROOT
 
 ENV_PATH = f'{ROOT}/src/uam_core:{ROOT}/src/uam_tools:{ROOT}/src/uam_runtime'
@@ -29,8 +30,7 @@ def _env(**extra):
 
 
 def uam(*args, env=None, timeout=300):
-    return subprocess.run([sys.executable, '-m', 'uam_tools.entry', *args], capture_output=True,
-                          text=True, cwd=ROOT, env=env or _env(), timeout=timeout)
+    return uam_fork.run(args, cwd=ROOT, env=env or _env(), timeout=timeout)  # a server's child
 
 
 @pytest.fixture(scope='module')

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+import uam_fork
+
 ROOT = Path(__file__).resolve().parents[1]
 UAM = [sys.executable, '-m', 'uam_tools.entry']
 CONFIG = ROOT / 'config'
@@ -50,8 +52,7 @@ def _env():
 
 
 def uam(*args, check=True, timeout=300):
-    r = subprocess.run([*UAM, *map(str, args)], cwd=ROOT, env=_env(), capture_output=True,
-                       text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    r = uam_fork.run(args, cwd=ROOT, env=_env(), timeout=timeout)  # a child of its server
     if check:
         assert r.returncode == 0, r.stderr
     return r
