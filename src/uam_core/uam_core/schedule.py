@@ -158,6 +158,8 @@ class Simulation:
         self.k = 0
         self.trace = Trace()
         self._no_gains = [0.0] * 12
+        self._gain_rows = np.zeros((6, 2))  # K1, K2 of z roll pitch yaw q1 q2, reused
+        self._quad_gains, self._arm_gains = self._gain_rows[:4], self._gain_rows[4:]
         self.listeners = []  # callables (sim, t, odom, joints, ref, wrench, effort)
         self.stop_requested = False
 
@@ -199,8 +201,10 @@ class Simulation:
         if self.p['control.law'] not in STW_LAWS:  # stwca and implicit_stw adapt K1, K2
             return self._no_gains
         # K1, K2 of each loop, z roll pitch yaw q1 q2: read from the blocks' state arrays
-        # (those of loop.stw.k1, .k2) at once
-        return np.concatenate((self.quad.adapted_gains(), self.arm.adapted_gains()))
+        # (those of loop.stw.k1, .k2) at once, into rows the trace copies
+        self.quad.adapted_gains(self._quad_gains)
+        self.arm.adapted_gains(self._arm_gains)
+        return self._gain_rows.ravel()
 
     def run(self, duration: float | None = None, progress=None) -> dict:
         """Run to ``duration`` and return the metrics and timing (:func:`run_result`).

@@ -82,9 +82,16 @@ class ComputedTorque:
         tau = pin.rnea(self.model.pin, self._data, q, v, a)
         return tau[6:8].copy()
 
-    def adapted_gains(self) -> np.ndarray:
-        """Return K1, K2 of the q1 and q2 loops (4,), a new array (0 for PID)."""
-        return self._ls[:, lay.K1:lay.K2 + 1].ravel()  # (a copy: not contiguous)
+    def adapted_gains(self, out=None) -> np.ndarray:
+        """Return K1, K2 of the q1 and q2 loops (2, 2) (0 for PID): loop.stw.k1, .k2.
+
+        :param out: an array (2, 2) to write them into (default: a new one).
+        :return: ``out``, or the new array.
+        """
+        if out is None:
+            return self._ls[:, lay.K1:lay.K2 + 1].copy()
+        out[...] = self._ls[:, lay.K1:lay.K2 + 1]
+        return out
 
     def diagnostics(self) -> dict:
         """Return the q1, q2 loops' diagnostics by loop name."""

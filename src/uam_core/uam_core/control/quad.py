@@ -244,9 +244,16 @@ class QuadController:
             U4 -= (Ixx - Iyy) * dtheta * dphi  # eq. 33
         return np.array([U1, U2, U3, U4])
 
-    def adapted_gains(self) -> np.ndarray:
-        """Return K1, K2 of the z, roll, pitch and yaw loops (8,), a new array (0 for PID)."""
-        return self._ls[:4, lay.K1:lay.K2 + 1].ravel()  # (a copy: not contiguous)
+    def adapted_gains(self, out=None) -> np.ndarray:
+        """Return K1, K2 of the z, roll, pitch, yaw loops (4, 2) (0 for PID): loop.stw.k1, .k2.
+
+        :param out: an array (4, 2) to write them into (default: a new one).
+        :return: ``out``, or the new array.
+        """
+        if out is None:
+            return self._ls[:4, lay.K1:lay.K2 + 1].copy()
+        out[...] = self._ls[:4, lay.K1:lay.K2 + 1]
+        return out
 
     def diagnostics(self) -> dict:
         """Return each inner loop's diagnostics and phi_d, theta_d [rad] of the period."""

@@ -2,12 +2,20 @@
 
 Batch mode's tick is a few Pinocchio calls and a great many small numpy operations and
 Python calls on six- and eight-element vectors; those cost far more than the arithmetic in
-them. The kernels here do that arithmetic in one compiled call each: the CLIK's
+them. The kernels here do that arithmetic in one compiled call a block: the CLIK's
 damped least-squares rate (:mod:`.clik_fast`), the RK4 stages of the multibody plant
-(:mod:`.rk4_fast`). The readable Python in clik.py and plant.py stays the reference; the
-blocks take a kernel when :data:`ENABLED` is true at their construction, and
-tests/test_kernels.py checks that the two agree over whole runs. The node graph builds the
-same blocks, so graph and batch still compute the same numbers bit for bit.
+(:mod:`.rk4_fast`), the quadrotor controller's step and the arm's joint loops
+(:mod:`.loops_fast`), the mixer's rotor speeds (:mod:`.mixer_fast`). The readable Python
+(clik.py, plant.py, control/) stays the reference; the blocks take a kernel when
+:data:`ENABLED` is true at their construction, and tests/test_kernels.py checks that the
+two agree over whole runs. The node graph builds the same blocks, so graph and batch
+still compute the same numbers bit for bit.
+
+Rules the kernels keep: no fast-math; every operation the reference's, in its order
+(``max``/``min`` as Python's builtins); no BLAS (its sums are in another order); what a
+kernel calls in the same file (numba's cache tracks the kernel's own file only); few
+functions and no index constants passed as arguments (numba compiles a specialisation
+per literal: the compile time of a fresh clone grows with both).
 
 ``UAM_KERNELS=0`` in the environment turns the kernels off (the reference runs); so does a
 missing numba. Compiled code is cached (numba ``cache=True``) beside these files in
@@ -15,8 +23,9 @@ missing numba. Compiled code is cached (numba ``cache=True``) beside these files
 (``NUMBA_CACHE_DIR`` overrides both): the first run of a fresh clone compiles them once,
 every later process loads them from the cache. Measured (CPU time of the process, so
 without the other load of a shared machine): importing numba 0.55 s, compiling the kernels
-2.3 s (the first run only), loading them from the cache 0.5 s (every process that builds
-a block; docs/sweeps.md).
+about 6 s (the first run only: 2.3 s for the CLIK and RK4, about 3.7 s more for the
+controllers and the mixer), loading them from the cache about 0.5 s (every process that
+builds a block; docs/sweeps.md).
 """
 
 from __future__ import annotations
