@@ -5,7 +5,8 @@ RK4, CLIK, quadrotor and arm controllers, the encode/decode of every signal and 
 recording of the time series), and the plant step alone for comparison. Run pinned to one
 core, as the target says:  taskset -c 0 .venv/bin/python benchmarks/bench_batch.py
 (UAM_KERNELS=0 in front: the same with the reference Python instead of uam_core.kernels;
---reference: both, alternated, and their ratio). The CPU time of the process is printed
+--reference: both, alternated, and their ratio; --blocks: each block's call alone, CPU
+time a call, to see where the tick goes). The CPU time of the process is printed
 beside the wall time: on a shared machine the wall time holds other processes' turns too.
 """
 
@@ -14,11 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'src' / 'uam_core')]
 
 from uam_core import kernels, params  # noqa: E402
 from uam_core.schedule import Simulation, build_plant  # noqa: E402
+from uam_core.signals import decode_state, encode_state  # noqa: E402
 
 TARGET_STEPS_PER_SECOND = 20000.0
 ROTORPY_STEPS_PER_SECOND = 550.0  # docs/design.md section 8, quadrotor only, measured here
@@ -39,6 +43,48 @@ def timed_run(p: dict, duration: float, compiled: bool) -> tuple[dict, float]:
         kernels.ENABLED = COMPILED
 
 
+def block_times(p: dict, calls: int = 3000, repeat: int = 3) -> dict:
+    """Each block's call alone, at the state of 1 s into the helix: CPU time [us] a call.
+
+    The best of ``repeat`` rounds, the blocks alternated in each round. Called again and
+    again on one state, a block runs with warm caches: the sum is below a tick's cost.
+
+    :param p: the run's parameters; ``calls`` the calls timed a round.
+    :return: microseconds a call by block name.
+    """
+    sim = Simulation(p)
+    sim.run(1.0)
+    pl = sim.plant
+    odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
+    meas = decode_state(1.0, odom, joints)
+    clik = sim.clik
+    ref = clik.step(meas).wire()
+    wrench, effort, force = sim.quad.step(meas, ref), sim.arm.step(meas, ref), np.zeros(3)
+    n = sim.trace.n
+
+    def record():
+        sim._record(1.0, meas, ref, wrench)
+        sim.trace.n = n  # the same row again
+
+    blocks = {'CLIK step (eq. 21)': lambda: clik.step(meas),
+              'quadrotor controller': lambda: sim.quad.step(meas, ref),
+              'arm controller': lambda: sim.arm.step(meas, ref),
+              'set_commands (mixer)': lambda: pl.set_commands(wrench, effort, force),
+              'plant RK4 step': pl.step,
+              'encode + decode': lambda: decode_state(1.0, *encode_state(
+                  pl.q_full(), pl.v_full(), pl.effort)),
+              'trace row + pose': record}
+    best = {}
+    for _ in range(repeat):
+        for name, call in blocks.items():
+            c0 = time.process_time()
+            for _ in range(calls):
+                call()
+            us = (time.process_time() - c0) / calls * 1e6
+            best[name] = min(best.get(name, us), us)
+    return best
+
+
 def main():
     """Run the batch benchmark and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -48,6 +94,8 @@ def main():
     ap.add_argument('--reference', action='store_true',
                     help='also time the reference Python (kernels off), alternated with '
                          'the kernels, and print the ratio')
+    ap.add_argument('--blocks', action='store_true',
+                    help="also time each block's call alone (CPU time a call)")
     args = ap.parse_args()
     p = params.load(params.config_files(ROOT / 'config', 'nominal', args.controller))
     p['rates.physics'] = p['rates.control'] = 1000.0
@@ -95,6 +143,12 @@ def main():
               f"({ref['steps'] / cpu[False]:.0f} steps/s): the kernels take "
               f"{ref['wall_time'] / b['wall_time']:.2f}x less wall time, "
               f"{cpu[False] / c:.2f}x less CPU time")
+
+    if args.blocks:
+        kind = 'compiled' if COMPILED else 'reference Python'
+        print(f'  blocks alone ({kind}, CPU time a call, best of 3 x 3000 calls):')
+        for name, us in block_times(p).items():
+            print(f'    {name:24s} {us:6.1f} us')
 
 
 if __name__ == '__main__':
