@@ -6,6 +6,7 @@ the test's own.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -100,17 +101,62 @@ def pytest_configure(config):
     config.addinivalue_line('markers', 'xdist_group(name): run on one pytest-xdist worker')
 
 
-@pytest.hookimpl(tryfirst=True)  # before xdist's worker folds the group into the node id
+def _groups_file(run: str, worker: str) -> Path:
+    """The file in which a worker leaves its tests' groups for the scheduler (one run)."""
+    import tempfile
+    return Path(tempfile.gettempdir()) / f'uam-tests-{run}-{worker}.groups.json'
+
+
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Group tests for ``--dist loadgroup`` (pytest-xdist); a no-op without xdist.
 
     The wall-clock tests form one group; the tests of a module-scoped fixture one per file.
+    Each worker writes {node id: group} to a file for _GroupScheduling below: pytest-xdist
+    3.8 marks a group by renaming the item (``item._nodeid``), which pytest 9 no longer
+    reads, so its own loadgroup split the groups across the workers (each built the
+    fixtures of test_implicit_stw and test_reproduction, 7 min of runs each).
     """
+    groups = {}
     for item in items:
-        if _wall_clock(item):
-            item.add_marker(pytest.mark.xdist_group('wall_clock'))
-        elif (shared := _shared_fixture_file(item)) is not None:
-            item.add_marker(pytest.mark.xdist_group(shared))
+        name = 'wall_clock' if _wall_clock(item) else _shared_fixture_file(item)
+        if name is not None:
+            item.add_marker(pytest.mark.xdist_group(name))
+            groups[item.nodeid] = name
+    run, worker = os.environ.get('PYTEST_XDIST_TESTRUNUID'), os.environ.get('PYTEST_XDIST_WORKER')
+    if run and worker:
+        path = _groups_file(run, worker)
+        part = path.with_suffix('.part')
+        part.write_text(json.dumps(groups))
+        part.replace(path)  # whole, or not there
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    """Under ``--dist loadgroup``, schedule by the groups the workers wrote (see above)."""
+    if config.getvalue('dist') != 'loadgroup':
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class _GroupScheduling(LoadScopeScheduling):
+        """pytest-xdist's load-by-scope, a scope being a group, else the test alone."""
+
+        groups: dict = {}
+
+        def _split_scope(self, nodeid):
+            return self.groups.get(nodeid, nodeid)
+
+        def schedule(self):
+            if self.collection is None and self.collection_is_completed:
+                node = next(iter(self.registered_collections))
+                path = _groups_file(node.workerinput['testrunuid'],
+                                    node.workerinput['workerid'])
+                self.groups = json.loads(path.read_text())
+                for other in self.registered_collections:
+                    _groups_file(other.workerinput['testrunuid'],
+                                 other.workerinput['workerid']).unlink(missing_ok=True)
+            super().schedule()
+    return _GroupScheduling(config, log)
 
 
 @pytest.fixture(scope='session', autouse=True)
