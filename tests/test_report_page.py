@@ -5,6 +5,7 @@ import json
 from html.parser import HTMLParser
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from test_urdf import uam_command
@@ -38,12 +39,28 @@ class _Page(HTMLParser):
             self._row.append(data.strip())
 
 
-def test_uam_paper_writes_a_self_contained_page(tmp_path):
-    out = tmp_path / 'paper'
+@pytest.fixture(scope='module')
+def paper(tmp_path_factory):
+    """One `uam paper --batch --duration 0.3`, for both tests (each changes a copy)."""
+    out = tmp_path_factory.mktemp('report') / 'paper'
     r = uam_command('paper', '--batch', '--duration', '0.3', '--out', str(out), '--no-progress')
+    return out, r
+
+
+def _copy(paper, tmp_path):
+    """The paper's folder copied to ``tmp_path`` (its path returned)."""
+    import shutil
+    src, r = paper
     assert r.returncode == 0, r.stderr
+    out = tmp_path / 'paper'
+    shutil.copytree(src, out)
+    return out
+
+
+def test_uam_paper_writes_a_self_contained_page(paper, tmp_path):
+    out = _copy(paper, tmp_path)
     page_file = out / 'index.html'
-    assert f'the page: {page_file}' in r.stdout
+    assert f'the page: {paper[0] / "index.html"}' in paper[1].stdout  # where it wrote it
     metrics = json.loads((out / 'metrics.json').read_text())
     from uam_tools.paper import ANIMATION_FPS, ANIMATION_SPEED, PAPER_RMSE
     # one animation per run, of the expected frame count (0.3 s at 4 fps and 3x: one)
@@ -130,15 +147,13 @@ def _shoot(exe, page, png, size='1200,2400'):
             if ':CONSOLE' in line and not any(note in line for note in BROWSER_NOTES)]
 
 
-def test_the_page_renders_in_headless_chromium(tmp_path):
+def test_the_page_renders_in_headless_chromium(paper, tmp_path):
     exe = _chromium()
     # the console check can fail: a page that logs an error is caught
     bad = tmp_path / 'bad.html'
     bad.write_text('<!DOCTYPE html><p>x</p><script>console.error("broken page")</script>')
     assert any('broken page' in line for line in _shoot(exe, bad, tmp_path / 'bad.png', '400,300'))
-    out = tmp_path / 'paper'
-    r = uam_command('paper', '--batch', '--duration', '0.3', '--out', str(out), '--no-progress')
-    assert r.returncode == 0, r.stderr
+    out = _copy(paper, tmp_path)
     shot = out / 'index-screenshot.png'
     assert _shoot(exe, out / 'index.html', shot) == []  # no console message at all
     # the plots are drawn: the controllers' colours (STWCA green, PID goldenrod) are on
