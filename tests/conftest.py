@@ -75,7 +75,10 @@ WALL_CLOCK_TESTS = (
     'test_composed.py::test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole',
     'test_run_status.py::test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so',
     'test_run_status.py::test_a_recorder_stalled_past_the_end_makes_the_run_degraded',
-    'test_live_view.py::',
+    # the live view's runs (its two refusals, which start no run, are not among them)
+    'test_live_view.py::test_a_foxglove_client_gets_tf_while_the_run_goes_on',
+    'test_live_view.py::test_a_composed_bag_holds_tf_that_follows_the_odometry',
+    'test_live_view.py::test_replay_streams_a_graph_bag_to_the_view_tf_included',
 )
 
 

@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import uam_fork
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -136,11 +138,9 @@ def test_a_composed_bag_holds_tf_that_follows_the_odometry(tmp_path, domain):
 
 
 def test_view_needs_the_recorder(tmp_path):
-    out = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view', '--no-record'],
-                         capture_output=True, text=True, timeout=60)
+    out = uam_fork.run(['run', '--view', '--no-record'], timeout=60)  # a child of its server
     assert out.returncode == 2 and 'drop --no-record' in out.stderr
-    bad = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view',
-                          '--view-port', '70000'], capture_output=True, text=True, timeout=60)
+    bad = uam_fork.run(['run', '--view', '--view-port', '70000'], timeout=60)
     assert bad.returncode == 2 and 'a port is 0 to 65535' in bad.stderr
 
 
@@ -152,10 +152,8 @@ def test_a_busy_view_port_is_refused_before_anything_starts(tmp_path):
         busy.listen()
         port = busy.getsockname()[1]
         bag = tmp_path / 'vp.mcap'
-        out = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--view',
-                              '--view-port', str(port), '--duration', '1', '--record',
-                              str(bag)], capture_output=True, text=True, timeout=60,
-                             cwd=tmp_path)
+        out = uam_fork.run(['run', '--view', '--view-port', str(port), '--duration', '1',
+                            '--record', str(bag)], cwd=tmp_path, timeout=60)
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2 and len(lines) == 1, out.stderr
     assert f'--view-port {port}: cannot listen on 127.0.0.1:{port}' in lines[0], lines[0]
