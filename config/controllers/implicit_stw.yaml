@@ -26,5 +26,9 @@
         roll:  {lambda: 5.0, horizon: 0.1, k1_0: 2.0, k1_min: 1.0, k1_max: 200.0, rate: 20.0, band: 0.01, epsilon: 2.0, beta_0: 1.0}
         pitch: {lambda: 5.0, horizon: 0.1, k1_0: 2.0, k1_min: 1.0, k1_max: 200.0, rate: 20.0, band: 0.01, epsilon: 2.0, beta_0: 1.0}
         yaw:   {lambda: 10.0, horizon: 0.2, k1_0: 2.0, k1_min: 1.0, k1_max: 5.0, rate: 2.0, band: 0.01, epsilon: 2.0, beta_0: 1.0}
+        # q1, q2: chosen again on the helix alone among 18 settings (H 0.01-0.1 s, lambda
+        # 7.5-30, rate/epsilon 200/5 or 20/2): only H 0.01 keeps the rotation at half
+        # STWCA's under the tip mass, and none lowers the joint torques' variation on the
+        # helix by much (1.74x -> 1.68x PID's at best), so these stay (docs/implicit-stw.md)
         q1:    {lambda: 30.0, horizon: 0.01, k1_0: 2.0, k1_min: 1.0, k1_max: 200.0, rate: 200.0, band: 0.01, epsilon: 5.0, beta_0: 1.0}
         q2:    {lambda: 30.0, horizon: 0.01, k1_0: 2.0, k1_min: 1.0, k1_max: 200.0, rate: 200.0, band: 0.01, epsilon: 5.0, beta_0: 1.0}
