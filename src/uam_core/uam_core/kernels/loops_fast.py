@@ -52,8 +52,9 @@ ARM_INPUT = 13
 
 @jit
 def filtered_derivative(F, a, h, x):
-    """FilteredDerivative on a float: its state [started, z] in F (2,); return dx/dt.
+    """Return dx/dt of control.filters.FilteredDerivative on a float, its state in F.
 
+    :param F: the filter's state [started, z] (2,), updated.
     :param a: its 1 - exp(-h / tau); ``h`` the period [s]; ``x`` the sample.
     """
     if F[0] == 0.0:
