@@ -23,14 +23,18 @@ from uam_tools import bag, graph  # noqa: E402
 from test_graph import CONFIG, _rclpy_context  # noqa: E402
 
 DURATION = 10.0  # s: the intruder is discovered during the run (in 0.5-2 s), not before it
+# An isolated run flies several times slower than a composed one (a DDS hop per message):
+# 4 s of it last longer in wall time than the composed 10 s, and discovery is all its test
+# needs of the length (its assertions are of the intruder being named, not of the flight).
+ISOLATED_DURATION = 4.0
 INTRUDER = 'uam_intruder'
 
 
-def _fly_with_intruder(tmp_path, domain, value, isolated=False):
-    """Run for DURATION s while INTRUDER answers every /clock with a wrench of `value`.
+def _fly_with_intruder(tmp_path, domain, value, isolated=False, duration=DURATION):
+    """Run for `duration` s while INTRUDER answers every /clock with a wrench of `value`.
 
-    A run of DURATION s while INTRUDER answers every /clock with a wrench of `value`
-    (U1, U2, U3, U4) stamped with that clock's time.
+    A run of `duration` s (default DURATION) while INTRUDER answers every /clock with a
+    wrench of `value` (U1, U2, U3, U4) stamped with that clock's time.
     """
     import rclpy
     from geometry_msgs.msg import WrenchStamped
@@ -57,7 +61,7 @@ def _fly_with_intruder(tmp_path, domain, value, isolated=False):
 
     def run():
         try:
-            box['r'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=DURATION,
+            box['r'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=duration,
                                        progress=False, domain_id=domain, json_out=None,
                                        timeout=120, record=tmp_path / 'run.mcap',
                                        log_dir=tmp_path / 'logs', isolated=isolated)
@@ -105,7 +109,8 @@ def test_a_foreign_wrench_neither_flies_a_composed_run_nor_enters_its_bag(tmp_pa
 
 
 def test_isolated_a_foreign_wrench_makes_the_run_degraded_and_named(tmp_path, domain):
-    r = _fly_with_intruder(tmp_path, domain, (0.0, 5.0, -5.0, 2.0), isolated=True)
+    r = _fly_with_intruder(tmp_path, domain, (0.0, 5.0, -5.0, 2.0), isolated=True,
+                           duration=ISOLATED_DURATION)
     assert INTRUDER in r['foreign_publishers']['/uam/cmd/wrench']
     assert r['foreign_kept_out'] is False and r['status'] == 'degraded'
     assert any('foreign publishers' in p and INTRUDER in p for p in r['problems'])
