@@ -281,11 +281,10 @@ def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(
 
 
 def test_realtime_composed_run_at_1khz_reports_its_latencies(tmp_path, domain):
-    out = subprocess.run([str(ROOT / '.venv' / 'bin' / 'uam'), 'run', '--realtime', '--rtf',
-                          '1.0', '--duration', '2', '--json', '--no-record', '--no-progress',
-                          '--out', str(tmp_path / 'rt.csv')],
-                         env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True,
-                         text=True, timeout=120)
+    import uam_fork  # a child of its server: no import time while the other worker waits
+    out = uam_fork.run(['run', '--realtime', '--rtf', '1.0', '--duration', '2', '--json',
+                        '--no-record', '--no-progress', '--out', str(tmp_path / 'rt.csv')],
+                       env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), timeout=120)
     r = json.loads(out.stdout.strip().splitlines()[-1])
     if out.returncode == 1:  # a loaded machine may not hold 1.0x: said, as a degraded run
         assert r['status'] == 'degraded' and 'real time' in out.stderr, out.stderr

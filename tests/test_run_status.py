@@ -74,17 +74,16 @@ def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, d
 
     The run finishes, prints its metrics, ends with one line and exit 1, and the bag is marked.
     """
-    import subprocess
-
+    import uam_fork
     from uam_tools import bag
 
-    root = Path(__file__).resolve().parents[1]
     record = tmp_path / 'fast.mcap'
-    out = subprocess.run([str(root / '.venv' / 'bin' / 'uam'), 'run', '--realtime', '--rtf',
-                          '50', '--duration', '0.5', '--json', '--no-progress',
-                          '--record', str(record), '--out', str(tmp_path / 'fast.csv')],
-                         env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True,
-                         text=True, timeout=120)
+    # (children of tests/uam_fork.py's server: this test runs alone, the import time of
+    # three fresh interpreters would hold the other worker too)
+    out = uam_fork.run(['run', '--realtime', '--rtf', '50', '--duration', '0.5', '--json',
+                        '--no-progress', '--record', str(record), '--out',
+                        str(tmp_path / 'fast.csv')],
+                       env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), timeout=120)
     assert out.returncode == 1, out.stderr
     last = out.stderr.strip().splitlines()[-1]
     assert last.startswith('uam run: degraded: ran at ') and 'not the 50x asked' in last
@@ -97,13 +96,10 @@ def test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so(tmp_path, d
     ran = json.loads(report.metadata['uam_run']['parameters'])
     assert ran['scenario.duration'] == 0.5  # what ran, not the scenario file's 30 s
     # bag check and analyze repeat it
-    uam = str(root / '.venv' / 'bin' / 'uam')
-    checked = subprocess.run([uam, 'bag', 'check', str(record)], capture_output=True,
-                             text=True, timeout=60)
+    checked = uam_fork.run(['bag', 'check', str(record)], timeout=60)
     assert checked.returncode == 0 and 'intact' in checked.stdout  # the file is whole
     assert 'run: INCOMPLETE: ran at ' in checked.stdout
-    analyzed = subprocess.run([uam, 'analyze', str(record)], capture_output=True, text=True,
-                              timeout=120)
+    analyzed = uam_fork.run(['analyze', str(record)], timeout=120)
     assert analyzed.returncode == 0, analyzed.stderr
     assert 'the run it recorded was not complete' in analyzed.stderr
 
