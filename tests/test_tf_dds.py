@@ -193,6 +193,10 @@ def test_a_tfmessage_crosses_dds_between_two_processes(domain):
         want = [(sec, nsec, p, c, *xyz, *q) for p, c, xyz, q in FRAMES]
         assert _fields(got['/tf'][0]) == want
         assert _fields(got['/tf_raw'][0]) == [(sec, nsec + 1, *w[2:]) for w in want]
+        # (an endpoint can be discovered before its participant's node names: asked again
+        # until the name is known, as `ros2 topic info` would be)
+        _spin_until(ex, lambda: [i.node_name for i in node.get_publishers_info_by_topic(
+            '/tf')] == ['tf_dds_test_publisher'], 10)
         (info,) = node.get_publishers_info_by_topic('/tf')
         assert info.topic_type == 'tf2_msgs/msg/TFMessage'
         # the type hash a ROS install's tf2_msgs announces (rosidl's RIHS01 of the type)
@@ -300,6 +304,8 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         node.create_subscription(TFMessage, '/tf_static', static.append, latched)
         assert _spin_until(ex, lambda: static, 20), 'no /tf_static for a late reader'
         assert runner.is_alive(), 'the run ended before the late /tf_static reader'
+        _spin_until(ex, lambda: [i.node_name for i in node.get_publishers_info_by_topic(
+            '/tf_static')] == ['sim_node'], 10)  # (the node name can come after the endpoint)
         infos = node.get_publishers_info_by_topic('/tf_static')
         _spin_until(ex, lambda: not runner.is_alive(), 120)
         ex.spin_once(timeout_sec=0.5)  # what is still on its way

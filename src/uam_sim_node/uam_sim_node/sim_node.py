@@ -67,7 +67,7 @@ from uam_runtime.topics import (TOPIC_CLOCK, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH,
 
 from .frames import PlantFrames, publish_description
 from .report import latency_stats, write_trace
-from .startup import wait_for_peers
+from .startup import wait_for_first_answer, wait_for_peers
 
 _WAIT_STEP = 0.05  # s, longest single spin while waiting (deadlines are checked between)
 # s between two looks at the executor while the commands come without it (nodes composed in
@@ -411,38 +411,8 @@ class SimNode(UamNode):
                 return self.last_reference
             self.executor_.spin_once(timeout_sec=0.05)
 
-    def _first_answer(self) -> None:
-        """Publish tick 0 and wait, re-sending, until both commands of tick 0 are in.
-
-        The real-time clock starts only then: matched endpoints at the plant do not mean
-        the CLIK -> controller links are matched too (in an isolated graph they can still be
-        in discovery, and a wall clock started before would fly hundreds of ticks on the
-        failsafe). Tick 0's answer is not a latency sample (it includes discovery).
-
-        :raises NodeFailure: no answer within ``command_timeout`` plus the first-publish
-            settle time, naming the silent node.
-        """
-        p = self.cfg.p
-        w, e = self.wrench, self.effort
-        self._publish_state(0)
-        sent = last_send = self.pub_wall[0]
-        limit = p['command_timeout'] + 2 * FIRST_PUBLISH_SETTLE
-        while w.k < 0 or e.k < 0:
-            now = time.monotonic()
-            if now - sent > limit:
-                raise NodeFailure(self._timeout_message(0))
-            if now - last_send > p['resend_period']:
-                self._publish_state(0)
-                last_send = now
-                self.resends += 1
-            self._spin(_WAIT_STEP)
-        self.get_logger().info(f'tick 0 answered after {time.monotonic() - sent:.3f} s; '
-                               'the wall clock starts')
-        self.latency.clear()
-        w.received = e.received = 0  # (the summary counts from the clock's start)
-
     def _run_realtime(self) -> None:
-        self._first_answer()
+        wait_for_first_answer(self, FIRST_PUBLISH_SETTLE, _WAIT_STEP)
         start = time.monotonic()
         w, e = self.wrench, self.effort
         hover, zero = self.plant.nominal_hover_wrench(), np.zeros(2)

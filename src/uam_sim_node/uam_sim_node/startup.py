@@ -1,5 +1,7 @@
 """Before tick 0: the plant waits until every expected node is up and matched.
 
+In real time it also waits until tick 0 is answered before its wall clock starts.
+
 Part of the sim node (uam_sim_node.sim_node): the graph's start-up condition, apart from
 the plant's tick logic.
 """
@@ -96,3 +98,40 @@ def wait_for_peers(sim) -> None:
             raise NodeFailure(f'{SIM}: startup timeout after '
                               f'{sim.cfg.p["startup_timeout"]:g} s: missing {what}')
         sim._spin(0.02)
+
+
+def wait_for_first_answer(sim, settle: float, wait_step: float) -> None:
+    """Publish tick 0 and wait, re-sending, until both commands of tick 0 are in.
+
+    A real-time run starts its wall clock only then: matched endpoints at the plant do not
+    mean the CLIK -> controller links are matched too (in an isolated graph they can still
+    be in discovery, and a wall clock started before flew 254 ticks on the failsafe once).
+    Tick 0's answer is not a latency sample (it includes discovery): the latencies and the
+    commands received are counted from the clock's start.
+
+    :param sim: the SimNode (its commands, ``_publish_state``, ``_spin``, parameters).
+    :param settle: the first-publish settle time [s] (uam_runtime.process), twice of it
+        added to ``command_timeout``.
+    :param wait_step: the longest single spin [s].
+    :raises NodeFailure: no answer within ``command_timeout`` plus twice ``settle``,
+        naming the silent node.
+    :raises KeyboardInterrupt: on shutdown.
+    """
+    p = sim.cfg.p
+    w, e = sim.wrench, sim.effort
+    sim._publish_state(0)
+    sent = last_send = sim.pub_wall[0]
+    limit = p['command_timeout'] + 2 * settle
+    while w.k < 0 or e.k < 0:
+        now = time.monotonic()
+        if now - sent > limit:
+            raise NodeFailure(sim._timeout_message(0))
+        if now - last_send > p['resend_period']:
+            sim._publish_state(0)
+            last_send = now
+            sim.resends += 1
+        sim._spin(wait_step)
+    sim.get_logger().info(f'tick 0 answered after {time.monotonic() - sent:.3f} s; '
+                          'the wall clock starts')
+    sim.latency.clear()
+    w.received = e.received = 0
