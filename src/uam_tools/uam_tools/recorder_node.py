@@ -46,7 +46,12 @@ def _msg_class(msgtype: str):
 
 GATED_LAST = ('/uam/odom', '/uam/joint_states')
 GATE_SETTLE = 0.5  # s
-POLL_REST = 0.0005  # s between two passes that found nothing
+POLL_REST = 0.0005  # s between two passes that found nothing (a reader per topic)
+# reading a composed process's record stream, a batch comes every ~5 ticks: 2 ms rests wake
+# the recorder a quarter as often, and a recorded composed run went 10-15% faster with them
+# (10 s runs alternated with 0.5 ms ones, 4 pairs, 2026-12-17; the writers' deep histories
+# hold what comes meanwhile)
+POLL_REST_STREAM = 0.002
 # s at most, after a stop, to write what the readers still hold: `uam run` stops the graph
 # first, so this is the recorder's backlog; a signal during a run ends it within this
 FINAL_DRAIN_CAP = 2.0
@@ -296,9 +301,10 @@ def main(argv=None) -> int:
             executor.spin_once(timeout_sec=0.01)
         executor.remove_node(node)
         executor = None
+        rest = POLL_REST_STREAM if node.stream else POLL_REST
         while not stop['now'] and rclpy.ok():
             if not node.drain():
-                time.sleep(POLL_REST)
+                time.sleep(rest)
         # Drain what is already here: until 0.2 s pass with no message. `uam run` stops the
         # graph first, so the readers hold what the recorder is behind by (messages already
         # acknowledged to their writers); a graph still running would keep it going, hence
