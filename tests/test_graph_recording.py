@@ -118,13 +118,15 @@ def test_recorder_killed_mid_run(tmp_path, sig):
     """The run ends with an error naming the recorder; the file keeps what was written."""
     path = tmp_path / 'cut.mcap'
     with graph.allocate_domain_id() as lease, pytest.raises(graph.GraphError) as err:
-        # (10 s: a composed graph runs several times faster than real time)
-        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=10.0, json_out=None,
+        # (30 s, of which the kill leaves a fraction: a composed graph runs several times
+        # faster than real time, and a recorder stopped by SIGTERM first writes what its
+        # readers hold for up to 2 s; with 10 s the graph could finish before it had exited)
+        graph.run_graph(CONFIG, 'nominal', 'stwca', duration=30.0, json_out=None,
                         progress=False, domain_id=lease.domain_id, record=path,
                         on_started=_kill_recorder_when(sig, path, 300_000))
     assert err.value.node == graph.RECORDER and 'recorder' in str(err.value)
     report = bag.check(path)
-    assert 0 < report.messages.get('/uam/odom', 0) < 10000, report.messages
+    assert 0 < report.messages.get('/uam/odom', 0) < 30000, report.messages
     if sig == signal.SIGTERM:
         assert report.readable and report.summary_present  # finalised on SIGTERM
     else:
