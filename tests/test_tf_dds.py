@@ -341,3 +341,59 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
             checked['clik'] += 1
     assert worst < 1e-9
     assert min(checked.values()) > 50, checked  # of the run's 1000-2000 stamps
+
+
+def test_replay_offers_the_latched_topics_transient_local(tmp_path, domain):
+    """`uam replay` offers /tf_static and /robot_description as they were recorded.
+
+    Transient local (as tf2's static broadcaster and robot_state_publisher offer them): a
+    reader that asks for transient local (tf2's static listener, RViz's robot model) gets
+    them; a volatile offer would match no such reader.
+    """
+    _tf2_msgs()
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from uam_core import params as params_mod
+    from uam_core.schedule import Simulation
+    from uam_tools import bag
+    from uam_tools.batch_bag import record_batch
+
+    path = tmp_path / 'visual.mcap'
+    p = params_mod.load(params_mod.config_files(ROOT / 'config', 'nominal', 'pid'))
+    sim = Simulation(p)
+    rec = record_batch(sim, path, visual=True)
+    sim.run(0.2)
+    rec.close()
+    assert bag.info(path)['topics']['/tf_static']['qos'][0]['durability'] == 'transient_local'
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+           'ROS_DOMAIN_ID': str(domain)}
+    replay = subprocess.Popen([str(ROOT / '.venv' / 'bin' / 'uam'), 'replay', str(path),
+                               '--rate', '0.2', '--wait', '10'], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              start_new_session=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node('latched_reader', context=ctx)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    from tf2_msgs.msg import TFMessage
+    got = {'static': [], 'description': []}
+    try:
+        node.create_subscription(TFMessage, '/tf_static', got['static'].append, latched)
+        node.create_subscription(String, '/robot_description', got['description'].append,
+                                 latched)
+        assert _spin_until(ex, lambda: all(got.values()), 40), (
+            got, replay.poll(), replay.stderr.read() if replay.poll() is not None else '')
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        if replay.poll() is None:
+            os.killpg(replay.pid, 9)
+        replay.wait(30)
+    assert got['description'][0].data.startswith('<?xml') or '<robot' in got['description'][0].data
+    assert {t.child_frame_id for t in got['static'][0].transforms}

@@ -35,7 +35,7 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
         or a named topic whose type is not installed.
     """
     import rclpy
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
@@ -74,6 +74,21 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
             f'{report.message_count} messages recovered')
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
+    # A topic recorded transient local (/tf_static, /robot_description) is offered so again:
+    # tf2's static listener and RViz's robot model ask for it, and a volatile offer matches
+    # no such reader.
+    latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    recorded_qos = {}
+    if not recover:
+        recorded_qos = {t: d.get('qos') or [] for t, d in bag.info(path)['topics'].items()}
+
+    def offered(topic):
+        profiles = recorded_qos.get(topic) or [{}]
+        durable = any(isinstance(q, dict) and q.get('durability') == 'transient_local'
+                      for q in profiles)
+        return latched if durable else qos
     # rclpy's own handlers would shut the context down under us on Ctrl-C (and make the
     # shutdown below fail); KeyboardInterrupt from the caller's handler ends the replay,
     # also in the middle of a long wait for the next message.
@@ -81,7 +96,8 @@ def replay(path, rate: float = 1.0, topics=None, wait: float = 2.0, log=None,
     node = None
     try:
         node = rclpy.create_node('uam_replay')
-        pubs = {t: node.create_publisher(classes[t], t, qos) for t in chosen if t in classes}
+        pubs = {t: node.create_publisher(classes[t], t, offered(t)) for t in chosen
+                if t in classes}
         own_clock = None if '/clock' in chosen else node.create_publisher(Clock, '/clock', qos)
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline and not all(p.get_subscription_count() for p in
