@@ -105,7 +105,9 @@ def test_a_late_subscriber_gets_the_robot_description(mode, domain):
 
     def run():
         try:
-            box['result'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=8.0,
+            # (30 s: the composed graph flies it in several seconds, and the reader's
+            # discovery may take a few; the publisher is looked at while the run goes on)
+            box['result'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=30.0,
                                             progress=False, domain_id=domain, json_out=None,
                                             isolated=mode == 'isolated')
         except Exception as exc:  # noqa: BLE001 - reported below
@@ -125,11 +127,15 @@ def test_a_late_subscriber_gets_the_robot_description(mode, domain):
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         assert _spin_until(ex, lambda: late, 20), 'no /robot_description for a late reader'
         _spin_until(ex, lambda: False, 1.0)  # (time for anything else to come)
-        assert runner.is_alive()  # the run still goes on
+        # (the node name can be discovered after the endpoint: asked until known)
+        _spin_until(ex, lambda: [i.node_name for i in node.get_publishers_info_by_topic(
+            '/robot_description')] == ['sim_node'], 10)
+        infos = node.get_publishers_info_by_topic('/robot_description')
+        assert runner.is_alive()  # the run still goes on (the infos are of a live publisher)
         p = params_mod.load(list(params_mod.config_files(CONFIG, 'nominal', 'stwca')))
         assert [m.data for m in late] == [robot_description(PhysicalParams.from_params(p))]
         assert volatile == []  # it was published once, before these readers existed
-        (info,) = node.get_publishers_info_by_topic('/robot_description')
+        (info,) = infos
         assert info.node_name == 'sim_node'
         assert info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     finally:
