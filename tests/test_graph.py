@@ -600,6 +600,37 @@ def test_silent_node_times_out_naming_it(tmp_path, domain, silent):
     assert info.value.node == silent
 
 
+def test_a_paused_node_resumes_and_the_run_still_equals_batch(tmp_path, domain):
+    """A controller paused for 1.2 s (SIGSTOP, then SIGCONT) holds the lockstep run.
+
+    The plant re-sends the unanswered tick every resend_period (0.5 s): /clock, odometry
+    and joints only. When the controller comes back the run goes on and ends equal to
+    batch mode, bit for bit; the bag holds each re-sent state once more, nothing else twice.
+    """
+    from uam_runtime import cdr
+    from uam_tools import bag
+
+    def pause(procs):
+        os.killpg(procs['quad_controller'].pid, signal.SIGSTOP)
+        time.sleep(1.2)
+        os.killpg(procs['quad_controller'].pid, signal.SIGCONT)
+    rec, trace = tmp_path / 'run.mcap', tmp_path / 'trace.npz'
+    r = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=1.5, progress=False,
+                        domain_id=domain, log_dir=tmp_path, timeout=120, json_out=None,
+                        record=rec, trace_file=trace, isolated=True,
+                        on_started=_after(0.3, pause))
+    assert r['status'] == 'ok' and 2 <= r['resends'] <= 4, r['resends']  # 1.2 s / 0.5 s
+    counts = dict(bag.check(rec).messages)
+    ticks = 1500
+    assert counts['/uam/odom'] == counts['/uam/joint_states'] == ticks + r['resends']
+    for topic in ('/uam/ee_pose', '/uam/rotor_speeds', '/uam/disturbance'):
+        assert counts[topic] == ticks, topic
+    stamps = [cdr.read_odometry(d)[0] for *_, d in bag.read_messages(rec, ['/uam/odom'])]
+    assert len(set(stamps)) == ticks
+    np.testing.assert_array_equal(graph.load_trace(trace)['q'],
+                                  _batch(_params(), 1.5).trace.arrays()['q'])
+
+
 def test_plant_rejects_bad_commands(tmp_path, domain):
     """Stand in for quad_controller, sending NaN at tick 5 and a lateral force at tick 7.
 

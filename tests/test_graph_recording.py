@@ -19,7 +19,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # before rclpy is loa
 
 from uam_core import params as params_mod  # noqa: E402
 from uam_core.schedule import Simulation  # noqa: E402
-from uam_runtime import topics  # noqa: E402
+from uam_runtime import cdr, topics  # noqa: E402
 from uam_tools import bag, graph  # noqa: E402
 from uam_tools.analysis import metrics_of  # noqa: E402
 
@@ -55,10 +55,17 @@ def test_nothing_published_is_missing(recorded):
     assert in_bag == recorded_counts
     assert result['status'] == 'ok' and result['problems'] == []
     assert bag.check(path).metadata['uam_run_status'] == {'complete': 'true', 'problems': '[]'}
-    assert recorded_counts['/uam/odom'] == int(DURATION * 1000)
+    # every tick once, and a tick re-sent unanswered (tick 0 of a slow start, under load)
+    # once more: the state the graph waits on, not the recorder's extras
+    ticks, resends = int(DURATION * 1000), result['resends']
+    assert recorded_counts['/uam/odom'] == recorded_counts['/uam/joint_states'] \
+        == ticks + resends
+    stamps = [cdr.read_odometry(data)[0] for *_, data in bag.read_messages(path, ['/uam/odom'])]
+    assert len(set(stamps)) == ticks
     # the topics published only while someone subscribes: the recorder does
-    for topic in ('/uam/ee_pose', '/uam/rotor_speeds', '/uam/disturbance', '/uam/ee_desired'):
-        assert recorded_counts[topic] == int(DURATION * 1000), topic
+    for topic in ('/uam/ee_pose', '/uam/rotor_speeds', '/uam/disturbance'):
+        assert recorded_counts[topic] == ticks, topic
+    assert ticks <= recorded_counts['/uam/ee_desired'] <= ticks + resends
 
 
 def test_two_readers_get_every_message_with_the_run_values(recorded):
@@ -72,8 +79,12 @@ def test_two_readers_get_every_message_with_the_run_values(recorded):
     trace = sim.trace.arrays()
     with AnyReader([path]) as reader:
         conns = [c for c in reader.connections if c.topic == '/uam/joint_states']
-        q1 = [reader.deserialize(raw, c.msgtype).position[0]
-              for c, _, raw in reader.messages(connections=conns)]
+        q1 = {}  # per stamp: a re-sent tick's state comes twice, the same
+        for c, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, c.msgtype)
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            assert q1.setdefault(stamp, msg.position[0]) == msg.position[0]
+        q1 = [q1[s] for s in sorted(q1)]
     np.testing.assert_array_equal(q1, trace['q'][:, 6])  # graph == batch, bit for bit
     u4 = []
     with open(path, 'rb') as f:

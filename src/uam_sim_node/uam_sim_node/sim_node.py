@@ -226,7 +226,14 @@ class SimNode(UamNode):
         return min(self._last_ref.values())
 
     # -- publishing -------------------------------------------------------------------------
-    def _publish_state(self, k: int) -> None:
+    def _publish_state(self, k: int, resend: bool = False) -> None:
+        """Publish the state of tick k: /clock, odometry, joints, then the listened extras.
+
+        :param k: the tick.
+        :param resend: a re-send of a tick not answered yet: only what the graph's nodes
+            wait on (/clock, odometry, joints), not the pose, rotor, disturbance and TF
+            messages a recorder already has.
+        """
         ns = k * self.per_ns
         pl = self.plant
         odom, joints = encode_state(pl.q_full(), pl.v_full(), pl.effort)
@@ -236,6 +243,8 @@ class SimNode(UamNode):
         self.pub_clock.publish(w.clock(ns))
         self.pub_odom.publish(w.odom(odom, ns))
         self.pub_joints.publish(w.joints(joints, ns))
+        if resend:
+            return
         # The other state topics only when someone listens (a message nobody takes still
         # costs its serialisation, on the tick's critical path).
         if self.listened(self.pub_ee):
@@ -361,7 +370,8 @@ class SimNode(UamNode):
                     self.wall_time = now - start
                     raise NodeFailure(self._timeout_message(k))
                 if now - last_send > p['resend_period']:
-                    self._publish_state(k)  # lost at discovery? answered ticks are re-sent
+                    self._publish_state(k, resend=True)  # lost at discovery? answered
+                    # ticks are re-sent too (uam_runtime.ticks)
                     self.pub_wall[k] = sent
                     last_send = now
                     self.resends += 1

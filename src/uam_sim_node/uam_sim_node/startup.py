@@ -127,7 +127,7 @@ def wait_for_first_answer(sim, settle: float, wait_step: float) -> None:
         if now - sent > limit:
             raise NodeFailure(sim._timeout_message(0))
         if now - last_send > p['resend_period']:
-            sim._publish_state(0)
+            sim._publish_state(0, resend=True)
             last_send = now
             sim.resends += 1
         sim._spin(wait_step)

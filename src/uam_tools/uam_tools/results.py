@@ -95,6 +95,9 @@ def trace_metrics(trace: dict, p: dict, clik: dict, run=None) -> dict:
                            meta['sim_time'], meta['steps'], meta['wall_time'])
     out['mode'] = 'graph-lockstep' if meta['lockstep'] else 'graph-realtime'
     out['startup_time'] = meta['startup_time']
+    # ticks whose state the plant published again, unanswered after resend_period (their
+    # messages are in a bag twice, with the same stamp: uam analyze keys them by stamp)
+    out['resends'] = meta.get('resends', 0)
     out['rejected_commands'] = {'wrench': meta['rejected_wrench'],
                                 'effort': meta['rejected_effort']}
     if meta.get('foreign_publishers'):
