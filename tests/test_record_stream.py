@@ -21,15 +21,21 @@ from uam_runtime.topics import TOPIC_CLOCK, TOPIC_ODOM, TOPICS
 
 def test_batches_carry_every_message_in_order_and_flush_at_their_size():
     sent = []
-    batcher = Batcher(sent.append, batch_bytes=1000)
+    batcher = Batcher(sent.append, batch_bytes=1000, max_bytes=3000)
     rng = random.Random(3)
     messages = [(rng.randrange(len(STREAM_TOPICS)), bytes(rng.randrange(256)
                                                           for _ in range(rng.randrange(200))))
-                for _ in range(60)]
-    for index, data in messages:
+                for _ in range(120)]
+    for index, data in messages[:60]:  # no tick ends: a batch goes out at max_bytes
         batcher.add(index, data)
-    assert len(sent) >= 2  # full batches went out by themselves
-    assert all(len(b) >= 1000 for b in sent)
+    assert len(sent) >= 1 and all(3000 <= len(b) < 3000 + 16 + 206 for b in sent)
+    held = len(sent)
+    for index, data in messages[60:]:  # a tick's end after each message: at batch_bytes
+        batcher.add(index, data)
+        before = len(sent)
+        batcher.flush_full()
+        assert len(sent) == before or 1000 <= len(sent[-1]) < 1000 + 16 + 206
+    assert len(sent) - held >= 2
     batcher.flush()
     batcher.flush()  # nothing left: nothing sent
     got = [(STREAM_TOPICS.index(topic), bytes(data)) for b in sent for topic, data in unpack(b)]

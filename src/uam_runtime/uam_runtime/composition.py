@@ -213,15 +213,19 @@ class Composition:
 class RecordStream:
     """The process's messages to the recorder, in batches (uam_runtime.record_stream).
 
+    Each batch is published from the caller's thread, not the DdsSender's: a Python thread
+    beside the nodes' takes the GIL each time they let it go (every compiled kernel call,
+    uam_core.kernels), and a recorded composed run went 20-30% slower with the batches
+    sent from one (4 alternated triples of 10 s runs, 2026-12-17).
+
     :param node: the node that owns the stream's publisher (the process's first).
-    :param sender: the DdsSender that publishes each batch.
     """
 
-    def __init__(self, node, sender: DdsSender):
+    def __init__(self, node):
         from std_msgs.msg import UInt8MultiArray
 
         self.publisher = node.create_publisher(UInt8MultiArray, TOPIC_RECORD_STREAM, QOS_PUB)
-        self._batcher = Batcher(sender.wrap(self.publisher.publish))
+        self._batcher = Batcher(self.publisher.publish)
         self.active = Cached(self.publisher.get_subscription_count, 0.05, sticky=True)
         self.batch_add = self._batcher.add
 
@@ -238,6 +242,10 @@ class RecordStream:
         """
         if self.active():
             self._batcher.add(STREAM_INDEX[topic], data)
+
+    def tick_end(self) -> None:
+        """Send the batch if it is full: the driving node calls this after each tick."""
+        self._batcher.flush_full()
 
     def flush(self) -> None:
         """Send the batch collected so far."""
@@ -296,7 +304,7 @@ def compose(nodes, first_publish=None) -> Composition:
         relay = ClockRelay([(n, n.get_name() in live_timer) for n in clocked])
         routes[TOPIC_CLOCK] = [(', '.join(relay.names), nodes[0].context, relay.put)]
     sender = DdsSender()
-    stream = RecordStream(nodes[0], sender)
+    stream = RecordStream(nodes[0])
     local = {}  # topic -> readers of it in this process (fed in-process, never taken)
     for node in nodes:
         node.record_stream = stream

@@ -5,7 +5,8 @@ memory, reliable), about a third of the computation of a whole tick; at 12 messa
 the recorder's per-topic readers made a recorded composed run 50% slower than an unrecorded
 one. So a composed process (uam_runtime.composition) hands the recorder every message its
 nodes publish, in publish order, packed into one ``std_msgs/msg/UInt8MultiArray`` on
-:data:`TOPIC_RECORD_STREAM` every few ticks. The recorder unpacks each batch and writes each
+:data:`TOPIC_RECORD_STREAM` every few dozen ticks, published from the process's main thread
+between two ticks. The recorder unpacks each batch and writes each
 message to its own topic's channel with its original CDR bytes: the bag is the same as with
 per-topic readers. The per-topic topics are still published on DDS whenever a reader from
 outside the process is matched (``ros2 topic echo``, a second recorder).
@@ -34,8 +35,14 @@ _FRAME = struct.Struct('<HI')
 # CDR of UInt8MultiArray: encapsulation, layout.dim (empty), layout.data_offset, data length
 _PREFIX = struct.Struct('<4sIII')
 _ENCAPSULATION = b'\x00\x01\x00\x00'
-# A batch goes out when it holds this much (about 5 ticks of the graph), and at the end.
-BATCH_BYTES = 16384
+# A batch goes out at the end of the tick that filled it to BATCH_BYTES (about 28 ticks of
+# the graph at 1 kHz), at once if it reaches MAX_BATCH_BYTES in a process that does not end
+# its ticks (a container without the plant), and at the end. A publish of a batch costs its
+# caller about 120 us, hardly more for 48 KiB than for 16 KiB: 10 s recorded runs went
+# 8-12% faster with 60000-byte batches than with 16384-byte ones (4 alternated triples,
+# 2026-12-17), and a publish between ticks keeps it off a real-time tick's command latency.
+BATCH_BYTES = 49152
+MAX_BATCH_BYTES = 60000  # (under Fast DDS's 64 KiB fragment)
 
 
 class StreamError(ValueError):
@@ -46,12 +53,16 @@ class Batcher:
     """Collects messages and hands a batch to `send` when it is full or on :meth:`flush`.
 
     :param send: called with the CDR bytes of one UInt8MultiArray batch.
-    :param batch_bytes: the size at which a batch is sent.
+    :param batch_bytes: the size at which :meth:`flush_full` sends the batch.
+    :param max_bytes: the size at which :meth:`add` sends it at once (at least
+        ``batch_bytes``).
     """
 
-    def __init__(self, send, batch_bytes: int = BATCH_BYTES):
+    def __init__(self, send, batch_bytes: int = BATCH_BYTES,
+                 max_bytes: int = MAX_BATCH_BYTES):
         self._send = send
         self._limit = batch_bytes
+        self._max = max(max_bytes, batch_bytes)
         self._parts: list[bytes] = [b'']  # [0]: the batch's prefix, written at the flush
         self._size = 0
 
@@ -66,6 +77,11 @@ class Batcher:
         parts.append(_FRAME.pack(topic_index, n))
         parts.append(data)
         self._size += 6 + n
+        if self._size >= self._max:
+            self.flush()
+
+    def flush_full(self) -> None:
+        """Send the batch if it holds ``batch_bytes`` or more (called between ticks)."""
         if self._size >= self._limit:
             self.flush()
 

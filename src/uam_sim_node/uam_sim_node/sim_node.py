@@ -387,6 +387,8 @@ class SimNode(UamNode):
             self.wall_time = time.monotonic() - start
             self._diagnostics(k)
             self._progress(self.wall_time)
+            if self.record_stream is not None:  # a full batch goes out between two ticks
+                self.record_stream.tick_end()
 
     def _timeout_message(self, k: int) -> str:
         t = k * self.tc
@@ -452,6 +454,8 @@ class SimNode(UamNode):
             self.wall_time = time.monotonic() - start
             self._diagnostics(k)
             self._progress(self.wall_time)
+            if self.record_stream is not None:  # a full batch goes out between two ticks
+                self.record_stream.tick_end()
 
     def _fresh(self, name: str, cmd: _Command, k: int, age: float, failsafe):
         stale = cmd.k_valid < 0 or (k - cmd.k_valid) * self.tc > age
