@@ -53,7 +53,7 @@ from uam_core.signals import encode_state
 from uam_runtime import wire
 from uam_runtime.diagnostics import diagnostics_bytes
 from uam_runtime.errors import NodeFailure
-from uam_runtime.interfaces import ARM, CLIK, QOS_PUB, QOS_WATCH, QUAD, SIM
+from uam_runtime.interfaces import ARM, CLIK, QOS, QOS_PUB, QOS_WATCH, QUAD, SIM
 from uam_runtime.intruders import PublisherWatch
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
@@ -129,8 +129,12 @@ class SimNode(UamNode):
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
-        self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench)
-        self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort)
+        # the commands of tick k, stamped t_k: the lockstep loop (_run_lockstep) steps the
+        # plant once both are in; real time (_run_realtime) holds the newest fresh ones
+        self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench,
+                                                QOS)
+        self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort,
+                                                QOS)
         # the newest tick of each reference the CLIK published: it answered a tick when both
         # are in (it may be stopped between its two publishes)
         self._last_ref = {TOPIC_REF_BASE: -1, TOPIC_REF_ARM: -1}
