@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from uam_core import kinematics as K
-from uam_core import signals as S
+from uam_core import kinematics
+from uam_core import signals
 from uam_core.model import BETA, ZETA, PhysicalParams, UamModel
 
 RNG = np.random.default_rng(20261215)
@@ -65,7 +65,7 @@ def geom(load):
 
 @pytest.fixture
 def kin(geom):
-    return K.Kinematics(UamModel(PhysicalParams.from_params(geom)))
+    return kinematics.Kinematics(UamModel(PhysicalParams.from_params(geom)))
 
 
 def fk(p, q):
@@ -113,15 +113,15 @@ def euler_of(R):
 @pytest.mark.parametrize('trial', range(5))
 def test_eq20_zyx_rotation_and_its_inverse(trial):
     phi, theta, psi = RNG.uniform(-1.4, 1.4, 3)
-    R = K.rot_zyx(phi, theta, psi)
+    R = kinematics.rot_zyx(phi, theta, psi)
     np.testing.assert_allclose(R, rz(psi) @ ry(theta) @ rx(phi), atol=1e-14)
-    np.testing.assert_allclose(K.euler_zyx(R), (phi, theta, psi), atol=1e-12)
+    np.testing.assert_allclose(kinematics.euler_zyx(R), (phi, theta, psi), atol=1e-12)
 
 
 @pytest.mark.parametrize('trial', range(5))
 def test_eq20_T_is_the_papers_matrix_and_maps_euler_rates(trial):
     phi, theta, psi = RNG.uniform(-1.3, 1.3, 3)
-    T = K.euler_rate_matrix(phi, theta, psi)
+    T = kinematics.euler_rate_matrix(phi, theta, psi)
     Sp, Cp, St, Ct = math.sin(psi), math.cos(psi), math.sin(theta), math.cos(theta)
     paper = np.array([[0.0, -Sp, Cp * Ct], [0.0, Cp, Sp * Ct], [1.0, 0.0, -St]])  # eq. 20
     np.testing.assert_allclose(T, paper, atol=1e-15)
@@ -129,14 +129,15 @@ def test_eq20_T_is_the_papers_matrix_and_maps_euler_rates(trial):
     rates = RNG.normal(size=3)  # phi_dot, theta_dot, psi_dot
     h = 1e-6
     eul = np.array([phi, theta, psi])
-    R = K.rot_zyx(*eul)
-    Rdot = (K.rot_zyx(*(eul + h * rates)) - K.rot_zyx(*(eul - h * rates))) / (2 * h)
+    R = kinematics.rot_zyx(*eul)
+    Rdot = (kinematics.rot_zyx(*(eul + h * rates))
+            - kinematics.rot_zyx(*(eul - h * rates))) / (2 * h)
     w_world = vee(Rdot @ R.T)
     np.testing.assert_allclose(T @ rates[::-1], w_world, atol=1e-8)
     # body rates are R^T w_world; the inverse map gives the Euler rates back
-    wb = np.array(K.body_rates_from_euler(phi, theta, psi, *rates))
+    wb = np.array(kinematics.body_rates_from_euler(phi, theta, psi, *rates))
     np.testing.assert_allclose(wb, vee(R.T @ Rdot), atol=1e-8)
-    np.testing.assert_allclose(K.euler_rates_from_body(phi, theta, wb), rates, atol=1e-10)
+    np.testing.assert_allclose(kinematics.euler_rates_from_body(phi, theta, wb), rates, atol=1e-10)
 
 
 # --- forward kinematics, eq. 19 ------------------------------------------------------------
@@ -175,7 +176,7 @@ def test_eq19_kappa_dot_is_the_time_derivative_of_kappa(kin, geom, trial):
     h = 1e-6
     k1 = np.array([*fk(geom, q + h * dq)[0], *euler_of(fk(geom, q + h * dq)[1])])
     k0 = np.array([*fk(geom, q - h * dq)[0], *euler_of(fk(geom, q - h * dq)[1])])
-    np.testing.assert_allclose(K.kappa_dot(kin, q, dq), (k1 - k0) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(kinematics.kappa_dot(kin, q, dq), (k1 - k0) / (2 * h), atol=1e-6)
 
 
 # --- theta_e -------------------------------------------------------------------------------
@@ -202,23 +203,23 @@ def _quat_of(R):
 
 @pytest.mark.parametrize('trial', range(8))
 def test_theta_e_is_the_angle_between_actual_and_desired_orientation(trial):
-    Ra = K.rot_zyx(*RNG.uniform(-1.5, 1.5, 3))
+    Ra = kinematics.rot_zyx(*RNG.uniform(-1.5, 1.5, 3))
     axis, angle = RNG.normal(size=3), RNG.uniform(0.0, math.pi)
     Rd = Ra @ rodrigues(axis, angle)  # desired = actual turned by `angle` about `axis`
-    assert K.rotation_error(Ra, Rd) == pytest.approx(angle, abs=1e-12)
+    assert kinematics.rotation_error(Ra, Rd) == pytest.approx(angle, abs=1e-12)
     # another formulation: twice the angle between the two unit quaternions
-    Rb = K.rot_zyx(*RNG.uniform(-1.5, 1.5, 3))
+    Rb = kinematics.rot_zyx(*RNG.uniform(-1.5, 1.5, 3))
     qa, qb = _quat_of(Ra), _quat_of(Rb)
     expected = 2.0 * math.acos(min(1.0, abs(float(qa @ qb))))
-    assert K.rotation_error(Ra, Rb) == pytest.approx(expected, abs=1e-7)
+    assert kinematics.rotation_error(Ra, Rb) == pytest.approx(expected, abs=1e-7)
 
 
 def test_wrap_angle_into_minus_pi_pi():
     for a in RNG.uniform(-20, 20, 50):
-        w = K.wrap_angle(a)
+        w = kinematics.wrap_angle(a)
         assert -math.pi < w <= math.pi
         assert (a - w) / (2 * math.pi) == pytest.approx(round((a - w) / (2 * math.pi)), abs=1e-9)
-    assert K.wrap_angle(math.pi) == pytest.approx(math.pi)
+    assert kinematics.wrap_angle(math.pi) == pytest.approx(math.pi)
 
 
 # --- the signals as the messages carry them ------------------------------------------------
@@ -246,15 +247,16 @@ def test_odometry_orientation_is_Rz_Ry_Rx_as_a_quaternion(trial):
         return tuple(math.sin(a / 2) if j == i else (math.cos(a / 2) if j == 3 else 0.0)
                      for j in range(4))
     expected = qmul(qmul(h(psi, 2), h(theta, 1)), h(phi, 0))
-    np.testing.assert_allclose(S.quat_from_euler(phi, theta, psi), expected, atol=1e-14)
+    np.testing.assert_allclose(signals.quat_from_euler(phi, theta, psi), expected, atol=1e-14)
     v = RNG.normal(size=3)
-    np.testing.assert_allclose(qrot(expected, v), K.rot_zyx(phi, theta, psi) @ v, atol=1e-12)
-    np.testing.assert_allclose(S.euler_from_quat(*expected), (phi, theta, psi), atol=1e-12)
+    np.testing.assert_allclose(qrot(expected, v), kinematics.rot_zyx(phi, theta, psi) @ v,
+                               atol=1e-12)
+    np.testing.assert_allclose(signals.euler_from_quat(*expected), (phi, theta, psi), atol=1e-12)
     # yaw alone, as the base reference carries it
-    z, w = S.yaw_quat(psi)
+    z, w = signals.yaw_quat(psi)
     assert (z, w) == pytest.approx(h(psi, 2)[2:], abs=1e-15)
-    assert S.yaw_from_quat(z, w) == pytest.approx(psi, abs=1e-14)
-    assert S.yaw_from_quat(-z, -w) == pytest.approx(psi, abs=1e-14)  # the same rotation
+    assert signals.yaw_from_quat(z, w) == pytest.approx(psi, abs=1e-14)
+    assert signals.yaw_from_quat(-z, -w) == pytest.approx(psi, abs=1e-14)  # the same rotation
 
 
 @pytest.mark.parametrize('trial', range(6))
@@ -268,11 +270,11 @@ def test_odometry_twist_is_in_the_body_frame(trial):
     v = RNG.normal(size=8)
     x, y, z, psi, theta, phi = q[:6]
     dpsi, dtheta, dphi = v[3:6]
-    R = K.rot_zyx(phi, theta, psi)
+    R = kinematics.rot_zyx(phi, theta, psi)
     h = 1e-6
-    Rdot = (K.rot_zyx(phi + h * dphi, theta + h * dtheta, psi + h * dpsi)
-            - K.rot_zyx(phi - h * dphi, theta - h * dtheta, psi - h * dpsi)) / (2 * h)
-    odom, joints = S.encode_state(q, v, (0.3, -0.4))
+    Rdot = (kinematics.rot_zyx(phi + h * dphi, theta + h * dtheta, psi + h * dpsi)
+            - kinematics.rot_zyx(phi - h * dphi, theta - h * dtheta, psi - h * dpsi)) / (2 * h)
+    odom, joints = signals.encode_state(q, v, (0.3, -0.4))
     np.testing.assert_allclose(odom.position, q[:3], atol=0)
     np.testing.assert_allclose(odom.linear, R.T @ v[:3], atol=1e-12)
     np.testing.assert_allclose(odom.angular, vee(R.T @ Rdot), atol=1e-8)
@@ -280,7 +282,7 @@ def test_odometry_twist_is_in_the_body_frame(trial):
     assert joints.position == tuple(q[6:8]) and joints.velocity == tuple(v[6:8])
     assert joints.effort == (0.3, -0.4)
     # a subscriber decodes the world velocity and the Euler rates (q8/v8 order)
-    m = S.decode_state(1.5, odom, joints)
+    m = signals.decode_state(1.5, odom, joints)
     assert m.t == 1.5
     np.testing.assert_allclose(m.velocity, v[:3], atol=1e-12)
     np.testing.assert_allclose(m.euler, (phi, theta, psi), atol=1e-12)
@@ -295,17 +297,18 @@ def test_decode_reads_a_foreign_body_frame_twist():
     A twist written by someone else (not our encoder): a UAV yawed by 90 degrees moving
     forward along its body x moves along world y.
     """
-    odom = S.Odometry((0.0, 0.0, 1.0), (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)),
-                      (2.0, 0.0, 0.0), (0.0, 0.0, 0.5))
-    m = S.decode_state(0.0, odom, S.Joints((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+    odom = signals.Odometry((0.0, 0.0, 1.0),
+                            (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)),
+                            (2.0, 0.0, 0.0), (0.0, 0.0, 0.5))
+    m = signals.decode_state(0.0, odom, signals.Joints((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
     np.testing.assert_allclose(m.velocity, (0.0, 2.0, 0.0), atol=1e-12)
     np.testing.assert_allclose(m.euler, (0.0, 0.0, math.pi / 2), atol=1e-12)
     np.testing.assert_allclose(m.euler_rate, (0.0, 0.0, 0.5), atol=1e-12)
     # pitched up by 0.3 rad and rolling at 1 rad/s about body x
     th = 0.3
-    odom = S.Odometry((0.0, 0.0, 1.0), (0.0, math.sin(th / 2), 0.0, math.cos(th / 2)),
-                      (1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
-    m = S.decode_state(0.0, odom, S.Joints((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+    odom = signals.Odometry((0.0, 0.0, 1.0), (0.0, math.sin(th / 2), 0.0, math.cos(th / 2)),
+                            (1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    m = signals.decode_state(0.0, odom, signals.Joints((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
     np.testing.assert_allclose(m.velocity, (math.cos(th), 0.0, -math.sin(th)), atol=1e-12)
     # omega_world = R x = (cos th, 0, -sin th) = T [psi_dot theta_dot phi_dot] at psi = 0
     np.testing.assert_allclose(m.euler_rate, (1.0, 0.0, 0.0), atol=1e-12)
@@ -313,6 +316,6 @@ def test_decode_reads_a_foreign_body_frame_twist():
 
 def test_references_on_the_wire_keep_yaw_and_rates():
     zeta = np.array([0.1, 0.2, 1.0, 2.9, 0.3, -0.2])
-    ref = S.References(0.5, zeta, np.arange(6.0), -np.arange(6.0), np.ones(6)).wire()
+    ref = signals.References(0.5, zeta, np.arange(6.0), -np.arange(6.0), np.ones(6)).wire()
     assert ref.t == 0.5 and ref.zeta == pytest.approx(tuple(zeta), abs=1e-15)
     assert ref.zeta_dot == tuple(np.arange(6.0)) and ref.zeta_ddot == tuple(-np.arange(6.0))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from uam_core import kinematics as K
+from uam_core import kinematics
 from uam_core.disturbance import Disturbance
 from uam_core.model import PhysicalParams, UamModel
 from uam_core.plant import Mixer, MultibodyPlant, PaperPlant, PlantDiverged, make_plant
@@ -194,16 +194,16 @@ def test_multibody_plant_is_newton_euler_for_a_uav_with_a_massless_arm(load, tri
     a = plant.f(np.concatenate((q, v)))
     psi, th, ph = q[3:6]
     eta, deta = np.array([ph, th, psi]), np.array([v[5], v[4], v[3]])
-    R = K.rot_zyx(ph, th, psi)
+    R = kinematics.rot_zyx(ph, th, psi)
     m, g = phys.uav.mass, phys.gravity
     Uw = plant.wrench
     xi_dd = (R[:, 2] * Uw[0] + fw) / m - np.array([0, 0, g])
     J = np.diag(INERTIA)
-    w = np.array(K.body_rates_from_euler(*eta, *deta))
+    w = np.array(kinematics.body_rates_from_euler(*eta, *deta))
     w_dot = np.linalg.solve(J, Uw[1:] - np.cross(w, J @ w))
 
     def body(e, de):
-        return np.array(K.body_rates_from_euler(*e, *de))
+        return np.array(kinematics.body_rates_from_euler(*e, *de))
     E = np.column_stack([body(eta, np.eye(3)[i]) for i in range(3)])
     h = 1e-6
     E_dot_deta = (body(eta + h * deta, deta) - body(eta - h * deta, deta)) / (2 * h)
@@ -328,7 +328,7 @@ def test_model_rejects_unphysical_geometry(load):
     # an unaligned axis is allowed (a general revolute joint) and is that axis
     tilted = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm,
                                                                joint1_axis=(0.0, 2.0, 2.0)))
-    kin = K.Kinematics(UamModel(tilted))
+    kin = kinematics.Kinematics(UamModel(tilted))
     _, R = kin.ee_pose(np.array([0, 0, 0, 0, 0, 0, 0.4, 0.0]))
     from test_equations_kinematics import rodrigues
     np.testing.assert_allclose(R, rodrigues((0, 1, 1), 0.4), atol=1e-12)
@@ -411,8 +411,9 @@ def test_paper_plant_satisfies_eqs_7_to_18_at_any_attitude(load, trial):
     need = pin.rnea(arm.pin, arm.data(), q, v, a)  # what the base and joints must supply
     np.testing.assert_allclose(need[6:8], tau, atol=1e-9)  # eq. 7: the joints' torques
     psi, th, ph = q[3:6]
-    R = K.rot_zyx(ph, th, psi)
-    T = K.euler_rate_matrix(ph, th, psi)  # world angular velocity per [psi theta phi] rates
+    R = kinematics.rot_zyx(ph, th, psi)
+    # world angular velocity per [psi theta phi] rates
+    T = kinematics.euler_rate_matrix(ph, th, psi)
     f_W = -need[:3]
     m_W = -np.linalg.solve(T.T, need[3:6])
     tau_B = R.T @ m_W

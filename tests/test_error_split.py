@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from uam_core import error_split as S
+from uam_core import error_split
 from uam_core.kinematics import Kinematics
 from uam_core.model import PhysicalParams, UamModel
 from uam_core.schedule import Simulation
@@ -32,7 +32,7 @@ def test_each_part_is_the_finite_difference_of_its_coordinates(kin):
     q = _configs(rng, 6)
     step = rng.normal(size=(6, 8))
     h = 1e-6
-    parts = S.split_position_error(kin, q, q + h * step, np.zeros((6, 3)))
+    parts = error_split.split_position_error(kin, q, q + h * step, np.zeros((6, 3)))
     groups = {'uav_position': range(0, 3), 'uav_attitude': range(3, 6), 'joints': range(6, 8)}
     for name, cols in groups.items():
         for i in range(len(q)):
@@ -53,12 +53,12 @@ def test_parts_add_up_to_the_error_and_the_residual_is_second_order(kin):
     residuals = []
     for h in (1e-2, 1e-3):
         q_ref = q + h * direction
-        parts = S.split_position_error(kin, q, q_ref, p_des)
+        parts = error_split.split_position_error(kin, q, q_ref, p_des)
         total = p_des - np.array([kin.ee_pose(x)[0] for x in q])
         np.testing.assert_allclose(parts['total'], total, atol=1e-15)
         np.testing.assert_allclose(
             parts['reference'], p_des - np.array([kin.ee_pose(x)[0] for x in q_ref]), atol=1e-15)
-        np.testing.assert_allclose(sum(parts[k] for k in (*S.PARTS, 'residual')), total,
+        np.testing.assert_allclose(sum(parts[k] for k in (*error_split.PARTS, 'residual')), total,
                                    atol=1e-15)
         residuals.append(np.abs(parts['residual']).max())
     # ten times closer: a hundred times smaller residual (second order), not ten
@@ -70,30 +70,31 @@ def test_angles_are_wrapped(kin):
     q = _configs(np.random.default_rng(5), 1)
     q_ref = q.copy()
     q_ref[0, 3] += 2.0 * math.pi
-    parts = S.split_position_error(kin, q, q_ref, kin.ee_pose(q[0])[0][None, :])
+    parts = error_split.split_position_error(kin, q, q_ref, kin.ee_pose(q[0])[0][None, :])
     assert np.abs(parts['uav_attitude']).max() < 1e-12
 
 
 def test_reference_configuration_takes_the_measured_roll_and_pitch():
     q = np.arange(8.0)[None, :]
     zeta_r = 10.0 + np.arange(6.0)[None, :]
-    np.testing.assert_array_equal(S.reference_configuration(q, zeta_r),
+    np.testing.assert_array_equal(error_split.reference_configuration(q, zeta_r),
                                   [[10.0, 11.0, 12.0, 13.0, 4.0, 5.0, 14.0, 15.0]])
     with pytest.raises(ValueError, match='zeta_r'):
-        S.reference_configuration(q, zeta_r[:, :5])
+        error_split.reference_configuration(q, zeta_r[:, :5])
 
 
 def test_summary_shares_add_up_to_one():
     rng = np.random.default_rng(6)
-    parts = {k: rng.normal(size=(50, 3)) for k in (*S.PARTS, 'residual')}
+    parts = {k: rng.normal(size=(50, 3)) for k in (*error_split.PARTS, 'residual')}
     parts['total'] = sum(parts.values())
-    s = S.summarise(parts)
-    assert math.isclose(sum(s['share'][k] for k in (*S.PARTS, 'residual')), 1.0, rel_tol=1e-12)
+    s = error_split.summarise(parts)
+    assert math.isclose(sum(s['share'][k] for k in (*error_split.PARTS, 'residual')), 1.0,
+                        rel_tol=1e-12)
     assert math.isclose(s['share']['total'], 1.0, rel_tol=1e-12)
     e = parts['total']
     assert math.isclose(s['rms']['total'], math.sqrt(np.mean(np.sum(e * e, axis=1))))
     assert math.isclose(s['relative_residual'], s['rms']['residual'] / s['rms']['total'])
-    assert 'relative residual' in S.format_split(s)
+    assert 'relative residual' in error_split.format_split(s)
 
 
 def test_nominal_run_parts_add_up_within_five_percent(load):
@@ -103,11 +104,11 @@ def test_nominal_run_parts_add_up_within_five_percent(load):
         sim = Simulation(p)
         sim.run(5.0)
         a = sim.trace.arrays()
-        parts = S.split_position_error(sim.kin, a['q'], S.reference_configuration(
-            a['q'], a['zeta_r']), a['kappa_d'][:, :3])
+        reference = error_split.reference_configuration(a['q'], a['zeta_r'])
+        parts = error_split.split_position_error(sim.kin, a['q'], reference, a['kappa_d'][:, :3])
         e = a['kappa_d'][:, :3] - a['ee_pos']
         np.testing.assert_allclose(parts['total'], e, atol=1e-12)
-        s = S.summarise(parts)
+        s = error_split.summarise(parts)
         assert s['relative_residual'] < 0.05, (controller, s)
         assert s['rms']['total'] > 1e-3  # a real error to split, not a trivial one
 
@@ -140,9 +141,10 @@ def test_a_bag_gives_the_split_of_the_run_it_recorded(recorded, monkeypatch):
     np.testing.assert_allclose(run.extra['q'], a['q'], rtol=0, atol=1e-12)
     np.testing.assert_allclose(run.extra['zeta_r'], a['zeta_r'], rtol=0, atol=1e-12)
     m = analysis.metrics_of(path)
-    direct = S.summarise(S.split_position_error(
-        sim.kin, a['q'], S.reference_configuration(a['q'], a['zeta_r']), a['kappa_d'][:, :3]))
-    for part in (*S.PARTS, 'total'):
+    reference = error_split.reference_configuration(a['q'], a['zeta_r'])
+    direct = error_split.summarise(error_split.split_position_error(
+        sim.kin, a['q'], reference, a['kappa_d'][:, :3]))
+    for part in (*error_split.PARTS, 'total'):
         assert math.isclose(m['error_split']['rms'][part], direct['rms'][part], rel_tol=1e-6,
                             abs_tol=1e-12), part
     assert 'position error by source' in analysis.format_analysis(m)

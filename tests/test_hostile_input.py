@@ -163,12 +163,12 @@ def test_numbers_outside_what_the_nodes_accept_are_usage_errors(tmp_path, args, 
 
 def test_the_command_line_bounds_are_the_nodes_bounds():
     from uam_runtime.parameters import NODE_PARAMS
-    from uam_tools import run_commands as rc
+    from uam_tools import run_commands
     sim = NODE_PARAMS['sim_node']
-    for parse, spec in ((rc.RTF, sim['real_time_factor']), (rc.COMMAND_TIMEOUT,
-                                                            sim['command_timeout'])):
+    for parse, spec in ((run_commands.RTF, sim['real_time_factor']), (run_commands.COMMAND_TIMEOUT,
+                                                                      sim['command_timeout'])):
         assert parse(str(spec.low)) == spec.low and parse(str(spec.high)) == spec.high
-    assert rc.DURATION(str(params.SCENARIO_SPECS['scenario.duration'].high)) == 1e6
+    assert run_commands.DURATION(str(params.SCENARIO_SPECS['scenario.duration'].high)) == 1e6
 
 
 def test_unwritable_record_is_found_before_the_nodes_start(tmp_path, domain):

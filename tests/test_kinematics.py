@@ -5,14 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from uam_core import kinematics as K
+from uam_core import kinematics
 from uam_core.model import BETA, ZETA, PhysicalParams, UamModel
 from uam_core.signals import decode_state, encode_state, euler_from_quat, quat_from_euler
 
 
 @pytest.fixture
 def kin(load):
-    return K.Kinematics(UamModel(PhysicalParams.from_params(load())))
+    return kinematics.Kinematics(UamModel(PhysicalParams.from_params(load())))
 
 
 CONFIGS = [np.array([0.1, -0.2, 1.0, 0.3, 0.05, -0.04, 0.2, -0.3]),
@@ -47,40 +47,42 @@ def test_eq19_kappa_dot_matches_finite_difference(kin, q):
     dq = rng.normal(size=8)
     h = 1e-6
     fd = (kin.kappa(q + h * dq) - kin.kappa(q - h * dq)) / (2 * h)
-    np.testing.assert_allclose(K.kappa_dot(kin, q, dq), fd, atol=1e-6)
+    np.testing.assert_allclose(kinematics.kappa_dot(kin, q, dq), fd, atol=1e-6)
 
 
 def test_eq20_T_maps_euler_rates_to_angular_velocity():
     eul = np.array([0.3, -0.4, 1.1])  # phi theta psi
     rates = np.array([0.2, -0.5, 0.7])
     h = 1e-6
-    R = K.rot_zyx(*eul)
-    W = (K.rot_zyx(*(eul + h * rates)) - K.rot_zyx(*(eul - h * rates))) / (2 * h) @ R.T
+    R = kinematics.rot_zyx(*eul)
+    W = (kinematics.rot_zyx(*(eul + h * rates))
+         - kinematics.rot_zyx(*(eul - h * rates))) / (2 * h) @ R.T
     w = np.array([W[2, 1], W[0, 2], W[1, 0]])
-    T = K.euler_rate_matrix(*eul)
+    T = kinematics.euler_rate_matrix(*eul)
     np.testing.assert_allclose(T @ rates[::-1], w, atol=1e-8)
-    wb = K.body_rates_from_euler(*eul, *rates)
+    wb = kinematics.body_rates_from_euler(*eul, *rates)
     np.testing.assert_allclose(R @ np.array(wb), w, atol=1e-8)
-    np.testing.assert_allclose(K.euler_rates_from_body(eul[0], eul[1], wb), rates, atol=1e-12)
+    np.testing.assert_allclose(kinematics.euler_rates_from_body(eul[0], eul[1], wb), rates,
+                               atol=1e-12)
 
 
 def test_at_hover_end_effector_rotation_is_Rz_psi_Ry_q1_Rx_q2(kin):
     """docs/design.md section 5: the arm geometry makes J_zeta well conditioned at hover."""
     q = np.array([0, 0, 1.0, 0.4, 0, 0, 0.3, -0.2])
     _, R = kin.ee_pose(q)
-    np.testing.assert_allclose(R, K.rot_zyx(-0.2, 0.3, 0.4), atol=1e-12)
+    np.testing.assert_allclose(R, kinematics.rot_zyx(-0.2, 0.3, 0.4), atol=1e-12)
     Jz, _ = kin.jacobians(q)
     assert np.linalg.cond(Jz) < 20
 
 
 def test_rotation_error_is_precise_near_zero_and_never_nan():
-    R = K.rot_zyx(0.1, 0.2, 0.3)
-    assert K.rotation_error(R, R) == 0.0
+    R = kinematics.rot_zyx(0.1, 0.2, 0.3)
+    assert kinematics.rotation_error(R, R) == 0.0
     for angle in (1e-9, 1e-6, 0.5, math.pi - 1e-9):
-        Rd = R @ K.rot_zyx(angle, 0.0, 0.0)
-        assert K.rotation_error(R, Rd) == pytest.approx(angle, rel=1e-6)
+        Rd = R @ kinematics.rot_zyx(angle, 0.0, 0.0)
+        assert kinematics.rotation_error(R, Rd) == pytest.approx(angle, rel=1e-6)
     # arccos would give NaN for a trace rounded above 3
-    assert not math.isnan(K.rotation_error(np.eye(3) * (1 + 1e-15), np.eye(3)))
+    assert not math.isnan(kinematics.rotation_error(np.eye(3) * (1 + 1e-15), np.eye(3)))
 
 
 def test_quaternion_and_state_encoding_round_trip():
@@ -91,9 +93,9 @@ def test_quaternion_and_state_encoding_round_trip():
     odom, joints = encode_state(q, v)
     # the encoding itself, independently of the decoder: body-frame twist (R^T v, and the
     # body rates as R^T of the world angular velocity T(eta) [psi_dot theta_dot phi_dot])
-    R = K.rot_zyx(q[5], q[4], q[3])
+    R = kinematics.rot_zyx(q[5], q[4], q[3])
     np.testing.assert_allclose(odom.linear, R.T @ v[:3], atol=1e-12)
-    w_world = K.euler_rate_matrix(q[5], q[4], q[3]) @ v[3:6]
+    w_world = kinematics.euler_rate_matrix(q[5], q[4], q[3]) @ v[3:6]
     np.testing.assert_allclose(odom.angular, R.T @ w_world, atol=1e-12)
     x, y, z, w = odom.orientation
     assert w > 0 and math.hypot(x, y, z, w) == pytest.approx(1.0)

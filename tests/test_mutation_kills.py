@@ -186,11 +186,11 @@ def test_malformed_effort_and_arm_reference_name_the_reason():
 # -- uam_core ----------------------------------------------------------------------------
 
 def test_reference_configuration_of_integer_configurations_is_float():
-    from uam_core import error_split as S
+    from uam_core import error_split
 
     q = np.arange(8)[None, :]  # integers, as a hand-written configuration may be
     zeta_r = np.array([[0.5, 1.5, 2.5, 0.25, 0.75, -0.5]])
-    np.testing.assert_array_equal(S.reference_configuration(q, zeta_r),
+    np.testing.assert_array_equal(error_split.reference_configuration(q, zeta_r),
                                   [[0.5, 1.5, 2.5, 0.25, 4.0, 5.0, 0.75, -0.5]])
 
 
@@ -202,15 +202,15 @@ def kin(load):
 
 
 def test_split_takes_integer_inputs_and_refuses_each_wrong_shape(kin):
-    from uam_core import error_split as S
+    from uam_core import error_split
 
     q = [[0, 0, 1, 0, 0, 0, 0, 0]]
     q_ref = [[0, 0, 1, 1, 0, 0, 0, 0]]
     p_des = [[0, 0, 1]]
-    ints = S.split_position_error(kin, q, q_ref, p_des)
-    floats = S.split_position_error(kin, np.array(q, float), np.array(q_ref, float),
-                                    np.array(p_des, float))
-    assert set(ints) == {*S.PARTS, 'total', 'residual'}
+    ints = error_split.split_position_error(kin, q, q_ref, p_des)
+    floats = error_split.split_position_error(kin, np.array(q, float), np.array(q_ref, float),
+                                              np.array(p_des, float))
+    assert set(ints) == {*error_split.PARTS, 'total', 'residual'}
     for k in ints:
         np.testing.assert_array_equal(ints[k], floats[k])
     good = (np.zeros((2, 8)), np.zeros((2, 8)), np.zeros((2, 3)))
@@ -218,13 +218,13 @@ def test_split_takes_integer_inputs_and_refuses_each_wrong_shape(kin):
         args = list(good)
         args[i] = bad
         with pytest.raises(ValueError, match=r'expected q, q_ref N x 8 and p_des N x 3, got'):
-            S.split_position_error(kin, *args)
+            error_split.split_position_error(kin, *args)
 
 
 def _parts(scale, n=40, seed=8):
-    from uam_core import error_split as S
+    from uam_core import error_split
     rng = np.random.default_rng(seed)
-    parts = {k: scale * rng.normal(size=(n, 3)) for k in (*S.PARTS, 'residual')}
+    parts = {k: scale * rng.normal(size=(n, 3)) for k in (*error_split.PARTS, 'residual')}
     parts['total'] = sum(parts.values())
     return parts
 
@@ -237,11 +237,12 @@ def test_summary_of_small_zero_and_empty_errors():
     horizontal and vertical RMS.
     """
     import warnings
-    from uam_core import error_split as S
+    from uam_core import error_split
 
     parts = _parts(1e-3)
-    s = S.summarise(parts)
-    assert math.isclose(sum(s['share'][k] for k in (*S.PARTS, 'residual')), 1.0, rel_tol=1e-12)
+    s = error_split.summarise(parts)
+    assert math.isclose(sum(s['share'][k] for k in (*error_split.PARTS, 'residual')), 1.0,
+                        rel_tol=1e-12)
     assert math.isclose(s['relative_residual'], s['rms']['residual'] / s['rms']['total'])
     pos = parts['uav_position']
     assert math.isclose(s['uav_position_rms']['xy'],
@@ -249,8 +250,8 @@ def test_summary_of_small_zero_and_empty_errors():
     assert math.isclose(s['uav_position_rms']['z'], math.sqrt(np.mean(pos[:, 2] ** 2)))
     with warnings.catch_warnings():
         warnings.simplefilter('error')
-        zero = S.summarise({k: np.zeros((5, 3)) for k in parts})
-        empty = S.summarise({k: np.zeros((0, 3)) for k in parts})
+        zero = error_split.summarise({k: np.zeros((5, 3)) for k in parts})
+        empty = error_split.summarise({k: np.zeros((0, 3)) for k in parts})
     assert zero['rms']['total'] == 0.0 and zero['samples'] == 5
     assert all(math.isnan(v) for v in zero['share'].values())
     assert math.isnan(zero['relative_residual'])
@@ -261,10 +262,10 @@ def test_summary_of_small_zero_and_empty_errors():
 
 
 def test_split_table_names_each_source():
-    from uam_core import error_split as S
+    from uam_core import error_split
 
-    s = S.summarise(_parts(1e-2))
-    lines = S.format_split(s).split('\n')
+    s = error_split.summarise(_parts(1e-2))
+    lines = error_split.format_split(s).split('\n')
     assert lines[0] == ('  position error by source (first order, eq. 19)   RMS [m]   share of '
                         'MSE')
     labels = ['UAV position', 'UAV attitude', 'joint angles', 'CLIK reference', 'residual',

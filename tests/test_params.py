@@ -139,12 +139,12 @@ def test_yaml_merge_keys_and_ros_section_names_are_accepted(tmp_path):
 # --- the schema itself: what every node declares (ranges refuse values; issue 14) ---------
 
 def test_spec_helpers_build_the_declared_kinds():
-    assert params._d('d') == params.Spec('double', 'd', None, None, home='', positive=False)
-    assert params._d('d', 1.0, 2.0, 'h', True) == params.Spec('double', 'd', 1.0, 2.0, home='h',
-                                                              positive=True)
-    assert params._a('a', 3) == params.Spec('double_array', 'a', None, None, size=3, home='')
-    assert params._a('a', 2, -1.0, 1.0, 'h') == params.Spec('double_array', 'a', -1.0, 1.0,
-                                                            size=2, home='h')
+    assert params.double('d') == params.Spec('double', 'd', None, None, home='', positive=False)
+    assert params.double('d', 1.0, 2.0, 'h', True) == params.Spec('double', 'd', 1.0, 2.0,
+                                                                  home='h', positive=True)
+    assert params.array('a', 3) == params.Spec('double_array', 'a', None, None, size=3, home='')
+    assert params.array('a', 2, -1.0, 1.0, 'h') == params.Spec('double_array', 'a', -1.0, 1.0,
+                                                               size=2, home='h')
 
 
 def test_control_schema_ranges_and_homes():

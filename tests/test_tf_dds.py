@@ -139,17 +139,17 @@ PUBLISHER = textwrap.dedent('''
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from tf2_msgs.msg import TFMessage
     sys.path.insert(0, {tests!r})
-    import test_tf_dds as t
+    import test_tf_dds
     from uam_runtime import visual
     rclpy.init(domain_id={domain})
     node = rclpy.create_node('tf_dds_test_publisher')
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(TFMessage, '/tf', qos)
     raw = node.create_publisher(TFMessage, '/tf_raw', qos)
-    frames = t.FRAMES
-    msg = t._message(frames, t.NS)
+    frames = test_tf_dds.FRAMES
+    msg = test_tf_dds._message(frames, test_tf_dds.NS)
     data = visual.TfTemplate([(p, c) for p, c, _, _ in frames]).encode(
-        t.NS + 1, [(*xyz, *q) for _, _, xyz, q in frames])
+        test_tf_dds.NS + 1, [(*xyz, *q) for _, _, xyz, q in frames])
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:  # until the test kills it
         pub.publish(msg)

@@ -18,8 +18,8 @@ from .param_files import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ParamError, _Loa
                           YamlBoundError, parse_yaml, read_text_file)
 
 
-from .spec_groups import (LAWS, TRAJECTORIES, TRAJECTORY_SPECS, Spec, array as _a,  # noqa: F401
-                          check_waypoints, double as _d, implicit_stw_specs)
+from .spec_groups import (LAWS, TRAJECTORIES, TRAJECTORY_SPECS, Spec, array,  # noqa: F401
+                          check_waypoints, double, implicit_stw_specs)
 
 
 _UAM = 'config/uam.yaml'
@@ -28,83 +28,83 @@ _CTRL = 'config/controllers/<law>.yaml'
 _SCEN = 'config/scenarios/<scenario>.yaml'
 
 MODEL_SPECS: dict[str, Spec] = {
-    'gravity': _d('gravitational acceleration along world -z [m/s^2]', 0.0, 100.0, _UAM),
-    'uav.mass': _d('UAV mass [kg]', 0.0, 1e3, _UAM, positive=True),
-    'uav.inertia': _a('UAV inertia diag(Ixx, Iyy, Izz) [kg m^2]', 3, 1e-9, 1e3, _UAM),
-    'uav.rotor_arm_length': _d('rotor distance from the centre of mass [m]', 0.0, 10.0, _UAM,
-                               positive=True),
-    'uav.thrust_coefficient': _d('rotor thrust coefficient b [N s^2]', 0.0, 1.0, _UAM,
-                                 positive=True),
-    'uav.drag_coefficient': _d('rotor drag coefficient d [N m s^2]', 0.0, 1.0, _UAM,
-                               positive=True),
-    'uav.rotor_speed_min': _d('lowest rotor speed [rad/s]', 0.0, 1e5, _UAM),
-    'uav.rotor_speed_max': _d('highest rotor speed [rad/s]', 0.0, 1e5, _UAM, positive=True),
-    'uav.motor_time_constant': _d('first-order motor lag [s], 0 = none', 0.0, 10.0, _UAM),
-    'arm.base_offset': _a('joint 1 position in the UAV body frame [m]', 3, -10.0, 10.0, _UAM),
-    'arm.joint1_axis': _a('joint 1 axis in the UAV body frame', 3, -1.0, 1.0, _UAM),
-    'arm.joint2_axis': _a('joint 2 axis in the link 1 frame', 3, -1.0, 1.0, _UAM),
-    'arm.link_direction': _a('direction of each link in its own frame', 3, -1.0, 1.0, _UAM),
-    'arm.link_mass': _d('mass of each link [kg]', 0.0, 100.0, _UAM, positive=True),
-    'arm.link_length': _d('length of each link [m]', 0.0, 10.0, _UAM, positive=True),
-    'arm.link_inertia_joint': _d('link inertia about its joint [kg m^2]', 0.0, 100.0, _UAM,
-                                 positive=True),
-    'arm.link_inertia_axial': _d('link inertia about its own axis [kg m^2]', 0.0, 100.0, _UAM),
+    'gravity': double('gravitational acceleration along world -z [m/s^2]', 0.0, 100.0, _UAM),
+    'uav.mass': double('UAV mass [kg]', 0.0, 1e3, _UAM, positive=True),
+    'uav.inertia': array('UAV inertia diag(Ixx, Iyy, Izz) [kg m^2]', 3, 1e-9, 1e3, _UAM),
+    'uav.rotor_arm_length': double('rotor distance from the centre of mass [m]', 0.0, 10.0, _UAM,
+                                   positive=True),
+    'uav.thrust_coefficient': double('rotor thrust coefficient b [N s^2]', 0.0, 1.0, _UAM,
+                                     positive=True),
+    'uav.drag_coefficient': double('rotor drag coefficient d [N m s^2]', 0.0, 1.0, _UAM,
+                                   positive=True),
+    'uav.rotor_speed_min': double('lowest rotor speed [rad/s]', 0.0, 1e5, _UAM),
+    'uav.rotor_speed_max': double('highest rotor speed [rad/s]', 0.0, 1e5, _UAM, positive=True),
+    'uav.motor_time_constant': double('first-order motor lag [s], 0 = none', 0.0, 10.0, _UAM),
+    'arm.base_offset': array('joint 1 position in the UAV body frame [m]', 3, -10.0, 10.0, _UAM),
+    'arm.joint1_axis': array('joint 1 axis in the UAV body frame', 3, -1.0, 1.0, _UAM),
+    'arm.joint2_axis': array('joint 2 axis in the link 1 frame', 3, -1.0, 1.0, _UAM),
+    'arm.link_direction': array('direction of each link in its own frame', 3, -1.0, 1.0, _UAM),
+    'arm.link_mass': double('mass of each link [kg]', 0.0, 100.0, _UAM, positive=True),
+    'arm.link_length': double('length of each link [m]', 0.0, 10.0, _UAM, positive=True),
+    'arm.link_inertia_joint': double('link inertia about its joint [kg m^2]', 0.0, 100.0, _UAM,
+                                     positive=True),
+    'arm.link_inertia_axial': double('link inertia about its own axis [kg m^2]', 0.0, 100.0, _UAM),
 }
 
 MISSION_SPECS: dict[str, Spec] = {
-    'rates.physics': _d('physics rate, RK4 steps per second [Hz]', 1.0, 1e6, _MISSION),
-    'rates.control': _d('control rate of CLIK and controllers [Hz]', 1.0, 1e6, _MISSION),
-    'initial.position': _a('initial UAV hover position [m]', 3, -1e4, 1e4, _MISSION),
-    'initial.yaw': _d('initial UAV yaw [rad]', -math.pi, math.pi, _MISSION),
-    'helix.radius': _d('helix radius [m]', 0.0, 100.0, _MISSION),
-    'helix.period': _d('time per turn once ramped up [s]', 0.0, 1e4, _MISSION, positive=True),
-    'helix.climb_rate': _d('vertical speed once ramped up [m/s]', -10.0, 10.0, _MISSION),
-    'helix.ramp_time': _d('duration of the smooth start [s]', 0.0, 1e3, _MISSION),
-    'helix.roll_amplitude': _d('end-effector roll amplitude [rad]', 0.0, 1.2, _MISSION),
-    'helix.pitch_amplitude': _d('end-effector pitch amplitude [rad]', 0.0, 1.2, _MISSION),
-    'helix.yaw_amplitude': _d('end-effector yaw amplitude [rad]', 0.0, math.pi, _MISSION),
+    'rates.physics': double('physics rate, RK4 steps per second [Hz]', 1.0, 1e6, _MISSION),
+    'rates.control': double('control rate of CLIK and controllers [Hz]', 1.0, 1e6, _MISSION),
+    'initial.position': array('initial UAV hover position [m]', 3, -1e4, 1e4, _MISSION),
+    'initial.yaw': double('initial UAV yaw [rad]', -math.pi, math.pi, _MISSION),
+    'helix.radius': double('helix radius [m]', 0.0, 100.0, _MISSION),
+    'helix.period': double('time per turn once ramped up [s]', 0.0, 1e4, _MISSION, positive=True),
+    'helix.climb_rate': double('vertical speed once ramped up [m/s]', -10.0, 10.0, _MISSION),
+    'helix.ramp_time': double('duration of the smooth start [s]', 0.0, 1e3, _MISSION),
+    'helix.roll_amplitude': double('end-effector roll amplitude [rad]', 0.0, 1.2, _MISSION),
+    'helix.pitch_amplitude': double('end-effector pitch amplitude [rad]', 0.0, 1.2, _MISSION),
+    'helix.yaw_amplitude': double('end-effector yaw amplitude [rad]', 0.0, math.pi, _MISSION),
     **TRAJECTORY_SPECS,  # 'trajectory' selects; the others in config/trajectories/
-    'clik.gain': _a('CLIK gain K of eq. 21, diagonal [1/s]', 6, 0.0, 1e4, _MISSION),
-    'clik.damping': _d('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION,
-                       positive=True),
-    'clik.acceleration_filter': _d('filter time constant on zeta_r_ddot [s]', 0.0, 10.0,
-                                   _MISSION),
-    'clik.rate_filter': _d('low-pass time constant on the measured theta_dot, phi_dot of '
-                           'the J_beta term of eq. 21 [s], 0 = off', 0.0, 10.0, _MISSION),
+    'clik.gain': array('CLIK gain K of eq. 21, diagonal [1/s]', 6, 0.0, 1e4, _MISSION),
+    'clik.damping': double('damping of the least-squares inverse of J_zeta', 0.0, 10.0, _MISSION,
+                           positive=True),
+    'clik.acceleration_filter': double('filter time constant on zeta_r_ddot [s]', 0.0, 10.0,
+                                       _MISSION),
+    'clik.rate_filter': double('low-pass time constant on the measured theta_dot, phi_dot of '
+                               'the J_beta term of eq. 21 [s], 0 = off', 0.0, 10.0, _MISSION),
 }
 
 SCENARIO_SPECS: dict[str, Spec] = {
     'scenario.name': Spec('string', 'scenario name', home=_SCEN),
-    'scenario.duration': _d('simulated duration [s]', 0.0, 1e6, _SCEN, positive=True),
+    'scenario.duration': double('simulated duration [s]', 0.0, 1e6, _SCEN, positive=True),
     'scenario.plant': Spec('string', 'plant model', choices=('multibody', 'paper'), home=_SCEN),
-    'scenario.uav_force': _a('external force on the UAV, world frame [N]', 3, -1e3, 1e3, _SCEN),
-    'scenario.uav_force_start': _d('time the UAV force starts [s]', 0.0, 1e6, _SCEN),
-    'scenario.tip_weight': _d('payload weight at the end effector [N]', 0.0, 1e3, _SCEN),
-    'scenario.tip_weight_start': _d('time the payload is picked up, at rest [s] (0: carried '
-                                    'from the start)', 0.0, 1e6, _SCEN),
+    'scenario.uav_force': array('external force on the UAV, world frame [N]', 3, -1e3, 1e3, _SCEN),
+    'scenario.uav_force_start': double('time the UAV force starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.tip_weight': double('payload weight at the end effector [N]', 0.0, 1e3, _SCEN),
+    'scenario.tip_weight_start': double('time the payload is picked up, at rest [s] (0: carried '
+                                        'from the start)', 0.0, 1e6, _SCEN),
     # further disturbances (uam_core/disturbance.py); zero amplitudes and intensities = off
-    'scenario.sine_force.amplitude': _a('sinusoidal force on the UAV, world frame [N]', 3,
-                                        -1e3, 1e3, _SCEN),
-    'scenario.sine_force.frequency': _d('frequency of the sinusoidal force [Hz]', 0.0, 1e3,
-                                        _SCEN),
-    'scenario.sine_force.start': _d('time the sinusoidal force starts [s]', 0.0, 1e6, _SCEN),
-    'scenario.wind.speed': _d('mean wind along world x [m/s]; carries the Dryden turbulence',
-                              0.0, 100.0, _SCEN),
-    'scenario.wind.drag_coefficient': _d('wind force on the UAV F = k |w| w: k [N s^2/m^2], '
-                                         '0 = none', 0.0, 100.0, _SCEN),
-    'scenario.wind.start': _d('time the wind (mean, turbulence, gust) starts [s]', 0.0, 1e6,
-                              _SCEN),
-    'scenario.dryden.intensity': _a('Dryden intensities sigma_u, sigma_v, sigma_w [m/s], '
-                                    '0 = off', 3, 0.0, 100.0, _SCEN),
-    'scenario.dryden.scale_length': _a('Dryden scale lengths L_u, L_v, L_w [m]', 3, 1e-3, 1e5,
-                                       _SCEN),
-    'scenario.dryden.seed': _d('seed of the turbulence, a whole number', 0.0, 2.0 ** 53,
-                               _SCEN),
-    'scenario.gust.amplitude': _a('peak wind of the 1-cosine gust, world frame [m/s]', 3,
-                                  -100.0, 100.0, _SCEN),
-    'scenario.gust.start': _d('time the 1-cosine gust starts [s]', 0.0, 1e6, _SCEN),
-    'scenario.gust.length': _d('duration of the 1-cosine gust [s]', 0.0, 1e4, _SCEN,
-                               positive=True),
+    'scenario.sine_force.amplitude': array('sinusoidal force on the UAV, world frame [N]', 3,
+                                           -1e3, 1e3, _SCEN),
+    'scenario.sine_force.frequency': double('frequency of the sinusoidal force [Hz]', 0.0, 1e3,
+                                            _SCEN),
+    'scenario.sine_force.start': double('time the sinusoidal force starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.wind.speed': double('mean wind along world x [m/s]; carries the Dryden turbulence',
+                                  0.0, 100.0, _SCEN),
+    'scenario.wind.drag_coefficient': double('wind force on the UAV F = k |w| w: k [N s^2/m^2], '
+                                             '0 = none', 0.0, 100.0, _SCEN),
+    'scenario.wind.start': double('time the wind (mean, turbulence, gust) starts [s]', 0.0, 1e6,
+                                  _SCEN),
+    'scenario.dryden.intensity': array('Dryden intensities sigma_u, sigma_v, sigma_w [m/s], '
+                                       '0 = off', 3, 0.0, 100.0, _SCEN),
+    'scenario.dryden.scale_length': array('Dryden scale lengths L_u, L_v, L_w [m]', 3, 1e-3, 1e5,
+                                          _SCEN),
+    'scenario.dryden.seed': double('seed of the turbulence, a whole number', 0.0, 2.0 ** 53,
+                                   _SCEN),
+    'scenario.gust.amplitude': array('peak wind of the 1-cosine gust, world frame [m/s]', 3,
+                                     -100.0, 100.0, _SCEN),
+    'scenario.gust.start': double('time the 1-cosine gust starts [s]', 0.0, 1e6, _SCEN),
+    'scenario.gust.length': double('duration of the 1-cosine gust [s]', 0.0, 1e4, _SCEN,
+                                   positive=True),
 }
 
 QUAD_LOOPS = ('z', 'roll', 'pitch', 'yaw')
@@ -115,12 +115,12 @@ def _control_specs() -> dict[str, Spec]:
     specs = {
         'control.law': Spec('string', 'control law of the inner loops and the arm',
                             choices=LAWS, home=_CTRL),
-        'control.attitude_reference_filter': _d(
+        'control.attitude_reference_filter': double(
             'time constant of the filtered derivative of phi_d, theta_d [s]', 0.0, 10.0, _CTRL),
         'control.mass_model': Spec('string', 'mass of eqs. 22 and 28: UAV and arm links, or '
                                    'the UAV alone', choices=('uav_and_links', 'uav'), home=_CTRL),
-        'control.thrust_filter': _d('low-pass time constant on the U1 that eq. 22 divides by '
-                                    '[s], 0 = off', 0.0, 10.0, _CTRL),
+        'control.thrust_filter': double('low-pass time constant on the U1 that eq. 22 divides by '
+                                        '[s], 0 = off', 0.0, 10.0, _CTRL),
         'control.pid.feedforward': Spec(
             'string', 'PID baseline: none (plain feedback) or full (reference accelerations '
             'and the gyroscopic terms of eqs. 31-33, as STWCA has)', choices=('none', 'full'),
@@ -128,27 +128,28 @@ def _control_specs() -> dict[str, Spec]:
     }
     for ax in ('x', 'y'):
         for g in ('kp', 'ki', 'kd'):
-            specs[f'control.outer.{ax}.{g}'] = _d(f'outer PID {g} on {ax} (eqs. 23-24)',
-                                                  0.0, 1e5, _CTRL)
+            specs[f'control.outer.{ax}.{g}'] = double(f'outer PID {g} on {ax} (eqs. 23-24)',
+                                                      0.0, 1e5, _CTRL)
     for loop in QUAD_LOOPS + ARM_LOOPS:
         for g in ('kp', 'ki', 'kd'):
-            specs[f'control.pid.{loop}.{g}'] = _d(f'PID {g} of the {loop} loop (Table I)',
-                                                  0.0, 1e5, _CTRL)
-        specs[f'control.stwca.{loop}.lambda'] = _d(
+            specs[f'control.pid.{loop}.{g}'] = double(f'PID {g} of the {loop} loop (Table I)',
+                                                      0.0, 1e5, _CTRL)
+        specs[f'control.stwca.{loop}.lambda'] = double(
             f'sliding surface slope of {loop} (eq. 25)', 0.0, 1e5, _CTRL, positive=True)
-        specs[f'control.stwca.{loop}.k1_0'] = _d(f'initial K1 of {loop}', 0.0, 1e6, _CTRL)
-        specs[f'control.stwca.{loop}.k2_0'] = _d(f'initial K2 of {loop}', 0.0, 1e6, _CTRL)
-        specs[f'control.stwca.{loop}.alpha'] = _d(f'adaptation rate alpha of {loop} (eqs. 38-39)',
-                                                  0.0, 1e7, _CTRL)
-        specs[f'control.stwca.{loop}.epsilon'] = _d(
+        specs[f'control.stwca.{loop}.k1_0'] = double(f'initial K1 of {loop}', 0.0, 1e6, _CTRL)
+        specs[f'control.stwca.{loop}.k2_0'] = double(f'initial K2 of {loop}', 0.0, 1e6, _CTRL)
+        specs[f'control.stwca.{loop}.alpha'] = double(
+            f'adaptation rate alpha of {loop} (eqs. 38-39)', 0.0, 1e7, _CTRL)
+        specs[f'control.stwca.{loop}.epsilon'] = double(
             f'accuracy band epsilon of {loop} (eqs. 38-39)', 0.0, 1e3, _CTRL, positive=True)
-        specs[f'control.stwca.{loop}.tau'] = _d(
+        specs[f'control.stwca.{loop}.tau'] = double(
             f'differentiator time constant for sigma_dot of {loop} (eq. 40) [s]', 0.0, 10.0,
             _CTRL)
     for loop in QUAD_LOOPS + ARM_LOOPS:
         specs.update(implicit_stw_specs(loop))
-    specs['control.stwca.gain_floor'] = _d('lower bound on K1, K2 (0 = off)', 0.0, 1e6, _CTRL)
-    specs['control.stwca.gain_ceiling'] = _d('upper bound on K1, K2 (0 = off)', 0.0, 1e7, _CTRL)
+    specs['control.stwca.gain_floor'] = double('lower bound on K1, K2 (0 = off)', 0.0, 1e6, _CTRL)
+    specs['control.stwca.gain_ceiling'] = double('upper bound on K1, K2 (0 = off)', 0.0, 1e7,
+                                                 _CTRL)
     specs['control.stwca.discretisation'] = Spec(
         'string', 'super-twisting discretisation', choices=('explicit', 'implicit'), home=_CTRL)
     return specs

@@ -11,7 +11,7 @@ import json
 import numpy as np
 
 from uam_core.signals import decode_state, encode_state
-from uam_runtime import interfaces as graph
+from uam_runtime import interfaces
 from uam_runtime.interfaces import SIM
 from uam_runtime.node import in_process_topics
 
@@ -49,7 +49,7 @@ def foreign(node) -> dict:
     found = node.watch.report()
     # composed with all four nodes, no node takes anything from DDS, and the recorder
     # reads the container's record stream
-    kept_out = set(graph.NODES) <= set(in_process_topics().values())
+    kept_out = set(interfaces.NODES) <= set(in_process_topics().values())
     return {'foreign_publishers': found, 'foreign_kept_out': bool(kept_out)}
 
 

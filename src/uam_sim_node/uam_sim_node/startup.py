@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import time
 
-from uam_runtime import interfaces as graph
+from uam_runtime import interfaces
 from uam_runtime.errors import NodeFailure
 from uam_runtime.interfaces import ARM, CLIK, QUAD
 from uam_runtime.record_stream import TOPIC_RECORD_STREAM
 from uam_runtime.topics import (TOPICS, TOPIC_CMD_EFFORT, TOPIC_CMD_WRENCH, TOPIC_JOINTS,
                                 TOPIC_ODOM, TOPIC_REF_BASE)
 
-SIM = graph.SIM
+SIM = interfaces.SIM
 
 
 def wait_for_peers(sim) -> None:
@@ -28,10 +28,10 @@ def wait_for_peers(sim) -> None:
     :raises KeyboardInterrupt: on shutdown.
     """
     expected = list(sim.cfg.p['expected_nodes'])
-    # our state topics -> the graph's nodes that subscribe to them (graph.INPUTS)
+    # our state topics -> the graph's nodes that subscribe to them (interfaces.INPUTS)
     graph_need = {TOPIC_ODOM: [], TOPIC_JOINTS: []}
     for node in expected:
-        for topic in [i[1] for i in graph.INPUTS.get(node, ())]:
+        for topic in [i[1] for i in interfaces.INPUTS.get(node, ())]:
             if topic in graph_need:
                 graph_need[topic].append(node)
     # Any other expected node (the recorder) subscribes to every topic of the graph, or
@@ -39,7 +39,7 @@ def wait_for_peers(sim) -> None:
     # before anything publishes (a composed graph starts at once; its nodes' first
     # publishes wait only for readers already known, and a recorder not yet known lost
     # the first 0.3 s of some topics).
-    others = [node for node in expected if node not in graph.INPUTS]
+    others = [node for node in expected if node not in interfaces.INPUTS]
     stream = sim.record_stream
 
     def needs(streamed):

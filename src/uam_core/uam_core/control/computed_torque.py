@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import kernels
-from ..kernels import loops_fast as lay
+from ..kernels import loops_fast
 from ..model import NQ, UamModel
 from ..physical import PhysicalParams
 from ..params import ARM_LOOPS
@@ -38,8 +38,8 @@ class ComputedTorque:
         self._data = self.model.data()
         self.law = p['control.law']
         # the loops' states and gains, in arrays the compiled step reads too
-        self._ls = np.zeros((len(ARM_LOOPS), lay.LOOP_STATE))
-        self._lp = np.zeros((len(ARM_LOOPS), lay.LOOP_PARAMS))
+        self._ls = np.zeros((len(ARM_LOOPS), loops_fast.LOOP_STATE))
+        self._lp = np.zeros((len(ARM_LOOPS), loops_fast.LOOP_PARAMS))
         self.loops = [InnerLoop(lp, loop, period, state=self._ls[i], param_array=self._lp[i])
                       for i, (loop, lp) in enumerate(zip(ARM_LOOPS, arm_loops(p)))]
         self._q = np.zeros(NQ)
@@ -48,8 +48,8 @@ class ComputedTorque:
         self.nu = self._a[6:8]  # nu_q of eq. 36, the joints' accelerations RNEA takes
         self._fast = kernels.ENABLED  # the compiled scalar part (read once, here)
         if self._fast:  # compiled (or loaded from the cache) now, not at the first tick
-            lay.joint_loops.compile('(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], '
-                                    'f8[::1])')
+            loops_fast.joint_loops.compile('(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], '
+                                           'f8[::1])')
 
     def set_params(self, p: dict) -> None:
         """Take the joint loops' gains from ``p`` from the next period on."""
@@ -67,7 +67,7 @@ class ComputedTorque:
         if self._fast:  # the same arithmetic compiled (uam_core.kernels.loops_fast)
             inp = np.array((*meas.q, *meas.dq, zr[4], zr[5], dzr[4], dzr[5], ddzr[4], ddzr[5],
                             *meas.euler), dtype=float)
-            lay.joint_loops(self._lp, self._ls, inp, self._q, self._v, self._a)
+            loops_fast.joint_loops(self._lp, self._ls, inp, self._q, self._v, self._a)
             tau = pin.rnea(self.model.pin, self._data, self._q, self._v, self._a)
             return tau[6:8].copy()
         for i, loop in enumerate(self.loops):
@@ -89,8 +89,8 @@ class ComputedTorque:
         :return: ``out``, or the new array.
         """
         if out is None:
-            return self._ls[:, lay.K1:lay.K2 + 1].copy()
-        out[...] = self._ls[:, lay.K1:lay.K2 + 1]
+            return self._ls[:, loops_fast.K1:loops_fast.K2 + 1].copy()
+        out[...] = self._ls[:, loops_fast.K1:loops_fast.K2 + 1]
         return out
 
     def diagnostics(self) -> dict:

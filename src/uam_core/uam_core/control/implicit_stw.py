@@ -62,7 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import loops_fast as lay
+from ..kernels import loops_fast
 from .slots import param_slot, state_slot
 from .super_twisting import implicit_step
 
@@ -105,15 +105,15 @@ class ImplicitAdaptiveSuperTwisting:
     :param params: the loop's parameter array (LOOP_PARAMS) for the gains (default: its own).
     """
 
-    k1 = state_slot(lay.K1, 'the adapted gain K1')
-    k2 = state_slot(lay.K2, 'K2 of K1 (ImplicitStwGains.k2)')
-    v = state_slot(lay.V, 'the estimate v of the perturbation [sigma\'s units/s]')
-    period = param_slot(lay.PERIOD, 'the control period h [s]')
+    k1 = state_slot(loops_fast.K1, 'the adapted gain K1')
+    k2 = state_slot(loops_fast.K2, 'K2 of K1 (ImplicitStwGains.k2)')
+    v = state_slot(loops_fast.V, 'the estimate v of the perturbation [sigma\'s units/s]')
+    period = param_slot(loops_fast.PERIOD, 'the control period h [s]')
 
     def __init__(self, gains: ImplicitStwGains, period: float, state=None, params=None):
-        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
-        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
-        self._p[lay.LAW] = lay.LAW_IMPLICIT_STW
+        self._s = np.zeros(loops_fast.LOOP_STATE) if state is None else state
+        self._p = np.zeros(loops_fast.LOOP_PARAMS) if params is None else params
+        self._p[loops_fast.LAW] = loops_fast.LAW_IMPLICIT_STW
         self.period = period
         self.gains = gains
         self.reset()
@@ -127,9 +127,10 @@ class ImplicitAdaptiveSuperTwisting:
     def gains(self, g: ImplicitStwGains) -> None:
         self._gains = g
         p = self._p
-        p[lay.LAM], p[lay.HORIZON], p[lay.RATE], p[lay.BAND] = g.lam, g.horizon, g.rate, g.band
-        p[lay.K1_MIN], p[lay.K1_MAX] = g.k1_min, g.k1_max
-        p[lay.IMPL_EPSILON], p[lay.BETA_0] = g.epsilon, g.beta_0
+        p[loops_fast.LAM], p[loops_fast.HORIZON] = g.lam, g.horizon
+        p[loops_fast.RATE], p[loops_fast.BAND] = g.rate, g.band
+        p[loops_fast.K1_MIN], p[loops_fast.K1_MAX] = g.k1_min, g.k1_max
+        p[loops_fast.IMPL_EPSILON], p[loops_fast.BETA_0] = g.epsilon, g.beta_0
 
     def set_gains(self, gains: ImplicitStwGains) -> None:
         """Take these gains from the next period on; the adapted K1 and v are kept."""

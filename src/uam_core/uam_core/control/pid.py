@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..kernels import loops_fast as lay
+from ..kernels import loops_fast
 from .slots import param_slot, state_slot
 
 
@@ -20,16 +20,16 @@ class Pid:
     :param params: the loop's parameter array (LOOP_PARAMS) for the gains (default: its own).
     """
 
-    kp = param_slot(lay.KP, 'the proportional gain')
-    ki = param_slot(lay.KI, 'the integral gain [1/s]')
-    kd = param_slot(lay.KD, 'the derivative gain [s]')
-    period = param_slot(lay.PERIOD, 'the control period [s]')
-    integral = state_slot(lay.INTEGRAL, 'the integral of the error [e s]')
+    kp = param_slot(loops_fast.KP, 'the proportional gain')
+    ki = param_slot(loops_fast.KI, 'the integral gain [1/s]')
+    kd = param_slot(loops_fast.KD, 'the derivative gain [s]')
+    period = param_slot(loops_fast.PERIOD, 'the control period [s]')
+    integral = state_slot(loops_fast.INTEGRAL, 'the integral of the error [e s]')
 
     def __init__(self, kp: float, ki: float, kd: float, period: float, state=None,
                  params=None):
-        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
-        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
+        self._s = np.zeros(loops_fast.LOOP_STATE) if state is None else state
+        self._p = np.zeros(loops_fast.LOOP_PARAMS) if params is None else params
         self.kp, self.ki, self.kd = kp, ki, kd
         self.period = period
         self.integral = 0.0

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .. import kernels
-from ..kernels import loops_fast as lay
+from ..kernels import loops_fast
 from ..kinematics import wrap_angle
 from ..params import QUAD_LOOPS
 from ..signals import Measurement, References
@@ -37,7 +37,8 @@ from .pid import Pid
 from .slots import param_slot, state_slot
 from .super_twisting import AdaptiveSuperTwisting
 
-_LAW_CODE = {'pid': lay.LAW_PID, 'stwca': lay.LAW_STWCA, 'implicit_stw': lay.LAW_IMPLICIT_STW}
+_LAW_CODE = {'pid': loops_fast.LAW_PID, 'stwca': loops_fast.LAW_STWCA,
+             'implicit_stw': loops_fast.LAW_IMPLICIT_STW}
 
 
 class InnerLoop:
@@ -56,15 +57,16 @@ class InnerLoop:
     :param param_array: the array (LOOP_PARAMS floats) that holds its gains (default: its own).
     """
 
-    sigma = state_slot(lay.SIGMA, 'sigma (STWCA) or the error rate (PID) of the last period')
-    feedforward = param_slot(lay.FEEDFORWARD, 'the PID adds a_ref', bool)
+    sigma = state_slot(loops_fast.SIGMA,
+                       'sigma (STWCA) or the error rate (PID) of the last period')
+    feedforward = param_slot(loops_fast.FEEDFORWARD, 'the PID adds a_ref', bool)
 
     def __init__(self, params: LoopParams, loop: str, period: float, feedforward: bool = True,
                  state=None, param_array=None):
-        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
-        self._p = np.zeros(lay.LOOP_PARAMS) if param_array is None else param_array
+        self._s = np.zeros(loops_fast.LOOP_STATE) if state is None else state
+        self._p = np.zeros(loops_fast.LOOP_PARAMS) if param_array is None else param_array
         self.law, self.loop = params.law, loop
-        self._p[lay.LAW], self._p[lay.PERIOD] = _LAW_CODE[self.law], period
+        self._p[loops_fast.LAW], self._p[loops_fast.PERIOD] = _LAW_CODE[self.law], period
         self.feedforward = feedforward
         held = {'state': self._s, 'params': self._p}
         if self.law == 'stwca':
@@ -126,14 +128,15 @@ class QuadController:
     :raises ValueError: for an unknown ``control.mass_model`` or STW discretisation.
     """
 
-    Ixx = param_slot(lay.Q_IXX, 'the UAV inertia about x_B [kg m^2]')
-    Iyy = param_slot(lay.Q_IYY, 'about y_B [kg m^2]')
-    Izz = param_slot(lay.Q_IZZ, 'about z_B [kg m^2]')
-    mass = param_slot(lay.Q_MASS, 'the mass of eqs. 22 and 28 [kg]')
-    g = param_slot(lay.Q_GRAVITY, 'gravity [m/s^2]')
-    model_based = param_slot(lay.Q_MODEL_BASED, 'the inner loops carry the model terms', bool)
-    phi_d = state_slot(lay.Q_PHI_D, 'phi_d of eq. 22 of the last period [rad]')
-    theta_d = state_slot(lay.Q_THETA_D, 'theta_d of eq. 22 of the last period [rad]')
+    Ixx = param_slot(loops_fast.Q_IXX, 'the UAV inertia about x_B [kg m^2]')
+    Iyy = param_slot(loops_fast.Q_IYY, 'about y_B [kg m^2]')
+    Izz = param_slot(loops_fast.Q_IZZ, 'about z_B [kg m^2]')
+    mass = param_slot(loops_fast.Q_MASS, 'the mass of eqs. 22 and 28 [kg]')
+    g = param_slot(loops_fast.Q_GRAVITY, 'gravity [m/s^2]')
+    model_based = param_slot(loops_fast.Q_MODEL_BASED, 'the inner loops carry the model terms',
+                             bool)
+    phi_d = state_slot(loops_fast.Q_PHI_D, 'phi_d of eq. 22 of the last period [rad]')
+    theta_d = state_slot(loops_fast.Q_THETA_D, 'theta_d of eq. 22 of the last period [rad]')
 
     def __init__(self, p: dict, period: float):
         self.period = period
@@ -142,10 +145,11 @@ class QuadController:
         self.law = params.law
         # Every state and gain in four arrays (layout: uam_core.kernels.loops_fast), which
         # the objects below read and write, and the compiled step too when it is enabled.
-        self._s, self._p = np.zeros(lay.QUAD_STATE), np.zeros(lay.QUAD_PARAMS)
-        self._ls = np.zeros((lay.QUAD_ROWS, lay.LOOP_STATE))  # z roll pitch yaw, outer x y
-        self._lp = np.zeros((lay.QUAD_ROWS, lay.LOOP_PARAMS))
-        self._p[lay.Q_PERIOD] = period
+        self._s, self._p = np.zeros(loops_fast.QUAD_STATE), np.zeros(loops_fast.QUAD_PARAMS)
+        # rows: z roll pitch yaw, outer x y
+        self._ls = np.zeros((loops_fast.QUAD_ROWS, loops_fast.LOOP_STATE))
+        self._lp = np.zeros((loops_fast.QUAD_ROWS, loops_fast.LOOP_PARAMS))
+        self._p[loops_fast.Q_PERIOD] = period
         self.Ixx, self.Iyy, self.Izz = params.inertia
         self.mass = params.mass  # nominal: no payload
         self.g = params.gravity
@@ -160,24 +164,24 @@ class QuadController:
                       for i, (loop, lp) in enumerate(zip(QUAD_LOOPS, params.loops))}
         s, q = self._s, self._p
         # the U1 of eq. 22
-        self._u1 = HeldLowPass(params.thrust_filter, period, s, lay.Q_U1, q, lay.Q_U1_A,
-                               lay.Q_U1_TAU)
+        self._u1 = HeldLowPass(params.thrust_filter, period, s, loops_fast.Q_U1, q,
+                               loops_fast.Q_U1_A, loops_fast.Q_U1_TAU)
         tau = params.attitude_reference_filter
         # phi_d, theta_d come from eq. 22 each tick; their rates and accelerations, which
         # eqs. 31-32 need, by filtered differentiation.
-        self._d1 = {'phi': HeldFilteredDerivative(tau, period, s, lay.Q_D1_PHI, q,
-                                                  lay.Q_D1_PHI_A),
-                    'theta': HeldFilteredDerivative(tau, period, s, lay.Q_D1_THETA, q,
-                                                    lay.Q_D1_THETA_A)}
-        self._d2 = {'phi': HeldFilteredDerivative(tau, period, s, lay.Q_D2_PHI, q,
-                                                  lay.Q_D2_PHI_A),
-                    'theta': HeldFilteredDerivative(tau, period, s, lay.Q_D2_THETA, q,
-                                                    lay.Q_D2_THETA_A)}
+        self._d1 = {'phi': HeldFilteredDerivative(tau, period, s, loops_fast.Q_D1_PHI, q,
+                                                  loops_fast.Q_D1_PHI_A),
+                    'theta': HeldFilteredDerivative(tau, period, s, loops_fast.Q_D1_THETA, q,
+                                                    loops_fast.Q_D1_THETA_A)}
+        self._d2 = {'phi': HeldFilteredDerivative(tau, period, s, loops_fast.Q_D2_PHI, q,
+                                                  loops_fast.Q_D2_PHI_A),
+                    'theta': HeldFilteredDerivative(tau, period, s, loops_fast.Q_D2_THETA, q,
+                                                    loops_fast.Q_D2_THETA_A)}
         self.phi_d = self.theta_d = 0.0
         self._fast = kernels.ENABLED  # the compiled step (read once, at construction)
         if self._fast:  # compiled (or loaded from the cache) now, not at the first tick
-            lay.quad_step.compile('(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], '
-                                  'f8[::1])')
+            loops_fast.quad_step.compile('(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], '
+                                         'f8[::1])')
 
     def set_params(self, p: dict) -> None:
         """Live gain change: takes effect at the next tick; integrators are kept."""
@@ -206,10 +210,11 @@ class QuadController:
         """
         if self._fast:  # the same arithmetic compiled (uam_core.kernels.loops_fast)
             out = np.empty(4)
-            lay.quad_step(self._p, self._s, self._lp, self._ls,
-                          np.array((*meas.euler, *meas.euler_rate, *meas.position,
-                                    *meas.velocity, *ref.zeta, *ref.zeta_dot, *ref.zeta_ddot),
-                                   dtype=float), out)
+            loops_fast.quad_step(self._p, self._s, self._lp, self._ls,
+                                 np.array((*meas.euler, *meas.euler_rate, *meas.position,
+                                           *meas.velocity, *ref.zeta, *ref.zeta_dot,
+                                           *ref.zeta_ddot),
+                                          dtype=float), out)
             return out
         phi, theta, psi = meas.euler
         dphi, dtheta, dpsi = meas.euler_rate
@@ -251,8 +256,8 @@ class QuadController:
         :return: ``out``, or the new array.
         """
         if out is None:
-            return self._ls[:4, lay.K1:lay.K2 + 1].copy()
-        out[...] = self._ls[:4, lay.K1:lay.K2 + 1]
+            return self._ls[:4, loops_fast.K1:loops_fast.K2 + 1].copy()
+        out[...] = self._ls[:4, loops_fast.K1:loops_fast.K2 + 1]
         return out
 
     def diagnostics(self) -> dict:

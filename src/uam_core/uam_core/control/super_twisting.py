@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import loops_fast as lay
+from ..kernels import loops_fast
 from .filters import HeldFilteredDerivative
 from .slots import param_slot, state_slot
 
@@ -75,30 +75,30 @@ class AdaptiveSuperTwisting:
     :raises ValueError: for another discretisation.
     """
 
-    k1 = state_slot(lay.K1, 'the adapted gain K1')
-    k2 = state_slot(lay.K2, 'the adapted gain K2')
-    v = state_slot(lay.V, 'the integral term v [sigma\'s units/s]')
-    sigma_dot = state_slot(lay.SIGMA_DOT, 'the filtered rate of sigma of the last period')
-    period = param_slot(lay.PERIOD, 'the control period h [s]')
-    floor = param_slot(lay.FLOOR, 'K1, K2 kept >= it when > 0')
-    ceiling = param_slot(lay.CEILING, 'K1, K2 kept <= it when > 0')
-    implicit = param_slot(lay.IMPLICIT, 'the implicit discretisation', bool)
+    k1 = state_slot(loops_fast.K1, 'the adapted gain K1')
+    k2 = state_slot(loops_fast.K2, 'the adapted gain K2')
+    v = state_slot(loops_fast.V, 'the integral term v [sigma\'s units/s]')
+    sigma_dot = state_slot(loops_fast.SIGMA_DOT, 'the filtered rate of sigma of the last period')
+    period = param_slot(loops_fast.PERIOD, 'the control period h [s]')
+    floor = param_slot(loops_fast.FLOOR, 'K1, K2 kept >= it when > 0')
+    ceiling = param_slot(loops_fast.CEILING, 'K1, K2 kept <= it when > 0')
+    implicit = param_slot(loops_fast.IMPLICIT, 'the implicit discretisation', bool)
 
     def __init__(self, gains: StwGains, period: float, gain_floor: float = 0.0,
                  gain_ceiling: float = 0.0, discretisation: str = 'explicit', state=None,
                  params=None):
         if discretisation not in ('explicit', 'implicit'):
             raise ValueError(f'discretisation: {discretisation!r} is not explicit or implicit')
-        self._s = np.zeros(lay.LOOP_STATE) if state is None else state
-        self._p = np.zeros(lay.LOOP_PARAMS) if params is None else params
-        self._p[lay.LAW] = lay.LAW_STWCA
+        self._s = np.zeros(loops_fast.LOOP_STATE) if state is None else state
+        self._p = np.zeros(loops_fast.LOOP_PARAMS) if params is None else params
+        self._p[loops_fast.LAW] = loops_fast.LAW_STWCA
         self.period = period
         self.gains = gains
         self.floor = gain_floor
         self.ceiling = gain_ceiling
         self.implicit = discretisation == 'implicit'
-        self._diff = HeldFilteredDerivative(gains.tau, period, self._s, lay.DIFF_STARTED,
-                                            self._p, lay.DIFF_A)
+        self._diff = HeldFilteredDerivative(gains.tau, period, self._s, loops_fast.DIFF_STARTED,
+                                            self._p, loops_fast.DIFF_A)
         self.reset()
 
     @property
@@ -110,7 +110,8 @@ class AdaptiveSuperTwisting:
     def gains(self, gains: StwGains) -> None:
         self._gains = gains
         p = self._p
-        p[lay.LAM], p[lay.ALPHA], p[lay.EPSILON] = gains.lam, gains.alpha, gains.epsilon
+        p[loops_fast.LAM], p[loops_fast.ALPHA] = gains.lam, gains.alpha
+        p[loops_fast.EPSILON] = gains.epsilon
 
     def set_gains(self, gains: StwGains) -> None:
         """Change alpha, epsilon, lambda, tau live; the adapted K1, K2 are kept."""
