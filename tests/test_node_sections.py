@@ -92,12 +92,16 @@ NODE_INITS = {
          'TOPIC_REF_BASE', 'TOPIC_REF_ARM', 'QOS_WATCH']),
     'uam_clik_node.clik_node:ClikNode': (
         ['TOPIC_REF_BASE', 'TOPIC_REF_ARM', 'TOPIC_EE_DESIRED', 'TOPIC_DESIRED_PATH', 'QOS_PUB'],
-        ['subscribe_ticks(CLIK', 'self._compute']),
-    'uam_runtime.controller:ControllerNode': (
-        ['command_type, command_topic, QOS_PUB', 'TOPIC_DIAGNOSTICS'],
-        ['subscribe_ticks(name', 'self._compute']),
-    'uam_control_node.quad_controller:QuadControllerNode': (['TOPIC_CMD_WRENCH'], []),
-    'uam_control_node.arm_controller:ArmControllerNode': (['TOPIC_CMD_EFFORT'], []),
+        ["('odom', TOPIC_ODOM, Odometry)", "('joints', TOPIC_JOINTS, JointState)", 'QOS,',
+         'self._compute']),
+    'uam_control_node.quad_controller:QuadControllerNode': (
+        ['command=(WrenchStamped, TOPIC_CMD_WRENCH)', 'command_qos=QOS_PUB'],
+        ["('odom', TOPIC_ODOM, Odometry)", "('base', TOPIC_REF_BASE, MultiDOFJointTrajectory)",
+         'input_qos=QOS', 'tick=self._compute']),
+    'uam_control_node.arm_controller:ArmControllerNode': (
+        ['command=(JointState, TOPIC_CMD_EFFORT)', 'command_qos=QOS_PUB'],
+        ["('odom', TOPIC_ODOM, Odometry)", "('joints', TOPIC_JOINTS, JointState)",
+         "('arm', TOPIC_REF_ARM, JointTrajectory)", 'input_qos=QOS', 'tick=self._compute']),
 }
 
 
@@ -135,3 +139,27 @@ def test_node_files_stay_under_500_lines():
         for path in (ROOT / 'src' / package / package).glob('*.py'):
             n = len(path.read_text().splitlines())
             assert n < 500, f'{path.relative_to(ROOT)}: {n} lines'
+
+
+def test_tick_inputs_other_than_the_graph_table_are_refused_at_start_up(domain):
+    """A node's __init__ names its inputs; the plant waits for INPUTS: the two must agree."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+
+    from uam_runtime.errors import StartupError
+    from uam_runtime.interfaces import CLIK, INPUTS, QOS
+    from uam_runtime.node import UamNode
+
+    rclpy.init(domain_id=domain)
+    try:
+        node = UamNode(CLIK, use_sim_time=True)
+        with pytest.raises(StartupError, match='clik_node: its tick inputs'):
+            node.subscribe_ticks((('odom', '/uam/odom', Odometry),), QOS, 1_000_000, 1e-3,
+                                 lambda k, m: None, None, False)
+        assert node.raw_inputs == []  # nothing subscribed
+        node.subscribe_ticks(INPUTS[CLIK], QOS, 1_000_000, 1e-3, lambda k, m: None, None,
+                             False)
+        assert [t for t, _, _ in node.raw_inputs] == ['/uam/odom', '/uam/joint_states']
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()

@@ -26,6 +26,8 @@ float64, to an
 from __future__ import annotations
 
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker
 
@@ -33,13 +35,13 @@ from uam_core.clik import Clik
 from uam_core.signals import quat_from_euler
 from uam_core.tf_frames import WORLD
 from uam_runtime import wire
-from uam_runtime.interfaces import CLIK, QOS_PUB
+from uam_runtime.interfaces import CLIK, QOS, QOS_PUB
 from uam_runtime.node import UamNode
 from uam_runtime.parameters import NodeConfig
 from uam_runtime.process import main as run_node
 from uam_runtime.ticks import period_ns, save_timing, save_trace
-from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_REF_ARM,
-                                TOPIC_REF_BASE)
+from uam_runtime.topics import (TOPIC_DESIRED_PATH, TOPIC_EE_DESIRED, TOPIC_JOINTS,
+                                TOPIC_ODOM, TOPIC_REF_ARM, TOPIC_REF_BASE)
 from uam_runtime.visual import (DESIRED_FRAME, PATH_AHEAD, PATH_PERIOD, TF_PERIOD,
                                 TOPIC_TF, DdsTf,
                                 MarkerTemplate, TfTemplate, enabled as visual_enabled,
@@ -75,8 +77,10 @@ class ClikNode(UamNode):
         self.visual = visual_enabled()  # the desired frame and path (UAM_VISUAL)
         self.wire = wire.Wire()
         self.out = (b'', b'', b'')  # base, arm, ee_desired of the last tick
-        self.sync = self.subscribe_ticks(CLIK, self.per_ns, self.tc, self._compute,
-                                         self._resend, bool(p['timing_file']))
+        # tick k: the state stamped t_k (eq. 21 takes nothing else), computed by _compute
+        self.sync = self.subscribe_ticks(
+            (('odom', TOPIC_ODOM, Odometry), ('joints', TOPIC_JOINTS, JointState)), QOS,
+            self.per_ns, self.tc, self._compute, self._resend, bool(p['timing_file']))
         self.bad_inputs = 0
         self.last_k = -1
         self.trace: list[tuple] | None = [] if p['trace_file'] else None

@@ -15,26 +15,36 @@ uam_runtime.controller.ControllerNode.
 
 from __future__ import annotations
 
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from uam_core.control.computed_torque import ComputedTorque
 from uam_runtime.controller import ControllerNode
-from uam_runtime.interfaces import ARM
+from uam_runtime.interfaces import ARM, QOS, QOS_PUB
 from uam_runtime.process import main as run_node
-from uam_runtime.topics import TOPIC_CMD_EFFORT
+from uam_runtime.topics import TOPIC_CMD_EFFORT, TOPIC_JOINTS, TOPIC_ODOM, TOPIC_REF_ARM
 
 
 class ArmControllerNode(ControllerNode):
     """The node of the arm controller: the joint torques of t_k (a ControllerNode).
 
-    Its topics and QoS are named in ``ControllerNode.__init__`` from the arguments given
-    here; the tick callback is ``ControllerNode._compute``.
+    Its ``__init__`` names its inputs, command and their QoS; the tick callback is
+    ``ControllerNode._compute`` (decode, ``ComputedTorque.step``, encode, publish).
     """
 
     node_name = ARM
 
     def __init__(self):
-        super().__init__(ARM, JointState, TOPIC_CMD_EFFORT)
+        super().__init__(
+            ARM,
+            # tick k: the state, the joint state and the arm reference stamped t_k (no base
+            # reference: eq. 34 does not use it)
+            inputs=(('odom', TOPIC_ODOM, Odometry), ('joints', TOPIC_JOINTS, JointState),
+                    ('arm', TOPIC_REF_ARM, JointTrajectory)),
+            input_qos=QOS,
+            command=(JointState, TOPIC_CMD_EFFORT), command_qos=QOS_PUB,
+            tick=self._compute)
 
     def make_core(self, p, tc):
         """Return the uam_core ComputedTorque of parameters `p` and period `tc` [s]."""

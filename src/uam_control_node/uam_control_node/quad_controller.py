@@ -16,25 +16,35 @@ uam_runtime.controller.ControllerNode.
 from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from uam_core.control.quad import QuadController
 from uam_runtime.controller import ControllerNode
-from uam_runtime.interfaces import QUAD
+from uam_runtime.interfaces import QOS, QOS_PUB, QUAD
 from uam_runtime.process import main as run_node
-from uam_runtime.topics import TOPIC_CMD_WRENCH
+from uam_runtime.topics import TOPIC_CMD_WRENCH, TOPIC_ODOM, TOPIC_REF_BASE
 
 
 class QuadControllerNode(ControllerNode):
     """The node of the quadrotor controller: U1..U4 of t_k (a ControllerNode).
 
-    Its topics and QoS are named in ``ControllerNode.__init__`` from the arguments given
-    here; the tick callback is ``ControllerNode._compute``.
+    Its ``__init__`` names its inputs, command and their QoS; the tick callback is
+    ``ControllerNode._compute`` (decode, ``QuadController.step``, encode, publish).
     """
 
     node_name = QUAD
 
     def __init__(self):
-        super().__init__(QUAD, WrenchStamped, TOPIC_CMD_WRENCH)
+        super().__init__(
+            QUAD,
+            # tick k: the state and the base reference stamped t_k (no joint state or arm
+            # reference: its block uses neither, and every reader costs its publisher)
+            inputs=(('odom', TOPIC_ODOM, Odometry),
+                    ('base', TOPIC_REF_BASE, MultiDOFJointTrajectory)),
+            input_qos=QOS,
+            command=(WrenchStamped, TOPIC_CMD_WRENCH), command_qos=QOS_PUB,
+            tick=self._compute)
 
     def make_core(self, p, tc):
         """Return the uam_core QuadController of parameters `p` and period `tc` [s]."""

@@ -20,20 +20,27 @@ class ControllerNode(UamNode):
     It computes from the inputs stamped t_k (uam_runtime.interfaces.INPUTS) and publishes
     the command stamped t_k.
 
-    A subclass provides ``make_core(p, tc)`` (the uam_core block, a
-    ``uam_core.contracts.Controller`` of period ``tc`` [s]: ``step(meas, ref)``,
-    ``set_params(p)``, ``diagnostics()``; tests/test_contracts.py checks each),
-    ``encode_command(cmd, ns) -> bytes`` and ``loops()`` (its InnerLoop objects, for the
-    K1, K2 trace).
+    A subclass's ``__init__`` names its inputs, command topic, their QoS and the tick
+    callback (``tick=self._compute``, below) and provides ``make_core(p, tc)`` (the
+    uam_core block, a ``uam_core.contracts.Controller`` of period ``tc`` [s]:
+    ``step(meas, ref)``, ``set_params(p)``, ``diagnostics()``; tests/test_contracts.py
+    checks each), ``encode_command(cmd, ns) -> bytes`` and ``loops()`` (its InnerLoop
+    objects, for the K1, K2 trace). Every controller also publishes /uam/diagnostics.
 
     :param name: the node name (uam_runtime.interfaces.QUAD or ARM).
-    :param command_type: the message class of the command; ``command_topic`` its topic.
+    :param inputs: ((input name, topic, message class), ...) of a tick (interfaces.INPUTS).
+    :param input_qos: the inputs' QoS profile.
+    :param command: (message class, topic) of the command.
+    :param command_qos: the command publisher's QoS profile.
+    :param tick: ``tick(k, msgs)`` computes tick k from its inputs {name: bytes}.
     """
 
-    def __init__(self, name: str, command_type, command_topic: str):
+    def __init__(self, name: str, *, inputs: tuple, input_qos, command: tuple, command_qos,
+                 tick):
         super().__init__(name, use_sim_time=True)
         self.node_name_ = name  # (get_name() asks rcl each time)
-        self.pub_cmd = self.create_publisher(command_type, command_topic, QOS_PUB)
+        command_type, command_topic = command
+        self.pub_cmd = self.create_publisher(command_type, command_topic, command_qos)
         self.wire = wire.Wire()
         self.last_cmd = b''
         self.cfg = NodeConfig(self, name, self._on_change)
@@ -43,7 +50,7 @@ class ControllerNode(UamNode):
         self.per_ns = period_ns(rate)
         self.core = self.make_core(p, self.tc)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_PUB)
-        self.sync = self.subscribe_ticks(name, self.per_ns, self.tc, self._compute,
+        self.sync = self.subscribe_ticks(inputs, input_qos, self.per_ns, self.tc, tick,
                                          self._resend, bool(p['timing_file']))
         self.trace: list[tuple] | None = [] if p['trace_file'] else None
         self.last_k = -1

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
 
-from .errors import NodeFailure, one_line
+from .errors import NodeFailure, StartupError, one_line
 from .interfaces import INPUTS, QOS
 from .ticks import TickSync, _unpack_stamp
 from .topics import TOPIC_CLOCK
@@ -225,25 +225,35 @@ class UamNode(Node):
         """The subscriptions an executor takes messages from: all but those fed in-process."""
         return [s for s in super().subscriptions if id(s) not in self._fed_in_process]
 
-    def subscribe_ticks(self, name: str, per_ns: int, tc: float,
+    def subscribe_ticks(self, inputs: tuple, qos, per_ns: int, tc: float,
                         compute: Callable[[int, dict], None],
                         resend: Callable[[int], None] | None, record_timing: bool) -> TickSync:
-        """Create the raw inputs of ``INPUTS[name]``, feeding a TickSync.
+        """Create a raw input per entry of `inputs`, feeding a TickSync.
 
         A tick whose inputs came before the clock is computed when the clock comes (the raw
         /clock reader polls the TickSync; with rclpy's TimeSource, a sim-time timer at the
         control rate does).
 
-        :param name: the node's entry in uam_runtime.interfaces.INPUTS.
-        :param per_ns: nanoseconds per tick; ``tc``: seconds per tick (t_k = k tc).
+        :param inputs: ((input name, topic, message class), ...) of a tick, the first the
+            one whose re-send means the plant re-sent the tick; the node's entry in
+            uam_runtime.interfaces.INPUTS (the plant waits for those subscriptions before
+            tick 0), checked here.
+        :param qos: the inputs' QoS profile.
+        :param per_ns: nanoseconds per tick.
+        :param tc: seconds per tick (t_k = k tc).
         :param compute: ``compute(k, msgs)`` computes tick k from its inputs {name: bytes}.
             An exception from it ends the run as a NodeFailure naming this node and t_k.
         :param resend: ``resend(k)`` re-publishes the outputs of tick k (the plant re-sent).
         :param record_timing: keep the wall time of each computed tick (``sync.timing``).
         :return: the TickSync.
+        :raises StartupError: `inputs` are not the node's entry in INPUTS.
         """
         node = self.get_name()
         context = self.context
+        if tuple(inputs) != INPUTS.get(node):
+            raise StartupError(f'{node}: its tick inputs {[i[1] for i in inputs]} are not '
+                               f'those of uam_runtime.interfaces.INPUTS, which the plant '
+                               f'waits for')
 
         def guarded(k: int, msgs: dict) -> None:
             try:
@@ -256,11 +266,11 @@ class UamNode(Node):
                 raise NodeFailure(f'{node}: t={k * tc:.4f} s: {type(exc).__name__}: '
                                   f'{one_line(exc)}') from exc
 
-        sync = TickSync(self.get_clock(), per_ns, [i[0] for i in INPUTS[name]], guarded,
+        sync = TickSync(self.get_clock(), per_ns, [i[0] for i in inputs], guarded,
                         resend, record_timing=record_timing)
-        for key, topic, msg_type in INPUTS[name]:
+        for key, topic, msg_type in inputs:
             # (a partial, not a lambda: no Python frame between a publish and the TickSync)
-            self.create_raw_input(msg_type, topic, functools.partial(sync.put, key))
+            self.create_raw_input(msg_type, topic, functools.partial(sync.put, key), qos)
         if self.clock_input is None:  # the TimeSource sets the clock: poll on a timer
             self.tick_timer = self.create_timer(per_ns * 1e-9, sync.poll)
         self.tick_sync = sync

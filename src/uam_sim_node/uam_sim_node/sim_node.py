@@ -129,8 +129,7 @@ class SimNode(UamNode):
 
         self.wrench = _Command(TOPIC_CMD_WRENCH, QUAD, self.plant.nominal_hover_wrench())
         self.effort = _Command(TOPIC_CMD_EFFORT, ARM, np.zeros(2))
-        # the commands of tick k, stamped t_k: the lockstep loop (_run_lockstep) steps the
-        # plant once both are in; real time (_run_realtime) holds the newest fresh ones
+        # the commands stamped t_k: read by _run_lockstep (both in: step) and _run_realtime
         self.sub_wrench = self.create_raw_input(WrenchStamped, TOPIC_CMD_WRENCH, self._on_wrench,
                                                 QOS)
         self.sub_effort = self.create_raw_input(JointState, TOPIC_CMD_EFFORT, self._on_effort,
