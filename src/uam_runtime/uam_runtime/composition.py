@@ -72,7 +72,10 @@ class ClockRelay:
         self._ns: int | None = None  # the newest time, not yet given to the lazy clocks
 
     def put(self, data: bytes) -> None:
-        """Take one /clock message (its time in nanoseconds)."""
+        """Take one /clock message.
+
+        :param data: its CDR bytes (the time in nanoseconds).
+        """
         ns = cdr.stamp_ns(data)
         for sync in self._syncs:
             sync.clock_ns = ns
@@ -114,7 +117,11 @@ def _uses_sim_time(node) -> bool:
 
 
 def in_process_topics(names) -> dict[str, str]:
-    """{topic: publishing node} for a process hosting the nodes `names` (interfaces.OUTPUTS)."""
+    """Return the topics published inside a process hosting the nodes `names`.
+
+    :param names: the node names (uam_runtime.interfaces).
+    :return: {topic: publishing node}, from interfaces.OUTPUTS (diagnostics left out).
+    """
     return {topic: name for name in names for topic in OUTPUTS.get(name, ())
             if topic != TOPIC_DIAGNOSTICS}
 
@@ -129,6 +136,10 @@ class DdsSender:
     the messages go out in publish order; bounded, so that a sender that falls behind holds
     the publishing nodes back. Nothing is lost to a slow reader: the publishers keep all
     (uam_runtime.interfaces.QOS_PUB) until every reliable reader has acknowledged.
+
+    The record stream's batches do not go through it (:class:`RecordStream` says why).
+
+    :param depth: the most messages queued before a publish waits.
     """
 
     def __init__(self, depth: int = 4000):
@@ -151,7 +162,11 @@ class DdsSender:
                     self.error = exc
 
     def wrap(self, publish):
-        """A publish function that hands the message to the thread."""
+        """Return a publish function that hands the message to the thread.
+
+        :param publish: the DDS publish it calls from the thread.
+        :return: ``publish_later(msg)``.
+        """
         put = self._queue.put
 
         def publish_later(msg) -> None:
@@ -161,6 +176,7 @@ class DdsSender:
     def close(self, timeout: float = 10.0) -> None:
         """Send what is queued, then stop the thread.
 
+        :param timeout: the longest wait for the queue to drain [s].
         :raises NodeFailure: a publish failed, or the queue did not drain within `timeout`.
         """
         self._queue.put(None)
@@ -192,11 +208,19 @@ class Composition:
         self._counters = counters or {}
 
     def executor(self, executor):
-        """`executor` as the driving node spins it: the in-process clocks set first."""
+        """Return `executor` as the driving node spins it: the in-process clocks set first.
+
+        :param executor: the process's rclpy executor.
+        :return: the wrapped executor (``spin_once`` and the executor's other methods).
+        """
         return _ClockedExecutor(executor, self.relay)
 
     def published(self, name: str) -> dict[str, int]:
-        """{topic: messages published} of node `name` so far."""
+        """Return what node `name` published so far.
+
+        :param name: a node of the process.
+        :return: {topic: messages published}.
+        """
         return {topic: count() for topic, count in self._counters.get(name, {}).items()}
 
     def close(self) -> None:
@@ -231,7 +255,10 @@ class RecordStream:
 
     @property
     def on(self) -> bool:
-        """Whether a recorder reads the stream (the answer asked last, without asking)."""
+        """Whether a recorder reads the stream (the answer asked last, without asking).
+
+        :return: the answer.
+        """
         return self.active.value
 
     def add(self, topic: str, data: bytes) -> None:

@@ -33,13 +33,19 @@ _in_process_topics: dict[str, str] = {}
 
 
 def set_in_process_topics(topics: dict[str, str]) -> None:
-    """{topic: publishing node} of the nodes this process is about to create."""
+    """Announce the topics published in this process, before its nodes are created.
+
+    :param topics: {topic: publishing node} of the nodes this process is about to create.
+    """
     _in_process_topics.clear()
     _in_process_topics.update(topics)
 
 
 def in_process_topics() -> dict[str, str]:
-    """Return {topic: publishing node} of this process's nodes when composed, else {}."""
+    """Return the topics published in this process.
+
+    :return: {topic: publishing node} of this process's nodes when composed, else {}.
+    """
     return dict(_in_process_topics)
 
 
@@ -79,7 +85,10 @@ class Cached:
         return self.value
 
     def refresh(self) -> bool:
-        """Ask now."""
+        """Ask now.
+
+        :return: the answer.
+        """
         self._next = 0.0
         return self()
 
@@ -180,6 +189,7 @@ class UamNode(Node):
         matches during a run gets the topic from then.
 
         :param publisher: one of the node's publishers.
+        :return: True if a reader (or the record stream's recorder) would take it.
         """
         stream = self.record_stream
         if stream is not None and (stream.active.value or stream.active()):
@@ -213,16 +223,24 @@ class UamNode(Node):
         """Stop taking `subscription` from DDS: the process delivers its messages itself.
 
         Call before the node is added to an executor.
+
+        :param subscription: one of the node's subscriptions.
         """
         self._fed_in_process.add(id(subscription))
 
     def all_subscriptions(self) -> list:
-        """Every subscription of the node, those fed in-process included."""
+        """Return every subscription of the node, those fed in-process included.
+
+        :return: the rclpy Subscriptions.
+        """
         return list(super().subscriptions)
 
     @property
     def subscriptions(self):
-        """The subscriptions an executor takes messages from: all but those fed in-process."""
+        """The subscriptions an executor takes messages from: all but those fed in-process.
+
+        :return: the rclpy Subscriptions.
+        """
         return [s for s in super().subscriptions if id(s) not in self._fed_in_process]
 
     def subscribe_ticks(self, inputs: tuple, qos, per_ns: int, tc: float,

@@ -96,8 +96,9 @@ class Batcher:
 
 
 def unpack(data: bytes) -> Iterator[tuple[str, memoryview]]:
-    """The (topic, CDR bytes) of each message of one batch, in publish order.
+    """Yield the (topic, CDR bytes) of each message of one batch, in publish order.
 
+    :param data: the CDR bytes of one UInt8MultiArray batch.
     :raises StreamError: the batch is cut short or names an unknown topic.
     """
     view = memoryview(data)
