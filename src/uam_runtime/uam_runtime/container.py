@@ -20,6 +20,8 @@ import argparse
 import importlib
 import sys
 
+from uam_core import debug
+
 from .errors import StartupError, one_line
 from .interfaces import NODES
 from .process import check_params_files, run_nodes
@@ -79,6 +81,7 @@ def main(argv=None) -> int:
     try:
         plain = remove_ros_args(argv)
     except Exception as exc:  # noqa: BLE001 - bad --ros-args: one line
+        debug.reraise(exc)
         print(f'uam_container: {one_line(exc)}', file=sys.stderr)
         return 2
     args = _parser().parse_args(plain[1:])
@@ -100,6 +103,7 @@ def main(argv=None) -> int:
                                f'(registered: {", ".join(sorted(registry))})')
         factories = [load_node_class(registry[n]) for n in names]
     except StartupError as exc:
+        debug.reraise(exc)
         print(str(exc), file=sys.stderr)
         return 2
     return run_nodes(factories, argv, label='uam_container')

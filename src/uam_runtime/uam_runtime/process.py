@@ -143,6 +143,8 @@ def _run_nodes(factories, args, label: str) -> int:
                 if hasattr(node, 'finish'):
                     node.finish()
             except Exception as exc:  # noqa: BLE001 - the other nodes still write theirs
+                # printed, not re-raised: the other nodes' files come first
+                _traceback(exc)
                 print(f'{name}: cannot write its files: {one_line(exc)}', file=sys.stderr,
                       flush=True)
                 rc = rc or 1

@@ -321,6 +321,8 @@ def main(argv=None) -> int:
         node.close_view()
         return 0
     except (BagError, ViewError) as exc:
+        from uam_core import debug  # (the finally below still shuts down)
+        debug.reraise(exc)
         print(f'recorder: error: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:
