@@ -134,7 +134,7 @@ def test_both_plants_meet_the_plant_contract(load, cls):
         pl.spin_up()
     check_plant(plant, twin)
     # the schema's factory takes rates.physics [Hz] and builds the same step in seconds
-    assert make_plant(cls.kind, phys, 1000.0).h == plant.h
+    assert make_plant(cls.kind, phys, period=1e-3).h == plant.h
 
 
 def test_the_helix_meets_the_trajectory_contract(load):

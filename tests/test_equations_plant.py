@@ -128,7 +128,7 @@ EQS = {'eq1': 0, 'eq2': 1, 'eq3': 2, 'eq6': 3, 'eq5': 4, 'eq4': 5,
 @pytest.mark.parametrize('eq', list(EQS))
 def test_paper_plant_uav_equations(load, eq):
     phys = _massless_arm(_phys(load(), inertia=INERTIA))
-    plant = make_plant('paper', phys, 1000.0)
+    plant = make_plant('paper', phys, period=1e-3)
     assert isinstance(plant, PaperPlant) and plant.kind == 'paper'
     with_force = int(eq[2:]) >= 13
     for _ in range(5):
@@ -155,8 +155,8 @@ def test_paper_plant_arm_coupling_equals_the_exact_dynamics_where_they_coincide(
     whatever the arm, the yaw, the UAV's velocity, the thrust and the joint torques.
     """
     phys = _phys(load(), inertia=INERTIA)
-    paper = make_plant('paper', phys, 1000.0)
-    exact = make_plant('multibody', phys, 1000.0)
+    paper = make_plant('paper', phys, period=1e-3)
+    exact = make_plant('multibody', phys, period=1e-3)
     assert isinstance(paper, PaperPlant) and isinstance(exact, MultibodyPlant)
     for _ in range(5):
         q, v = _random_state(rate=2.0)
@@ -186,7 +186,7 @@ def test_multibody_plant_is_newton_euler_for_a_uav_with_a_massless_arm(load, tri
     of the body rates).
     """
     phys = _massless_arm(_phys(load(), inertia=INERTIA))
-    plant = make_plant('multibody', phys, 1000.0)
+    plant = make_plant('multibody', phys, period=1e-3)
     q, v = _random_state()
     U = np.array([RNG.uniform(10, 40), *RNG.normal(0, 0.5, 3)])
     fw = RNG.normal(0, 2.0, 3)
@@ -216,7 +216,7 @@ def test_multibody_plant_is_newton_euler_for_a_uav_with_a_massless_arm(load, tri
 
 @pytest.mark.parametrize('kind', ['multibody', 'paper'])
 def test_rk4_step_matches_an_accurate_integrator(load, kind):
-    plant = make_plant(kind, _phys(load()), 1000.0)
+    plant = make_plant(kind, _phys(load()), period=1e-3)
     q, v = _random_state()
     plant.reset(q, v)
     plant.set_commands([30.0, 0.4, -0.3, 0.1], [0.05, -0.04], [1.0, -0.5, 0.3])
@@ -231,7 +231,7 @@ def test_rk4_step_matches_an_accurate_integrator(load, kind):
 
 def test_motor_lag_in_closed_form(load):
     tm = 0.02
-    plant = make_plant('multibody', _phys(load(), motor_time_constant=tm), 1000.0)
+    plant = make_plant('multibody', _phys(load(), motor_time_constant=tm), period=1e-3)
     plant.reset(np.array([0, 0, 1.0, 0, 0, 0, 0, 0]))
     hover = plant.hover_wrench()
     plant.set_commands(hover, [0.0, 0.0])
@@ -252,7 +252,7 @@ def test_motor_lag_in_closed_form(load):
 
 def test_commands_are_held_and_the_state_padded(load):
     p = load()
-    plant = make_plant('multibody', _phys(p), 1000.0, lock_arm=True)
+    plant = make_plant('multibody', _phys(p), period=1e-3, lock_arm=True)
     assert plant.n == 6 and plant.model.nq == 6
     plant.reset(np.arange(8.0), np.arange(8.0) + 10)
     np.testing.assert_array_equal(plant.q_full(), [0, 1, 2, 3, 4, 5, 0, 0])
@@ -260,7 +260,7 @@ def test_commands_are_held_and_the_state_padded(load):
     plant.set_commands(plant.hover_wrench(), [0.0, 0.0], [1.0, 2.0, 3.0])
     plant.set_commands(plant.hover_wrench(), [0.0, 0.0])  # no force given: the last held
     np.testing.assert_array_equal(plant.force_world, [1.0, 2.0, 3.0])
-    free = make_plant('multibody', _phys(p), 1000.0)
+    free = make_plant('multibody', _phys(p), period=1e-3)
     free.set_commands(free.hover_wrench(), [0.1, -0.2], [1.0, 2.0, 3.0])
     np.testing.assert_array_equal(free._tau, [1.0, 2.0, 3.0, 0, 0, 0, 0.1, -0.2])
     np.testing.assert_array_equal(free.effort, [0.1, -0.2])
@@ -274,7 +274,7 @@ def test_hover_wrench_holds_the_plant_still(load):
     for kind in ('multibody', 'paper'):
         payload = Disturbance(p).payload_mass
         assert payload == pytest.approx(1.3 / p['gravity'], rel=1e-12)
-        plant = make_plant(kind, _phys(p), 1000.0, payload_mass=payload)
+        plant = make_plant(kind, _phys(p), period=1e-3, payload_mass=payload)
         m = p['uav.mass'] + 2 * p['arm.link_mass']
         assert plant.model.total_mass == pytest.approx(m + payload, rel=1e-12)
         np.testing.assert_allclose(plant.hover_wrench(), [(m + payload) * p['gravity'], 0, 0, 0])
@@ -338,10 +338,10 @@ def test_model_rejects_unphysical_geometry(load):
 
 def test_make_plant_paper_gives_the_paper_plant(load):
     phys = _phys(load())
-    assert type(make_plant('paper', phys, 1000.0)) is PaperPlant
-    assert type(make_plant('multibody', phys, 1000.0)) is MultibodyPlant
+    assert type(make_plant('paper', phys, period=1e-3)) is PaperPlant
+    assert type(make_plant('multibody', phys, period=1e-3)) is MultibodyPlant
     with pytest.raises(ValueError, match="unknown plant 'rk4'"):
-        make_plant('rk4', phys, 1000.0)
+        make_plant('rk4', phys, period=1e-3)
     for kind in ('paper', 'multibody'):
         plant = build_plant(load(**{'scenario.plant': kind}))
         assert plant.kind == kind
@@ -349,7 +349,7 @@ def test_make_plant_paper_gives_the_paper_plant(load):
         np.testing.assert_allclose(plant.wrench, plant.hover_wrench(), rtol=1e-12, atol=1e-12)
     # and the two differ where the paper's model is an approximation (rotating, tilted)
     x = np.concatenate(_random_state(rate=2.0))
-    a = {k: make_plant(k, phys, 1000.0) for k in ('paper', 'multibody')}
+    a = {k: make_plant(k, phys, period=1e-3) for k in ('paper', 'multibody')}
     for pl in a.values():
         pl.set_commands([25.0, 0.1, 0.1, 0.0], [0.0, 0.0])
     assert np.abs(a['paper'].f(x) - a['multibody'].f(x)).max() > 1e-2
@@ -399,7 +399,7 @@ def test_paper_plant_satisfies_eqs_7_to_18_at_any_attitude(load, trial):
     """
     import pinocchio as pin
     phys = _phys(load(), inertia=INERTIA)
-    plant = make_plant('paper', phys, 1000.0)
+    plant = make_plant('paper', phys, period=1e-3)
     q, v = _random_state(rate=1.5)
     U = np.array([RNG.uniform(10, 40), *RNG.normal(0, 0.5, 3)])
     tau = RNG.normal(0, 0.2, 2)

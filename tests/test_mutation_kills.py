@@ -764,7 +764,7 @@ def test_the_paper_plant_lags_its_rotors_in_closed_form_too(load):
     phys = PhysicalParams.from_params(load())
     tm = 0.02
     phys = dataclasses.replace(phys, uav=dataclasses.replace(phys.uav, motor_time_constant=tm))
-    plant = make_plant('paper', phys, 1000.0)
+    plant = make_plant('paper', phys, period=1e-3)
     plant.reset(np.array([0, 0, 1.0, 0, 0, 0, 0, 0]))
     hover = plant.hover_wrench()
     plant.set_commands(hover, [0.0, 0.0])
@@ -840,7 +840,7 @@ def test_a_plant_with_the_arm_held_carries_a_payload_with_the_arm_still_held(loa
     from uam_core.plant import make_plant
 
     phys = PhysicalParams.from_params(load())
-    plant = make_plant('multibody', phys, 1000.0, lock_arm=True)
+    plant = make_plant('multibody', phys, period=1e-3, lock_arm=True)
     plant.reset(np.array([0, 0, 1.0, 0, 0, 0, 0, 0]))
     plant.x[plant.n:plant.n + 3] = [0.3, 0.1, 0.0]
     m0, nq = plant.model.total_mass, plant.model.nq

@@ -69,8 +69,8 @@ def test_pickup_at_rest_keeps_the_momentum_and_loses_energy(load, kind):
 
 def test_carried_plant_integrates_the_payload_model():
     phys = PhysicalParams.from_params(_params())
-    a = make_plant('multibody', phys, 1000.0, payload_mass=0.2)
-    b = make_plant('multibody', phys, 1000.0)
+    a = make_plant('multibody', phys, period=1e-3, payload_mass=0.2)
+    b = make_plant('multibody', phys, period=1e-3)
     b.carry(0.2)  # at rest: no jump
     for plant in (a, b):
         plant.reset(np.zeros(8))

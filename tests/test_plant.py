@@ -25,7 +25,7 @@ def _momentum(plant):
 
 
 def test_multibody_conserves_momentum_in_zero_gravity_with_the_arm_moving(load):
-    plant = make_plant('multibody', _phys(load(), gravity=0.0), 1000.0)
+    plant = make_plant('multibody', _phys(load(), gravity=0.0), period=1e-3)
     q0 = np.array([0.0, 0.0, 1.0, 0.2, 0.1, -0.1, 0.3, -0.2])
     v0 = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.5, -0.4])
     plant.reset(q0, v0)
@@ -40,7 +40,7 @@ def test_multibody_conserves_momentum_in_zero_gravity_with_the_arm_moving(load):
 
 
 def test_multibody_conserves_energy_without_inputs(load):
-    plant = make_plant('multibody', _phys(load()), 1000.0)
+    plant = make_plant('multibody', _phys(load()), period=1e-3)
     plant.reset(np.array([0, 0, 1.0, 0.1, 0.2, -0.3, 0.8, -0.6]),
                 np.array([0.2, 0.1, 0.3, 0.4, -0.5, 0.3, 1.0, 2.0]))
     plant.set_commands(np.zeros(4), np.zeros(2))
@@ -69,7 +69,7 @@ def test_paper_plant_matches_multibody_plant(load, lock):
     p = load()
     out = {}
     for kind, cls in (('multibody', MultibodyPlant), ('paper', PaperPlant)):
-        plant = make_plant(kind, _phys(p), 1000.0, lock_arm=lock)
+        plant = make_plant(kind, _phys(p), period=1e-3, lock_arm=lock)
         assert type(plant) is cls and plant.kind == kind  # not one plant compared with itself
         q0 = np.zeros(plant.n)
         q0[2] = 1.0
@@ -124,7 +124,7 @@ def test_mixer_round_trip_and_limits(load):
 
 def test_failsafe_hover_thrust_does_not_know_the_payload(load):
     p = load(scenario='tip_mass')
-    plant = make_plant('multibody', _phys(p), 1000.0, payload_mass=0.5)
+    plant = make_plant('multibody', _phys(p), period=1e-3, payload_mass=0.5)
     links = p['uav.mass'] + 2.0 * p['arm.link_mass']
     assert plant.nominal_hover_wrench()[0] == pytest.approx(links * p['gravity'], rel=1e-12)
     assert plant.hover_wrench()[0] == pytest.approx((links + 0.5) * p['gravity'], rel=1e-12)

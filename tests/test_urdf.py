@@ -178,9 +178,11 @@ def _arm_joint_types(model):
 
 
 def test_plant_uses_the_urdf_model(load):
+    from uam_core.mission import Rates
     from uam_core.plant import make_plant
     p = load()
-    plant = make_plant('multibody', PhysicalParams.from_params(p), p['rates.physics'])
+    plant = make_plant('multibody', PhysicalParams.from_params(p),
+                       period=Rates.from_params(p).physics_period)
     assert plant.model.source == 'urdf'
     assert [plant.model.pin.names[i] for i in range(1, 9)] == [
         'x', 'y', 'z', 'psi', 'theta', 'phi', 'q1', 'q2']

@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 
+from .mission import Rates
 from .params import ParamError
 from .scenario import ScenarioParams
 
@@ -116,21 +117,24 @@ class Dryden:
 class Disturbance:
     """The scenario's force on the UAV and its payload (``uam_core.contracts.Disturbance``).
 
-    :param p: the parameters (``scenario.*``, ``gravity``, ``rates.control`` [Hz]).
+    :param p: the parameters (``scenario.*``, ``gravity``; ``rates.*`` without ``rates``).
     :param scenario: the ``scenario.*`` values as a typed object built once (default:
         built from ``p``; uam_core.scenario.ScenarioParams).
+    :param rates: the run's typed rates, whose control period Tc [s] the turbulence is
+        sampled at (default: built from ``p``; uam_core.mission.Rates).
     :raises uam_core.params.ParamError: for Dryden turbulence without a mean wind to
         carry it, or a seed that is not a whole number.
     """
 
-    def __init__(self, p: dict, scenario: ScenarioParams | None = None):
+    def __init__(self, p: dict, scenario: ScenarioParams | None = None,
+                 rates: Rates | None = None):
         s = ScenarioParams.from_params(p) if scenario is None else scenario
         self.scenario = s
         self.force = np.array(s.uav_force)
         self.start = s.uav_force_start
         self.payload_mass = s.tip_weight / p['gravity'] if p['gravity'] > 0 else 0.0
         self.payload_start = s.tip_weight_start
-        self.tc = 1.0 / p['rates.control']
+        self.tc = (Rates.from_params(p) if rates is None else rates).control_period
         self.sine = np.array(s.sine.amplitude)
         self.sine_f = s.sine.frequency
         self.sine_start = s.sine.start

@@ -17,15 +17,34 @@ from .trajectory import HelixParams, LemniscateParams, PickAndPlaceParams, traje
 
 @dataclass(frozen=True)
 class Rates:
-    """The rates of a run: ``physics`` (RK4 steps per second) and ``control`` [Hz]."""
+    """The rates of a run: ``physics`` (RK4 steps per second) and ``control`` [Hz].
+
+    The blocks take periods in seconds (``physics_period``, ``control_period``), each the
+    inverse of its rate computed here once, so every block gets the same float.
+    """
 
     physics: float
     control: float
 
     @property
+    def physics_period(self) -> float:
+        """The RK4 step h = 1 / ``physics`` [s]."""
+        return 1.0 / self.physics
+
+    @property
     def control_period(self) -> float:
         """The control period Tc = 1 / ``control`` [s]."""
         return 1.0 / self.control
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'Rates':
+        """Build them from ``rates.physics`` and ``rates.control`` [Hz] of ``p``.
+
+        :param p: the checked parameters.
+        :return: the rates.
+        :raises KeyError: for a key missing from ``p``.
+        """
+        return cls(p['rates.physics'], p['rates.control'])
 
 
 @dataclass(frozen=True)
@@ -76,5 +95,5 @@ class MissionParams:
         :raises KeyError: for a key missing from ``p``.
         :raises ValueError: for an unknown ``trajectory``.
         """
-        return cls(Rates(p['rates.physics'], p['rates.control']), InitialPose.from_params(p),
+        return cls(Rates.from_params(p), InitialPose.from_params(p),
                    p['trajectory'], trajectory_params(p))

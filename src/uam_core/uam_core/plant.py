@@ -447,13 +447,13 @@ class PaperPlant(Plant):
         return np.concatenate((v, a))
 
 
-def make_plant(kind: str, phys: PhysicalParams, physics_rate: float,
+def make_plant(kind: str, phys: PhysicalParams, period: float,
                payload_mass: float = 0.0, lock_arm: bool = False) -> Plant:
-    """Build the plant ``scenario.plant`` names, from the schema's ``rates.physics``.
+    """Build the plant ``scenario.plant`` names, stepping ``period`` seconds per RK4 step.
 
     :param kind: ``multibody`` or ``paper``.
     :param phys: the vehicle's physical parameters.
-    :param physics_rate: the integration rate [Hz] (the step is its inverse [s]).
+    :param period: the RK4 step h [s] (``uam_core.mission.Rates.physics_period``).
     :param payload_mass: a point mass at the tip [kg].
     :param lock_arm: the arm's joints held at zero.
     :return: the plant, at rest at the origin.
@@ -462,4 +462,4 @@ def make_plant(kind: str, phys: PhysicalParams, physics_rate: float,
     cls = {'multibody': MultibodyPlant, 'paper': PaperPlant}.get(kind)
     if cls is None:
         raise ValueError(f'unknown plant {kind!r} (multibody or paper)')
-    return cls(phys, 1.0 / physics_rate, payload_mass, lock_arm)
+    return cls(phys, period, payload_mass, lock_arm)

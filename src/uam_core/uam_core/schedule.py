@@ -57,10 +57,10 @@ def build_plant(p: dict, disturbance: Disturbance | None = None,
     """
     dist = Disturbance(p) if disturbance is None else disturbance
     if mission is None:
-        rates, initial = Rates(p['rates.physics'], p['rates.control']), InitialPose.from_params(p)
+        rates, initial = Rates.from_params(p), InitialPose.from_params(p)
     else:
         rates, initial = mission.rates, mission.initial
-    plant = make_plant(dist.scenario.plant, PhysicalParams.from_params(p), rates.physics,
+    plant = make_plant(dist.scenario.plant, PhysicalParams.from_params(p), rates.physics_period,
                        payload_mass=dist.payload_at(0.0))
     plant.reset(initial.q())
     # Start from hover thrust so t = 0 is a rest state rather than a free fall.
@@ -149,7 +149,7 @@ class Simulation:
         if self.substeps is None:
             raise params_mod.ParamError('rates.control: does not divide rates.physics')
         self.model = UamModel(PhysicalParams.from_params(p))  # immutable, shared
-        self.disturbance = Disturbance(p, self.scenario)
+        self.disturbance = Disturbance(p, self.scenario, rates)
         self.plant = build_plant(p, self.disturbance, self.mission)
         self.clik = Clik(p, self.tc, model=self.model, trajectory_params=self.mission.path)
         self.quad = QuadController(p, self.tc)
