@@ -3,13 +3,17 @@
 Each implementation is checked twice: its shape (``contracts.violations``: the protocol's
 methods and attributes exist, the verb's parameters are named and ordered as declared) and
 its behaviour through the verb (what it returns, periods in seconds, a signal of t alone
-that is one). A deliberately wrong block of each kind must fail the same checks.
+that is one). The controllers, trajectories and disturbances are taken from the registries
+and the schema (``spec_groups.LAWS``, ``TRAJECTORIES`` through ``make_trajectory``, the
+``scenario.*`` groups), so a new law, trajectory or disturbance is checked without editing
+this file. A deliberately wrong block of each kind must fail the same checks.
 """
 
 import numpy as np
 import pytest
 
-from uam_core import contracts
+from conftest import CONFIG
+from uam_core import contracts, params
 from uam_core.clik import Clik
 from uam_core.control.computed_torque import ComputedTorque
 from uam_core.control.quad import QuadController
@@ -18,7 +22,8 @@ from uam_core.model import PhysicalParams
 from uam_core.plant import MultibodyPlant, PaperPlant, make_plant
 from uam_core.schedule import build_plant, measure
 from uam_core.signals import References
-from uam_core.trajectory import Helix, Lemniscate, PickAndPlace
+from uam_core.spec_groups import LAWS, TRAJECTORIES
+from uam_core.trajectory import KINDS, make_trajectory
 
 TC = 0.01  # [s]
 
@@ -109,12 +114,17 @@ def check_plant(plant, twin):
         plant.advance(wrench, effort, force, 0.0025)
 
 
-@pytest.mark.parametrize('law', ['stwca', 'pid', 'implicit_stw'])
+@pytest.mark.parametrize('law', LAWS)
 def test_every_controller_meets_the_controller_contract(load, law):
     p = load(controller=law)
     meas, ref = _inputs(p)
-    check_controller(QuadController(p, TC), meas, ref, 4)
-    check_controller(ComputedTorque(p, TC), meas, ref, 2)
+    quad = QuadController(p, TC)
+    # the law asked for is the law flown (not a default of a law the kernel does not know)
+    assert {quad.law} | {loop.law for loop in quad.inner.values()} == {law}
+    arm = ComputedTorque(p, TC)
+    assert {arm.law} | {loop.law for loop in arm.loops} == {law}
+    check_controller(quad, meas, ref, 4)
+    check_controller(arm, meas, ref, 2)
 
 
 def test_clik_meets_the_reference_generator_contract(load):
@@ -133,33 +143,64 @@ def test_both_plants_meet_the_plant_contract(load, cls):
         pl.set_commands(pl.hover_wrench(), np.zeros(2), np.zeros(3))
         pl.spin_up()
     check_plant(plant, twin)
-    # the schema's factory takes rates.physics [Hz] and builds the same step in seconds
+    # the schema's factory takes the step in seconds (Rates.physics_period) and keeps it
     assert make_plant(cls.kind, phys, period=1e-3).h == plant.h
 
 
-def test_the_helix_meets_the_trajectory_contract(load):
-    check_trajectory(Helix(load()))
+@pytest.mark.parametrize('name', TRAJECTORIES)
+def test_every_trajectory_meets_the_trajectory_contract(name):
+    p = params.load(params.config_files(CONFIG, 'nominal', 'pid', name))
+    block = make_trajectory(p)
+    assert type(block) is KINDS[name][0]  # the schema's name builds that trajectory
+    check_trajectory(block)
 
 
-@pytest.mark.parametrize('kind,cls', [('lemniscate', Lemniscate),
-                                      ('pick_and_place', PickAndPlace)])
-def test_the_other_trajectories_meet_the_trajectory_contract(kind, cls):
-    from uam_core import params
-    from conftest import CONFIG
-    check_trajectory(cls(params.load(params.config_files(CONFIG, 'nominal', 'pid', kind))))
+# The schema's disturbances: the scenario.* keys but the run's name, length and plant, by
+# group ('scenario.wind.speed' -> wind, 'scenario.uav_force_start' -> uav_force).
+NOT_DISTURBANCES = ('scenario.name', 'scenario.duration', 'scenario.plant')
+# what a group needs beside its own keys to act (the schema refuses Dryden turbulence
+# without a mean wind; a gust is a wind, felt through the drag)
+NEEDS = {'dryden': ('wind',), 'gust': ('wind',)}
+TIMES = [0.0, 1.5, 2.0, 5.0, 7.31, 12.0]  # [s]
 
 
-@pytest.mark.parametrize('scenario,extra', [
-    ('nominal', {}), ('uav_force_x', {}), ('tip_mass', {}),
-    ('nominal', {'scenario.wind.speed': 3.0, 'scenario.wind.drag_coefficient': 0.1,
-                 'scenario.dryden.intensity': [0.5, 0.4, 0.3],
-                 'scenario.gust.amplitude': [1.0, 0.0, 0.0], 'scenario.gust.start': 1.0,
-                 'scenario.gust.length': 2.0, 'scenario.sine_force.amplitude': [0.0, 1.0, 0.0],
-                 'scenario.sine_force.frequency': 0.5})])
-def test_every_disturbance_meets_the_disturbance_contract(load, scenario, extra):
-    d = Disturbance(load(scenario=scenario, **extra))
+def _disturbance_groups():
+    groups = {}
+    for key, spec in params.SCENARIO_SPECS.items():
+        if key not in NOT_DISTURBANCES:
+            name = key.split('.')[1].removesuffix('_start')
+            groups.setdefault(name, {})[key] = spec
+    return groups
+
+
+def _on(spec):
+    """A value within the spec's bounds that switches its part on: 1 (clamped)."""
+    value = min(max(1.0, spec.low if spec.low is not None else 1.0),
+                spec.high if spec.high is not None else 1.0)
+    return value if spec.kind == 'double' else [value] * (spec.size or 4)
+
+
+DISTURBANCES = _disturbance_groups()
+
+
+@pytest.mark.parametrize('kind', sorted(DISTURBANCES) + ['all at once'])
+def test_every_disturbance_meets_the_disturbance_contract(load, kind):
+    names = sorted(DISTURBANCES) if kind == 'all at once' else [kind, *NEEDS.get(kind, ())]
+    extra = {key: _on(spec) for name in names for key, spec in DISTURBANCES[name].items()}
+    d = Disturbance(load(scenario='nominal', **extra))
     assert d.payload_mass >= 0.0
-    check_signal_of_t(d, contracts.Disturbance, [0.0, 1.5, 2.0, 5.0, 7.31, 12.0], (3,))
+    check_signal_of_t(d, contracts.Disturbance, TIMES, (3,))
+    # switched on: it acts on the UAV's force or its payload (else the check proves nothing)
+    calm = Disturbance(load(scenario='nominal'))
+    assert (d.payload_mass != calm.payload_mass
+            or any(not np.array_equal(d.sample(t), calm.sample(t)) for t in TIMES)), extra
+
+
+@pytest.mark.parametrize('scenario', ['nominal', 'uav_force_x', 'tip_mass'])
+def test_every_scenario_file_meets_the_disturbance_contract(load, scenario):
+    d = Disturbance(load(scenario=scenario))
+    assert d.payload_mass >= 0.0
+    check_signal_of_t(d, contracts.Disturbance, TIMES, (3,))
 
 
 # -- deliberately wrong blocks: the same checks must fail --------------------------------
