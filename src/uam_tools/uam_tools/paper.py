@@ -76,6 +76,66 @@ def write_animations(runs, out: Path, progress: bool = True) -> list[Path]:
     return files
 
 
+# What the workers of render_outputs draw: set in the parent before they fork, so that the
+# runs (tens of MB of arrays) are not pickled to them.
+_RENDER: dict = {}
+
+
+def _render_task(task):
+    runs, out = _RENDER['runs'], _RENDER['out']
+    if task == 'figures':
+        from .plots import paper_figures
+        return paper_figures(runs, out)
+    return write_animations([runs[task]], out, progress=False)
+
+
+def render_outputs(runs, out: Path, progress: bool = True) -> tuple[list[Path], list[Path]]:
+    """Draw the figures and one animation per run, on the process's cores at once.
+
+    The figures and each animation are one task each, on a pool of forked workers (one per
+    core, at most 4): drawn one after another they took 29 s of the paper's 2-2.5 min here
+    (figures 12.5 s, nine animations 16.5 s), on one core while the other was idle. The
+    files are the same as drawn in one process. With one core, or ``UAM_RENDER_JOBS=1``,
+    they are drawn in this process.
+
+    :param runs: the runs (uam_tools.runs.RunData), in table order; each gets its
+        ``extra['error_split']`` here (the page reads it).
+    :param out: the folder.
+    :param progress: a progress bar on a terminal (tasks done of all).
+    :return: (the figures, the animations) written.
+    :raises AnimationError: a run cannot be animated.
+    """
+    from .analysis import error_split_of
+    from .animate import progress_bar
+    for r in runs:  # (in the parent: the page needs it, and the figures' worker too)
+        if 'error_split' not in r.extra:
+            r.extra['error_split'] = error_split_of(r)
+    tasks = ['figures', *range(len(runs))]
+    bar = progress_bar('uam paper: figures and animations') if progress else None
+    jobs = int(os.environ.get('UAM_RENDER_JOBS', '0') or 0) or min(4, len(os.sched_getaffinity(0)))
+    results: dict = {}
+    _RENDER.update(runs=runs, out=out)
+    try:
+        if jobs <= 1:
+            for i, task in enumerate(tasks):
+                results[task] = _render_task(task)
+                if bar:
+                    bar(i + 1, len(tasks))
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+            with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context('fork')) \
+                    as pool:
+                futures = {pool.submit(_render_task, task): task for task in tasks}
+                for i, done in enumerate(as_completed(futures)):
+                    results[futures[done]] = done.result()
+                    if bar:
+                        bar(i + 1, len(tasks))
+    finally:
+        _RENDER.clear()
+    return results['figures'], [f for i in range(len(runs)) for f in results[i]]
+
+
 def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = True,
                         final: Path | None = None) -> None:
     """Write the outputs of a `uam paper` run and print its table and a summary.
@@ -92,12 +152,10 @@ def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = Tr
         in the summary (default ``out``).
     :raises OSError: if the folder cannot be written.
     """
-    from .plots import paper_figures
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
-    figs = paper_figures(runs, out)
-    animations = write_animations(runs, out, progress)
+    figs, animations = render_outputs(runs, out, progress)
     from .report_page import write_report
     page = write_report(out, metrics, PAPER_RMSE, figs, runs=runs)
     print(table)
