@@ -46,7 +46,11 @@ class ClikParams:
 
     @classmethod
     def from_params(cls, p: dict) -> 'ClikParams':
-        """Build them from the flat parameters ``p`` (checked by uam_core.params)."""
+        """Build them from the flat parameters ``p`` (checked by uam_core.params).
+
+        :param p: the checked flat parameters (``clik.*``).
+        :return: CLIK's gains and filter constants.
+        """
         return cls(tuple(p['clik.gain']), p['clik.damping'], p['clik.acceleration_filter'],
                    p['clik.rate_filter'])
 
@@ -84,15 +88,24 @@ class Clik:
 
     @property
     def helix(self):
-        """The trajectory (its name from when the helix was the only one)."""
+        """The trajectory (its name from when the helix was the only one).
+
+        :return: the trajectory this CLIK follows (a ``uam_core.contracts.Trajectory``).
+        """
         return self.trajectory
 
     def set_params(self, p: dict) -> None:
-        """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept."""
+        """Take ``clik.*`` from ``p`` from the next step on; zeta_r and filters are kept.
+
+        :param p: the parameters (``clik.*``).
+        """
         self.configure(ClikParams.from_params(p))
 
     def configure(self, params: ClikParams) -> None:
-        """Take these gains from the next step on; zeta_r and the filters' states are kept."""
+        """Take these gains from the next step on; zeta_r and the filters' states are kept.
+
+        :param params: the new gains and filter constants (:class:`ClikParams`).
+        """
         self.params = params
         self.K = np.array(params.gain)
         self.mu2 = params.damping ** 2

@@ -87,7 +87,10 @@ class Controller(Protocol):
         """
 
     def set_params(self, p: dict) -> None:
-        """Take new gains from the parameters ``p`` from the next period on."""
+        """Take new gains from the parameters ``p`` from the next period on.
+
+        :param p: the parameters, the block's gain keys among them.
+        """
 
     def diagnostics(self) -> dict:
         """Return the loops' internal signals of the last period, by loop name."""
@@ -111,7 +114,10 @@ class ReferenceGenerator(Protocol):
         """
 
     def set_params(self, p: dict) -> None:
-        """Take new gains from the parameters ``p`` from the next period on."""
+        """Take new gains from the parameters ``p`` from the next period on.
+
+        :param p: the parameters, the block's gain keys among them.
+        """
 
 
 @runtime_checkable
@@ -119,10 +125,16 @@ class Trajectory(Protocol):
     """The desired end-effector pose kappa_d(t) = [x y z phi theta psi] [m, rad]."""
 
     def start(self, kappa0: np.ndarray) -> None:
-        """Anchor the trajectory at the pose ``kappa0`` [m, rad] of t = 0."""
+        """Anchor the trajectory at the pose ``kappa0`` [m, rad] of t = 0.
+
+        :param kappa0: the end effector's pose at t = 0, [x y z phi theta psi] [m, rad].
+        """
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s]).
+
+        :param t: the time since the start [s].
+        """
 
 
 @runtime_checkable
@@ -135,7 +147,10 @@ class Disturbance(Protocol):
     payload_mass: float
 
     def sample(self, t: float) -> np.ndarray:
-        """Return the force on the UAV [N], world frame, at tick time ``t`` [s]."""
+        """Return the force on the UAV [N], world frame, at tick time ``t`` [s].
+
+        :param t: the tick time [s].
+        """
 
 
 PROTOCOLS = (Plant, Controller, ReferenceGenerator, Trajectory, Disturbance)

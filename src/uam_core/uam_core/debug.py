@@ -17,7 +17,10 @@ SYNONYMS = (ENV, 'UAM_TRACEBACK')
 
 
 def requested() -> bool:
-    """Return whether tracebacks were asked for (``UAM_DEBUG`` or ``UAM_TRACEBACK``)."""
+    """Return whether tracebacks were asked for (``UAM_DEBUG`` or ``UAM_TRACEBACK``).
+
+    :return: True if ``UAM_DEBUG`` or ``UAM_TRACEBACK`` is set to anything but empty or 0.
+    """
     return any(os.environ.get(name, '').strip() not in ('', '0') for name in SYNONYMS)
 
 

@@ -108,7 +108,11 @@ class Dryden:
         self.samples = np.vstack((self.samples, np.array(out) @ self.C.T))
 
     def at(self, k: int) -> np.ndarray:
-        """Return the turbulence velocity (u, v, w) [m/s] at tick ``k`` >= 0."""
+        """Return the turbulence velocity (u, v, w) [m/s] at tick ``k`` >= 0.
+
+        :param k: the tick index (>= 0).
+        :return: the velocity (3,) [m/s], drawn once per tick and kept.
+        """
         while k >= len(self.samples):
             self._draw()
         return self.samples[k]
@@ -164,6 +168,9 @@ class Disturbance:
         """Return the wind velocity [m/s], world frame, at tick time ``t`` [s].
 
         Zero before ``scenario.wind.start``.
+
+        :param t: the tick time [s].
+        :return: the wind velocity (3,) [m/s].
         """
         if t < self.wind_start:
             return np.zeros(3)
@@ -179,11 +186,18 @@ class Disturbance:
         """Return the tip mass [kg] carried over the period from tick time ``t`` [s].
 
         ``scenario.tip_weight`` / g from ``scenario.tip_weight_start`` on, 0 before it.
+
+        :param t: the tick time [s].
+        :return: the tip mass [kg].
         """
         return self.payload_mass if t >= self.payload_start else 0.0
 
     def step_force(self, t: float) -> np.ndarray:
-        """Return the step scenario.uav_force [N] at tick time ``t`` [s] (0 before it)."""
+        """Return the step scenario.uav_force [N] at tick time ``t`` [s] (0 before it).
+
+        :param t: the tick time [s].
+        :return: the force (3,) [N], world frame (the held array itself: do not change it).
+        """
         return self.force if t >= self.start else np.zeros(3)
 
     def sample(self, t: float) -> np.ndarray:
@@ -191,6 +205,9 @@ class Disturbance:
 
         The contract's verb; the same value however often and in whatever order asked
         (the step alone is returned as the object held: do not change it).
+
+        :param t: the tick time [s].
+        :return: the force (3,) [N], world frame.
         """
         step = self.step_force(t)
         if not self.extra:

@@ -38,10 +38,10 @@ _COLUMNS = {'uav_position': slice(0, 3), 'uav_attitude': slice(3, 6), 'joints': 
 def reference_configuration(q: np.ndarray, zeta_r: np.ndarray) -> np.ndarray:
     """The configuration the CLIK's references describe, sample by sample.
 
-    Params: q (N x 8) measured [x y z psi theta phi q1 q2] [m, rad]; zeta_r (N x 6) the
-    CLIK's [x_r y_r z_r psi_r q1_r q2_r] of the same ticks [m, rad].
-    Returns N x 8: zeta_r with the measured theta, phi (as eq. 21 uses them).
-    Raises ValueError if the shapes do not match.
+    :param q: (N x 8) the measured [x y z psi theta phi q1 q2] [m, rad].
+    :param zeta_r: (N x 6) the CLIK's [x_r y_r z_r psi_r q1_r q2_r] of the same ticks [m, rad].
+    :return: (N x 8) zeta_r with the measured theta, phi (as eq. 21 uses them).
+    :raises ValueError: if the shapes do not match.
     """
     q, zeta_r = np.atleast_2d(q), np.atleast_2d(zeta_r)
     if q.shape[1:] != (8,) or zeta_r.shape != (len(q), 6):
@@ -61,12 +61,14 @@ def split_position_error(kin: Kinematics, q: np.ndarray, q_ref: np.ndarray,
                          p_des: np.ndarray) -> dict[str, np.ndarray]:
     """Per-sample parts of the end-effector position error p_d - p(q).
 
-    Params: kin, the kinematics of the model the run flew (its arm geometry); q (N x 8) the
-    actual configuration [m, rad]; q_ref (N x 8) the reference configuration (for a run:
-    :func:`reference_configuration`); p_des (N x 3) the desired end-effector position [m].
-    Returns {part: N x 3 [m]} for each of PARTS, plus 'total' (p_d - p(q)) and 'residual'
-    (total minus the sum of the parts). Angle differences are wrapped to (-pi, pi].
-    Raises ValueError if the shapes do not match.
+    :param kin: the kinematics of the model the run flew (its arm geometry).
+    :param q: (N x 8) the actual configuration [m, rad].
+    :param q_ref: (N x 8) the reference configuration (for a run: :func:`reference_configuration`)
+        [m, rad].
+    :param p_des: (N x 3) the desired end-effector position [m].
+    :return: {part: N x 3 [m]} for each of PARTS, plus 'total' (p_d - p(q)) and 'residual' (total
+        minus the sum of the parts). Angle differences are wrapped to (-pi, pi].
+    :raises ValueError: if the shapes do not match.
     """
     q, q_ref, p_des = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, q_ref, p_des))
     n = len(q)
@@ -96,11 +98,12 @@ def split_position_error(kin: Kinematics, q: np.ndarray, q_ref: np.ndarray,
 def summarise(parts: dict[str, np.ndarray]) -> dict:
     """Scalar figures of a split (from :func:`split_position_error`).
 
-    Returns {'rms': {part: RMS of |part| [m]}, 'share': {part: mean(e . part) / mean(|e|^2)},
-    'relative_residual': RMS |residual| / RMS |e|, 'samples': N, 'uav_position_rms': {'xy':
-    RMS of its horizontal part, 'z': of its vertical part} [m]}; rms and share also hold
-    'total' and 'residual'. The shares of PARTS and 'residual' add up to 1. With no samples,
-    or a zero error, the shares and the relative residual are NaN.
+    :param parts: the split, {part: N x 3 [m]} (:func:`split_position_error`).
+    :return: {'rms': {part: RMS of |part| [m]}, 'share': {part: mean(e . part) / mean(|e|^2)},
+        'relative_residual': RMS |residual| / RMS |e|, 'samples': N, 'uav_position_rms': {'xy': RMS
+        of its horizontal part, 'z': of its vertical part} [m]}; rms and share also hold 'total'
+        and 'residual'. The shares of PARTS and 'residual' add up to 1. With no samples, or a zero
+        error, the shares and the relative residual are NaN.
     """
     e = parts['total']
     n = len(e)
@@ -119,7 +122,11 @@ def summarise(parts: dict[str, np.ndarray]) -> dict:
 
 
 def format_split(s: dict) -> str:
-    """The split of one run as a small text table (what `uam analyze` prints)."""
+    """The split of one run as a small text table (what `uam analyze` prints).
+
+    :param s: the figures of one split (:func:`summarise`).
+    :return: the table, lines joined by newlines.
+    """
     lines = ['  position error by source (first order, eq. 19)   RMS [m]   share of MSE']
     labels = {'uav_position': 'UAV position', 'uav_attitude': 'UAV attitude',
               'joints': 'joint angles', 'reference': 'CLIK reference', 'residual': 'residual',

@@ -17,7 +17,13 @@ from .model import BETA, ZETA, UamModel
 
 
 def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Return R = Rz(psi) Ry(theta) Rx(phi) (3x3) of ZYX Euler angles [rad]."""
+    """Return R = Rz(psi) Ry(theta) Rx(phi) (3x3) of ZYX Euler angles [rad].
+
+    :param phi: roll [rad].
+    :param theta: pitch [rad].
+    :param psi: yaw [rad].
+    :return: the rotation matrix (3, 3).
+    """
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -27,7 +33,11 @@ def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
-    """(phi, theta, psi) of R = Rz(psi) Ry(theta) Rx(phi); theta in [-pi/2, pi/2]."""
+    """(phi, theta, psi) of R = Rz(psi) Ry(theta) Rx(phi); theta in [-pi/2, pi/2].
+
+    :param R: a rotation matrix (3, 3).
+    :return: (phi, theta, psi) [rad].
+    """
     (r00, _, _), (r10, _, _), (r20, r21, r22) = R.tolist()
     return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22)), math.atan2(r10, r00)
 
@@ -37,6 +47,11 @@ def euler_rate_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
 
     Its columns are z_W, Rz(psi) y and Rz(psi) Ry(theta) x, the ZYX rotation axes, so it
     multiplies the Euler rates in the order psi, theta, phi (phi does not enter).
+
+    :param phi: roll [rad] (unused: it does not enter).
+    :param theta: pitch [rad].
+    :param psi: yaw [rad].
+    :return: T (3, 3).
     """
     cp, sp = math.cos(psi), math.sin(psi)
     ct, st = math.cos(theta), math.sin(theta)
@@ -46,14 +61,29 @@ def euler_rate_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def body_rates_from_euler(phi, theta, psi, dphi, dtheta, dpsi) -> tuple[float, float, float]:
-    """Return the body angular velocity omega_B [rad/s] of ZYX angles [rad] and rates [rad/s]."""
+    """Return the body angular velocity omega_B [rad/s] of ZYX angles [rad] and rates [rad/s].
+
+    :param phi: roll [rad].
+    :param theta: pitch [rad].
+    :param psi: yaw [rad].
+    :param dphi: roll rate [rad/s].
+    :param dtheta: pitch rate [rad/s].
+    :param dpsi: yaw rate [rad/s].
+    :return: omega_B (p, q, r) [rad/s], body frame.
+    """
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     return (dphi - dpsi * st, dtheta * cf + dpsi * ct * sf, -dtheta * sf + dpsi * ct * cf)
 
 
 def euler_rates_from_body(phi, theta, omega) -> tuple[float, float, float]:
-    """Return (phi_dot, theta_dot, psi_dot) [rad/s] of angles [rad] and omega_B [rad/s]."""
+    """Return (phi_dot, theta_dot, psi_dot) [rad/s] of angles [rad] and omega_B [rad/s].
+
+    :param phi: roll [rad].
+    :param theta: pitch [rad].
+    :param omega: the body angular velocity (p, q, r) [rad/s].
+    :return: (phi_dot, theta_dot, psi_dot) [rad/s].
+    """
     cf, sf = math.cos(phi), math.sin(phi)
     ct, tt = math.cos(theta), math.tan(theta)
     p, q, r = omega
@@ -61,7 +91,10 @@ def euler_rates_from_body(phi, theta, omega) -> tuple[float, float, float]:
 
 
 class Kinematics:
-    """End-effector kinematics on a model, with its own Pinocchio workspace."""
+    """End-effector kinematics on a model, with its own Pinocchio workspace.
+
+    :param model: the model (its own ``pinocchio.Data`` is made here).
+    """
 
     def __init__(self, model: UamModel):
         self.model = model
@@ -70,25 +103,41 @@ class Kinematics:
         self._beta = np.array(BETA)
 
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return the end effector's position [m] and rotation matrix, world frame, at q."""
+        """Return the end effector's position [m] and rotation matrix, world frame, at q.
+
+        :param q: the generalized coordinates (8,) [m, rad].
+        :return: (position (3,) [m], rotation matrix (3, 3)).
+        """
         m, d = self.model.pin, self._data
         pin.forwardKinematics(m, d, q)  # and the one frame: framesForwardKinematics does all
         oMf = pin.updateFramePlacement(m, d, self.model.ee_frame)
         return oMf.translation.copy(), oMf.rotation.copy()
 
     def kappa(self, q: np.ndarray) -> np.ndarray:
-        """Return kappa = [xi_T, phi_T, theta_T, psi_T] [m, rad] of the coordinates q."""
+        """Return kappa = [xi_T, phi_T, theta_T, psi_T] [m, rad] of the coordinates q.
+
+        :param q: the generalized coordinates (8,) [m, rad].
+        :return: kappa (6,) [m, rad].
+        """
         p, R = self.ee_pose(q)
         return np.array([p[0], p[1], p[2], *euler_zyx(R)])
 
     def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return (J_zeta 6x6, J_beta 6x2) of eq. 19 at q [m, rad] (after the FK of q)."""
+        """Return (J_zeta 6x6, J_beta 6x2) of eq. 19 at q [m, rad] (after the FK of q).
+
+        :param q: the generalized coordinates (8,) [m, rad].
+        :return: (J_zeta (6, 6), J_beta (6, 2)).
+        """
         m, d = self.model.pin, self._data
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         return J.take(self._zeta, axis=1), J.take(self._beta, axis=1)
 
     def pose_and_jacobians(self, q: np.ndarray):
-        """Return kappa [m, rad], R_T, J_zeta and J_beta at q in one pass (with the FK)."""
+        """Return kappa [m, rad], R_T, J_zeta and J_beta at q in one pass (with the FK).
+
+        :param q: the generalized coordinates (8,) [m, rad].
+        :return: (kappa (6,) [m, rad], R_T (3, 3), J_zeta (6, 6), J_beta (6, 2)).
+        """
         m, d = self.model.pin, self._data
         J = pin.computeFrameJacobian(m, d, q, self.model.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         pin.updateFramePlacement(m, d, self.model.ee_frame)
@@ -99,7 +148,13 @@ class Kinematics:
 
 
 def kappa_dot(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Eq. 19: kappa_dot from zeta_dot and [theta_dot, phi_dot]."""
+    """Eq. 19: kappa_dot from zeta_dot and [theta_dot, phi_dot].
+
+    :param kin: the kinematics of the model.
+    :param q: the generalized coordinates (8,) [m, rad].
+    :param dq: their rates (8,) [m/s, rad/s].
+    :return: kappa_dot (6,) [m/s, rad/s].
+    """
     kappa, _, Jz, Jb = kin.pose_and_jacobians(q)
     twist = Jz @ dq[list(ZETA)] + Jb @ dq[list(BETA)]
     T = euler_rate_matrix(*kappa[3:6])
@@ -108,7 +163,11 @@ def kappa_dot(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(a: float) -> float:
-    """Return the angle ``a`` [rad] wrapped into (-pi, pi]."""
+    """Return the angle ``a`` [rad] wrapped into (-pi, pi].
+
+    :param a: the angle [rad].
+    :return: the same angle in (-pi, pi] [rad].
+    """
     return math.atan2(math.sin(a), math.cos(a))
 
 
@@ -118,6 +177,10 @@ def rotation_error(R_actual: np.ndarray, R_desired: np.ndarray) -> float:
     arccos((tr - 1)/2) loses precision near zero and gives NaN when rounding pushes its
     argument past 1; atan2 of the sine (from the skew part) and cosine (from the trace)
     does neither.
+
+    :param R_actual: the end effector's rotation matrix (3, 3).
+    :param R_desired: the desired rotation matrix (3, 3).
+    :return: theta_e [rad].
     """
     E = R_actual.T @ R_desired
     s = 0.5 * math.sqrt((E[2, 1] - E[1, 2]) ** 2 + (E[0, 2] - E[2, 0]) ** 2

@@ -23,7 +23,11 @@ INPUT_NAMES = ('U1', 'U2', 'U3', 'U4', 'tau1', 'tau2')
 def tracking_errors(p_des, eul_des, p_act, R_act) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample position error [m] and rotation error [rad].
 
-    eul_des: desired [phi theta psi] rows; R_act: actual rotation matrices (N x 3 x 3).
+    :param p_des: the desired positions (N, 3) [m].
+    :param eul_des: the desired [phi theta psi] rows (N, 3) [rad].
+    :param p_act: the actual positions (N, 3) [m].
+    :param R_act: the actual rotation matrices (N, 3, 3).
+    :return: (e_pos (N,) [m], e_rot (N,) [rad]).
     """
     e_pos = np.linalg.norm(np.asarray(p_des) - np.asarray(p_act), axis=1)
     eul = np.asarray(eul_des, dtype=float).reshape(-1, 3)
@@ -43,13 +47,21 @@ def tracking_errors(p_des, eul_des, p_act, R_act) -> tuple[np.ndarray, np.ndarra
 
 
 def rmse(x) -> float:
-    """Return the root mean square of ``x`` (NaN for no samples)."""
+    """Return the root mean square of ``x`` (NaN for no samples).
+
+    :param x: the samples (any shape).
+    :return: the RMS (NaN for no samples).
+    """
     x = np.asarray(x, dtype=float)
     return math.sqrt(float(np.mean(x * x))) if x.size else float('nan')
 
 
 def total_variation(u) -> np.ndarray:
-    """Return the sum over time of |u_k+1 - u_k| of ``u`` (n, m), per column (m,)."""
+    """Return the sum over time of |u_k+1 - u_k| of ``u`` (n, m), per column (m,).
+
+    :param u: the signal (n, m), one row per sample.
+    :return: the total variation of each column (m,).
+    """
     u = np.asarray(u, dtype=float)
     return np.abs(np.diff(u, axis=0)).sum(axis=0) if len(u) > 1 else np.zeros(u.shape[1:])
 
@@ -57,8 +69,11 @@ def total_variation(u) -> np.ndarray:
 def summary(e_pos, e_rot, inputs) -> dict:
     """Return the metrics of one run as plain floats.
 
-    :param e_pos: the position errors [m] (n,); ``e_rot`` the rotation errors [rad] (n,).
+    :param e_pos: the position errors [m] (n,).
+    :param e_rot: the rotation errors [rad] (n,).
     :param inputs: the control inputs (n, 6): U1..U4 [N, N m], tau_q1, tau_q2 [N m].
+    :return: {'pos_rmse' [m], 'rot_rmse' [rad], 'pos_max' [m], 'rot_max' [rad],
+        'variation': {input name: its total variation}}.
     """
     tv = total_variation(inputs)
     return {'pos_rmse': rmse(e_pos), 'rot_rmse': rmse(e_rot),
@@ -68,6 +83,10 @@ def summary(e_pos, e_rot, inputs) -> dict:
 
 
 def normalise(values: dict) -> dict:
-    """{name: x} -> {name: x / max(x)} (Figs. 10-11); zeros stay zero."""
+    """{name: x} -> {name: x / max(x)} (Figs. 10-11); zeros stay zero.
+
+    :param values: {name: a non-negative number}.
+    :return: {name: x / max(x)} (all zeros if the largest is zero).
+    """
     top = max(values.values()) if values else 0.0
     return {k: (v / top if top > 0 else 0.0) for k, v in values.items()}

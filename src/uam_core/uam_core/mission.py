@@ -28,12 +28,18 @@ class Rates:
 
     @property
     def physics_period(self) -> float:
-        """The RK4 step h = 1 / ``physics`` [s]."""
+        """The RK4 step h = 1 / ``physics`` [s].
+
+        :return: h [s].
+        """
         return 1.0 / self.physics
 
     @property
     def control_period(self) -> float:
-        """The control period Tc = 1 / ``control`` [s]."""
+        """The control period Tc = 1 / ``control`` [s].
+
+        :return: Tc [s].
+        """
         return 1.0 / self.control
 
     @classmethod
@@ -55,7 +61,10 @@ class InitialPose:
     yaw: float
 
     def q(self) -> np.ndarray:
-        """Return the generalized coordinates at hover, [x y z psi 0 0 0 0] [m, rad]."""
+        """Return the generalized coordinates at hover, [x y z psi 0 0 0 0] [m, rad].
+
+        :return: the coordinates (8,) [m, rad].
+        """
         q = np.zeros(8)
         q[0:3] = self.position
         q[3] = self.yaw

@@ -116,6 +116,13 @@ class UamModel:
     parser from uam_core.urdf's robot description) or 'hand' (written joint by joint, as
     before the URDF); tests/test_urdf.py checks that the two are the same model.
     Raises ValueError for an unknown source or unphysical geometry (naming the key).
+
+    :param phys: the vehicle's physical parameters.
+    :param payload_mass: a point mass at the end effector [kg].
+    :param lock_arm: the arm's joints left out (held at zero).
+    :param uav_body: False: the UAV body massless.
+    :param source: 'urdf' or 'hand'.
+    :raises ValueError: for an unknown source or unphysical geometry (naming the key).
     """
 
     def __init__(self, phys: PhysicalParams, payload_mass: float = 0.0, lock_arm: bool = False,
@@ -141,5 +148,8 @@ class UamModel:
         self.total_mass = float(sum(i.mass for i in m.inertias))
 
     def data(self) -> pin.Data:
-        """A fresh mutable workspace for this model."""
+        """A fresh mutable workspace for this model.
+
+        :return: a new ``pinocchio.Data`` of this model.
+        """
         return self.pin.createData()

@@ -129,8 +129,11 @@ def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
     Read only if it is a regular file of at most `limit` bytes (a FIFO, a device such as
     /dev/zero or a folder would block or never end).
 
-    path: the file. limit: bytes. Returns the text. Raises ParamError (one line naming the
-    file): missing, not a regular file, larger than `limit`, unreadable, not UTF-8.
+    :param path: the file.
+    :param limit: the largest size read [bytes].
+    :return: the text.
+    :raises ParamError: (one line naming the file) missing, not a regular file, larger than
+        ``limit``, unreadable, not UTF-8.
     """
     where = str(path)
     try:
@@ -178,8 +181,10 @@ def parse_yaml(text: str, where: str) -> Any:
 
     The bounds: MAX_DEPTH, MAX_NODES (the text should already be at most MAX_FILE_BYTES).
 
-    text: the YAML. where: the file name for messages. Returns the document (None if
-    empty). Raises ParamError with one line: not YAML (with its line), or past a bound.
+    :param text: the YAML.
+    :param where: the file name for messages.
+    :return: the document (None if empty).
+    :raises ParamError: with one line: not YAML (with its line), or past a bound.
     """
     try:
         return yaml.load(text, Loader=_Loader)
@@ -198,8 +203,13 @@ def config_files(config_dir: str | Path, scenario: str, controller: str,
                  trajectory: str | None = None) -> list[Path]:
     """The files of one run, in override order (the nodes get the same list).
 
-    ``trajectory``: a file of trajectories/ read after mission.yaml (None: mission.yaml's,
-    the helix). Raises ParamError for a folder without uam.yaml or a missing file.
+    :param config_dir: the config folder (holding uam.yaml).
+    :param scenario: the scenario's name (``scenarios/<scenario>.yaml``).
+    :param controller: the law's name (``controllers/<controller>.yaml``).
+    :param trajectory: a file of trajectories/ read after mission.yaml (None: mission.yaml's, the
+        helix).
+    :return: the files' paths, in override order.
+    :raises ParamError: for a folder without uam.yaml or a missing file.
     """
     root = Path(config_dir)
     for kind, name in (('scenario', scenario), ('controller', controller),

@@ -210,6 +210,10 @@ def node_uses(node: str, key: str) -> bool:
     """Return whether the node ``node`` reads the schema key ``key``.
 
     What its uam_core blocks use; the nodes declare exactly these.
+
+    :param node: the node's name (``sim_node``, ``clik_node``, ...).
+    :param key: the schema key.
+    :return: True if that node declares and reads the key.
     """
     if key == 'gravity' or key.startswith(('uav.', 'arm.', 'rates.')):
         return True
@@ -251,6 +255,11 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
     Entries under ``/**`` apply to every node; entries under a node's name (``name`` or
     ``/name``) only to that node, as in ROS 2, and only keys that node alone reads (batch
     mode and the graph then agree; :func:`node_uses`), or ParamError.
+
+    :param path: the parameter file.
+    :param node_name: the node whose own sections apply (None: only ``/**``).
+    :return: {key: (value, the file)}.
+    :raises ParamError: for a file that cannot be read or parsed, or a key out of place.
     """
     path = Path(path)
     where = str(path)
@@ -282,7 +291,14 @@ def read_yaml_params(path: str | Path, node_name: str | None = None) -> dict[str
 
 
 def check_value(key: str, value: Any, spec: Spec) -> Any:
-    """Return the value converted to its Python type, or raise ParamError (no location)."""
+    """Return the value converted to its Python type, or raise ParamError (no location).
+
+    :param key: the schema key (for the message).
+    :param value: the value as read.
+    :param spec: the key's spec.
+    :return: the value as a float, a list of floats or a string.
+    :raises ParamError: for a value of the wrong type, size or range.
+    """
     if spec.kind == 'string':
         if not isinstance(value, str):
             raise ParamError(f'{key}: expected a string, got {value!r}')
@@ -348,8 +364,9 @@ def check_model(paths: Iterable[str | Path], node_name: str | None = None) -> No
     are left alone: the node that reads a value says what is wrong with it, naming
     itself, the key and the file.
 
-    paths: the parameter files, in override order. node_name: whose sections apply.
-    Raises ParamError naming the file of the key at fault.
+    :param paths: the parameter files, in override order.
+    :param node_name: whose sections apply (None: only ``/**``).
+    :raises ParamError: naming the file of the key at fault.
     """
     paths = [Path(p) for p in paths]
     try:
@@ -514,6 +531,8 @@ def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None =
 
     :param values: the checked values; ``raw`` and ``paths`` as in
         :func:`check_consistency` (the file named).
+    :param raw: {key: (value, file)} as read, to name the file (None: no file named).
+    :param paths: the files read, in override order.
     :raises ParamError: one line naming the file that set the rates in conflict.
     """
     if 'rates.physics' not in values or 'rates.control' not in values:
@@ -526,7 +545,12 @@ def check_rates(values: dict[str, Any], raw: dict[str, tuple[Any, str]] | None =
 
 
 def substeps(physics_rate: float, control_rate: float) -> int | None:
-    """Physics steps per control period, or None if not a positive integer."""
+    """Physics steps per control period, or None if not a positive integer.
+
+    :param physics_rate: ``rates.physics`` [Hz].
+    :param control_rate: ``rates.control`` [Hz].
+    :return: the whole number of RK4 steps per control period, or None.
+    """
     ratio = physics_rate / control_rate
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * ratio:

@@ -97,7 +97,11 @@ class Mixer:
                          for b, r in zip(base, rows)])
 
     def wrench(self, speeds) -> np.ndarray:
-        """Return the body wrench U1..U4 [N, N m] that rotor ``speeds`` [rad/s] produce."""
+        """Return the body wrench U1..U4 [N, N m] that rotor ``speeds`` [rad/s] produce.
+
+        :param speeds: the four rotor speeds [rad/s].
+        :return: U1..U4 (4,) [N, N m].
+        """
         s = np.asarray(speeds, dtype=float)
         return self.A @ (s * s)
 
@@ -162,6 +166,9 @@ class Plant:
         """Set the state to ``q0`` [m, rad] and ``v0`` [m/s, rad/s] (default at rest).
 
         Rotor speeds go to zero; the held commands are kept.
+
+        :param q0: the generalized coordinates [m, rad].
+        :param v0: the generalized velocities [m/s, rad/s] (None: at rest).
         """
         self.x = np.zeros(2 * self.n)
         self.x[:self.n] = np.asarray(q0, dtype=float)[:self.n]
@@ -170,7 +177,10 @@ class Plant:
         self.speeds = np.zeros(4)
 
     def hover_wrench(self) -> np.ndarray:
-        """Return the wrench [N] that holds this plant (payload included) at rest."""
+        """Return the wrench [N] that holds this plant (payload included) at rest.
+
+        :return: U1..U4 (4,) [N, N m] (U1 the total weight, the torques zero).
+        """
         return np.array([self.model.total_mass * self.phys.gravity, 0.0, 0.0, 0.0])
 
     def nominal_hover_wrench(self) -> np.ndarray:
@@ -178,6 +188,8 @@ class Plant:
 
         Without the payload the controllers do not know of: what a failsafe on board can
         command.
+
+        :return: U1..U4 (4,) [N, N m].
         """
         m = self.model.total_mass - self.model.payload_mass
         return np.array([m * self.phys.gravity, 0.0, 0.0, 0.0])
@@ -292,19 +304,30 @@ class Plant:
         self.speeds = self.speeds_cmd + gap * math.exp(-self.h / self._lag)
 
     def q_full(self) -> np.ndarray:
-        """Return the generalized coordinates padded to 8 (a locked arm reads q = 0)."""
+        """Return the generalized coordinates padded to 8 (a locked arm reads q = 0).
+
+        :return: [x y z psi theta phi q1 q2] (8,) [m, rad].
+        """
         if self.n == NQ:
             return self.x[:NQ]
         return np.concatenate((self.x[:self.n], np.zeros(NQ - self.n)))
 
     def v_full(self) -> np.ndarray:
-        """Return the generalized velocities padded to 8 (a locked arm reads 0)."""
+        """Return the generalized velocities padded to 8 (a locked arm reads 0).
+
+        :return: the velocities (8,) [m/s, rad/s], in the order of :meth:`q_full`.
+        """
         if self.n == NQ:
             return self.x[NQ:]
         return np.concatenate((self.x[self.n:], np.zeros(NQ - self.n)))
 
     def f(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
-        """Return the state derivative dx/dt of state ``x`` with the held commands."""
+        """Return the state derivative dx/dt of state ``x`` with the held commands.
+
+        :param x: the state (coordinates then velocities).
+        :return: dx/dt.
+        :raises NotImplementedError: always (each plant has its own).
+        """
         raise NotImplementedError
 
 
@@ -349,6 +372,7 @@ class MultibodyPlant(Plant):
         The same arithmetic in the same order (uam_core.kernels.rk4_fast): the same state
         bit for bit.
 
+        :return: None (what :meth:`Plant.step` returns, when not compiled).
         :raises PlantDiverged: if the state stops being finite.
         """
         if self._rk4 is None:
@@ -369,7 +393,11 @@ class MultibodyPlant(Plant):
         self.x = new
 
     def f(self, x: np.ndarray) -> np.ndarray:
-        """Return dx/dt: ABA with the rotor wrench and the held generalized forces."""
+        """Return dx/dt: ABA with the rotor wrench and the held generalized forces.
+
+        :param x: the state (coordinates then velocities).
+        :return: dx/dt.
+        """
         n = self.n
         a = pin.aba(self.model.pin, self._data, x[:n], x[n:], self._tau, self._fext)
         return np.concatenate((x[n:], a))
@@ -378,7 +406,10 @@ class MultibodyPlant(Plant):
 class PaperPlant(Plant):
     """Eqs. 13-18 for the UAV, the arm by RNE on the moving base (eqs. 7-12).
 
-    Parameters: those of :class:`Plant`.
+    :param phys: the vehicle's physical parameters.
+    :param step_size: the RK4 step h [s].
+    :param payload_mass: a point mass at the tip [kg].
+    :param lock_arm: the arm's joints held at zero.
     """
 
     kind = 'paper'
@@ -399,7 +430,11 @@ class PaperPlant(Plant):
         self._data = self.arm_model.data()
 
     def f(self, x: np.ndarray) -> np.ndarray:
-        """Return dx/dt: eqs. 13-18 with the arm's base wrench solved in one system."""
+        """Return dx/dt: eqs. 13-18 with the arm's base wrench solved in one system.
+
+        :param x: the state (coordinates then velocities).
+        :return: dx/dt.
+        """
         n, uav = self.n, self.phys.uav
         q, v = x[:n], x[n:]
         _, _, _, psi, theta, phi = q[:6].tolist()

@@ -74,6 +74,7 @@ def measure(plant: Plant, t: float) -> Measurement:
 
     :param plant: the plant whose state is measured.
     :param t: the time stamp [s].
+    :return: the measurement, as decoded from the messages.
     """
     odom, joints = encode_state(plant.q_full(), plant.v_full(), plant.effort)
     return decode_state(t, odom, joints)
@@ -87,6 +88,8 @@ class Trace:
     """Time series sampled at every control tick (state at t_k, commands computed at t_k).
 
     Rows are preallocated and grown by doubling: appending is a row copy per column.
+
+    :param capacity: the rows allocated at first (more as needed).
     """
 
     COLUMNS = {'t': (), 'q': (8,), 'v': (8,), 'ee_pos': (3,), 'ee_rot': (3, 3),
@@ -99,7 +102,10 @@ class Trace:
         self._cols = {k: np.zeros((capacity, *shape)) for k, shape in self.COLUMNS.items()}
 
     def reserve(self, rows: int) -> None:
-        """Make room for ``rows`` rows in all (the rows kept are kept)."""
+        """Make room for ``rows`` rows in all (the rows kept are kept).
+
+        :param rows: the rows wanted in all.
+        """
         cap = len(self._cols['t'])
         if rows > cap:
             for k, a in self._cols.items():
@@ -117,11 +123,18 @@ class Trace:
         self.n += 1
 
     def last(self, name: str) -> np.ndarray:
-        """The newest sample of a column (a view)."""
+        """The newest sample of a column (a view).
+
+        :param name: the column's name.
+        :return: its newest row (a view of the buffer).
+        """
         return self._cols[name][self.n - 1]
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Return a copy of every column's rows so far, by column name."""
+        """Return a copy of every column's rows so far, by column name.
+
+        :return: {column name: its rows (a copy)}.
+        """
         return {k: a[:self.n].copy() for k, a in self._cols.items()}
 
 
@@ -213,6 +226,7 @@ class Simulation:
 
         :param duration: the simulated time [s] (default ``scenario.duration``).
         :param progress: called as ``progress(t, duration, wall)`` [s] about 50 times.
+        :return: the metrics and timing (:func:`run_result`).
         :raises uam_core.params.ParamError: for a duration under one control period or
             over 1e10 of them.
         :raises: what :meth:`tick` raises.
@@ -238,7 +252,11 @@ class Simulation:
         return self.result(wall)
 
     def result(self, wall: float) -> dict:
-        """Return the metrics and timing of the ticks so far (``wall`` [s] they took)."""
+        """Return the metrics and timing of the ticks so far (``wall`` [s] they took).
+
+        :param wall: the wall time the ticks took [s].
+        :return: the metrics and timing (:func:`run_result`).
+        """
         a = self.trace.arrays()
         out, _, _ = run_result(
             self.p, a['kappa_d'], a['ee_pos'], a['ee_rot'], a['wrench_cmd'], a['effort'],
@@ -257,6 +275,12 @@ def run_result(p: dict, kappa_d, ee_pos, ee_rot, wrench_cmd, effort, sim_time: f
         ``ee_rot`` (n, 3, 3) the end effector's; ``wrench_cmd`` (n, 4) [N, N m] and
         ``effort`` (n, 2) [N m] the commands.
     :param sim_time: the simulated time [s]; ``steps`` the RK4 steps; ``wall`` [s].
+    :param ee_pos: the end effector's positions (n, 3) [m].
+    :param ee_rot: its rotation matrices (n, 3, 3).
+    :param wrench_cmd: the commanded wrenches (n, 4) [N, N m].
+    :param effort: the commanded joint torques (n, 2) [N m].
+    :param steps: the RK4 steps taken.
+    :param wall: the wall time [s].
     :return: (the metrics dict, e_pos (n,) [m], e_rot (n,) [rad]).
     """
     e_pos, e_rot = tracking_errors(kappa_d[:, :3], kappa_d[:, 3:6], ee_pos, ee_rot)

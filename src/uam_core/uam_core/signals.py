@@ -18,7 +18,13 @@ from .kinematics import body_rates_from_euler, euler_rates_from_body
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """Return the quaternion (x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi), angles [rad]."""
+    """Return the quaternion (x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi), angles [rad].
+
+    :param phi: roll [rad].
+    :param theta: pitch [rad].
+    :param psi: yaw [rad].
+    :return: (x, y, z, w).
+    """
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)
     ct, st = math.cos(theta / 2), math.sin(theta / 2)
     cp, sp = math.cos(psi / 2), math.sin(psi / 2)
@@ -27,7 +33,14 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float,
 
 
 def euler_from_quat(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
-    """Return the ZYX angles (phi, theta, psi) [rad] of a unit quaternion (x, y, z, w)."""
+    """Return the ZYX angles (phi, theta, psi) [rad] of a unit quaternion (x, y, z, w).
+
+    :param x: the quaternion's x.
+    :param y: its y.
+    :param z: its z.
+    :param w: its w.
+    :return: (phi, theta, psi) [rad].
+    """
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     theta = math.atan2(s, math.sqrt(1.0 - s * s))  # asin loses precision near +-pi/2
@@ -58,6 +71,11 @@ def encode_state(q: np.ndarray, v: np.ndarray, effort=(0.0, 0.0)) -> tuple[Odome
     """Plant generalized coordinates/velocities -> the messages' fields.
 
     Written with scalar math (not numpy): it runs at every tick of every run.
+
+    :param q: the generalized coordinates (8,) [m, rad].
+    :param v: the generalized velocities (8,) [m/s, rad/s].
+    :param effort: the joint torques (q1, q2) [N m].
+    :return: (the odometry, the joint state), as the messages carry them.
     """
     x, y, z, psi, theta, phi, q1, q2 = q.tolist()
     vx, vy, vz, dpsi, dtheta, dphi, dq1, dq2 = v.tolist()
@@ -95,12 +113,18 @@ class Measurement:
     dq: tuple[float, float]
 
     def q8(self) -> np.ndarray:
-        """Generalized coordinates [x y z psi theta phi q1 q2]."""
+        """Generalized coordinates [x y z psi theta phi q1 q2].
+
+        :return: the coordinates (8,) [m, rad].
+        """
         phi, theta, psi = self.euler
         return np.array([*self.position, psi, theta, phi, *self.q])
 
     def v8(self) -> np.ndarray:
-        """Generalized velocities [m/s, rad/s] in the order of q8()."""
+        """Generalized velocities [m/s, rad/s] in the order of q8().
+
+        :return: the velocities (8,) [m/s, rad/s].
+        """
         dphi, dtheta, dpsi = self.euler_rate
         return np.array([*self.velocity, dpsi, dtheta, dphi, *self.dq])
 
@@ -111,6 +135,7 @@ def decode_state(t: float, odom: Odometry, joints: Joints) -> Measurement:
     :param t: the time stamp [s].
     :param odom: pose [m] and body-frame twist [m/s, rad/s].
     :param joints: joint angles [rad] and rates [rad/s].
+    :return: the measurement.
     """
     phi, theta, psi = euler_from_quat(*odom.orientation)
     R = _rot_rows(phi, theta, psi)
@@ -137,6 +162,8 @@ class References:
         """The same references after the trip through the messages (yaw as a quaternion).
 
         Tuples, as the message fields are: controllers index them at every tick.
+
+        :return: the references as a subscriber decodes them.
         """
         zeta = self.zeta.tolist()
         zeta[3] = yaw_from_quat(*yaw_quat(zeta[3]))
@@ -145,10 +172,19 @@ class References:
 
 
 def yaw_quat(psi: float) -> tuple[float, float]:
-    """Return (z, w) of the quaternion of a rotation by ``psi`` [rad] about z (x = y = 0)."""
+    """Return (z, w) of the quaternion of a rotation by ``psi`` [rad] about z (x = y = 0).
+
+    :param psi: the yaw [rad].
+    :return: (z, w).
+    """
     return math.sin(psi / 2.0), math.cos(psi / 2.0)
 
 
 def yaw_from_quat(z: float, w: float) -> float:
-    """Return the yaw [rad] in (-pi, pi] of a rotation about z given as (z, w)."""
+    """Return the yaw [rad] in (-pi, pi] of a rotation about z given as (z, w).
+
+    :param z: the quaternion's z.
+    :param w: its w.
+    :return: the yaw [rad].
+    """
     return 2.0 * math.atan2(z, w) if w >= 0.0 else 2.0 * math.atan2(-z, -w)

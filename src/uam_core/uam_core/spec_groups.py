@@ -27,12 +27,28 @@ class Spec:
 
 
 def double(desc, low=None, high=None, home='', positive=False) -> Spec:
-    """Return the Spec of a double: ``desc`` its meaning, inclusive bounds, its file."""
+    """Return the Spec of a double: ``desc`` its meaning, inclusive bounds, its file.
+
+    :param desc: what the value means, with its unit.
+    :param low: the inclusive lower bound (None: none).
+    :param high: the inclusive upper bound (None: none).
+    :param home: the config file where the key is expected.
+    :param positive: the value must be > 0.
+    :return: the spec.
+    """
     return Spec('double', desc, low, high, home=home, positive=positive)
 
 
 def array(desc, size, low=None, high=None, home='') -> Spec:
-    """Return the Spec of an array of ``size`` doubles (None: any length), each in bounds."""
+    """Return the Spec of an array of ``size`` doubles (None: any length), each in bounds.
+
+    :param desc: what the values mean, with their unit.
+    :param size: the array's length (None: any).
+    :param low: the inclusive lower bound of each element (None: none).
+    :param high: the inclusive upper bound of each element (None: none).
+    :param home: the config file where the key is expected.
+    :return: the spec.
+    """
     return Spec('double_array', desc, low, high, size=size, home=home)
 
 
@@ -70,6 +86,7 @@ def check_waypoints(values: dict, where) -> str | None:
 
     :param values: the checked values (a key absent: nothing to say).
     :param where: a function of a key giving its file's prefix (``'file: '`` or '').
+    :return: the problem in one line, or None.
     """
     flat = values.get('pick_and_place.waypoints')
     if flat is None or (flat and len(flat) % 4 == 0):
@@ -82,6 +99,7 @@ def implicit_stw_specs(loop: str) -> dict[str, Spec]:
     """Return the specs of one loop's gains of the implicit adaptive super-twisting law.
 
     :param loop: z, roll, pitch, yaw, q1 or q2.
+    :return: {key: spec} of that loop's ``control.implicit_stw.<loop>.*``.
     """
     k = f'control.implicit_stw.{loop}.'
     return {

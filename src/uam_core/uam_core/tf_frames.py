@@ -34,7 +34,12 @@ class Transform:
 
 
 def axis_angle_quat(axis: np.ndarray, angle: float) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation by `angle` [rad] about the unit `axis`."""
+    """Unit quaternion (x, y, z, w) of a rotation by `angle` [rad] about the unit `axis`.
+
+    :param axis: the unit axis (3,).
+    :param angle: the rotation angle [rad].
+    :return: (x, y, z, w).
+    """
     s = math.sin(0.5 * angle)
     return (float(axis[0]) * s, float(axis[1]) * s, float(axis[2]) * s, math.cos(0.5 * angle))
 
@@ -42,8 +47,8 @@ def axis_angle_quat(axis: np.ndarray, angle: float) -> tuple[float, float, float
 class TfTree:
     """The transforms of one vehicle (its geometry from the physical parameters).
 
-    Parameters: phys, uam_core.physical.PhysicalParams. Raises ValueError naming the key for
-    a zero joint axis or link direction.
+    :param phys: the vehicle's physical parameters (uam_core.physical.PhysicalParams).
+    :raises ValueError: naming the key, for a zero joint axis or link direction.
     """
 
     def __init__(self, phys: PhysicalParams):
@@ -70,15 +75,23 @@ class TfTree:
         In the order of ``moving_frames``: world -> base_link, base_link -> link1, link1
         -> link2.
 
-        Parameters: position [m] of base_link in the world; orientation, its unit
-        quaternion xyzw (as /uam/odom carries it); joints, (q1, q2) [rad].
+        :param position: base_link's position in the world [m].
+        :param orientation: its unit quaternion xyzw (as /uam/odom carries it).
+        :param joints: (q1, q2) [rad].
+        :return: three tuples of 7 floats (translation [m], rotation xyzw).
         """
         (a1, a2), (o1, o2) = self._axes, self._offsets
         return [(*position, *orientation), (*o1, *axis_angle_quat(a1, joints[0])),
                 (*o2, *axis_angle_quat(a2, joints[1]))]
 
     def transforms(self, position, orientation, joints) -> list[Transform]:
-        """:meth:`moving` as Transform records (same parameters)."""
+        """:meth:`moving` as Transform records (same parameters).
+
+        :param position: base_link's position in the world [m].
+        :param orientation: its unit quaternion xyzw.
+        :param joints: (q1, q2) [rad].
+        :return: the three moving transforms.
+        """
         return [Transform(p, c, tuple(b[:3]), tuple(b[3:]))
                 for (p, c), b in zip(self.moving_frames, self.moving(position, orientation,
                                                                      joints))]

@@ -158,7 +158,10 @@ class Helix:
         self.origin = np.zeros(6)  # kappa at t = 0, set by start()
 
     def start(self, kappa0: np.ndarray) -> None:
-        """Anchor the helix at the end effector's hover pose."""
+        """Anchor the helix at the end effector's hover pose.
+
+        :param kappa0: the hover pose [x y z phi theta psi] [m, rad].
+        """
         self.origin = np.asarray(kappa0, dtype=float).copy()
 
     def _ramp(self, t: float) -> tuple[float, float]:
@@ -170,6 +173,9 @@ class Helix:
 
         kappa_d = [x y z phi theta psi] [m, rad], kappa_d_dot its rate [m/s, rad/s];
         both new arrays.
+
+        :param t: the time since the start [s].
+        :return: (kappa_d, kappa_d_dot).
         """
         g, r = self._ramp(t)
         s, ds = self.omega * g, self.omega * r
@@ -192,7 +198,10 @@ class Anchored:
     origin = np.zeros(6)  # kappa at t = 0 [m, rad], set by start()
 
     def start(self, kappa0: np.ndarray) -> None:
-        """Anchor the trajectory at the end effector's hover pose ``kappa0`` [m, rad]."""
+        """Anchor the trajectory at the end effector's hover pose ``kappa0`` [m, rad].
+
+        :param kappa0: the hover pose [x y z phi theta psi] [m, rad].
+        """
         self.origin = np.asarray(kappa0, dtype=float).copy()
 
 
@@ -221,7 +230,11 @@ class Lemniscate(Anchored):
         self.a_z = params.height_amplitude
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s]).
+
+        :param t: the time since the start [s].
+        :return: (kappa_d (6,), kappa_d_dot (6,)), new arrays.
+        """
         g, r = ramped_phase(t, self.ramp)
         s, ds = self.omega * g, self.omega * r
         ss, cs, s2, c2 = math.sin(s), math.cos(s), math.sin(2.0 * s), math.cos(2.0 * s)
@@ -261,7 +274,11 @@ class PickAndPlace(Anchored):
         self.hold = params.hold_time
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s])."""
+        """Return (kappa_d, kappa_d_dot) at time ``t`` [s] ([m, rad], [m/s, rad/s]).
+
+        :param t: the time since the start [s].
+        :return: (kappa_d (6,), kappa_d_dot (6,)), new arrays.
+        """
         leg = self.move + self.hold
         i = int(max(t - self.hold, 0.0) // leg) if leg > 0.0 else 0
         last = len(self.offsets) - 1

@@ -52,8 +52,10 @@ _COLOURS = {'body': (0.3, 0.3, 0.35, 1.0), 'rotor_front': (0.85, 0.2, 0.2, 0.8),
 def unit(v, name: str) -> np.ndarray:
     """`v` scaled to length 1.
 
-    Parameters: v, a 3-vector; name, the parameter key for the error message.
-    Returns: a float array of norm 1. Raises ValueError naming `name` if |v| < 1e-9.
+    :param v: a 3-vector.
+    :param name: the parameter key, for the error message.
+    :return: a float array of norm 1.
+    :raises ValueError: naming ``name`` if |v| < 1e-9.
     """
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
@@ -66,12 +68,14 @@ def rod_inertia(mass: float, length: float, inertia_joint: float, inertia_axial:
                 direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A link as a rod from its joint along `direction` (docs/design.md section 5).
 
-    Parameters: mass [kg]; length [m]; inertia_joint [kg m^2], about an axis through the
-    joint normal to the rod; inertia_axial [kg m^2], about the rod's own axis; direction,
-    a unit 3-vector in the link frame.
-    Returns: (centre of mass [m] in the link frame, 3x3 inertia [kg m^2] about it).
-    Raises ValueError (naming arm.link_inertia_joint) if the inertia about the centre of
-    mass would not be positive.
+    :param mass: the link's mass [kg].
+    :param length: its length [m].
+    :param inertia_joint: its inertia about an axis through the joint normal to the rod [kg m^2].
+    :param inertia_axial: its inertia about the rod's own axis [kg m^2].
+    :param direction: a unit 3-vector in the link frame.
+    :return: (centre of mass [m] in the link frame, 3x3 inertia [kg m^2] about it).
+    :raises ValueError: (naming arm.link_inertia_joint) if the inertia about the centre of mass
+        would not be positive.
     """
     com = direction * (length / 2.0)
     i_com = inertia_joint - mass * (length / 2.0) ** 2  # parallel-axis theorem
@@ -145,11 +149,13 @@ def urdf_element(phys: PhysicalParams, uav_inertial: bool = True,
                  name: str = 'uam') -> ET.Element:
     """The robot description as an ElementTree ``<robot>`` element.
 
-    Parameters: phys, the physical parameters (uam_core.physical.PhysicalParams);
-    uav_inertial, False to leave base_link without its inertial element (the arm alone on
-    a moving base, as the paper plant's coupling needs it); name, the robot's name.
-    Returns: the ``<robot>`` element. Raises ValueError naming the parameter for a zero
-    axis or link direction, or a link inertia below m (L/2)^2.
+    :param phys: the physical parameters (uam_core.physical.PhysicalParams).
+    :param uav_inertial: False to leave base_link without its inertial element (the arm alone on a
+        moving base, as the paper plant's coupling needs it).
+    :param name: the robot's name.
+    :return: the ``<robot>`` element.
+    :raises ValueError: naming the parameter for a zero axis or link direction, or a link inertia
+        below m (L/2)^2.
     """
     uav, arm = phys.uav, phys.arm
     l, L = uav.rotor_arm_length, arm.link_length
@@ -194,7 +200,10 @@ def urdf_element(phys: PhysicalParams, uav_inertial: bool = True,
 def robot_description(phys: PhysicalParams, uav_inertial: bool = True) -> str:
     """The URDF text (UTF-8, with an XML declaration), as /robot_description carries it.
 
-    Parameters and errors as :func:`urdf_element`. Returns: the document as a string.
+    :param phys: the physical parameters (uam_core.physical.PhysicalParams).
+    :param uav_inertial: False to leave base_link without its inertial element.
+    :return: the document as a string.
+    :raises ValueError: as :func:`urdf_element`.
     """
     root = urdf_element(phys, uav_inertial)
     ET.indent(root, space='  ')

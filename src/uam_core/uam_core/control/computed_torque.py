@@ -52,7 +52,10 @@ class ComputedTorque:
                                            'f8[::1])')
 
     def set_params(self, p: dict) -> None:
-        """Take the joint loops' gains from ``p`` from the next period on."""
+        """Take the joint loops' gains from ``p`` from the next period on.
+
+        :param p: the parameters (the q1, q2 loops' gain keys).
+        """
         for loop, lp in zip(self.loops, arm_loops(p, self.law)):
             loop.configure(lp)
 
@@ -94,5 +97,8 @@ class ComputedTorque:
         return out
 
     def diagnostics(self) -> dict:
-        """Return the q1, q2 loops' diagnostics by loop name."""
+        """Return the q1, q2 loops' diagnostics by loop name.
+
+        :return: {'q1': ..., 'q2': ...}, each :meth:`InnerLoop.diagnostics`.
+        """
         return {loop: blk.diagnostics() for loop, blk in zip(ARM_LOOPS, self.loops)}

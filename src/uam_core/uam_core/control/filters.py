@@ -19,7 +19,10 @@ class FilteredDerivative:
         self._z = None
 
     def set_tau(self, tau: float) -> None:
-        """New time constant [s]; the filter's state is kept."""
+        """New time constant [s]; the filter's state is kept.
+
+        :param tau: the time constant [s] >= 0.
+        """
         self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
 
     def reset(self) -> None:
@@ -46,7 +49,10 @@ class LowPass:
 
     tau = 0 is no filter: x is returned as it is (the very same value, bit for bit), which
     is how the switches that use this filter are off.
-    Params: tau [s] >= 0, period h [s] > 0. Works on floats and numpy arrays.
+    Works on floats and numpy arrays.
+
+    :param tau: the time constant [s] >= 0.
+    :param period: the sampling period h [s] > 0.
     """
 
     def __init__(self, tau: float, period: float):
@@ -55,7 +61,10 @@ class LowPass:
         self._y = None
 
     def set_tau(self, tau: float) -> None:
-        """New time constant [s]; the filter's state is kept."""
+        """New time constant [s]; the filter's state is kept.
+
+        :param tau: the time constant [s] >= 0.
+        """
         self.tau = tau
         self._a = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.period / tau)
 
@@ -108,8 +117,13 @@ class _HeldIn:
 class HeldFilteredDerivative(_HeldIn, FilteredDerivative):
     """A :class:`FilteredDerivative` on floats, held in a block's arrays (see _HeldIn).
 
-    :param tau: the time constant [s] >= 0; ``period`` the sampling period h [s] > 0.
-    :param state: ``at``, ``params``, ``a_at``: where it is held (:class:`_HeldIn`).
+    :param tau: the time constant [s] >= 0.
+    :param period: the sampling period h [s] > 0.
+    :param state: the block's state array the filter's state is held in
+        (:class:`_HeldIn`).
+    :param at: the index of that state in ``state``.
+    :param params: the block's parameter array.
+    :param a_at: the index of the filter's coefficient in ``params``.
     """
 
     _z = property(_HeldIn._get, _HeldIn._put)
@@ -122,15 +136,23 @@ class HeldFilteredDerivative(_HeldIn, FilteredDerivative):
 class HeldLowPass(_HeldIn, LowPass):
     """A :class:`LowPass` on floats, held in a block's arrays (see _HeldIn).
 
-    :param tau: the time constant [s] >= 0; ``period`` the sampling period h [s] > 0.
-    :param state: ``at``, ``params``, ``a_at``, ``tau_at``: where it is held.
+    :param tau: the time constant [s] >= 0.
+    :param period: the sampling period h [s] > 0.
+    :param state: the block's state array the filter's state is held in.
+    :param at: the index of that state in ``state``.
+    :param params: the block's parameter array.
+    :param a_at: the index of the filter's coefficient in ``params``.
+    :param tau_at: the index of its time constant [s] in ``params``.
     """
 
     _y = property(_HeldIn._get, _HeldIn._put)
 
     @property
     def tau(self) -> float:
-        """The time constant [s] (0: no filter)."""
+        """The time constant [s] (0: no filter).
+
+        :return: tau [s].
+        """
         return float(self._p[self._tau_at])
 
     @tau.setter

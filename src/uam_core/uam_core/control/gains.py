@@ -23,6 +23,8 @@ def model_mass(p: dict) -> float:
 
     UAV plus both links (default, the nominal vehicle without payload) or the UAV alone.
 
+    :param p: the parameters (``control.mass_model``, ``uav.mass``, ``arm.link_mass``).
+    :return: the mass [kg].
     :raises ValueError: for another choice.
     """
     choice = p['control.mass_model']
@@ -37,6 +39,9 @@ def model_based(p: dict) -> bool:
     """Return whether the inner loops carry the model terms (eqs. 31-33, a_ref).
 
     STWCA always, the PID baseline with ``control.pid.feedforward: full``.
+
+    :param p: the parameters (``control.law``, ``control.pid.feedforward``).
+    :return: True if they do.
     """
     return p['control.law'] in STW_LAWS or p['control.pid.feedforward'] == 'full'
 
@@ -51,7 +56,12 @@ class PidGains:
 
     @classmethod
     def from_params(cls, p: dict, prefix: str) -> 'PidGains':
-        """Build them from ``<prefix>.kp``, ``.ki``, ``.kd`` of the parameters ``p``."""
+        """Build them from ``<prefix>.kp``, ``.ki``, ``.kd`` of the parameters ``p``.
+
+        :param p: the checked parameters.
+        :param prefix: the gains' key prefix (``control.pid.z``, ...).
+        :return: the gains.
+        """
         return cls(p[prefix + '.kp'], p[prefix + '.ki'], p[prefix + '.kd'])
 
 
@@ -74,7 +84,13 @@ class LoopParams:
 
     @classmethod
     def from_params(cls, p: dict, law: str, loop: str) -> 'LoopParams':
-        """Build them for ``loop`` (z, roll, pitch, yaw, q1, q2) under ``law``."""
+        """Build them for ``loop`` (z, roll, pitch, yaw, q1, q2) under ``law``.
+
+        :param p: the checked parameters.
+        :param law: ``stwca``, ``pid`` or ``implicit_stw``.
+        :param loop: the loop's name.
+        :return: the loop's parameters.
+        """
         if law == 'stwca':
             k = f'control.stwca.{loop}.'
             gains = StwGains(p[k + 'lambda'], p[k + 'k1_0'], p[k + 'k2_0'], p[k + 'alpha'],
@@ -114,6 +130,9 @@ class QuadParams:
     def from_params(cls, p: dict, law: str | None = None) -> 'QuadParams':
         """Build them from ``p``; ``law`` (default ``control.law``) selects the gains read.
 
+        :param p: the checked parameters.
+        :param law: the law whose gains are read (None: ``control.law``).
+        :return: the quadrotor controller's parameters.
         :raises ValueError: for an unknown ``control.mass_model``.
         """
         law = p['control.law'] if law is None else law
@@ -125,6 +144,11 @@ class QuadParams:
 
 
 def arm_loops(p: dict, law: str | None = None) -> tuple[LoopParams, ...]:
-    """Return the arm's joint loops' parameters (q1, q2) under ``law`` (default the file's)."""
+    """Return the arm's joint loops' parameters (q1, q2) under ``law`` (default the file's).
+
+    :param p: the checked parameters.
+    :param law: the law whose gains are read (None: ``control.law``).
+    :return: the q1 and q2 loops' parameters.
+    """
     law = p['control.law'] if law is None else law
     return tuple(LoopParams.from_params(p, law, loop) for loop in ARM_LOOPS)

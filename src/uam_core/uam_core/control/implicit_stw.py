@@ -88,7 +88,11 @@ class ImplicitStwGains:
     beta_0: float
 
     def k2(self, k1: float) -> float:
-        """Return K2 of K1 by the relation of Shtessel, Taleb and Plestan (2012)."""
+        """Return K2 of K1 by the relation of Shtessel, Taleb and Plestan (2012).
+
+        :param k1: K1.
+        :return: K2 = 2 epsilon K1 + beta_0 + 4 epsilon^2.
+        """
         return 2.0 * self.epsilon * k1 + self.beta_0 + 4.0 * self.epsilon ** 2
 
 
@@ -120,7 +124,10 @@ class ImplicitAdaptiveSuperTwisting:
 
     @property
     def gains(self) -> ImplicitStwGains:
-        """Return the ImplicitStwGains (held in the parameter array too)."""
+        """Return the ImplicitStwGains (held in the parameter array too).
+
+        :return: the gains.
+        """
         return self._gains
 
     @gains.setter
@@ -133,7 +140,10 @@ class ImplicitAdaptiveSuperTwisting:
         p[loops_fast.IMPL_EPSILON], p[loops_fast.BETA_0] = g.epsilon, g.beta_0
 
     def set_gains(self, gains: ImplicitStwGains) -> None:
-        """Take these gains from the next period on; the adapted K1 and v are kept."""
+        """Take these gains from the next period on; the adapted K1 and v are kept.
+
+        :param gains: the new gains.
+        """
         self.gains = gains
         self.k1 = min(max(self.k1, gains.k1_min), gains.k1_max)
         self.k2 = gains.k2(self.k1)

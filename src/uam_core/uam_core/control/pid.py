@@ -12,8 +12,9 @@ class Pid:
     The caller passes the error rate it wants differentiated: eqs. 23-24 use -x_dot (the
     derivative on the measurement), the inner loops the error rate.
 
-    :param kp: the proportional gain; ``ki`` the integral gain [1/s]; ``kd`` the
-        derivative gain [s] (units over those of the error).
+    :param kp: the proportional gain (units over those of the error, as ki and kd).
+    :param ki: the integral gain [1/s].
+    :param kd: the derivative gain [s].
     :param period: the control period [s].
     :param state: the loop's state array (LOOP_STATE floats of
         uam_core.kernels.loops_fast) to keep the integral in (default: its own).
@@ -35,7 +36,12 @@ class Pid:
         self.integral = 0.0
 
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
-        """Change the gains; the integral is kept."""
+        """Change the gains; the integral is kept.
+
+        :param kp: the proportional gain.
+        :param ki: the integral gain [1/s].
+        :param kd: the derivative gain [s].
+        """
         self.kp, self.ki, self.kd = kp, ki, kd
 
     def __call__(self, e: float, e_rate: float) -> float:

@@ -80,11 +80,17 @@ class InnerLoop:
         self.sigma = 0.0
 
     def set_params(self, p: dict) -> None:
-        """Take this loop's gains from ``p``; the adapted gains and integrals are kept."""
+        """Take this loop's gains from ``p``; the adapted gains and integrals are kept.
+
+        :param p: the parameters (this loop's gain keys).
+        """
         self.configure(LoopParams.from_params(p, self.law, self.loop))
 
     def configure(self, params: LoopParams) -> None:
-        """Take these gains (of this loop's law); the adapted gains and integrals are kept."""
+        """Take these gains (of this loop's law); the adapted gains and integrals are kept.
+
+        :param params: the loop's new parameters (:class:`LoopParams`, of this law).
+        """
         if self.law == 'stwca':
             self.stw.set_gains(params.stw)
             self.stw.floor = params.gain_floor
@@ -111,7 +117,10 @@ class InnerLoop:
         return (a_ref if self.feedforward else 0.0) - self.pid(e, e_dot)
 
     def diagnostics(self) -> dict:
-        """Return sigma, K1, K2 (STWCA) or the error rate and integral (PID)."""
+        """Return sigma, K1, K2 (STWCA) or the error rate and integral (PID).
+
+        :return: {'sigma', 'K1', 'K2'} or {'e_dot', 'integral'}, floats.
+        """
         if self.law in STW_LAWS:
             return {'sigma': self.sigma, 'k1': self.stw.k1, 'k2': self.stw.k2}
         return {'error_rate': self.sigma, 'integral': self.pid.integral}
@@ -184,11 +193,17 @@ class QuadController:
                                          'f8[::1])')
 
     def set_params(self, p: dict) -> None:
-        """Live gain change: takes effect at the next tick; integrators are kept."""
+        """Live gain change: takes effect at the next tick; integrators are kept.
+
+        :param p: the parameters (the controller's gain keys).
+        """
         self.configure(QuadParams.from_params(p, self.law))
 
     def configure(self, params: QuadParams) -> None:
-        """Take these parameters from the next tick on (the law stays); states are kept."""
+        """Take these parameters from the next tick on (the law stays); states are kept.
+
+        :param params: the new parameters (:class:`QuadParams`, of this law).
+        """
         self.params = params
         for ax, g in zip('xy', params.outer):
             self.outer[ax].set_gains(g.kp, g.ki, g.kd)
@@ -261,7 +276,10 @@ class QuadController:
         return out
 
     def diagnostics(self) -> dict:
-        """Return each inner loop's diagnostics and phi_d, theta_d [rad] of the period."""
+        """Return each inner loop's diagnostics and phi_d, theta_d [rad] of the period.
+
+        :return: {loop: its diagnostics} plus 'phi_d' and 'theta_d' [rad].
+        """
         d = {loop: blk.diagnostics() for loop, blk in self.inner.items()}
         d['phi_d'], d['theta_d'] = self.phi_d, self.theta_d
         return d

@@ -13,6 +13,7 @@ def state_slot(i: int, doc: str) -> property:
 
     :param i: the element's index in the state array.
     :param doc: the attribute's docstring (its meaning and unit).
+    :return: the property.
     """
     def get(self) -> float:
         return float(self._s[i])
@@ -29,6 +30,7 @@ def param_slot(i: int, doc: str, kind=float) -> property:
     :param i: the element's index in the parameter array.
     :param doc: the attribute's docstring (its meaning and unit).
     :param kind: ``float`` or ``bool``, the type read back.
+    :return: the property.
     """
     def get(self):
         return kind(self._p[i])

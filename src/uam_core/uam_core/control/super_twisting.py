@@ -103,7 +103,10 @@ class AdaptiveSuperTwisting:
 
     @property
     def gains(self) -> StwGains:
-        """Return the StwGains (lambda, alpha and epsilon held in the parameter array too)."""
+        """Return the StwGains (lambda, alpha and epsilon held in the parameter array too).
+
+        :return: the gains.
+        """
         return self._gains
 
     @gains.setter
@@ -114,7 +117,10 @@ class AdaptiveSuperTwisting:
         p[loops_fast.EPSILON] = gains.epsilon
 
     def set_gains(self, gains: StwGains) -> None:
-        """Change alpha, epsilon, lambda, tau live; the adapted K1, K2 are kept."""
+        """Change alpha, epsilon, lambda, tau live; the adapted K1, K2 are kept.
+
+        :param gains: the new gains.
+        """
         self.gains = gains
         self._diff.set_tau(gains.tau)
 
@@ -166,7 +172,8 @@ def implicit_step(sigma: float, v: float, k1: float, k2: float,
 
     :param sigma: the sliding variable sigma_k.
     :param v: the integral term v_k [sigma's units/s].
-    :param k1: K1; ``k2``: K2 (>= 0).
+    :param k1: K1 (>= 0).
+    :param k2: K2 (>= 0).
     :param h: the period [s] (> 0).
     :return: (u_k, the sign of s in [-1, 1]: set-valued inside the band); the caller
         advances v_k+1 = v_k - h K2 sign.

@@ -41,13 +41,18 @@ def clik_rate(J, R, pos, kd, kd_dot, K, mu2, rates, zeta, beta, e, zeta_dot) -> 
     """Write e and zeta_r_dot of eq. 21; return 0, or k + 1 if pivot k is not positive.
 
     :param J: the end effector's frame Jacobian at q_r (6, 8), world-aligned.
-    :param R: its rotation matrix (3, 3); ``pos`` its position (3,) [m].
-    :param kd: kappa_d (6,) [m, rad]; ``kd_dot`` its rate (6,) [m/s, rad/s].
-    :param K: the CLIK gain (6,) [1/s]; ``mu2`` the damping squared.
+    :param R: its rotation matrix (3, 3).
+    :param pos: its position (3,) [m].
+    :param kd: kappa_d (6,) [m, rad].
+    :param kd_dot: its rate (6,) [m/s, rad/s].
+    :param K: the CLIK gain (6,) [1/s].
+    :param mu2: the damping squared.
     :param rates: [theta_dot, phi_dot] (2,) [rad/s], filtered as the reference does.
-    :param zeta: J's columns of zeta (6,); ``beta`` those of [theta, phi] (2,).
+    :param zeta: J's columns of zeta (6,).
+    :param beta: those of [theta, phi] (2,).
     :param e: the error kappa_d - kappa_r (6,), angles wrapped, overwritten.
     :param zeta_dot: zeta_r_dot (6,) [m/s, rad/s], overwritten.
+    :return: 0, or k + 1 if pivot k of the damped solve is not positive.
     """
     phi = math.atan2(R[2, 1], R[2, 2])
     # sqrt of the sum, not math.hypot: CPython's hypot and libm's differ in the last bit

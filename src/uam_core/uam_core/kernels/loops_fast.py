@@ -55,7 +55,10 @@ def filtered_derivative(F, a, h, x):
     """Return dx/dt of control.filters.FilteredDerivative on a float, its state in F.
 
     :param F: the filter's state [started, z] (2,), updated.
-    :param a: its 1 - exp(-h / tau); ``h`` the period [s]; ``x`` the sample.
+    :param a: its 1 - exp(-h / tau).
+    :param h: the period [s].
+    :param x: the sample.
+    :return: the derivative's estimate.
     """
     if F[0] == 0.0:
         F[0] = 1.0
@@ -84,7 +87,14 @@ def _implicit_step(sigma, v, k1, k2, h):
 
 @jit
 def pid_step(P, S, e, e_rate):
-    """Pid.__call__: return kp e + ki int(e) + kd e_rate, then integrate e."""
+    """Pid.__call__: return kp e + ki int(e) + kd e_rate, then integrate e.
+
+    :param P: the loop's parameters (LOOP_PARAMS).
+    :param S: its state (LOOP_STATE), the integral advanced.
+    :param e: the error.
+    :param e_rate: the error rate to differentiate.
+    :return: u.
+    """
     u = P[KP] * e + P[KI] * S[INTEGRAL] + P[KD] * e_rate
     S[INTEGRAL] += e * P[PERIOD]
     return u
@@ -96,9 +106,12 @@ def loop_step(P, S, e, e_dot, a_ref):
 
     One function, not one per law: numba's compile time grows with the functions.
 
-    :param P: the loop's parameters (LOOP_PARAMS); ``S`` its state (LOOP_STATE).
-    :param e: the error [m or rad]; ``e_dot`` its rate; ``a_ref`` the reference
-        acceleration [m/s^2 or rad/s^2].
+    :param P: the loop's parameters (LOOP_PARAMS).
+    :param S: its state (LOOP_STATE), advanced.
+    :param e: the error [m or rad].
+    :param e_dot: its rate [m/s or rad/s].
+    :param a_ref: the reference acceleration [m/s^2 or rad/s^2].
+    :return: the commanded acceleration [m/s^2 or rad/s^2].
     """
     law = P[LAW]
     if law == LAW_PID:
@@ -152,8 +165,10 @@ def loop_step(P, S, e, e_dot, a_ref):
 def quad_step(QP, QS, LP, LS, inp, out):
     """QuadController.step: write U1..U4 into ``out`` (4,) and advance every state.
 
-    :param QP: the controller's parameters (QUAD_PARAMS); ``QS`` its state (QUAD_STATE).
-    :param LP: the loops' parameters (QUAD_ROWS, LOOP_PARAMS); ``LS`` their states.
+    :param QP: the controller's parameters (QUAD_PARAMS).
+    :param QS: its state (QUAD_STATE), advanced.
+    :param LP: the loops' parameters (QUAD_ROWS, LOOP_PARAMS).
+    :param LS: their states (QUAD_ROWS, LOOP_STATE), advanced.
     :param inp: the measurement and references (QUAD_INPUT) [m, rad, s].
     :param out: U1..U4 [N, N m], overwritten.
     """
@@ -202,10 +217,12 @@ def quad_step(QP, QS, LP, LS, inp, out):
 def joint_loops(LP, LS, inp, q, v, a):
     """ComputedTorque.step's scalar part: nu of eq. 36 and RNEA's q, v, a.
 
-    :param LP: the q1, q2 loops' parameters (2, LOOP_PARAMS); ``LS`` their states.
+    :param LP: the q1, q2 loops' parameters (2, LOOP_PARAMS).
+    :param LS: their states (2, LOOP_STATE), advanced.
     :param inp: the measurement and references (ARM_INPUT) [rad, rad/s, rad/s^2].
-    :param q: RNEA's coordinates (8,), entries 3..7 overwritten; ``v``, ``a`` its
-        velocities and accelerations, entries 6, 7 overwritten.
+    :param q: RNEA's coordinates (8,), entries 3..7 overwritten.
+    :param v: its velocities (8,), entries 6, 7 overwritten.
+    :param a: its accelerations (8,), entries 6, 7 overwritten.
     """
     for i in range(2):
         # sigma_qi = q_dot_i - q_dot_ri + lambda_i (q_i - q_ri)  (eq. 37)

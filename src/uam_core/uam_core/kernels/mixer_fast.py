@@ -20,8 +20,12 @@ def rotor_speeds(A_inv, lo, hi, U1, U2, U3, U4, out):
     reference's lists are recomputed where they are read, the same operations each time.
 
     :param A_inv: the inverse of the mixer matrix (4, 4).
-    :param lo: the lowest squared speed [rad^2/s^2]; ``hi`` the highest.
-    :param U1: the thrust [N]; ``U2``..``U4`` the torques [N m].
+    :param lo: the lowest squared speed [rad^2/s^2].
+    :param hi: the highest squared speed [rad^2/s^2].
+    :param U1: the thrust [N].
+    :param U2: the roll torque [N m].
+    :param U3: the pitch torque [N m].
+    :param U4: the yaw torque [N m].
     :param out: the four speeds (4,), overwritten.
     """
     inside = True

@@ -24,7 +24,8 @@ def stage(x, K, i, a, c, qs, vs):
     :param i: the stage 0..3; v_i is x's velocity for i = 0, else the previous ``vs``.
     :param a: the accelerations a_i = ABA at the stage's state (n,).
     :param c: the stage's step [s] (h/2, h/2, h; unused after the last stage).
-    :param qs: the next stage's coordinates (n,), overwritten; ``vs`` its velocities.
+    :param qs: the next stage's coordinates (n,), overwritten.
+    :param vs: its velocities (n,), overwritten.
     """
     n = a.shape[0]
     for j in range(n):
@@ -43,6 +44,7 @@ def finish(x, K, h6, out) -> bool:
     :param K: k1..k4 (4, 2n).
     :param h6: h / 6 [s].
     :param out: the state at the step's end (2n,), overwritten.
+    :return: True if ``out`` is all finite.
     """
     ok = True
     for j in range(x.shape[0]):
