@@ -252,7 +252,8 @@ def print_result(result: dict, json_out: bool | None) -> None:
         print(json.dumps(result), flush=True)
         return
     r = result
-    lines = [format_metrics(r) + f'  ({r["mode"]}, start-up {r["startup_time"]:.2f} s)']
+    lines = [format_metrics(r) + f'  ({r["mode"]}; the plant waited {r["startup_time"]:.2f} s for '
+                                 f'the other nodes)']
     rej = r['rejected_commands']
     if rej['wrench'] or rej['effort']:
         lines.append(f'  rejected commands: wrench {rej["wrench"]}, effort {rej["effort"]}')
