@@ -83,6 +83,8 @@ class Template:
 
     ``encode(ns, block, ...)`` writes the stamp and one sequence of floats per slot, in the
     order the message declares them, and returns the serialized bytes.
+
+    :param out: the message's serialized form, with the slots' offsets.
     """
 
     def __init__(self, out: _Out):
@@ -180,7 +182,10 @@ class Template:
 
 
 def clock() -> Template:
-    """Return a rosgraph_msgs/Clock template (no slot: the stamp is the time)."""
+    """Return a rosgraph_msgs/Clock template (no slot: the stamp is the time).
+
+    :return: the template.
+    """
     o = _Out()
     o.stamp()
     return Template(o)
@@ -192,7 +197,9 @@ def odometry(frame: str, child_frame: str) -> Template:
     Slots: pose (position xyz [m], orientation xyzw), twist (linear [m/s], angular
     [rad/s]); the covariances are zero.
 
-    :param frame: the header's frame id; ``child_frame`` the child frame id.
+    :param frame: the header's frame id.
+    :param child_frame: the child frame id.
+    :return: the template.
     """
     o = _Out()
     o.header(frame)
@@ -208,9 +215,13 @@ def joint_state(names: Sequence[str], frame: str = '', position: int = 0, veloci
                 effort: int = 0) -> Template:
     """Return a sensor_msgs/JointState template.
 
-    :param names: the joint names; ``frame`` the header's frame id.
-    :param position: the number of positions (0: an empty field, no slot); so
-        ``velocity`` and ``effort``: one slot per non-empty field, in that order.
+    :param names: the joint names.
+    :param frame: the header's frame id.
+    :param position: the number of positions (0: an empty field, no slot).
+    :param velocity: the number of velocities (0: none).
+    :param effort: the number of efforts (0: none); one slot per non-empty field, in that
+        order.
+    :return: the template.
     """
     o = _Out()
     o.header(frame)
@@ -221,7 +232,11 @@ def joint_state(names: Sequence[str], frame: str = '', position: int = 0, veloci
 
 
 def pose_stamped(frame: str) -> Template:
-    """Return a geometry_msgs/PoseStamped template; slot: position xyz, orientation xyzw."""
+    """Return a geometry_msgs/PoseStamped template; slot: position xyz, orientation xyzw.
+
+    :param frame: the header's frame id.
+    :return: the template.
+    """
     o = _Out()
     o.header(frame)
     o.doubles(7)
@@ -229,7 +244,11 @@ def pose_stamped(frame: str) -> Template:
 
 
 def wrench_stamped(frame: str) -> Template:
-    """Return a geometry_msgs/WrenchStamped template; slot: force xyz, torque xyz."""
+    """Return a geometry_msgs/WrenchStamped template; slot: force xyz, torque xyz.
+
+    :param frame: the header's frame id.
+    :return: the template.
+    """
     o = _Out()
     o.header(frame)
     o.doubles(6)
@@ -241,7 +260,9 @@ def multi_dof_trajectory(frame: str, joint: str) -> Template:
 
     Slots: transform (translation, rotation xyzw), velocity twist, acceleration twist.
 
-    :param frame: the header's frame id; ``joint`` the joint's name.
+    :param frame: the header's frame id.
+    :param joint: the joint's name.
+    :return: the template.
     """
     o = _Out()
     o.header(frame)
@@ -257,7 +278,8 @@ def multi_dof_trajectory(frame: str, joint: str) -> Template:
 def diagnostic_array(ns: int, frame: str, statuses) -> bytes:
     """Return a diagnostic_msgs/DiagnosticArray, written whole (its strings change).
 
-    :param ns: the header stamp [ns]; ``frame`` its frame id.
+    :param ns: the header stamp [ns].
+    :param frame: its frame id.
     :param statuses: (level, name, message, hardware_id, [(key, value), ...]) each.
     :return: the CDR bytes.
     """
@@ -299,7 +321,9 @@ def joint_trajectory(frame: str, names: Sequence[str]) -> Template:
 
     Slots: positions, velocities, accelerations (len(names) each); effort empty.
 
-    :param frame: the header's frame id; ``names`` the joint names.
+    :param frame: the header's frame id.
+    :param names: the joint names.
+    :return: the template.
     """
     o = _Out()
     o.header(frame)
@@ -318,6 +342,7 @@ def stamp_ns(data: bytes) -> int:
     """Return the header stamp (or Clock time) of a serialized message [ns].
 
     :param data: CDR bytes.
+    :return: the stamp [ns].
     :raises ValueError: if it is not a little-endian CDR message that long.
     """
     if len(data) < 12 or data[0] != 0 or data[1] != 1:
@@ -408,7 +433,11 @@ def _reader(fn):
 
 @_reader
 def read_odometry(r: _In):
-    """(stamp ns, pose 7: position xyz + orientation xyzw, twist 6: linear + angular)."""
+    """(stamp ns, pose 7: position xyz + orientation xyzw, twist 6: linear + angular).
+
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], pose (7,), twist (6,)).
+    """
     ns = r.header()
     r.skip_string()  # child_frame_id
     pose = r.doubles(7)
@@ -419,7 +448,11 @@ def read_odometry(r: _In):
 
 @_reader
 def read_joint_state(r: _In):
-    """(stamp ns, names, position, velocity, effort)."""
+    """(stamp ns, names, position, velocity, effort).
+
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], names, position, velocity, effort).
+    """
     ns = r.header()
     names = r.strings()
     return ns, names, r.seq_doubles(), r.seq_doubles(), r.seq_doubles()
@@ -427,14 +460,22 @@ def read_joint_state(r: _In):
 
 @_reader
 def read_pose_stamped(r: _In):
-    """(stamp ns, position xyz + orientation xyzw)."""
+    """(stamp ns, position xyz + orientation xyzw).
+
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], position xyz [m] + orientation xyzw (7,)).
+    """
     ns = r.header()
     return ns, r.doubles(7)
 
 
 @_reader
 def read_wrench_stamped(r: _In):
-    """(stamp ns, force xyz + torque xyz)."""
+    """(stamp ns, force xyz + torque xyz).
+
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], force xyz [N] + torque xyz [N m] (6,)).
+    """
     ns = r.header()
     return ns, r.doubles(6)
 
@@ -443,8 +484,10 @@ def read_wrench_stamped(r: _In):
 def read_multi_dof_trajectory(r: _In):
     """(stamp ns, first point's first transform 7, velocity 6, acceleration 6).
 
-    Raises ValueError unless there is a point with a transform, a velocity and an
-    acceleration (the shape the reference has).
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], transform (7,), velocity (6,), acceleration (6,)).
+    :raises ValueError: unless there is a point with a transform, a velocity and an acceleration
+        (the shape the reference has).
     """
     ns = r.header()
     r.strings()  # joint_names
@@ -463,7 +506,12 @@ def read_multi_dof_trajectory(r: _In):
 
 @_reader
 def read_joint_trajectory(r: _In):
-    """(stamp ns, joint names, first point's positions, velocities, accelerations)."""
+    """(stamp ns, joint names, first point's positions, velocities, accelerations).
+
+    :param r: the reader, after the encapsulation header.
+    :return: (stamp [ns], joint names, positions, velocities, accelerations).
+    :raises ValueError: unless there is a point.
+    """
     ns = r.header()
     names = r.strings()
     if r.count() < 1:

@@ -32,6 +32,7 @@ RESOURCE_TYPE = 'uam_nodes'
 def registered_nodes() -> dict[str, str]:
     """{node name: 'module:Class'} of every node registered in the ament index.
 
+    :return: {node name: 'module:Class'}.
     :raises StartupError: when the ament index has no ``uam_nodes`` resources (the workspace
         is not sourced: AMENT_PREFIX_PATH) or a line is malformed.
     """
@@ -55,7 +56,11 @@ def registered_nodes() -> dict[str, str]:
 
 
 def load_node_class(target: str):
-    """The class that 'module:Class' names."""
+    """The class that 'module:Class' names.
+
+    :param target: 'module:Class'.
+    :return: the class.
+    """
     module, _, cls = target.partition(':')
     return getattr(importlib.import_module(module), cls)
 
@@ -70,7 +75,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``uam_container`` (``ros2 run uam_runtime uam_container``)."""
+    """Entry point of ``uam_container`` (``ros2 run uam_runtime uam_container``).
+
+    :param argv: the command line (None: sys.argv).
+    :return: the exit code (0 done, 1 a node failed, 2 it could not start).
+    """
     from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if argv is None else argv)

@@ -24,8 +24,11 @@ def diagnostics_bytes(ns: int, node: str, groups: dict[str, dict], level=Diagnos
 
     The values go as KeyValue strings.
 
-    :param ns: the stamp [ns]; ``node``: the node name; ``groups``: {group: {key: value}}.
-    :param level: the DiagnosticStatus level of every status; ``message``: their message.
+    :param ns: the stamp [ns].
+    :param node: the node name.
+    :param groups: {group: {key: value}}.
+    :param level: the DiagnosticStatus level of every status.
+    :param message: their message.
     :return: the CDR bytes.
     """
     return cdr.diagnostic_array(ns, '', [

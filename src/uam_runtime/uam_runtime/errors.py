@@ -10,5 +10,9 @@ class NodeFailure(Exception):
 
 
 def one_line(exc: BaseException) -> str:
-    """An exception's message on one line."""
+    """An exception's message on one line.
+
+    :param exc: the exception.
+    :return: its message with each newline and the whitespace around it made one space.
+    """
     return ' '.join(str(exc).split())

@@ -25,6 +25,7 @@ from .errors import StartupError
 def make_executor():
     """A new executor of the kind UAM_EXECUTOR names (events, the default, or single).
 
+    :return: the executor (rclpy EventsExecutor or SingleThreadedExecutor).
     :raises StartupError: for any other UAM_EXECUTOR value.
     """
     kind = os.environ.get('UAM_EXECUTOR', 'events').strip().lower()

@@ -62,7 +62,10 @@ class PublisherWatch:
         self.check()
 
     def check(self) -> dict[str, set[str]]:
-        """Look now; returns (and keeps) {topic: foreign publisher names} seen so far."""
+        """Look now; returns (and keeps) {topic: foreign publisher names} seen so far.
+
+        :return: {topic: the foreign publishers' names} seen so far.
+        """
         for topic, names in self._expected.items():
             known = self._known.setdefault(topic, {})
             for info in self._node.get_publishers_info_by_topic(topic):
@@ -79,5 +82,8 @@ class PublisherWatch:
             self.check()
 
     def report(self) -> dict[str, list[str]]:
-        """{topic: sorted foreign publisher names}, for JSON."""
+        """{topic: sorted foreign publisher names}, for JSON.
+
+        :return: {topic: the sorted names}.
+        """
         return {topic: sorted(names) for topic, names in sorted(self.foreign.items())}

@@ -175,6 +175,11 @@ class NodeConfig:
     ``p`` is the flat {key: value} dict the node's uam_core objects are built from (the
     same keys and types as ``uam_core.params.load``), plus the node's own settings.
     ``on_change(p, keys)`` is called after a successful runtime set, between ticks.
+
+    :param node: the rclpy node that declares the parameters.
+    :param name: the node's name in the schema (uam_core.params.node_uses).
+    :param on_change: called as ``on_change(p, keys)`` after a live change (None: none).
+    :raises StartupError: for a parameter value the schema refuses at start-up.
     """
 
     def __init__(self, node, name: str, on_change: Callable[[dict, set], None] | None = None):

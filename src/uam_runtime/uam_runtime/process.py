@@ -174,6 +174,7 @@ def check_params_files(argv) -> str:
     graph (uam_core.params.read_yaml_params). rcl would say less, or not notice at all.
 
     :param argv: the process's command line.
+    :return: '' or the one-line error.
     """
     from uam_core import params as uam_params
 

@@ -19,12 +19,21 @@ _unpack_stamp = cdr._STAMP.unpack_from  # builtin_interfaces/Time at offset 4
 
 
 def period_ns(rate: float) -> int:
-    """Return the nanoseconds per tick at `rate` [Hz]: tick k is stamped k times this."""
+    """Return the nanoseconds per tick at `rate` [Hz]: tick k is stamped k times this.
+
+    :param rate: the tick rate [Hz].
+    :return: the period [ns].
+    """
     return int(round(1e9 / rate))
 
 
 def tick_of_ns(ns: int, per_ns: int) -> int | None:
-    """Return the tick index of stamp `ns` [ns], None off the grid or before t = 0."""
+    """Return the tick index of stamp `ns` [ns], None off the grid or before t = 0.
+
+    :param ns: the stamp [ns].
+    :param per_ns: nanoseconds per tick.
+    :return: the tick index, or None.
+    """
     k, rem = divmod(ns, per_ns)
     return k if rem == 0 and k >= 0 else None
 
@@ -34,6 +43,7 @@ def tick_of_bytes(data: bytes, per_ns: int) -> int | None:
 
     :param data: CDR bytes with a header stamp (or a Clock) at offset 4.
     :param per_ns: nanoseconds per tick.
+    :return: the tick index, or None.
     :raises ValueError: if the bytes are not a little-endian CDR message with a stamp.
     """
     # (cdr.stamp_ns and tick_of_ns in one: the plant reads every command's stamp)
@@ -59,6 +69,13 @@ class TickSync:
     are dropped (real-time mode; in lockstep they never occur). A repeated first input
     for the last computed tick (the plant re-sends a tick it is still waiting on) calls
     ``resend(k)`` so the node re-publishes its outputs instead of computing twice.
+
+    :param clock: the node's clock (ROS time).
+    :param per_ns: nanoseconds per tick.
+    :param inputs: the names of the inputs a tick needs.
+    :param compute: called as ``compute(k, msgs)`` once per ready tick.
+    :param resend: called as ``resend(k)`` for a repeated first input of tick k (None: none).
+    :param record_timing: keep each tick's wall times (:func:`save_timing`).
     """
 
     def __init__(self, clock, per_ns: int, inputs: Iterable[str],
@@ -116,6 +133,7 @@ class TickSync:
         readable stamp, and the node's `malformed` ticks whose messages did not decode.
 
         :param malformed: the node's own count of ticks whose messages did not decode.
+        :return: {'dropped', 'off_grid', 'malformed'} counts.
         """
         return {'dropped_ticks': self.dropped, 'off_grid': self.off_grid,
                 'malformed': self.unreadable + malformed}
@@ -157,6 +175,7 @@ def save_trace(path: str, rows: list[tuple], columns: tuple[tuple[str, int], ...
     :param rows: (k, value of each column) of every computed tick.
     :param columns: (name, width) of each column; width -1: as many as a row gives.
     :param inputs: what the node did not compute (TickSync.counts), stored as JSON.
+    :param path: the .npz file written.
     """
     n = len(rows)
     arrays = {name: np.array([r[i] for r in rows], dtype=float).reshape(n, width)
@@ -166,7 +185,12 @@ def save_trace(path: str, rows: list[tuple], columns: tuple[tuple[str, int], ...
 
 
 def save_timing(path: str, rows: list[tuple], names: tuple[str, ...]) -> None:
-    """Per-tick wall times (CLOCK_MONOTONIC, comparable across processes) to an .npz."""
+    """Per-tick wall times (CLOCK_MONOTONIC, comparable across processes) to an .npz.
+
+    :param path: the .npz file written.
+    :param rows: one tuple of wall times [s] per tick.
+    :param names: the name of each time in a row.
+    """
     if not path:
         return
     a = np.array(rows, dtype=float).reshape(-1, len(names))

@@ -49,12 +49,21 @@ ROTORS = ['rotor1', 'rotor2', 'rotor3', 'rotor4']
 
 
 def time_msg(ns: int) -> dict:
-    """Return a builtin_interfaces/Time of `ns` [ns] as a field dict (sec, nanosec)."""
+    """Return a builtin_interfaces/Time of `ns` [ns] as a field dict (sec, nanosec).
+
+    :param ns: the time [ns].
+    :return: {'sec', 'nanosec'}.
+    """
     return {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}
 
 
 def header(ns: int, frame: str) -> dict:
-    """Return a std_msgs/Header: stamp `ns` [ns], frame id `frame`."""
+    """Return a std_msgs/Header: stamp `ns` [ns], frame id `frame`.
+
+    :param ns: the stamp [ns].
+    :param frame: the frame id.
+    :return: the field dict.
+    """
     return {'stamp': time_msg(ns), 'frame_id': frame}
 
 
@@ -67,7 +76,11 @@ def _quat(q) -> dict:
 
 
 def clock_msg(ns: int) -> dict:
-    """Return a rosgraph_msgs/Clock at `ns` [ns]."""
+    """Return a rosgraph_msgs/Clock at `ns` [ns].
+
+    :param ns: the time [ns].
+    :return: the field dict.
+    """
     return {'clock': time_msg(ns)}
 
 
@@ -76,6 +89,8 @@ def odom_msg(ns: int, odom) -> dict:
 
     :param odom: a uam_core.signals.Odometry: world position [m], orientation (xyzw),
         body-frame linear [m/s] and angular [rad/s] velocity; the covariances are zero.
+    :param ns: the stamp [ns].
+    :return: the field dict.
     """
     zero36 = [0.0] * 36
     return {'header': header(ns, WORLD), 'child_frame_id': BASE,
@@ -88,8 +103,13 @@ def odom_msg(ns: int, odom) -> dict:
 def joint_state_msg(ns: int, names, position=(), velocity=(), effort=(), frame='') -> dict:
     """Return a sensor_msgs/JointState at `ns` [ns].
 
-    :param names: the joint names; ``frame`` the header's frame id.
-    :param position: [rad]; ``velocity`` [rad/s]; ``effort`` [N m]: each may be empty.
+    :param ns: the stamp [ns].
+    :param names: the joint names.
+    :param position: the positions [rad] (may be empty).
+    :param velocity: the velocities [rad/s] (may be empty).
+    :param effort: the efforts [N m] (may be empty).
+    :param frame: the header's frame id.
+    :return: the field dict.
     """
     return {'header': header(ns, frame), 'name': list(names),
             'position': [float(x) for x in position], 'velocity': [float(x) for x in velocity],
@@ -97,14 +117,22 @@ def joint_state_msg(ns: int, names, position=(), velocity=(), effort=(), frame='
 
 
 def joints_msg(ns: int, joints) -> dict:
-    """Return the arm's JointState (q1, q2) of a uam_core.signals.Joints at `ns` [ns]."""
+    """Return the arm's JointState (q1, q2) of a uam_core.signals.Joints at `ns` [ns].
+
+    :param ns: the stamp [ns].
+    :param joints: the joint signal (angles [rad], rates [rad/s], efforts [N m]).
+    :return: the field dict.
+    """
     return joint_state_msg(ns, JOINTS, joints.position, joints.velocity, joints.effort)
 
 
 def pose_msg(ns: int, position, orientation) -> dict:
     """Return a geometry_msgs/PoseStamped in the world frame at `ns` [ns].
 
-    :param position: xyz [m]; ``orientation`` a quaternion xyzw.
+    :param ns: the stamp [ns].
+    :param position: xyz [m].
+    :param orientation: a quaternion xyzw.
+    :return: the field dict.
     """
     return {'header': header(ns, WORLD),
             'pose': {'position': _vec(position), 'orientation': _quat(orientation)}}
@@ -113,14 +141,22 @@ def pose_msg(ns: int, position, orientation) -> dict:
 def ee_pose_msg(ns: int, p, R) -> dict:
     """Return the actual end-effector pose at `ns` [ns] as a PoseStamped.
 
-    :param p: the position [m]; ``R`` the rotation matrix (3x3).
+    :param ns: the stamp [ns].
+    :param p: the position [m].
+    :param R: the rotation matrix (3x3).
+    :return: the field dict.
     """
     from uam_core.kinematics import euler_zyx
     return pose_msg(ns, p, quat_from_euler(*euler_zyx(R)))
 
 
 def ee_desired_msg(ns: int, kappa_d) -> dict:
-    """Return the desired end-effector pose kappa_d = [x y z phi theta psi] [m, rad]."""
+    """Return the desired end-effector pose kappa_d = [x y z phi theta psi] [m, rad].
+
+    :param ns: the stamp [ns].
+    :param kappa_d: [x y z phi theta psi] [m, rad].
+    :return: the field dict.
+    """
     k = [float(x) for x in kappa_d]
     return pose_msg(ns, k[0:3], quat_from_euler(k[3], k[4], k[5]))
 
@@ -134,6 +170,10 @@ def reference_base_msg(ns: int, ref) -> dict:
 
     x y z psi of zeta_r [m, rad] with their rates and accelerations; psi as a rotation
     about z.
+
+    :param ns: the stamp [ns].
+    :param ref: the References (uam_core.signals).
+    :return: the field dict.
     """
     z, w = yaw_quat(ref.zeta[3])
     point = {'transforms': [{'translation': _vec(ref.zeta[0:3]),
@@ -145,7 +185,12 @@ def reference_base_msg(ns: int, ref) -> dict:
 
 
 def reference_arm_msg(ns: int, ref) -> dict:
-    """Return the arm reference (JointTrajectory: q_r [rad] and two derivatives)."""
+    """Return the arm reference (JointTrajectory: q_r [rad] and two derivatives).
+
+    :param ns: the stamp [ns].
+    :param ref: the References (uam_core.signals).
+    :return: the field dict.
+    """
     point = {'positions': [float(ref.zeta[4]), float(ref.zeta[5])],
              'velocities': [float(ref.zeta_dot[4]), float(ref.zeta_dot[5])],
              'accelerations': [float(ref.zeta_ddot[4]), float(ref.zeta_ddot[5])],
@@ -156,7 +201,10 @@ def reference_arm_msg(ns: int, ref) -> dict:
 def wrench_msg(ns: int, wrench, frame=BASE) -> dict:
     """Return a WrenchStamped at `ns` [ns]: U1 [N] as force z, U2..U4 [N m] as torque.
 
-    :param wrench: U1..U4; ``frame`` the frame (the body frame by default).
+    :param ns: the stamp [ns].
+    :param wrench: U1..U4 [N, N m].
+    :param frame: the frame (the body frame by default).
+    :return: the field dict.
     """
     return {'header': header(ns, frame),
             'wrench': {'force': {'x': 0.0, 'y': 0.0, 'z': float(wrench[0])},
@@ -165,26 +213,43 @@ def wrench_msg(ns: int, wrench, frame=BASE) -> dict:
 
 
 def force_msg(ns: int, force) -> dict:
-    """Return an external force on the UAV, xyz [N] in the world frame, as a WrenchStamped."""
+    """Return an external force on the UAV, xyz [N] in the world frame, as a WrenchStamped.
+
+    :param ns: the stamp [ns].
+    :param force: xyz [N], world frame.
+    :return: the field dict.
+    """
     return {'header': header(ns, WORLD),
             'wrench': {'force': _vec(force), 'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}
 
 
 def effort_msg(ns: int, effort) -> dict:
-    """Return the arm command: a JointState of q1, q2 with the effort [N m] only."""
+    """Return the arm command: a JointState of q1, q2 with the effort [N m] only.
+
+    :param ns: the stamp [ns].
+    :param effort: the joint torques (q1, q2) [N m].
+    :return: the field dict.
+    """
     return joint_state_msg(ns, JOINTS, effort=effort)
 
 
 def rotor_msg(ns: int, speeds) -> dict:
-    """Return the rotor speeds [rad/s] as a JointState's velocities (base_link frame)."""
+    """Return the rotor speeds [rad/s] as a JointState's velocities (base_link frame).
+
+    :param ns: the stamp [ns].
+    :param speeds: the four rotor speeds [rad/s].
+    :return: the field dict.
+    """
     return joint_state_msg(ns, ROTORS, velocity=speeds, frame=BASE)
 
 
 def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
     """Return a DiagnosticArray: one DiagnosticStatus per loop of a diagnostics() dict.
 
-    :param ns: the stamp [ns]; ``node`` the node name the statuses are named after.
+    :param ns: the stamp [ns].
+    :param node: the node name the statuses are named after.
     :param diag: {loop: {key: value} or value}, as a controller's ``diagnostics()``.
+    :return: the field dict.
     """
     status = []
     for name, values in diag.items():
@@ -201,7 +266,14 @@ def diagnostics_msg(ns: int, node: str, diag: dict) -> dict:
 # Reading back (analysis)
 
 def rotation_from_quat(x, y, z, w):
-    """Return the rotation matrix of a quaternion x, y, z, w (normalised first)."""
+    """Return the rotation matrix of a quaternion x, y, z, w (normalised first).
+
+    :param x: the quaternion's x.
+    :param y: its y.
+    :param z: its z.
+    :param w: its w.
+    :return: the rotation matrix (3, 3).
+    """
     import numpy as np
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n

@@ -58,7 +58,7 @@ PATH_COLOR = (0.12, 0.47, 0.71, 1.0)  # rgba, the animation's desired-path blue
 class TfTemplate:
     """A TFMessage of fixed frames whose stamps and transforms change each time.
 
-    Parameters: frames, the (parent, child) frame ids of its transforms, in order.
+    :param frames: the (parent, child) frame ids of its transforms, in order.
     """
 
     def __init__(self, frames: Sequence[tuple[str, str]]):
@@ -80,6 +80,7 @@ class TfTemplate:
 
         :param transforms: one 7-float block (translation xyz [m], rotation quaternion
             xyzw) per frame.
+        :param ns: the stamp [ns].
         :return: the CDR bytes.
         :raises ValueError: for a wrong number of blocks.
         """
@@ -94,13 +95,22 @@ class TfTemplate:
 
 
 def tf_message(ns: int, transforms) -> bytes:
-    """A TFMessage of `transforms` (uam_core.tf_frames.Transform records) stamped `ns`."""
+    """A TFMessage of `transforms` (uam_core.tf_frames.Transform records) stamped `ns`.
+
+    :param ns: the stamp [ns].
+    :param transforms: uam_core.tf_frames.Transform records.
+    :return: the CDR bytes.
+    """
     t = TfTemplate([(x.parent, x.child) for x in transforms])
     return t.encode(ns, [(*x.translation, *x.rotation) for x in transforms])
 
 
 def string_message(text: str) -> bytes:
-    """std_msgs/String holding `text` (UTF-8)."""
+    """std_msgs/String holding `text` (UTF-8).
+
+    :param text: the string.
+    :return: the CDR bytes.
+    """
     out = cdr._Out()
     out.string(text)
     return bytes(out.buf)
@@ -152,7 +162,11 @@ class MarkerTemplate:
     def encode(self, ns: int, points) -> bytes:
         """The marker stamped `ns` [ns] through `points` (n_points x 3 [m]).
 
+        :param ns: the stamp [ns].
+        :param points: the line's points (n_points, 3) [m].
+        :return: the CDR bytes.
         :raises ValueError: `points` is not n_points x 3.
+        :raises ValueError: if ``points`` is not n_points x 3.
         """
         import numpy as np
         xyz = np.ascontiguousarray(points, dtype='<f8')
@@ -203,6 +217,8 @@ def tf_message_class():
 
     The ROS wheels lack it; scripts/setup.sh builds it into the venv when a C/C++ compiler
     and Python.h are there (scripts/build_tf2_msgs.py). A full ROS install has it.
+
+    :return: the message class, or None.
     """
     try:
         from tf2_msgs.msg import TFMessage
@@ -262,7 +278,10 @@ class DdsTf:
             self._static.publish(static)  # kept by the writer for readers that come later
 
     def publish(self, data: bytes) -> None:
-        """Publish a TFMessage's CDR bytes on /tf (call only when :attr:`listened`)."""
+        """Publish a TFMessage's CDR bytes on /tf (call only when :attr:`listened`).
+
+        :param data: the CDR bytes of a TFMessage.
+        """
         self._tf.publish(data)
 
 
@@ -272,6 +291,7 @@ def enabled() -> bool:
     The visual topics: /tf, /tf_static, /robot_description to the record stream and
     /uam/desired_path; off for measuring their cost (benchmarks/bench_visual.py).
 
+    :return: True for '1' (or unset), False for '0'.
     :raises ValueError: UAM_VISUAL is set to anything else.
     """
     value = os.environ.get('UAM_VISUAL', '1')

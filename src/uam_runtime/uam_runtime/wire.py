@@ -57,16 +57,30 @@ class Wire:
         self._rotors = cdr.joint_state(ROTOR_NAMES, BASE, velocity=4)
 
     def clock(self, ns: int) -> bytes:
-        """rosgraph_msgs/Clock."""
+        """rosgraph_msgs/Clock.
+
+        :param ns: the time [ns].
+        :return: the CDR bytes.
+        """
         return self._clock.encode(ns)
 
     def odom(self, odom: Odometry, ns: int) -> bytes:
-        """nav_msgs/Odometry of the base: world pose, body-frame twist (child base_link)."""
+        """nav_msgs/Odometry of the base: world pose, body-frame twist (child base_link).
+
+        :param odom: the base's odometry signal (uam_core.signals.Odometry).
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         return self._odom.encode(ns, (*odom.position, *odom.orientation),
                                  (*odom.linear, *odom.angular))
 
     def joints(self, joints: Joints, ns: int) -> bytes:
-        """sensor_msgs/JointState of q1, q2: position, velocity, applied effort."""
+        """sensor_msgs/JointState of q1, q2: position, velocity, applied effort.
+
+        :param joints: the arm's joint signal (uam_core.signals.Joints).
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         return self._joints.encode(ns, joints.position, joints.velocity, joints.effort)
 
     def refs(self, ref: References, ns: int) -> tuple[bytes, bytes]:
@@ -89,7 +103,12 @@ class Wire:
         return base, arm
 
     def pose_euler(self, pose6, ns: int) -> bytes:
-        """geometry_msgs/PoseStamped of [x y z phi theta psi] (ZYX)."""
+        """geometry_msgs/PoseStamped of [x y z phi theta psi] (ZYX).
+
+        :param pose6: [x y z phi theta psi] [m, rad].
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         x, y, z, phi, theta, psi = _floats(pose6)
         return self._pose.encode(ns, (x, y, z, *quat_from_euler(phi, theta, psi)))
 
@@ -98,31 +117,60 @@ class Wire:
 
         The orientation is the quaternion of its ZYX angles, as
         uam_runtime.topics.ee_pose_msg writes it.
+
+        :param p: the position (3,) [m].
+        :param R: the rotation matrix (3, 3).
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
         """
         x, y, z = _floats(p[:3])
         return self._pose.encode(ns, (x, y, z, *quat_from_euler(*euler_zyx(R))))
 
     def wrench_cmd(self, U, ns: int) -> bytes:
-        """geometry_msgs/WrenchStamped, body frame: force.z = U1, torque = U2..U4."""
+        """geometry_msgs/WrenchStamped, body frame: force.z = U1, torque = U2..U4.
+
+        :param U: U1..U4 [N, N m].
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         u1, u2, u3, u4 = _floats(U)
         return self._wrench.encode(ns, (0.0, 0.0, u1, u2, u3, u4))
 
     def effort_cmd(self, tau, ns: int) -> bytes:
-        """sensor_msgs/JointState of q1, q2 with the effort field only."""
+        """sensor_msgs/JointState of q1, q2 with the effort field only.
+
+        :param tau: the joint torques (q1, q2) [N m].
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         return self._effort.encode(ns, _floats(tau[:2]))
 
     def world_force(self, f, ns: int) -> bytes:
-        """Return an external force on the UAV [N] as a world-frame WrenchStamped."""
+        """Return an external force on the UAV [N] as a world-frame WrenchStamped.
+
+        :param f: the force xyz [N], world frame.
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         fx, fy, fz = _floats(f[:3])
         return self._force.encode(ns, (fx, fy, fz, 0.0, 0.0, 0.0))
 
     def rotor_speeds(self, speeds, ns: int) -> bytes:
-        """Return the rotor speeds [rad/s]: rotor1..rotor4's JointState velocities."""
+        """Return the rotor speeds [rad/s]: rotor1..rotor4's JointState velocities.
+
+        :param speeds: the four rotor speeds [rad/s].
+        :param ns: the stamp [ns].
+        :return: the CDR bytes.
+        """
         return self._rotors.encode(ns, _floats(speeds))
 
 
 def diagnostics_bytes(tree: dict) -> bytes:
-    """A DiagnosticArray from its field tree (uam_runtime.topics.diagnostics_msg)."""
+    """A DiagnosticArray from its field tree (uam_runtime.topics.diagnostics_msg).
+
+    :param tree: the message's field tree.
+    :return: the CDR bytes.
+    """
     h = tree['header']
     ns = h['stamp']['sec'] * 1_000_000_000 + h['stamp']['nanosec']
     return cdr.diagnostic_array(ns, h['frame_id'], [
@@ -136,8 +184,10 @@ def controller_diagnostics(ns: int, node: str, diag: dict) -> bytes:
     The bytes of ``diagnostics_bytes(uam_runtime.topics.diagnostics_msg(ns, node, diag))``
     (tests/test_cdr.py), without the field tree in between.
 
-    :param ns: the stamp [ns]; ``node`` the node name the statuses are named after.
+    :param ns: the stamp [ns].
+    :param node: the node name the statuses are named after.
     :param diag: {loop: {key: value} or value}.
+    :return: the CDR bytes.
     """
     statuses = []
     for name, values in diag.items():
@@ -177,6 +227,8 @@ _LAYOUT = Wire()
 def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
     """Return (stamp [ns], the base's Odometry signal) of a nav_msgs/Odometry.
 
+    :param data: the CDR bytes.
+    :return: (stamp [ns], uam_core.signals.Odometry).
     :raises ValueError: if malformed.
     """
     fast = _LAYOUT._odom.match(data)
@@ -189,7 +241,12 @@ def odom_from_bytes(data: bytes) -> tuple[int, Odometry]:
 
 @_decoded_once
 def joints_from_bytes(data: bytes) -> tuple[int, Joints]:
-    """A state must carry q1, q2 completely (the effort is optional)."""
+    """A state must carry q1, q2 completely (the effort is optional).
+
+    :param data: the CDR bytes of a sensor_msgs/JointState.
+    :return: (stamp [ns], uam_core.signals.Joints).
+    :raises ValueError: if it does not carry two positions and two velocities (or is malformed).
+    """
     fast = _LAYOUT._joints.match(data)
     if fast is not None:
         ns, (pos, vel, eff) = fast
@@ -210,7 +267,8 @@ def measurement(t: float, odom: Odometry, joints: Joints):
     Measurement.
 
     :param t: the tick's time [s].
-    :param odom: the decoded odometry; ``joints`` the decoded joint state.
+    :param odom: the decoded odometry.
+    :param joints: the decoded joint state.
     :return: the Measurement.
     """
     last = _last_measurement
@@ -235,6 +293,12 @@ def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> Referenc
     A controller takes only the part it uses; the other part, and kappa_d (which no
     controller uses), are NaN, so that a use of them would show at once. zeta_r and its
     derivatives are tuples of six floats, as ``References.wire()`` makes them.
+
+    :param t: the tick's time [s].
+    :param base: the base reference's CDR bytes (None: not used).
+    :param arm: the arm reference's CDR bytes (None: not used).
+    :return: the References.
+    :raises ValueError: if a reference is malformed or non-finite.
     """
     zeta, dzeta, ddzeta = list(_NAN4), list(_NAN4), list(_NAN4)
     if base is not None:
@@ -265,6 +329,8 @@ def refs_from_bytes(t: float, base: bytes | None, arm: bytes | None) -> Referenc
 def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
     """Return U1..U4 [N, N m] of a WrenchStamped command.
 
+    :param data: the CDR bytes.
+    :return: U1..U4 (4,) [N, N m].
     :raises ValueError: if non-finite or not a pure thrust + torque.
     """
     fast = _LAYOUT._wrench.match(data)
@@ -280,7 +346,12 @@ def wrench_cmd_from_bytes(data: bytes) -> np.ndarray:
 
 
 def effort_cmd_from_bytes(data: bytes) -> np.ndarray:
-    """Gamma (q1, q2); raises ValueError if malformed or non-finite."""
+    """Gamma (q1, q2); raises ValueError if malformed or non-finite.
+
+    :param data: the CDR bytes of a sensor_msgs/JointState.
+    :return: the joint torques (q1, q2) (2,) [N m].
+    :raises ValueError: if malformed or non-finite.
+    """
     fast = _LAYOUT._effort.match(data)
     if fast is not None:
         names, eff = JOINT_NAMES, fast[1][0]
