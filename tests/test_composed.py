@@ -267,6 +267,7 @@ def test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole(
     else:
         assert uam.returncode == 130, err
         assert 'interrupted; all nodes stopped' in err
+        assert f'the flight so far is in {bag} (its metrics: uam analyze {bag})' in err, err
     print(f'{mode} {signal.Signals(sig).name}: uam exited {took:.2f} s after the signal')
     # a hang guard, not the target: the 2 s target is measured by benchmarks/bench_composed.py;
     # on a loaded machine the recorder may still drain its backlog (10.2 s seen in CI)

@@ -426,7 +426,8 @@ def main_run(args: argparse.Namespace) -> int:
                                log_dir=getattr(args, 'log_dir', None), csv_out=out,
                                record=record, view=view, **_run_kwargs(args))
     except (GraphInterrupted, KeyboardInterrupt):
-        print('uam run: interrupted; all nodes stopped', file=sys.stderr)
+        print(f'uam run: interrupted; all nodes stopped; {_what_was_kept(record)}',
+              file=sys.stderr)
         return 130
     except GraphError as exc:
         return _fail(exc)
@@ -435,6 +436,15 @@ def main_run(args: argparse.Namespace) -> int:
         print(f'uam run: {degraded}', file=sys.stderr)
         return 1
     return 0
+
+
+def _what_was_kept(record: Path | None) -> str:
+    """Say where an interrupted run's flight is: its bag (closed, marked incomplete) or none."""
+    if record is None:
+        return 'nothing was recorded (--no-record)'
+    if record.exists() and record.stat().st_size > 0:
+        return f'the flight so far is in {record} (its metrics: uam analyze {record})'
+    return f'no bag: stopped before the recorder started ({record} not written)'
 
 
 def check_paper_models(args: argparse.Namespace) -> None:
