@@ -238,6 +238,18 @@ def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
     np.testing.assert_allclose(result['sim_time'], 0.2)
 
 
+def test_compare_tells_runs_of_one_config_apart_by_their_files(bags, tmp_path):
+    _, runs = bags
+    a = runs['stwca'][0]
+    b = tmp_path / 'tuned.mcap'
+    b.write_bytes(a.read_bytes())  # (another run of nominal/stwca)
+    r = uam('compare', str(a), str(b), str(runs['pid'][0]))
+    assert r.returncode == 0, r.stderr
+    head = r.stdout.splitlines()[0]
+    assert f'nominal/stwca ({a.name})' in head and 'nominal/stwca (tuned.mcap)' in head
+    assert 'nominal/pid' in head and 'nominal/pid (' not in head  # alone: as before
+
+
 def test_compare_marks_a_damaged_run(bags, tmp_path):
     """A bag that lost a chunk is marked in the table, its neighbour not.
 

@@ -235,8 +235,9 @@ def cmd_compare(args) -> int:
     """
     from .analysis import compare_table, metrics_of, run_label
     metrics = []
+    files = [args.a, args.b, *args.more]
     try:
-        for f in (args.a, args.b, *args.more):
+        for f in files:
             said: list[str] = []
 
             def warn(message, _said=said):
@@ -245,10 +246,14 @@ def cmd_compare(args) -> int:
             m = metrics_of(f, warn)
             if said:  # a damaged bag or an incomplete run: marked in the table and the JSON
                 m['warnings'] = said
-                m['label'] = f'{run_label(m)} (!)'
             metrics.append(m)
     except _bag_errors() as exc:
         raise UserError(str(exc)) from None
+    labels = [run_label(m) for m in metrics]
+    for f, m, label in zip(files, metrics, labels):
+        if labels.count(label) > 1:  # runs of one config (tuned gains, reruns): by file
+            label = f'{label} ({Path(f).name})'
+        m['label'] = label + (' (!)' if 'warnings' in m else '')
     print(json.dumps(metrics) if args.json else compare_table(metrics))
     if any('warnings' in m for m in metrics) and not args.json:
         print('(!) damaged bag or incomplete run: see the warnings above')
