@@ -281,15 +281,17 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         node.create_subscription(PoseStamped, topic, lambda m, _t=topic: on_pose(_t, m),
                                  reliable)
     box: dict = {}
+    stop = threading.Event()
 
     def run():
         try:
             # long enough for two discoveries on a loaded machine (up to 3 s each seen):
-            # the /tf reader's, then the late /tf_static reader's while the run goes on
+            # the /tf reader's, then the late /tf_static reader's while the run goes on;
+            # stopped (as on Ctrl-C) once 5 s of frames are in
             box['result'] = graph.run_graph(ROOT / 'config', 'nominal', 'stwca',
-                                            duration=20.0 if mode == 'composed' else 10.0,
-                                            progress=False, domain_id=domain, json_out=None,
-                                            isolated=mode == 'isolated')
+                                            duration=60.0, progress=False, domain_id=domain,
+                                            json_out=None, isolated=mode == 'isolated',
+                                            stop=stop)
         except Exception as exc:  # noqa: BLE001 - reported below
             box['error'] = exc
 
@@ -307,15 +309,22 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         _spin_until(ex, lambda: [i.node_name for i in node.get_publishers_info_by_topic(
             '/tf_static')] == ['sim_node'], 10)  # (the node name can come after the endpoint)
         infos = node.get_publishers_info_by_topic('/tf_static')
-        _spin_until(ex, lambda: not runner.is_alive(), 120)
+        frames_in_5s = int(5.0 / visual.TF_PERIOD)
+        assert _spin_until(ex, lambda: len(moving) >= frames_in_5s or not runner.is_alive(),
+                           120) and runner.is_alive(), ('the run ended early', box)
+        stop.set()
+        _spin_until(ex, lambda: not runner.is_alive(), 60)
         ex.spin_once(timeout_sec=0.5)  # what is still on its way
     finally:
+        stop.set()
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         runner.join(120)
-    assert 'error' not in box, box.get('error')
-    assert box['result']['status'] == 'ok', box['result'].get('problems')
+    assert not runner.is_alive()
+    # stopped by the test, and by nothing else before (it was alive with 5 s of frames in)
+    assert isinstance(box.get('error'), graph.GraphInterrupted), box
+    assert len(moving) >= frames_in_5s
     assert [i.node_name for i in infos] == ['sim_node']
     assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     (msg,) = static

@@ -102,14 +102,15 @@ def test_a_late_subscriber_gets_the_robot_description(mode, domain):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     box: dict = {}
+    stop = threading.Event()
 
     def run():
         try:
-            # (30 s: the composed graph flies it in several seconds, and the reader's
-            # discovery may take a few; the publisher is looked at while the run goes on)
-            box['result'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=30.0,
+            # (60 s: longer than the readers' discoveries take, on a loaded machine too;
+            # stopped as soon as the publisher has been looked at, while the run goes on)
+            box['result'] = graph.run_graph(CONFIG, 'nominal', 'stwca', duration=60.0,
                                             progress=False, domain_id=domain, json_out=None,
-                                            isolated=mode == 'isolated')
+                                            isolated=mode == 'isolated', stop=stop)
         except Exception as exc:  # noqa: BLE001 - reported below
             box['error'] = exc
 
@@ -139,12 +140,14 @@ def test_a_late_subscriber_gets_the_robot_description(mode, domain):
         assert info.node_name == 'sim_node'
         assert info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     finally:
+        stop.set()  # (the run ends as on Ctrl-C)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         runner.join(120)
-    assert 'error' not in box, box.get('error')
-    assert box['result']['status'] == 'ok', box['result'].get('problems')
+    assert not runner.is_alive()
+    # stopped by the test, and by nothing else before (it was alive at the checks)
+    assert isinstance(box.get('error'), graph.GraphInterrupted), box
 
 
 @pytest.fixture(scope='module')
