@@ -35,8 +35,9 @@ def _inputs(p):
 
 
 def check_shape(block, protocol):
+    # what is wrong first (a missing method, a wrong signature), then the protocol check
+    assert contracts.violations(block, protocol) == [], type(block).__name__
     assert isinstance(block, protocol), f'{type(block).__name__} is not a {protocol.__name__}'
-    assert contracts.violations(block, protocol) == []
 
 
 def check_controller(block, meas, ref, n_out):
@@ -308,3 +309,18 @@ def test_a_missing_attribute_breaks_the_contract():
                              'diagnostics': lambda self: {}})()
     assert contracts.violations(bare, contracts.Controller) == ["Bare: no attribute 'period'"]
     assert not isinstance(bare, contracts.Controller)
+
+
+def test_a_law_registered_only_in_the_schema_is_refused_in_one_line():
+    """A law the schema knows but the control code does not: ParamError naming where."""
+    from uam_core import params as params_mod
+    from uam_core.control.gains import LoopParams
+    from uam_core.control.quad import InnerLoop
+    p = params_mod.load(list(params_mod.config_files(CONFIG, 'nominal', 'pid')))
+    with pytest.raises(params_mod.ParamError, match='demo_law: no gains for it in '
+                       'uam_core.control.gains.LoopParams.from_params'):
+        LoopParams.from_params(p, 'demo_law', 'z')
+    pid = LoopParams.from_params(p, 'pid', 'z')
+    with pytest.raises(params_mod.ParamError, match=r'demo_law: no code in '
+                       r'uam_core.control.quad._LAW_CODE'):
+        InnerLoop(LoopParams('demo_law', pid=pid.pid), 'z', TC)

@@ -30,7 +30,8 @@ from uam_core.plant import Mixer
 from uam_core.schedule import Simulation, build_plant
 from uam_core.signals import Measurement, References
 
-LAWS = ('stwca', 'pid', 'implicit_stw')
+from uam_core.control.gains import STW_LAWS  # noqa: E402
+from uam_core.spec_groups import LAWS  # noqa: E402 - every law, a new one checked by itself
 
 
 def test_kernels_are_on_and_compiled(load):
@@ -192,7 +193,7 @@ def test_compiled_controllers_are_the_python_classes_tick_by_tick(load, monkeypa
     quad_ref, quad_fast = ref_blocks[0], fast_blocks[0]
     assert np.array_equal(quad_ref._ls, quad_fast._ls)
     assert np.array_equal(quad_ref._s, quad_fast._s)
-    if law != 'pid':  # the adapted gains moved and are read back as the node reads them
+    if law in STW_LAWS:  # the adapted gains moved and are read back as the node reads them
         assert quad_fast.inner['roll'].stw.k1 != p[f'control.{law}.roll.k1_0']
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import ARM_LOOPS, QUAD_LOOPS
+from ..params import ARM_LOOPS, QUAD_LOOPS, ParamError
 from .implicit_stw import ImplicitStwGains
 from .super_twisting import StwGains
 
@@ -38,12 +38,14 @@ def model_mass(p: dict) -> float:
 def model_based(p: dict) -> bool:
     """Return whether the inner loops carry the model terms (eqs. 31-33, a_ref).
 
-    STWCA always, the PID baseline with ``control.pid.feedforward: full``.
+    The super-twisting laws (STW_LAWS) always, the PID baseline with
+    ``control.pid.feedforward: full``, any other law not.
 
-    :param p: the parameters (``control.law``, ``control.pid.feedforward``).
+    :param p: the parameters (``control.law``; ``control.pid.feedforward`` for PID).
     :return: True if they do.
     """
-    return p['control.law'] in STW_LAWS or p['control.pid.feedforward'] == 'full'
+    law = p['control.law']
+    return law in STW_LAWS or (law == 'pid' and p['control.pid.feedforward'] == 'full')
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,7 @@ class LoopParams:
         :param law: ``stwca``, ``pid`` or ``implicit_stw``.
         :param loop: the loop's name.
         :return: the loop's parameters.
+        :raises ParamError: for a law without gains here (one line).
         """
         if law == 'stwca':
             k = f'control.stwca.{loop}.'
@@ -103,7 +106,10 @@ class LoopParams:
             names = ('lambda', 'horizon', 'k1_0', 'k1_min', 'k1_max', 'rate', 'band',
                      'epsilon', 'beta_0')
             return cls(law, stw=ImplicitStwGains(*(p[k + n] for n in names)))
-        return cls(law, pid=PidGains.from_params(p, f'control.pid.{loop}'))
+        if law == 'pid':
+            return cls(law, pid=PidGains.from_params(p, f'control.pid.{loop}'))
+        raise ParamError(f'control.law: {law}: no gains for it in uam_core.control.gains.'
+                         f'LoopParams.from_params: docs/contributing.md, adding a controller')
 
 
 @dataclass(frozen=True)

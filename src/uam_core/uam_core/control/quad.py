@@ -28,7 +28,7 @@ import numpy as np
 from .. import kernels
 from ..kernels import loops_fast
 from ..kinematics import wrap_angle
-from ..params import QUAD_LOOPS
+from ..params import QUAD_LOOPS, ParamError
 from ..signals import Measurement, References
 from .filters import HeldFilteredDerivative, HeldLowPass
 from .gains import STW_LAWS, LoopParams, QuadParams, model_mass  # noqa: F401 - imported from here
@@ -55,6 +55,7 @@ class InnerLoop:
     :param state: the array (LOOP_STATE floats of uam_core.kernels.loops_fast) that holds
         the loop's state, its controller's compiled kernel reading it too (default: its own).
     :param param_array: the array (LOOP_PARAMS floats) that holds its gains (default: its own).
+    :raises ParamError: for a law with no compiled code (``_LAW_CODE``), one line.
     """
 
     sigma = state_slot(loops_fast.SIGMA,
@@ -66,6 +67,10 @@ class InnerLoop:
         self._s = np.zeros(loops_fast.LOOP_STATE) if state is None else state
         self._p = np.zeros(loops_fast.LOOP_PARAMS) if param_array is None else param_array
         self.law, self.loop = params.law, loop
+        if self.law not in _LAW_CODE:  # a law registered in the schema, not here
+            raise ParamError(f'control.law: {self.law}: no code in uam_core.control.quad.'
+                             f'_LAW_CODE (and no branch in uam_core.kernels.loops_fast): '
+                             f'docs/contributing.md, adding a controller')
         self._p[loops_fast.LAW], self._p[loops_fast.PERIOD] = _LAW_CODE[self.law], period
         self.feedforward = feedforward
         held = {'state': self._s, 'params': self._p}

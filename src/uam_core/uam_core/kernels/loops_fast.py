@@ -145,7 +145,7 @@ def loop_step(P, S, e, e_dot, a_ref):
         if ceiling > 0.0:
             k1 = ceiling if ceiling < k1 else k1
             k2 = ceiling if ceiling < k2 else k2
-    else:  # implicit_stw.ImplicitAdaptiveSuperTwisting.__call__
+    elif law == LAW_IMPLICIT_STW:  # implicit_stw.ImplicitAdaptiveSuperTwisting.__call__
         horizon = P[HORIZON]
         horizon = 2.0 * h if 2.0 * h > horizon else horizon  # max(horizon, 2 h)
         du, sgn = _implicit_step(sigma, 0.0, k1, k2, horizon)
@@ -157,6 +157,8 @@ def loop_step(P, S, e, e_dot, a_ref):
         k1 = P[K1_MAX] if P[K1_MAX] < k1 else k1
         eps = P[IMPL_EPSILON]
         k2 = 2.0 * eps * k1 + P[BETA_0] + 4.0 * eps ** 2  # ImplicitStwGains.k2
+    else:  # a law code with no branch here: NaN, which the plant refuses (never silent)
+        return math.nan
     S[K1], S[K2], S[V] = k1, k2, v
     return a_ref - lam * e_dot + u
 
