@@ -203,9 +203,7 @@ def test_a_tfmessage_crosses_dds_between_two_processes(domain):
         assert str(info.topic_type_hash) == TF_MESSAGE_HASH
         assert info.node_name == 'tf_dds_test_publisher'
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        _close(ex, node, ctx)
         if proc.poll() is None:
             os.killpg(proc.pid, 15)
         proc.wait(30)
@@ -217,6 +215,15 @@ def test_padding_offsets_match_the_layout():
     # after the header (4) and n (4): stamp 8..15, 'world\\0' len at 16, bytes 20..25,
     # pad 26..27, 'base_link\\0' len at 28, bytes 32..41, pad 42..43 (to 8 from byte 4)
     assert _padding(FRAMES[:1]) == {26, 27, 42, 43}
+
+
+def _close(executor, node, ctx) -> None:
+    """Shut a test's executor, node and rclpy context down (in that order)."""
+    import rclpy
+
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
 
 
 def _spin_until(executor, done, timeout: float) -> bool:
@@ -317,9 +324,7 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         ex.spin_once(timeout_sec=0.5)  # what is still on its way
     finally:
         stop.set()
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        _close(ex, node, ctx)
         runner.join(120)
     assert not runner.is_alive()
     # stopped by the test, and by nothing else before (it was alive with 5 s of frames in)
@@ -398,11 +403,13 @@ def test_replay_offers_the_latched_topics_transient_local(tmp_path, domain):
         assert _spin_until(ex, lambda: all(got.values()), 40), (
             got, replay.poll(), replay.stderr.read() if replay.poll() is not None else '')
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        _close(ex, node, ctx)
         if replay.poll() is None:
             os.killpg(replay.pid, 9)
         replay.wait(30)
-    assert got['description'][0].data.startswith('<?xml') or '<robot' in got['description'][0].data
+    from uam_core.physical import PhysicalParams
+    from uam_core.urdf import robot_description
+    # the URDF of the run's parameters, as recorded (one message, transient local)
+    urdf_text = robot_description(PhysicalParams.from_params(p))
+    assert [m.data for m in got['description']] == [urdf_text]
     assert {t.child_frame_id for t in got['static'][0].transforms}

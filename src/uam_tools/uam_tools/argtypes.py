@@ -46,6 +46,17 @@ def non_negative(text: str) -> float:
     return value
 
 
+def _whole(text: str, low: int, high: int | None, not_whole: str, out_of_range: str) -> int:
+    """Return `text` as an int in [low, high] (high None: no bound), else the given error."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(not_whole) from None
+    if value < low or (high is not None and value > high):
+        raise argparse.ArgumentTypeError(out_of_range)
+    return value
+
+
 def count(text: str) -> int:
     """Return a whole number >= 1 of an option (argparse type: runs or workers at once).
 
@@ -53,10 +64,14 @@ def count(text: str) -> int:
     :return: the number.
     :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
     """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text}: must be >= 1')
-    return value
+    return _whole(text, 1, None, f'{text!r} is not a whole number', f'{text}: must be >= 1')
+
+
+def tcp_port(text: str) -> int:
+    """Return the TCP port number of an option (argparse type): 0 (any free one) to 65535.
+
+    :param text: the option's text.
+    :return: the port.
+    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
+    """
+    return _whole(text, 0, 65535, f'{text}: not a port number', f'{text}: a port is 0 to 65535')

@@ -146,7 +146,7 @@ def add_arguments(sp) -> None:
     sp.add_argument('--topics', nargs='+', help='only these topics')
     sp.add_argument('--wait', type=non_negative, default=2.0,
                     help='seconds to wait for subscribers before starting')
-    from .run_commands import tcp_port
+    from .argtypes import tcp_port
     sp.add_argument('--view', action='store_true',
                     help='a live Foxglove view of the replay (prints the URL to open)')
     sp.add_argument('--view-port', type=tcp_port, default=8765, metavar='P',

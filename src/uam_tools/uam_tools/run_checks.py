@@ -41,22 +41,6 @@ def in_range(low: float, high: float, what: str):
     return number
 
 
-def tcp_port(text: str) -> int:
-    """Return the TCP port number of an option (argparse type): 0 (any free one) to 65535.
-
-    :param text: the option's text.
-    :return: the port.
-    :raises argparse.ArgumentTypeError: for anything else (a usage error, exit 2).
-    """
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text}: not a port number') from None
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f'{text}: a port is 0 to 65535')
-    return port
-
-
 def _node_range(key: str) -> tuple[float, float]:
     spec = NODE_PARAMS[SIM][key]
     return spec.low, spec.high

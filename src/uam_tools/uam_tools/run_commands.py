@@ -17,9 +17,10 @@ from .graph import run_graph
 from .processes import DEFAULT_CONFIG, GraphError, GraphInterrupted, Signals
 from .results import degraded_line
 # the checks made before anything starts (also imported from here by cli.py and the tests)
+from .argtypes import tcp_port
 from .run_checks import (COMMAND_TIMEOUT, DURATION, REPLAY_RATE, RTF, check_new_file,  # noqa: F401
                          check_output_kind, check_port_free, check_ros_domain_id,
-                         check_run_files, tcp_port)
+                         check_run_files)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
