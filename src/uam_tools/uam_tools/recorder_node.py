@@ -47,10 +47,11 @@ def _msg_class(msgtype: str):
 GATED_LAST = ('/uam/odom', '/uam/joint_states')
 GATE_SETTLE = 0.5  # s
 POLL_REST = 0.0005  # s between two passes that found nothing (a reader per topic)
-# reading a composed process's record stream, a batch comes every ~5 ticks: 2 ms rests wake
-# the recorder a quarter as often, and a recorded composed run went 10-15% faster with them
-# (10 s runs alternated with 0.5 ms ones, 4 pairs, 2026-12-17; the writers' deep histories
-# hold what comes meanwhile)
+# reading a composed process's record stream, a batch came every ~5 ticks when this was
+# measured (16 KiB batches; about 28 ticks since, uam_runtime.record_stream): 2 ms rests
+# woke the recorder a quarter as often, and a recorded composed run went 10-15% faster with
+# them (10 s runs alternated with 0.5 ms ones, 4 pairs, 2026-12-17; the writers' deep
+# histories hold what comes meanwhile)
 POLL_REST_STREAM = 0.002
 # s at most, after a stop, to write what the readers still hold: `uam run` stops the graph
 # first, so this is the recorder's backlog; a signal during a run ends it within this
