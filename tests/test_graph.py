@@ -530,8 +530,10 @@ def _after(seconds, action):
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline:
                 text = log.read_text(errors='replace') if log.exists() else ''
-                # lockstep: once tick 0 is answered (discovery done); real time: at the start
-                if 'tick 0 answered' in text or 'real-time run: ' in text:
+                # once tick 0 is answered (discovery done), in both modes: a real-time run
+                # starts its wall clock then, and its 'real-time run: ' line comes before
+                # discovery (a stop timed from it came at tick 89, not 300, on a loaded CI)
+                if 'tick 0 answered' in text:
                     break
                 time.sleep(0.05)
             time.sleep(seconds)
