@@ -9,6 +9,13 @@ measured for each in its stats run (``mutmut-stats.json`` in the rootdir, the ru
 change: only how soon a mutant is found out. Tests without a recorded duration keep their
 place after the timed ones. Before the stats run has written its file, nothing is sorted.
 
+It also leaves out, for a mutant, a test that compares two runs of the same code except
+some modules, when the mutant is in none of them (:data:`COMPARES_ONLY`): the mutant
+changes both runs alike, so the comparison cannot fail on it. Such a comparison is the
+slowest test of the selection (nine pairs of 3 s runs, about 40 s), and a surviving mutant
+runs every test that calls its function: in a run of 2026-12-17 that test was 85% of the
+time spent on survivors (3780 of 4461 s), which were 69% of the run's.
+
 Loaded by mutmut's pytest arguments (``-p mutation_order``); mutation.sh copies this file
 into the run's folder (mutmut's ``also_copy``), which mutmut puts on ``sys.path``.
 """
@@ -16,7 +23,43 @@ into the run's folder (mutmut's ``also_copy``), which mutmut puts on ``sys.path`
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+
+# {test (node id up to its parameters): the mutants it can kill, as prefixes of mutmut's
+# names}. tests/test_kernels.py's whole-run comparison flies each case twice: once with
+# the compiled controllers and mixer, once with the Python classes (QuadController and
+# ComputedTorque built anew, without the run's shared model, and a new Mixer); everything
+# else (the plant's dynamics and RK4, CLIK and its kernel, the trajectory, the disturbance,
+# the schedule's ticks, the codecs of the state, the metrics) is the same code in both.
+# So it can fail only on a mutant of what differs or builds what differs: the controllers
+# and their kernels, the mixer, the model and the parameters they are built from, and
+# Simulation.__init__ and Plant.__init__, which build the run's own.
+COMPARES_ONLY = {
+    'tests/test_kernels.py::test_whole_runs_compiled_agree_with_the_python_classes': (
+        'uam_core.control.', 'uam_core.kernels.x', 'uam_core.kernels.loops_fast.',
+        'uam_core.kernels.mixer_fast.', 'uam_core.plant.xǁMixerǁ',
+        'uam_core.plant.x__fit__mutmut_', 'uam_core.plant.xǁPlantǁ__init____mutmut_',
+        'uam_core.schedule.xǁSimulationǁ__init____mutmut_',
+        'uam_core.model.', 'uam_core.physical.', 'uam_core.params.', 'uam_core.param_files.',
+        'uam_core.spec_groups.'),
+}
+
+
+def cannot_kill(nodeid: str, mutant: str) -> bool:
+    """Return whether test ``nodeid`` compares runs that ``mutant`` changes alike.
+
+    :param nodeid: a test's node id (parameters included).
+    :param mutant: mutmut's name of the mutant under test (``module.function__mutmut_N``).
+    :return: True if the test is in :data:`COMPARES_ONLY` and the mutant in none of the
+        modules it compares; False for any other test, or a name that is no mutant's
+        (mutmut's stats and forced-fail runs).
+    """
+    if '__mutmut_' not in mutant:
+        return False
+    kills = COMPARES_ONLY.get(nodeid.split('[', 1)[0])
+    return kills is not None and not mutant.startswith(kills)
+
 
 _durations: dict[str, float] | None = None
 
@@ -39,12 +82,19 @@ def _load(rootdir: Path) -> dict[str, float]:
 
 
 def pytest_collection_modifyitems(session, config, items) -> None:
-    """Sort ``items`` in place by recorded duration, fastest first (stable for ties).
+    """Leave out the tests that cannot kill the mutant, and sort the rest fastest first.
+
+    Sorted in place by recorded duration (stable for ties).
 
     :param session: the pytest session (unused).
     :param config: the pytest config (its rootpath holds mutmut-stats.json).
     :param items: the collected test items.
     """
+    mutant = os.environ.get('MUTANT_UNDER_TEST', '')  # set by mutmut in each mutant's fork
+    dropped = [item for item in items if cannot_kill(item.nodeid, mutant)]
+    if dropped:
+        items[:] = [item for item in items if item not in dropped]
+        config.hook.pytest_deselected(items=dropped)
     durations = _load(Path(config.rootpath))
     if not durations:
         return
