@@ -125,8 +125,11 @@ def _quad_by_hand(p, meas, ref, h, state):
     v_th = (p['control.outer.y.kp'] * (zr[1] - y) + p['control.outer.y.ki'] * iy
             - p['control.outer.y.kd'] * vy)  # (24)
     state['ix'], state['iy'] = ix + h * (zr[0] - x), iy + h * (zr[1] - y)
-    phi_d = m / U1 * (math.sin(psi) * v_phi - math.cos(psi) * v_th)  # (22)
-    th_d = m / U1 * (math.cos(psi) * v_phi + math.sin(psi) * v_th)  # (22)
+    # (22), with the controller's guard for a U1 at or below zero (a random state can ask
+    # for negative thrust: which state a test draws depends on the tests run before it)
+    k = m / max(U1, 1e-6 * m * g)
+    phi_d = k * (math.sin(psi) * v_phi - math.cos(psi) * v_th)  # (22)
+    th_d = k * (math.cos(psi) * v_phi + math.sin(psi) * v_th)  # (22)
     tau = p['control.attitude_reference_filter']
     c = 1.0 - math.exp(-h / tau)
     out = {}
@@ -268,8 +271,9 @@ def test_pid_baseline_is_plain_feedback_at_the_acceleration_level(load):
         U1 = (mass * (-pid('z', z - zr[2], meas.velocity[2] - dzr[2]) + g)
               / (math.cos(th) * math.cos(phi)))
         assert U[0] == pytest.approx(U1, rel=1e-12)
-        phi_d = mass / U1 * (math.sin(psi) * v_phi - math.cos(psi) * v_th)
-        th_d = mass / U1 * (math.cos(psi) * v_phi + math.sin(psi) * v_th)
+        k_22 = mass / max(U1, 1e-6 * mass * g)  # eq. 22's m / U1, guarded as _quad_by_hand's
+        phi_d = k_22 * (math.sin(psi) * v_phi - math.cos(psi) * v_th)
+        th_d = k_22 * (math.cos(psi) * v_phi + math.sin(psi) * v_th)
         assert quad.phi_d == pytest.approx(phi_d, rel=1e-10)
         assert quad.theta_d == pytest.approx(th_d, rel=1e-10)
         rates = []
