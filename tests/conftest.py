@@ -68,11 +68,13 @@ def _no_traceback_request(monkeypatch):
 # measured in wall time. Under pytest-xdist (scripts/test.sh: -n 2 --dist loadgroup) they
 # form one group, which one worker runs one after another, and each runs alone: while it
 # runs, the other worker starts no test (pytest_runtest_protocol below). Prefixes of node
-# ids under tests/ (a parametrized test's cases all match).
+# ids under tests/ (a parametrized test's cases all match). Not among them: the tests of
+# an exit after a signal (test_composed), whose 20 s bound is a hang guard, not a figure
+# (the 2 s target is bench_composed.py's): alone, their eight runs left a worker idle for
+# about a minute of the suite.
 WALL_CLOCK_TESTS = (
     'test_graph.py::test_realtime_mode_latency_and_stale_failsafe',
     'test_composed.py::test_realtime_composed_run_at_1khz_reports_its_latencies',
-    'test_composed.py::test_a_signal_ends_the_run_with_no_process_left_and_the_bag_whole',
     'test_run_status.py::test_a_run_that_cannot_hold_its_pace_exits_1_and_its_bag_says_so',
     'test_run_status.py::test_a_recorder_stalled_past_the_end_makes_the_run_degraded',
     # the live view's runs (its two refusals, which start no run, are not among them)

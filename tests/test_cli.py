@@ -43,7 +43,7 @@ def test_paper_batch_writes_table_and_figures(tmp_path):
     from uam_core.schedule import Simulation
     from conftest import CONFIG
 
-    r = uam('paper', '--batch', '--duration', '0.3', '--out', str(tmp_path))
+    r = uam('paper', '--batch', '--duration', '0.3', '--no-animations', '--out', str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert 'paper' in r.stdout and 'tip_mass' in r.stdout
     runs = json.loads((tmp_path / 'metrics.json').read_text())

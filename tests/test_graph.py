@@ -706,13 +706,18 @@ def test_plant_rejects_bad_commands(tmp_path, domain):
     assert counts and max(counts) >= 1, counts
 
 
-def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain):
+def test_realtime_mode_latency_and_stale_failsafe(tmp_path, domain, monkeypatch):
     """In real time, a stopped quad controller's wrench goes stale and the run says so.
 
     Real time at 0.5x with control at 200 Hz; the quad controller is stopped 3 s after
     the run starts ticking (the run lasts 4 s of wall time): its wrench goes stale and the
     plant holds the failsafe, hover thrust of the UAV and links (README), until the end.
     """
+    # The stopped controller never acknowledges the plant's last states: the plant's wait
+    # for its readers (uam_runtime.process, for a recorder's sake; this run records
+    # nothing) would last until Fast DDS drops the silent reader, its 20 s lease, and this
+    # test runs alone (conftest.WALL_CLOCK_TESTS). One second is plenty.
+    monkeypatch.setenv('UAM_ACK_BUDGET', '1')
     rates = tmp_path / 'rates.yaml'
     rates.write_text('/**:\n  ros__parameters:\n    rates:\n      control: 200.0\n')
     trace = tmp_path / 'trace.npz'

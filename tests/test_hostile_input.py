@@ -236,7 +236,8 @@ def test_a_short_paper_never_replaces_the_full_one(tmp_path):
     full.mkdir(parents=True)
     (full / 'nominal-stwca.mcap').write_bytes(b'a 30 s bag')
     (full / 'rmse_table.txt').write_text('the 30 s table\n')
-    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', cwd=tmp_path)
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--no-animations',
+            cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (full / 'nominal-stwca.mcap').read_bytes() == b'a 30 s bag'
     assert (full / 'rmse_table.txt').read_text() == 'the 30 s table\n'
@@ -248,7 +249,8 @@ def test_a_short_paper_never_replaces_the_full_one(tmp_path):
             'out/paper', 'full-length', '--force')
     assert (full / 'rmse_table.txt').read_text() == 'the 30 s table\n'
     refused(uam('paper', '--batch', '--out', 'out/paper-0.05s', cwd=tmp_path), '0.05 s runs')
-    r = uam('paper', '--batch', '--duration', '0.05', '--out', 'out/paper-0.05s', cwd=tmp_path)
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-animations', '--out',
+            'out/paper-0.05s', cwd=tmp_path)
     assert r.returncode == 0, r.stderr
 
 

@@ -32,26 +32,30 @@ def _env_without_domain() -> dict:
 
 
 def test_two_runs_at_a_time_give_batch_modes_numbers(tmp_path):
-    graph_out, batch_out = tmp_path / 'graph', tmp_path / 'batch'
-    r = subprocess.run([UAM, 'paper', '--duration', '0.3', '--jobs', '2', '--out',
-                        str(graph_out)], env=_env_without_domain(), capture_output=True,
+    from uam_core import params
+    from uam_core.schedule import Simulation
+    from uam_tools.paper import CONTROLLERS, SCENARIOS
+
+    graph_out = tmp_path / 'graph'
+    r = subprocess.run([UAM, 'paper', '--duration', '0.3', '--jobs', '2', '--no-animations',
+                        '--out', str(graph_out)], env=_env_without_domain(), capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    b = subprocess.run([UAM, 'paper', '--batch', '--duration', '0.3', '--no-progress',
-                        '--out', str(batch_out)], capture_output=True, text=True, timeout=300)
-    assert b.returncode == 0, b.stderr
     graph = json.loads((graph_out / 'metrics.json').read_text())
-    batch = json.loads((batch_out / 'metrics.json').read_text())
     assert [(m['scenario'], m['controller']) for m in graph] == \
-        [(m['scenario'], m['controller']) for m in batch]
-    for g, m in zip(graph, batch):
+        [(s, c) for s in SCENARIOS for c in CONTROLLERS]
+    for g in graph:
+        # batch mode's numbers: those of `uam paper --batch` are these in-process runs of
+        # the same configs (test_cli::test_paper_batch_writes_table_and_figures)
+        m = Simulation(params.load(params.config_files(ROOT / 'config', g['scenario'],
+                                                       g['controller']))).run(0.3)
         for key in ('pos_rmse', 'rot_rmse'):
             # the graph's from its bag (rotations re-read from quaternions), batch's from
             # the simulation: the same flight to the last bits
             assert abs(g[key] - m[key]) <= 1e-12 * abs(m[key]) + 1e-15, (g, m, key)
         bag = graph_out / f"{g['scenario']}-{g['controller']}.mcap"
         assert bag.stat().st_size > 0 and g['bag'] == str(bag)  # where the bag is now
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['batch', 'graph']  # none staged
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['graph']  # none staged
     page = (graph_out / 'index.html').read_text()
     assert 'href="nominal-stwca.mcap"' in page  # the page links the bags beside it
     # both ran at once: a second run started before the first had finished

@@ -154,7 +154,8 @@ def _paper_stopped_once_staged(tmp_path, out, *extra):
 
 def test_paper_writes_into_out_only_once_every_run_is_done(tmp_path):
     out = tmp_path / 'paper'
-    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--out', out)
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--no-animations',
+            '--out', out)
     assert r.returncode == 0, r.stderr
     before = _contents(out)
     assert 'index.html' in before and 'nominal-stwca.csv' in before and 'paper.json' in before
@@ -186,12 +187,19 @@ def test_a_batch_paper_does_not_replace_a_graph_paper(tmp_path):
     out.mkdir()
     (out / 'paper.json').write_text('{"duration": 0.05, "mode": "graph"}\n')
     (out / 'nominal-stwca.mcap').write_bytes(b'a graph bag')
+    (out / 'nominal-stwca.gif').write_bytes(b'the graph run animated')
     r = uam('paper', '--batch', '--duration', '0.05', '--out', out)
     assert 'holds a paper of graph runs and their bags' in one_line(r)
-    assert sorted(p.name for p in out.iterdir()) == ['nominal-stwca.mcap', 'paper.json']
-    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--force', '--out', out)
+    assert sorted(p.name for p in out.iterdir()) == ['nominal-stwca.gif', 'nominal-stwca.mcap',
+                                                      'paper.json']
+    r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--force',
+            '--no-animations', '--out', out)
     assert r.returncode == 0, r.stderr
     assert json.loads((out / 'paper.json').read_text())['mode'] == 'batch'
+    # --no-animations draws none and removes the earlier paper's, which showed other runs
+    assert not list(out.glob('*.gif')) and ' 0 animations, ' in r.stdout, r.stdout
+    page = (out / 'index.html').read_text()
+    assert '<h2>Figures</h2>' in page and '<h2>Animations</h2>' not in page
 
 
 def test_an_interrupted_first_paper_leaves_no_empty_folder(tmp_path):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from uam_core import params as params_mod
 
-from .paper import (CONTROLLERS, SCENARIOS, claim_out_dir, default_out, publish, staging_dir,
+from .paper import (CONTROLLERS, SCENARIOS, animation_names, claim_out_dir, default_out, publish, staging_dir,
                     write_paper_outputs)
 from .batch_run import Interrupted, run_batch
 from .results import format_metrics
@@ -167,7 +167,7 @@ def cmd_paper(args) -> int:
                 metrics.append(result)
         write_paper_outputs(runs, metrics, staging, f'table and time series in {out}/ '
                             f'({time.perf_counter() - start:.1f} s)', not args.no_progress,
-                            final=out)
+                            final=out, animations=not args.no_animations)
     except KeyboardInterrupt:
         print(f'uam paper: interrupted; {out} is as it was; the runs done so far are in '
               f'{staging}', file=sys.stderr)
@@ -176,7 +176,7 @@ def cmd_paper(args) -> int:
         print(f'uam paper: {out} is as it was; the runs done so far are in {staging}',
               file=sys.stderr)
         raise
-    publish(staging, out)
+    publish(staging, out, animation_names() if args.no_animations else ())
     return 0
 
 
@@ -402,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument('--force', action='store_true',
                     help='replace a paper of another --duration in --out')
     pp.add_argument('--no-progress', action='store_true', help='no progress on stderr')
+    pp.add_argument('--no-animations', action='store_true',
+                    help='no animation per run (the slowest output: about half of the '
+                    'drawing); the table, figures and page as always')
     pp.add_argument('--isolated', action='store_true',
                     help='on the node graph, one process per node (default: composed)')
     pp.add_argument('--jobs', type=argtypes.count, default=None, metavar='N',

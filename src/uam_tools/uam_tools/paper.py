@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 SCENARIOS = ('nominal', 'uav_force_x', 'tip_mass')
@@ -89,7 +90,8 @@ def _render_task(task):
     return write_animations([runs[task]], out, progress=False)
 
 
-def render_outputs(runs, out: Path, progress: bool = True) -> tuple[list[Path], list[Path]]:
+def render_outputs(runs, out: Path, progress: bool = True,
+                   animations: bool = True) -> tuple[list[Path], list[Path]]:
     """Draw the figures and one animation per run, on the process's cores at once.
 
     The figures and each animation are one task each, on a pool of forked workers (one per
@@ -102,6 +104,7 @@ def render_outputs(runs, out: Path, progress: bool = True) -> tuple[list[Path], 
         ``extra['error_split']`` here (the page reads it).
     :param out: the folder.
     :param progress: a progress bar on a terminal (tasks done of all).
+    :param animations: draw the animations (False: the figures only, `--no-animations`).
     :return: (the figures, the animations) written.
     :raises AnimationError: a run cannot be animated.
     """
@@ -110,7 +113,7 @@ def render_outputs(runs, out: Path, progress: bool = True) -> tuple[list[Path], 
     for r in runs:  # (in the parent: the page needs it, and the figures' worker too)
         if 'error_split' not in r.extra:
             r.extra['error_split'] = error_split_of(r)
-    tasks = ['figures', *range(len(runs))]
+    tasks = ['figures', *(range(len(runs)) if animations else ())]
     bar = progress_bar('uam paper: figures and animations') if progress else None
     jobs = int(os.environ.get('UAM_RENDER_JOBS', '0') or 0) or min(4, len(os.sched_getaffinity(0)))
     results: dict = {}
@@ -133,11 +136,11 @@ def render_outputs(runs, out: Path, progress: bool = True) -> tuple[list[Path], 
                         bar(i + 1, len(tasks))
     finally:
         _RENDER.clear()
-    return results['figures'], [f for i in range(len(runs)) for f in results[i]]
+    return results['figures'], [f for i in tasks[1:] for f in results[i]]
 
 
 def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = True,
-                        final: Path | None = None) -> None:
+                        final: Path | None = None, animations: bool = True) -> None:
     """Write the outputs of a `uam paper` run and print its table and a summary.
 
     The RMSE table, metrics.json, the figures, one animation per run and the page
@@ -150,17 +153,20 @@ def write_paper_outputs(runs, metrics, out: Path, what: str, progress: bool = Tr
     :param progress: a progress bar for the animations on a terminal.
     :param final: the folder the outputs are moved to afterwards (:func:`publish`), named
         in the summary (default ``out``).
+    :param animations: draw one animation per run (False: none, `uam paper
+        --no-animations`; :func:`publish` then removes the runs' animations of an earlier
+        paper from ``final``, which would not show these runs).
     :raises OSError: if the folder cannot be written.
     """
     table = paper_table(metrics)
     (out / 'rmse_table.txt').write_text(table + '\n')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
-    figs, animations = render_outputs(runs, out, progress)
+    figs, drawn = render_outputs(runs, out, progress, animations)
     from .report_page import write_report
     page = write_report(out, metrics, PAPER_RMSE, figs, runs=runs)
     print(table)
     page = (final or out) / page.name
-    print(f'\n{len(figs)} figures, {len(animations)} animations, {what}; the page: {page}')
+    print(f'\n{len(figs)} figures, {len(drawn)} animations, {what}; the page: {page}')
 
 
 def staging_dir(out: Path) -> Path:
@@ -178,18 +184,27 @@ def staging_dir(out: Path) -> Path:
     return Path(tempfile.mkdtemp(prefix=f'{out.name}.partial-', dir=out.parent))
 
 
-def publish(staging: Path, out: Path) -> None:
+def animation_names() -> list[str]:
+    """Return the file names of the paper runs' animations (``<scenario>-<controller>.gif``)."""
+    return [f'{s}-{c}.gif' for s in SCENARIOS for c in CONTROLLERS]
+
+
+def publish(staging: Path, out: Path, remove: Iterable[str] = ()) -> None:
     """Move every output of ``staging`` into ``out``, replacing those of the same name.
 
     Each file by one rename (the same file system: ``staging`` is beside ``out``), the
     stamp last, then ``staging`` is removed. Files of ``out`` that this run did not write
-    stay.
+    stay, but for those named in ``remove`` (removed before the stamp moves).
 
     :param staging: the folder of :func:`staging_dir`.
     :param out: the paper's folder.
-    :raises OSError: if a file cannot be moved.
+    :param remove: names of files of ``out`` that no longer belong to it (an earlier
+        paper's animations when this one drew none).
+    :raises OSError: if a file cannot be moved or removed.
     """
     out.mkdir(parents=True, exist_ok=True)
+    for name in remove:
+        (out / name).unlink(missing_ok=True)
     for f in sorted(staging.iterdir(), key=lambda f: f.name == STAMP):
         target = out / f.name
         if f.is_dir() and target.is_dir():

@@ -294,7 +294,8 @@ def main_paper(args: argparse.Namespace, staging: Path | None = None) -> int:
     """
     from .analysis import AnalysisError
     from .bag import BagError
-    from .paper import CONTROLLERS, SCENARIOS, publish, staging_dir, write_paper_outputs
+    from .paper import (CONTROLLERS, SCENARIOS, animation_names, publish, staging_dir,
+                        write_paper_outputs)
     from .paper_runs import run_paper_graph
 
     out = Path(getattr(args, 'out', None) or 'out/paper')
@@ -309,6 +310,7 @@ def main_paper(args: argparse.Namespace, staging: Path | None = None) -> int:
     kept = f'{out} is as it was; the runs done so far are in {staging}'
     start = time.monotonic()
     kwargs = _run_kwargs(args)
+    skip_animations = getattr(args, 'no_animations', False)
     try:
         with Signals():
             runs, metrics, degraded = run_paper_graph(
@@ -331,8 +333,8 @@ def main_paper(args: argparse.Namespace, staging: Path | None = None) -> int:
     write_paper_outputs(runs, metrics, staging, f'table, {len(runs)} bags and time series in '
                         f'{out}/ '
                         f'(node graph, {time.monotonic() - start:.1f} s)', kwargs['progress'],
-                        final=out)
-    publish(staging, out)
+                        final=out, animations=not skip_animations)
+    publish(staging, out, animation_names() if skip_animations else ())
     for line in degraded:
         print(f'uam paper: {line}', file=sys.stderr)
     return 1 if degraded else 0
