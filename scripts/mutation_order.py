@@ -33,16 +33,20 @@ from pathlib import Path
 # else (the plant's dynamics and RK4, CLIK and its kernel, the trajectory, the disturbance,
 # the schedule's ticks, the codecs of the state, the metrics) is the same code in both.
 # So it can fail only on a mutant of what differs or builds what differs: the controllers
-# and their kernels, the mixer, the model and the parameters they are built from, and
-# Simulation.__init__ and Plant.__init__, which build the run's own.
+# and their kernels, the mixer, the model and the typed parameters they are built from
+# (uam_core.physical), and Simulation.__init__ and Plant.__init__, which build the run's
+# own. Not the loading and checking of the parameters (uam_core.params, param_files,
+# spec_groups): the test loads them once and hands the same dict to both runs, and the
+# blocks take only constants and ParamError from those modules. (Listed until 2026-12-24,
+# their surviving mutants each flew the nine pairs: the run's last 700 mutants, all of
+# loading, went at 4 a minute.)
 COMPARES_ONLY = {
     'tests/test_kernels.py::test_whole_runs_compiled_agree_with_the_python_classes': (
         'uam_core.control.', 'uam_core.kernels.x', 'uam_core.kernels.loops_fast.',
         'uam_core.kernels.mixer_fast.', 'uam_core.plant.xǁMixerǁ',
         'uam_core.plant.x__fit__mutmut_', 'uam_core.plant.xǁPlantǁ__init____mutmut_',
         'uam_core.schedule.xǁSimulationǁ__init____mutmut_',
-        'uam_core.model.', 'uam_core.physical.', 'uam_core.params.', 'uam_core.param_files.',
-        'uam_core.spec_groups.'),
+        'uam_core.model.', 'uam_core.physical.'),
 }
 
 
@@ -59,6 +63,35 @@ def cannot_kill(nodeid: str, mutant: str) -> bool:
         return False
     kills = COMPARES_ONLY.get(nodeid.split('[', 1)[0])
     return kills is not None and not mutant.startswith(kills)
+
+
+# {mutants (prefixes of mutmut's names): the test files their runs keep}. The loading and
+# checking of the parameters is called by nearly every test (each loads the config), so a
+# surviving mutant of it ran the whole fast selection, about 4 min of CPU: the run's last
+# 700 mutants went at 4 a minute. What checks that code is its own tests (the schema, the
+# files, the cross-key checks, the typed parameters, the waypoints); the other tests only
+# load the shipped config through it. A mutant these files miss counts as a survivor, so
+# the rule can lower the score, never raise it.
+OWN_TESTS = {
+    ('uam_core.params.', 'uam_core.param_files.', 'uam_core.spec_groups.'): (
+        'tests/test_params.py', 'tests/test_typed_params.py', 'tests/test_trajectories.py'),
+}
+
+
+def outside_own_tests(nodeid: str, mutant: str) -> bool:
+    """Return whether ``mutant``'s run leaves test ``nodeid`` out (:data:`OWN_TESTS`).
+
+    :param nodeid: a test's node id.
+    :param mutant: mutmut's name of the mutant under test.
+    :return: True if the mutant is of a module in OWN_TESTS and the test in none of its
+        files; False otherwise (and for a name that is no mutant's).
+    """
+    if '__mutmut_' not in mutant:
+        return False
+    for mutants, files in OWN_TESTS.items():
+        if mutant.startswith(mutants):
+            return nodeid.split('::', 1)[0] not in files
+    return False
 
 
 _durations: dict[str, float] | None = None
@@ -82,7 +115,8 @@ def _load(rootdir: Path) -> dict[str, float]:
 
 
 def pytest_collection_modifyitems(session, config, items) -> None:
-    """Leave out the tests that cannot kill the mutant, and sort the rest fastest first.
+    """Leave out the tests that cannot kill the mutant or are not its module's own, and
+    sort the rest fastest first.
 
     Sorted in place by recorded duration (stable for ties).
 
@@ -91,7 +125,8 @@ def pytest_collection_modifyitems(session, config, items) -> None:
     :param items: the collected test items.
     """
     mutant = os.environ.get('MUTANT_UNDER_TEST', '')  # set by mutmut in each mutant's fork
-    dropped = [item for item in items if cannot_kill(item.nodeid, mutant)]
+    dropped = [item for item in items if cannot_kill(item.nodeid, mutant)
+               or outside_own_tests(item.nodeid, mutant)]
     if dropped:
         items[:] = [item for item in items if item not in dropped]
         config.hook.pytest_deselected(items=dropped)

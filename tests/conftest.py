@@ -128,6 +128,13 @@ def pytest_collection_modifyitems(config, items):
         if name is not None:
             item.add_marker(pytest.mark.xdist_group(name))
             groups[item.nodeid] = name
+    if os.environ.get('PYTEST_XDIST_WORKER'):
+        # The groups first: they are the suite's long units (a module fixture's runs, up to
+        # 40 s; the wall-clock tests, which run alone). xdist's load-by-scope hands out the
+        # first quarter of the units round-robin and the rest as workers free up, so groups
+        # at the end of the order left one worker idle while the other finished a group.
+        # (The same order in every worker: xdist requires one collection.)
+        items.sort(key=lambda item: item.nodeid not in groups)
     run, worker = os.environ.get('PYTEST_XDIST_TESTRUNUID'), os.environ.get('PYTEST_XDIST_WORKER')
     if run and worker:
         path = _groups_file(run, worker)

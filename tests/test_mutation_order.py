@@ -27,7 +27,11 @@ def test_the_whole_run_comparison_is_left_out_only_for_code_both_runs_share():
               'uam_core.kernels.clik_fast.xǁClikRateǁ__init____mutmut_2',
               'uam_core.kernels.rk4_fast.x_stage__mutmut_1',
               'uam_core.schedule.xǁSimulationǁtick__mutmut_4',
-              'uam_runtime.cdr.x_encode__mutmut_1']
+              'uam_runtime.cdr.x_encode__mutmut_1',
+              # the parameters are loaded and checked once, for both runs
+              'uam_core.params.x__section__mutmut_1', 'uam_core.params.x__check_lift__mutmut_3',
+              'uam_core.param_files.x_config_files__mutmut_2',
+              'uam_core.spec_groups.x_check_waypoints__mutmut_1']
     differ = ['uam_core.control.quad.xǁQuadControllerǁstep__mutmut_1',
               'uam_core.control.computed_torque.xǁComputedTorqueǁstep__mutmut_62',
               'uam_core.kernels.loops_fast.x_quad_step__mutmut_1',
@@ -36,7 +40,8 @@ def test_the_whole_run_comparison_is_left_out_only_for_code_both_runs_share():
               'uam_core.plant.xǁMixerǁrotor_speeds__mutmut_5', 'uam_core.plant.x__fit__mutmut_3',
               'uam_core.plant.xǁPlantǁ__init____mutmut_2',
               'uam_core.schedule.xǁSimulationǁ__init____mutmut_7',
-              'uam_core.model.x__hand_built__mutmut_57', 'uam_core.params.x__section__mutmut_1']
+              'uam_core.model.x__hand_built__mutmut_57',
+              'uam_core.physical.xǁPhysicalParamsǁfrom_params__mutmut_1']
     assert all(order.cannot_kill(case, m) for m in shared)
     assert not any(order.cannot_kill(case, m) for m in differ)
     # Plant's __init__ builds the mixer the comparison replaces; its other methods do not
@@ -94,3 +99,18 @@ def test_the_plugin_drops_the_comparison_and_sorts_the_rest_fastest_first(tmp_pa
                        'uam_core.control.quad.xǁQuadControllerǁstep__mutmut_1')
     order.pytest_collection_modifyitems(None, _Config(tmp_path, dropped), items)
     assert [i.nodeid for i in items] == ['tests/a.py::fast', WHOLE + '[x]']
+
+
+def test_parameter_loading_mutants_run_their_own_tests_only():
+    loading = ['uam_core.params.x__check_lift__mutmut_3',
+               'uam_core.param_files.x_config_files__mutmut_2',
+               'uam_core.spec_groups.x_check_waypoints__mutmut_1']
+    for m in loading:
+        assert not order.outside_own_tests('tests/test_params.py::test_cross_key_checks', m)
+        assert not order.outside_own_tests('tests/test_typed_params.py::test_x[a]', m)
+        assert order.outside_own_tests('tests/test_plant.py::test_hover_holds', m)
+        assert order.outside_own_tests(WHOLE + '[nominal-stwca]', m)
+    # any other module's mutants keep every test; so do mutmut's own runs
+    for m in ('uam_core.plant.xǁPlantǁ__init____mutmut_2', 'uam_core.physical.x_f__mutmut_1',
+              'uam_core.paramsx', 'stats', ''):
+        assert not order.outside_own_tests('tests/test_plant.py::test_hover_holds', m)

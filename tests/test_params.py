@@ -365,3 +365,84 @@ def test_a_node_names_where_a_refused_value_came_from(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, 'argv', ['clik_node', *files, '-p', 'clik.damping:=-1.0'])
     assert parameters._from_file('clik_node', 'clik.damping') == (
         ' (from the command line: -p clik.damping:=-1.0)')
+
+
+# The vehicle of config/uam.yaml and tip_mass.yaml: weight (2 + 2 x 0.1) kg x 9.81 + 1.3 N
+# = 22.882 N, and 4 b w^2 = 1.2e-4 w^2 N, so the rotors lift it from w = 436.67 rad/s.
+LIFT = {'gravity': 9.81, 'uav.mass': 2.0, 'arm.link_mass': 0.1, 'scenario.tip_weight': 1.3,
+        'uav.thrust_coefficient': 3.0e-5}
+LIFT_KEYS = ('gravity', 'uav.mass', 'arm.link_mass', 'scenario.tip_weight',
+             'uav.thrust_coefficient', 'uav.rotor_speed_max')
+
+
+def _refusal(values, raw=None) -> str:
+    with pytest.raises(params.ParamError) as err:
+        params.check_consistency(values, raw)
+    return str(err.value)
+
+
+def test_lift_check_weighs_the_uav_both_links_and_the_payload_against_four_rotors():
+    """The refusal of a vehicle the rotors cannot carry is at the weight, not near it.
+
+    4 b w_max^2 against (m_uav + 2 m_link) g + tip weight: just above the threshold passes,
+    just below is refused with the figures it compared; without the links and the payload
+    the threshold moves to sqrt(m g / 4 b) = 404.35 rad/s.
+    """
+    params.check_consistency({**LIFT, 'uav.rotor_speed_max': 437.0})
+    msg = _refusal({**LIFT, 'uav.rotor_speed_max': 436.0})
+    assert msg == ('the rotors cannot lift the vehicle: maximum thrust 4 b w_max^2 = '
+                   '4 x 3e-05 x 436^2 = 22.8115 N is not above the weight 22.882 N '
+                   '(2.2 kg x 9.81 m/s^2 + tip weight 1.3 N; uav.mass, arm.link_mass, '
+                   'uav.thrust_coefficient, uav.rotor_speed_max)')
+    bare = {'gravity': 9.81, 'uav.mass': 2.0, 'uav.thrust_coefficient': 3.0e-5}
+    params.check_consistency({**bare, 'uav.rotor_speed_max': 405.0})
+    assert 'the weight 19.62 N (2 kg x 9.81 m/s^2;' in _refusal(
+        {**bare, 'uav.rotor_speed_max': 404.0})
+    # a set of values without the model's keys is not checked for lift
+    for key in ('gravity', 'uav.mass', 'uav.thrust_coefficient', 'uav.rotor_speed_max'):
+        params.check_consistency({k: v for k, v in {**LIFT, 'uav.rotor_speed_max': 436.0}.items()
+                                  if k != key})
+
+
+def test_lift_check_names_the_file_of_each_key_of_the_weight_and_thrust():
+    """The refusal names the file that set whichever key of the comparison it read."""
+    for key in LIFT_KEYS:
+        values = {**LIFT, 'uav.rotor_speed_max': 436.0}
+        assert _refusal(values, {key: (values[key], 'x.yaml')}).startswith(
+            'x.yaml: the rotors cannot lift the vehicle'), key
+
+
+def test_lowest_rotor_speed_that_lifts_the_vehicle_is_refused():
+    """4 b w_min^2 at or above the weight: the vehicle could neither hover nor descend."""
+    values = {**LIFT, 'uav.rotor_speed_max': 1000.0}
+    params.check_consistency({**values, 'uav.rotor_speed_min': 436.0})  # 22.81 N < 22.882
+    msg = _refusal({**values, 'uav.rotor_speed_min': 437.0},
+                   {'uav.rotor_speed_min': (437.0, 'm.yaml')})
+    assert msg == ('m.yaml: uav.rotor_speed_min: the rotors at their lowest speed push '
+                   '22.9163 N, not below the weight 22.882 N: the vehicle could neither '
+                   'hover nor descend')
+
+
+def test_inertia_check_is_the_triangle_inequality_of_principal_moments():
+    """Each principal moment at most the sum of the other two (a flat plate is the limit)."""
+    params.check_consistency({'uav.inertia': [1.24, 1.24, 2.48]})  # config/uam.yaml: the limit
+    params.check_consistency({'uav.inertia': [1.0, 1.0, 1.9]})
+    for inertia, axis, value, others in (([3.0, 1.0, 1.0], 'x', 3, 2),
+                                         ([1.0, 2.5, 1.0], 'y', 2.5, 2),
+                                         ([1.0, 1.0, 2.1], 'z', 2.1, 2)):
+        msg = _refusal({'uav.inertia': inertia}, {'uav.inertia': (inertia, 'i.yaml')})
+        assert msg == (f'i.yaml: uav.inertia: I{axis}{axis} = {value:g} exceeds the sum of the '
+                       f'other two ({others:g}): no rigid body has these principal moments')
+
+
+def test_rates_refusal_names_the_file_that_set_either_rate():
+    """The last file (in override order) of the two rates is named; each rate counts."""
+    bad = {'rates.physics': 1000.0, 'rates.control': 300.0}
+    for key in bad:
+        with pytest.raises(params.ParamError, match=r'^r\.yaml: rates\.control: 300\.0 Hz'):
+            params.check_rates(bad, {key: (bad[key], 'r.yaml')})
+    raw = {'rates.control': (300.0, 'a.yaml'), 'rates.physics': (1000.0, 'b.yaml')}
+    with pytest.raises(params.ParamError, match=r'^b\.yaml: '):
+        params.check_rates(bad, raw, ['a.yaml', 'b.yaml'])
+    with pytest.raises(params.ParamError, match=r'^a\.yaml: '):
+        params.check_rates(bad, raw, ['b.yaml', 'a.yaml'])

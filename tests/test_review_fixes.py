@@ -190,8 +190,8 @@ def test_a_batch_paper_does_not_replace_a_graph_paper(tmp_path):
     (out / 'nominal-stwca.gif').write_bytes(b'the graph run animated')
     r = uam('paper', '--batch', '--duration', '0.05', '--out', out)
     assert 'holds a paper of graph runs and their bags' in one_line(r)
-    assert sorted(p.name for p in out.iterdir()) == ['nominal-stwca.gif', 'nominal-stwca.mcap',
-                                                      'paper.json']
+    assert sorted(p.name for p in out.iterdir()) == [
+        'nominal-stwca.gif', 'nominal-stwca.mcap', 'paper.json']
     r = uam('paper', '--batch', '--duration', '0.05', '--no-progress', '--force',
             '--no-animations', '--out', out)
     assert r.returncode == 0, r.stderr

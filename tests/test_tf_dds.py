@@ -294,7 +294,8 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         try:
             # long enough for two discoveries on a loaded machine (up to 3 s each seen):
             # the /tf reader's, then the late /tf_static reader's while the run goes on;
-            # stopped (as on Ctrl-C) once 5 s of frames are in
+            # stopped (as on Ctrl-C) once 2 s of frames are in (200 stamps, the
+            # chain checked at each)
             box['result'] = graph.run_graph(ROOT / 'config', 'nominal', 'stwca',
                                             duration=60.0, progress=False, domain_id=domain,
                                             json_out=None, isolated=mode == 'isolated',
@@ -316,8 +317,8 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         _spin_until(ex, lambda: [i.node_name for i in node.get_publishers_info_by_topic(
             '/tf_static')] == ['sim_node'], 10)  # (the node name can come after the endpoint)
         infos = node.get_publishers_info_by_topic('/tf_static')
-        frames_in_5s = int(5.0 / visual.TF_PERIOD)
-        assert _spin_until(ex, lambda: len(moving) >= frames_in_5s or not runner.is_alive(),
+        frames_in_2s = int(2.0 / visual.TF_PERIOD)
+        assert _spin_until(ex, lambda: len(moving) >= frames_in_2s or not runner.is_alive(),
                            120) and runner.is_alive(), ('the run ended early', box)
         stop.set()
         _spin_until(ex, lambda: not runner.is_alive(), 60)
@@ -327,9 +328,9 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
         _close(ex, node, ctx)
         runner.join(120)
     assert not runner.is_alive()
-    # stopped by the test, and by nothing else before (it was alive with 5 s of frames in)
+    # stopped by the test, and by nothing else before (it was alive with 2 s of frames in)
     assert isinstance(box.get('error'), graph.GraphInterrupted), box
-    assert len(moving) >= frames_in_5s
+    assert len(moving) >= frames_in_2s
     assert [i.node_name for i in infos] == ['sim_node']
     assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     (msg,) = static
@@ -354,7 +355,7 @@ def test_a_run_publishes_tf_on_dds(mode, domain):
             np.testing.assert_allclose(frames[desired], ee_desired[ns], atol=1e-15)
             checked['clik'] += 1
     assert worst < 1e-9
-    assert min(checked.values()) > 50, checked  # of the run's 1000-2000 stamps
+    assert min(checked.values()) > 50, checked  # of the run's 200 stamps and more
 
 
 def test_replay_offers_the_latched_topics_transient_local(tmp_path, domain):

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from uam_core import params as params_mod
 
-from .paper import (CONTROLLERS, SCENARIOS, animation_names, claim_out_dir, default_out, publish, staging_dir,
-                    write_paper_outputs)
+from .paper import (CONTROLLERS, SCENARIOS, animation_names, claim_out_dir, default_out,
+                    publish, staging_dir, write_paper_outputs)
 from .batch_run import Interrupted, run_batch
 from .results import format_metrics
 
