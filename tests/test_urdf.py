@@ -222,3 +222,209 @@ def test_uam_urdf_prints_it_and_takes_params_files(tmp_path, phys):
         r = uam_command('urdf', *args)
         assert r.returncode == 2 and r.stdout == ''
         assert len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr, r.stderr
+
+
+# The URDF's element kinds and the attributes the URDF format requires of each shape.
+_SHAPE_ATTRIBUTES = {'box': {'size'}, 'cylinder': {'radius', 'length'}, 'sphere': {'radius'}}
+# A vehicle other than the configured one: another rotor arm and link length (with a link
+# inertia that stays physical), so that a size fixed to one configuration shows.
+_OTHER = {'uav.rotor_arm_length': 0.4, 'arm.link_length': 0.3, 'arm.link_inertia_joint': 0.004}
+
+
+def _shape(visual):
+    """(tag, {attribute: floats}) of a visual's one geometry, checked against the URDF format."""
+    shapes = list(visual.find('geometry'))
+    assert len(shapes) == 1, [s.tag for s in shapes]
+    shape = shapes[0]
+    assert set(shape.attrib) == _SHAPE_ATTRIBUTES[shape.tag], (shape.tag, shape.attrib)
+    return shape.tag, {k: _floats(v) for k, v in shape.attrib.items()}
+
+
+def _display(p):
+    """The drawn parts of the vehicle of parameters p: {part: (visual, shape, sizes)}."""
+    root = ET.fromstring(urdf.robot_description(PhysicalParams.from_params(p)))
+    links = _by_name(root, 'link')
+    parts = {}
+    body_visuals = links['base_link'].findall('visual')
+    # the body: one box and four cylinders, the rotor arms (named as the existing test finds them)
+    boxes = [v for v in body_visuals if _shape(v)[0] == 'box']
+    assert len(boxes) == 1
+    parts['body'] = boxes[0]
+    for i in range(1, 5):
+        parts[f'arm{i}'] = next(v for v in body_visuals if v.get('name') == f'rotor_arm{i}')
+        parts[f'disc{i}'], = links[f'rotor{i}'].findall('visual')
+    for name in ('link1', 'link2', 'end_effector'):
+        parts[name], = links[name].findall('visual')
+    return {k: (v, *_shape(v)) for k, v in parts.items()}
+
+
+@pytest.mark.parametrize('overrides', [{}, _OTHER], ids=['configured', 'other'])
+def test_display_geometry_has_the_documented_shapes_and_sizes(load, overrides):
+    """The display shapes and sizes docs/visualization.md states, for any vehicle.
+
+    Body box 0.4 x 0.4 x 0.16 and rotor disc radius 0.4, both times uav.rotor_arm_length;
+    rotor-arm cylinders of that length; each link a cylinder of radius L/25 and length L;
+    the end-effector sphere of radius L/10; every shape with the attributes URDF requires.
+    """
+    p = load(**overrides)
+    parts = _display(p)
+    l, L = p['uav.rotor_arm_length'], p['arm.link_length']
+    expected = {'body': ('box', {'size': (0.4 * l, 0.4 * l, 0.16 * l)}),
+                'end_effector': ('sphere', {'radius': (L / 10,)})}
+    for i in range(1, 5):
+        expected[f'disc{i}'] = ('cylinder', {'radius': (0.4 * l,)})
+        expected[f'arm{i}'] = ('cylinder', {'length': (l,)})
+    for name in ('link1', 'link2'):
+        expected[name] = ('cylinder', {'radius': (L / 25,), 'length': (L,)})
+    for part, (tag, sizes) in expected.items():
+        _, got_tag, got = parts[part]
+        assert got_tag == tag, part
+        for k, v in sizes.items():
+            assert got[k] == pytest.approx(v, rel=1e-12), (part, k)
+
+
+def test_vehicle_display_scales_with_the_rotor_arm_length(load):
+    """The UAV's drawing (body, rotor arms, discs) is sized from uav.rotor_arm_length alone.
+
+    The module's promise: the display geometry is sized from the rotor arm length. So a
+    vehicle with a longer rotor arm is the same drawing scaled: every size and offset of
+    the body, arm and disc visuals in the ratio of the two arm lengths.
+    """
+    a, b = load(), load(**_OTHER)
+    ratio = b['uav.rotor_arm_length'] / a['uav.rotor_arm_length']
+    pa, pb = _display(a), _display(b)
+    for part in ('body', *(f'{k}{i}' for k in ('arm', 'disc') for i in range(1, 5))):
+        (va, _, sa), (vb, _, sb) = pa[part], pb[part]
+        for k in sa:
+            assert sb[k] == pytest.approx(np.multiply(sa[k], ratio), rel=1e-12), (part, k)
+        xa, xb = (_floats(v.find('origin').get('xyz')) for v in (va, vb))
+        assert xb == pytest.approx(np.multiply(xa, ratio), rel=1e-12, abs=1e-15), part
+        # orientations do not scale
+        assert va.find('origin').get('rpy') == vb.find('origin').get('rpy'), part
+
+
+@pytest.mark.parametrize('overrides', [{}, _OTHER], ids=['configured', 'other'])
+def test_rotor_arms_are_rods_and_discs_sit_on_their_ends(load, overrides):
+    """Rotor arms are rods and each rotor's disc is a flat disc drawn at its rotor.
+
+    docs/visualization.md: 'four rotor-arm cylinders' and 'a disc' per rotor. An arm is
+    longer than it is thick; a disc is thinner than its radius, horizontal in the body
+    frame, centred on the rotor's axis, and sits on the arm's end: above the arm (clear of
+    its cylinder) and no further from the rotor than its own radius.
+    """
+    parts = _display(load(**overrides))
+    for i in range(1, 5):
+        _, _, arm = parts[f'arm{i}']
+        disc_visual, _, disc = parts[f'disc{i}']
+        (arm_r,), (arm_len,) = arm['radius'], arm['length']
+        assert 2 * arm_r < arm_len
+        (r,), (h,) = disc['radius'], disc['length']
+        assert h < r
+        x, y, z = _floats(disc_visual.find('origin').get('xyz'))
+        assert (x, y) == (0.0, 0.0)
+        assert _floats(disc_visual.find('origin').get('rpy')) == (0.0, 0.0, 0.0)
+        # the arm's cylinder is centred on the rotor's height (z = 0 of rotor and body)
+        assert arm_r < z - h / 2 and z < r
+
+
+def _rgba(material):
+    colours = material.findall('color')
+    assert len(colours) == 1, material.get('name')
+    rgba = _floats(colours[0].get('rgba'))
+    assert len(rgba) == 4 and all(0.0 <= c <= 1.0 for c in rgba), rgba
+    return rgba
+
+
+def _red(rgba):
+    r, g, b, _ = rgba
+    return r >= 0.5 and r > 2 * max(g, b)
+
+
+def test_every_visual_has_a_defined_colour_and_only_the_front_rotor_is_red(load):
+    """Each visual names one of the robot's materials, each a colour; rotor 1 alone is red.
+
+    A URDF material is defined once under <robot> with its <color rgba>, and a visual
+    refers to it by name. docs/visualization.md: rotor 1, the front one, is red (so the
+    heading shows in a viewer); the other rotors are not.
+    """
+    root = ET.fromstring(urdf.robot_description(PhysicalParams.from_params(load())))
+    colours = {m.get('name'): _rgba(m) for m in root.findall('material')}
+    visuals = list(root.iter('visual'))
+    assert visuals
+    for v in visuals:
+        materials = v.findall('material')
+        assert len(materials) == 1 and materials[0].get('name') in colours, v.get('name')
+    parts = _display(load())
+    disc_colours = [colours[parts[f'disc{i}'][0].find('material').get('name')]
+                    for i in range(1, 5)]
+    assert [_red(c) for c in disc_colours] == [True, False, False, False]
+
+
+def test_numbers_are_shortest_repr_without_negative_zero(phys):
+    """Every number in the URDF is Python's shortest round-trip repr and none is '-0.0'.
+
+    The module's promise: numbers are written as repr, so a parser reads back the very
+    floats; and no zero is written signed (a rotation taking z onto -z has a -0.0 pitch).
+    """
+    root = ET.fromstring(urdf.robot_description(phys))
+    textual = {'name', 'type', 'link'}  # the attributes that are names, not numbers
+    numbers = [t for e in root.iter() for k, v in e.attrib.items() if k not in textual
+               for t in v.split()]
+    assert len(numbers) > 100
+    for t in numbers:
+        assert t == repr(float(t)) and t != '-0.0', t
+
+
+def test_description_text_is_indented_markup_only(phys):
+    """The URDF text: the XML declaration, then elements only, indented two spaces a level.
+
+    URDF keeps all data in attributes, so no element has text but the indentation.
+    """
+    text = urdf.robot_description(phys)
+    lines = text.splitlines()
+    assert lines[0] == '<?xml version="1.0" encoding="utf-8"?>'
+    assert lines[1].startswith('<robot ') and lines[-1] == '</robot>'
+    for e in ET.fromstring(text).iter():
+        assert not (e.text or '').strip() and not (e.tail or '').strip(), e.tag
+    # robot > link > visual > geometry > shape: four levels below <robot>
+    depths = {len(s) - len(s.lstrip(' ')) for s in lines[2:-1]}
+    assert depths == {2, 4, 6, 8}
+
+
+@pytest.mark.parametrize('direction', [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0)], ids=['up', 'down'])
+def test_rod_visual_lies_along_a_vertical_link(phys, direction):
+    """A link straight up or down (the configured one is down): its rod points along it.
+
+    The cylinder's axis (z of the visual's rpy) is arm.link_direction, as for a tilted link.
+    """
+    vertical = dataclasses.replace(phys, arm=dataclasses.replace(phys.arm,
+                                                                 link_direction=direction))
+    root = ET.fromstring(urdf.robot_description(vertical))
+    for name in ('link1', 'link2'):
+        vis = _by_name(root, 'link')[name].find('visual')
+        R = pin.rpy.rpyToMatrix(*_floats(vis.find('origin').get('rpy')))
+        np.testing.assert_allclose(R[:, 2], direction, atol=1e-12)
+
+
+def test_urdf_element_has_the_uav_body_unless_asked_not_to(phys):
+    """urdf_element gives base_link the UAV's inertial by default, none with uav_inertial=False."""
+    body = _by_name(urdf.urdf_element(phys), 'link')['base_link'].find('inertial')
+    assert float(body.find('mass').get('value')) == phys.uav.mass
+    bare = _by_name(urdf.urdf_element(phys, uav_inertial=False), 'link')['base_link']
+    assert bare.find('inertial') is None
+
+
+def test_documented_thresholds_of_axes_and_link_inertia(phys):
+    """The limits the docstrings state: |v| < 1e-9 refused, and an inertia about the CoM <= 0.
+
+    unit accepts a vector of norm exactly 1e-9; rod_inertia refuses a link whose inertia
+    about its joint is exactly m (L/2)^2 (no inertia left about its centre of mass).
+    """
+    assert np.array_equal(urdf.unit((1e-9, 0.0, 0.0), 'v'), [1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match='zero'):
+        urdf.unit((0.9e-9, 0.0, 0.0), 'v')
+    m, L = phys.arm.link_mass, phys.arm.link_length
+    d = np.array([0.0, 0.0, -1.0])
+    with pytest.raises(ValueError, match='arm.link_inertia_joint'):
+        urdf.rod_inertia(m, L, m * (L / 2) ** 2, 1e-6, d)
+    urdf.rod_inertia(m, L, m * (L / 2) ** 2 * (1 + 1e-9), 1e-6, d)  # just above: a link
