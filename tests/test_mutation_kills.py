@@ -850,3 +850,221 @@ def test_a_plant_with_the_arm_held_carries_a_payload_with_the_arm_still_held(loa
     assert 0.0 < np.linalg.norm(plant.x[6:9]) < np.linalg.norm([0.3, 0.1, 0.0])  # slowed
     plant.step()
     assert np.isfinite(plant.x).all()
+
+
+def test_a_new_plant_has_no_payload_a_free_arm_and_nothing_applied(load, monkeypatch):
+    """A new plant has no payload, a free arm and nothing applied.
+
+    Plant's defaults (payload_mass 0, lock_arm False) and its keywords, which the
+    multibody plant passes on; a plant built is at rest: its rotors stopped (actual and
+    commanded speeds), no wrench U1..U4 and no joint torques applied, each of its size.
+    """
+    from uam_core import kernels
+    from uam_core.model import UamModel
+    from uam_core.physical import PhysicalParams
+    from uam_core.plant import MultibodyPlant
+
+    monkeypatch.setattr(kernels, 'ENABLED', False)  # the same plant, built faster
+    phys = PhysicalParams.from_params(load())
+    bare = UamModel(phys)
+    plant = MultibodyPlant(phys, 1e-3)
+    assert (plant.n, plant.lock_arm) == (8, False)
+    assert plant.model.total_mass == bare.total_mass and plant.model.payload_mass == 0.0
+    for name, size in (('speeds', 4), ('speeds_cmd', 4), ('wrench', 4), ('effort', 2)):
+        value = getattr(plant, name)
+        assert isinstance(value, np.ndarray) and value.shape == (size,), name
+        assert not value.any(), name
+    held = MultibodyPlant(phys, 1e-3, payload_mass=0.2, lock_arm=True)
+    assert (held.n, held.lock_arm) == (6, True)
+    assert held.model.total_mass == pytest.approx(bare.total_mass + 0.2, rel=1e-12)
+
+
+def test_the_turbulence_is_sampled_at_the_control_period_of_the_rates_given(load):
+    """The turbulence is sampled at the control period of the rates given.
+
+    Disturbance(p, rates=...) samples the Dryden turbulence at the given rates' control
+    period Tc, as one built from parameters with those rates does, not at p's own.
+    """
+    from uam_core.disturbance import Disturbance
+    from uam_core.mission import Rates
+
+    p = dict(load(), **{'scenario.wind.speed': 4.0, 'scenario.wind.drag_coefficient': 0.05,
+                        'scenario.dryden.intensity': [1.0, 0.8, 0.5]})
+    control = 0.5 * p['rates.control']
+    given = Disturbance(p, rates=Rates(p['rates.physics'], control))
+    built = Disturbance(dict(p, **{'rates.control': control}))
+    own = Disturbance(p)
+    assert given.tc == built.tc == 1.0 / control != own.tc
+    ts = [k * 0.013 for k in range(1, 60)]
+    np.testing.assert_array_equal([given.wind(t) for t in ts], [built.wind(t) for t in ts])
+    assert any(np.any(given.wind(t) != own.wind(t)) for t in ts)
+
+
+@pytest.mark.parametrize('extra', [
+    {'scenario.sine_force.frequency': 0.7},  # no amplitude
+    {'scenario.sine_force.amplitude': [0.4, 0.0, 0.0]},  # no frequency
+    {'scenario.wind.speed': 4.0, 'scenario.gust.amplitude': [1.0, 0.0, 0.0]},  # no drag
+    {'scenario.wind.drag_coefficient': 0.05},  # no wind
+])
+def test_an_extra_force_with_a_zero_factor_is_off(load, extra):
+    """An extra force with a zero factor is off.
+
+    The scenario's zeros turn a disturbance off (config/scenarios: "zeros = off"; a drag
+    coefficient of 0: no wind force): a sine without amplitude or without frequency, a
+    wind without drag, a drag without wind leave the step force alone, and sample()
+    returns it as the object held (its docstring).
+    """
+    from uam_core.disturbance import Disturbance
+
+    d = Disturbance(dict(load(scenario='uav_force_x'), **extra))
+    assert d.force.any()
+    for t in (d.start, d.start + 1.3, d.start + 6.25):
+        assert d.sample(t) is d.force
+
+
+def test_the_hand_built_model_is_not_the_urdf_parsers_and_each_frame_is_named_once(load):
+    """The hand-built model is not the URDF parser's, and each frame is named once.
+
+    source='hand' writes the model joint by joint (the check tests/test_urdf.py makes
+    compares two builds): its only frame besides the universe is the end effector; the
+    URDF model has the robot description's frames, each name once, its end effector
+    frame the description's own.
+    """
+    from uam_core import urdf
+    from uam_core.model import UamModel
+    from uam_core.physical import PhysicalParams
+
+    phys = PhysicalParams.from_params(load())
+    hand, parsed = UamModel(phys, source='hand'), UamModel(phys)
+    assert [f.name for f in hand.pin.frames] == ['universe', urdf.END_EFFECTOR]
+    assert hand.ee_frame == 1
+    names = [f.name for f in parsed.pin.frames]
+    assert len(names) > 2 and len(set(names)) == len(names)
+    assert parsed.ee_frame == parsed.pin.getFrameId(urdf.END_EFFECTOR)
+
+
+def test_slots_read_and_write_one_element_as_a_python_float_with_their_doc():
+    """Slots read and write one element as a Python float, with their doc.
+
+    uam_core.control.slots: a state or parameter slot is a property over self._s[i] or
+    self._p[i] that reads the element as a float (or as ``kind``), writes it, and carries
+    the docstring given.
+    """
+    from uam_core.control.slots import param_slot, state_slot
+
+    class Block:
+        a = state_slot(1, 'the state a')
+        b = param_slot(2, 'the gain b')
+        c = param_slot(0, 'the switch c', bool)
+
+        def __init__(self):
+            self._s, self._p = np.zeros(3), np.zeros(3)
+
+    blk = Block()
+    blk.a, blk.b, blk.c = 2.5, -0.75, True
+    np.testing.assert_array_equal(blk._s, [0.0, 2.5, 0.0])
+    np.testing.assert_array_equal(blk._p, [1.0, 0.0, -0.75])
+    assert (blk.a, blk.b, blk.c) == (2.5, -0.75, True)
+    assert type(blk.a) is float and type(blk.b) is float and type(blk.c) is bool
+    assert (Block.a.__doc__, Block.b.__doc__, Block.c.__doc__) == (
+        'the state a', 'the gain b', 'the switch c')
+
+
+def _halve(x):
+    return x / 2.0
+
+
+def test_jit_compiles_with_numba_cached_with_numpys_error_model():
+    """Jit compiles with numba, cached, with numpy's error model.
+
+    uam_core.kernels.jit: a numba dispatcher (not the Python function) with cache=True
+    (the compiled code cached on disk, the module docstring) and error_model='numpy'
+    (IEEE arithmetic: a division by zero gives inf as numpy's, not an exception).
+    """
+    from numba.core.caching import FunctionCache
+    from numba.core.dispatcher import Dispatcher
+
+    from uam_core import kernels
+
+    d = kernels.jit(_halve)
+    assert isinstance(d, Dispatcher) and d.py_func is _halve
+    assert d.targetoptions['error_model'] == 'numpy'
+    assert isinstance(d._cache, FunctionCache)
+
+
+@pytest.mark.parametrize('law', ['stwca', 'implicit_stw'])
+def test_adapted_gains_are_k1_and_k2_of_each_loop(load, law):
+    """Adapted gains are K1 and K2 of each loop.
+
+    adapted_gains() of the arm's computed torque is (2, 2), the q1 and q2 loops' K1, K2;
+    the quadrotor controller's is (4, 2), those of the z, roll, pitch and yaw loops.
+    """
+    from uam_core.control.computed_torque import ComputedTorque
+    from uam_core.control.quad import QuadController
+
+    p = load(controller=law)
+    ct, quad = ComputedTorque(p, 0.001), QuadController(p, 0.001)
+    want = [[lp.stw.k1, lp.stw.k2] for lp in ct.loops]
+    assert ct.adapted_gains().shape == (2, 2)
+    np.testing.assert_array_equal(ct.adapted_gains(), want)
+    assert list(quad.inner) == ['z', 'roll', 'pitch', 'yaw']
+    want = [[lp.stw.k1, lp.stw.k2] for lp in quad.inner.values()]
+    assert quad.adapted_gains().shape == (4, 2)
+    np.testing.assert_array_equal(quad.adapted_gains(), want)
+
+
+def test_a_pid_feedforward_switched_off_live_is_off(load):
+    """A PID feedforward switched off live is off.
+
+    control.pid.feedforward full -> none through QuadController.configure (uam set): the
+    inner loops stop carrying the model terms (a_ref), as a controller built with none.
+    """
+    from uam_core.control.gains import QuadParams
+    from uam_core.control.quad import QuadController
+
+    p = load(controller='pid', **{'control.pid.feedforward': 'full'})
+    quad = QuadController(p, 0.001)
+    assert quad.model_based is True
+    assert all(loop.feedforward is True for loop in quad.inner.values())
+    quad.configure(QuadParams.from_params(dict(p, **{'control.pid.feedforward': 'none'})))
+    assert quad.model_based is False
+    assert all(loop.feedforward is False for loop in quad.inner.values())
+
+
+def test_clik_without_kernels_gives_the_compiled_references(load, monkeypatch):
+    """CLIK without kernels gives the compiled references.
+
+    With uam_core.kernels off (UAM_KERNELS=0) the CLIK of eq. 21 runs its readable
+    Python (damped least squares with mu^2 I, 6 x 6) and gives the references the
+    compiled rate gives, period after period.
+    """
+    from uam_core import kernels
+    from uam_core.clik import Clik
+    from uam_core.signals import Measurement
+
+    p = load()
+    cliks = []
+    for on in (True, False):
+        monkeypatch.setattr(kernels, 'ENABLED', on)
+        cliks.append(Clik(p, 0.002))
+    assert cliks[0]._fast is not None and cliks[1]._fast is None
+    for k in range(6):
+        meas = Measurement(0.002 * k, (0.1, -0.2, 1.0), (0.0,) * 3, (0.02, -0.01, 0.3),
+                           (0.1, 0.05, 0.0), (0.2, -0.4), (0.0, 0.0))
+        on, off = (c.step(meas) for c in cliks)
+        for name in ('t', 'zeta', 'zeta_dot', 'zeta_ddot', 'kappa_d'):
+            np.testing.assert_allclose(getattr(off, name), getattr(on, name),
+                                       rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_an_unknown_trajectory_is_a_value_error_naming_the_choices():
+    """An unknown trajectory is a ValueError naming the choices.
+
+    trajectory_params raises ValueError (its docstring) for a name not in KINDS, and the
+    message lists every trajectory there is.
+    """
+    from uam_core.trajectory import KINDS, trajectory_params
+
+    with pytest.raises(ValueError, match='spiral') as err:
+        trajectory_params({'trajectory': 'spiral'})
+    assert all(kind in str(err.value) for kind in KINDS)

@@ -176,3 +176,12 @@ def test_graph_equals_batch_on_a_new_trajectory(tmp_path, domain):
     assert np.abs(a['q'][-1, :2] - a['q'][0, :2]).max() > 0.05  # it flew the figure eight
     for key in ('q', 'v', 'wrench', 'effort'):
         assert np.abs(tr[key] - a[key]).max() <= 1e-9, key
+
+
+def test_ramped_phase_starts_at_rest_and_no_ramp_is_full_speed_from_t_0():
+    """ramped_phase: r = 0 before t = 0 and at t = 0 of a ramp; ramp_time 0 is r = 1 from t = 0."""
+    from uam_core.trajectory import ramped_phase
+    assert ramped_phase(-0.1, 3.0) == (0.0, 0.0) and ramped_phase(0.0, 3.0) == (0.0, 0.0)
+    assert ramped_phase(-0.1, 0.0) == (0.0, 0.0)
+    assert ramped_phase(0.0, 0.0) == (0.0, 1.0) and ramped_phase(2.0, 0.0) == (2.0, 1.0)
+    assert ramped_phase(4.0, 3.0) == (2.5, 1.0)  # g = t - T/2 once ramped up

@@ -114,7 +114,7 @@ def ramped_phase(t: float, ramp_time: float) -> tuple[float, float]:
     :return: (g [s], r [1]).
     """
     T = ramp_time
-    if t <= 0.0:
+    if t < 0.0:  # (at t = 0 a ramp starts from r = 0 below, and no ramp is r = 1)
         return 0.0, 0.0
     if T <= 0.0 or t >= T:
         return t - 0.5 * T, 1.0
