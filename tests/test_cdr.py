@@ -279,3 +279,94 @@ def test_one_measurement_a_tick_is_what_decode_state_gives_each_node(tick):
                 assert np.array_equal(getattr(m, field), getattr(want, field),
                                       equal_nan=True), field
     assert wire.measurement(0.06, odom, joints).t == 0.06  # another tick: decoded anew
+
+
+def test_diagnostic_array_strings_of_every_length_are_aligned_as_cdr_requires():
+    """A DiagnosticArray with strings of every length mod 4 is aligned as CDR requires.
+
+    Each sequence count after a string is aligned to 4 from the encapsulation header
+    (padding 0 to 3 bytes): the bytes equal rosbags' serialization and rclpy reads back
+    every field.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    words = ('', 'a', 'ab', 'abc', 'abcd')
+    tree = {'header': {'stamp': {'sec': 12, 'nanosec': 345_678_901}, 'frame_id': 'frame'},
+            'status': [{'level': level, 'name': 'node/' + words[i % 5],
+                        'message': words[(i + 1) % 5], 'hardware_id': words[i % 5],
+                        'values': [{'key': words[(i + k) % 5], 'value': words[(i + 2 * k) % 5]}
+                                   for k in range(i % 3)]}
+                       for i, level in enumerate((0, 1, 2, 3, 0, 1, 2, 3, 0, 1))]}
+    data = wire.diagnostics_bytes(tree)
+    assert data == _rosbags_bytes(topics.TOPICS['/uam/diagnostics'], tree)
+    want = DiagnosticArray()
+    want.header.frame_id = 'frame'
+    want.header.stamp.sec, want.header.stamp.nanosec = 12, 345_678_901
+    want.status = [DiagnosticStatus(level=bytes((s['level'],)), name=s['name'],
+                                    message=s['message'], hardware_id=s['hardware_id'],
+                                    values=[KeyValue(**kv) for kv in s['values']])
+                   for s in tree['status']]
+    assert deserialize_message(data, DiagnosticArray) == want
+
+
+@pytest.mark.parametrize('sizes', [((2, 2, 2, 0), (2, 0, 0, 0)), ((2, 2, 2, 0), (2, 2, 2, 0))],
+                         ids=['4 slots', '6 slots'])
+def test_template_of_many_slots_writes_each_block_where_rclpy_reads_it(sizes):
+    """A template with more than three slots writes one block per slot, in order.
+
+    A JointTrajectory with two points (four or six float64 slots) from the template
+    builder: the bytes equal rosbags' serialization, rclpy reads the stamp and every block
+    where encode put it, the template's reader gives the blocks back, and a missing block
+    raises ValueError.
+    """
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    o = cdr._Out()
+    o.header('world_frame')
+    o.strings(['q1', 'q2'])
+    o.u32(len(sizes))  # points
+    for point in sizes:
+        for n in point:  # positions, velocities, accelerations, effort
+            o.seq_doubles(n)
+        o.stamp()  # time_from_start
+    t = cdr.Template(o)
+    values = iter(0.5 + 1.25 * k for k in range(100))
+    points = [[tuple(next(values) for _ in range(n)) for n in point] for point in sizes]
+    blocks = [b for point in points for b in point if b]
+    ns = 7_000_000_123
+    data = t.encode(ns, *blocks)
+    fields = ('positions', 'velocities', 'accelerations', 'effort')
+    tree = {'header': {'stamp': {'sec': 7, 'nanosec': 123}, 'frame_id': 'world_frame'},
+            'joint_names': ['q1', 'q2'],
+            'points': [{**{f: list(b) for f, b in zip(fields, point)},
+                        'time_from_start': {'sec': 0, 'nanosec': 0}} for point in points]}
+    assert data == _rosbags_bytes('trajectory_msgs/msg/JointTrajectory', tree)
+    want = JointTrajectory(joint_names=['q1', 'q2'], points=[
+        JointTrajectoryPoint(**dict(zip(fields, point))) for point in points])
+    want.header.frame_id = 'world_frame'
+    want.header.stamp.sec, want.header.stamp.nanosec = 7, 123
+    assert deserialize_message(data, JointTrajectory) == want
+    assert t.match(data) == (ns, blocks)
+    with pytest.raises(ValueError, match=f'{len(blocks) - 1} value blocks for {len(blocks)} '
+                                         'slots'):
+        t.encode(ns, *blocks[:-1])
+
+
+def test_measurement_of_a_new_joint_velocity_is_decoded_anew():
+    """A joint state sharing only its position object with the last one gets its own dq.
+
+    wire.measurement reuses the tick's Measurement only if both the positions and the
+    velocities are the objects it was decoded from; otherwise it is decode_state's.
+    """
+    from uam_core.signals import decode_state
+
+    odom = wire.Odometry((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), (0.1, 0.0, 0.0),
+                         (0.0, 0.0, 0.2))
+    q = (0.3, -0.4)
+    first = wire.Joints(q, (1.0, 2.0), (0.0, 0.0))
+    second = wire.Joints(q, (5.0, 6.0), (0.0, 0.0))
+    wire.measurement(0.123, odom, first)
+    m = wire.measurement(0.123, odom, second)
+    want = decode_state(0.123, odom, second)
+    assert tuple(m.dq) == tuple(want.dq) == (5.0, 6.0)
+    assert tuple(m.q) == tuple(want.q)
