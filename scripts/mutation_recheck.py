@@ -10,7 +10,8 @@ another. This copies the TEST_FILEs (paths in the repository) into the run's
 once per survivor of ``mutmut-results.txt`` with that mutant switched on, the way mutmut
 switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
 the tests that call the mutated function (found as mutmut finds them; ``-k`` leaves out
-tests by name as the run's selection does), and writes
+tests by name as the run's selection does, and scripts/mutation_order.py's rules those
+that the run left out for that mutant), the fastest first, and writes
 ``mutants/rechecked.json``: {mutant: 'killed' | 'survived'} (with ``--shard K/N``, the
 K-th of N interleaved parts of the survivors, into ``rechecked-K.json``: N processes side
 by side), which scripts/mutation_report.py counts, as it goes. Prints a line per killed
@@ -153,10 +154,18 @@ def main(argv: list[str]) -> int:
         print(f'mutation_recheck: {" ".join(tests)}: pytest could not run them, or none passed '
               'without a mutant', file=sys.stderr)
         return 2
+    # the run's rules (scripts/mutation_order.py): which tests a mutant's run leaves out,
+    # and its tests fastest first by the run's own durations
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import mutation_order
+    durations = mutation_order._load(Path.cwd())
     verdict = {}
     out = Path('rechecked.json' if shards == 1 else f'rechecked-{shard}.json')
     for name in survivors[shard::shards]:
-        calling = by_function.get(re.sub(r'__mutmut_\d+$', '', name), [])
+        calling = sorted((t for t in by_function.get(re.sub(r'__mutmut_\d+$', '', name), [])
+                          if not (mutation_order.cannot_kill(t, name)
+                                  or mutation_order.outside_own_tests(t, name))),
+                         key=lambda t: durations.get(t, float('inf')))
         os.environ['MUTANT_UNDER_TEST'] = name
         verdict[name] = 'killed' if calling and _pytest(calling) != 0 else 'survived'
         if verdict[name] == 'killed':
