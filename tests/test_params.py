@@ -1,11 +1,12 @@
 """Bad parameter files give one-line errors naming the file and the key (issue 2 item 2)."""
 
+import os
 import shutil
 import sys
 
 import pytest
 
-from uam_core import params
+from uam_core import param_files, params
 from conftest import CONFIG
 
 
@@ -446,3 +447,187 @@ def test_rates_refusal_names_the_file_that_set_either_rate():
         params.check_rates(bad, raw, ['a.yaml', 'b.yaml'])
     with pytest.raises(params.ParamError, match=r'^a\.yaml: '):
         params.check_rates(bad, raw, ['b.yaml', 'a.yaml'])
+
+
+def test_a_group_name_given_a_value_lists_the_group(tmp_path):
+    """`helix: 5.0`: refused naming the file, the group and up to three of its keys."""
+    f = tmp_path / 'g.yaml'
+    files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    for key, listed in (('rates', 'rates.control, rates.physics'),
+                        ('pick_and_place', 'pick_and_place.hold_time, '
+                         'pick_and_place.move_time, pick_and_place.waypoints'),
+                        ('clik', 'clik.acceleration_filter, clik.damping, clik.gain, ...')):
+        f.write_text(f'/**:\n  ros__parameters:\n    {key}: 5.0\n')
+        with pytest.raises(params.ParamError) as err:
+            params.load(files)
+        assert str(err.value) == (f'{f}: {key}: a group of parameters ({listed}), '
+                                  'not a value'), key
+
+
+def test_a_node_setting_is_accepted_and_left_out(tmp_path):
+    f = tmp_path / 'n.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    command_timeout: 0.5\n')
+    files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    p = params.load(files, node_setting=lambda key: key == 'command_timeout')
+    assert 'command_timeout' not in p and p['gravity'] == 9.81
+    with pytest.raises(params.ParamError, match='command_timeout: unknown parameter'):
+        params.load(files)
+
+
+def test_missing_key_names_every_file_read(tmp_path):
+    files = params.config_files(CONFIG, 'nominal', 'stwca')[1:3]
+    with pytest.raises(params.ParamError) as err:
+        params.load(files, specs=params.MODEL_SPECS, strict_unknown=False)
+    assert str(err.value).startswith(f'{files[0]}, {files[1]}: missing key gravity')
+    without_law = params.config_files(CONFIG, 'nominal', 'stwca')[:2]
+    with pytest.raises(params.ParamError, match=': missing key '):  # control.law among them
+        params.load(without_law, strict_unknown=False)
+
+
+def test_load_and_check_model_apply_a_node_section_to_that_node_only(tmp_path):
+    f = tmp_path / 'f.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    scenario:\n      tip_weight: 0.5\n'
+                 'sim_node:\n  ros__parameters:\n    scenario:\n      tip_weight: 900.0\n')
+    files = list(params.config_files(CONFIG, 'tip_mass', 'stwca')) + [f]
+    assert params.load(files, node_name='clik_node')['scenario.tip_weight'] == 0.5
+    params.check_model(files, 'clik_node')
+    with pytest.raises(params.ParamError, match=f'^{f}: the rotors cannot lift the vehicle'):
+        params.check_model(files, 'sim_node')
+    with pytest.raises(params.ParamError, match=f'^{f}: the rotors cannot lift the vehicle'):
+        params.load(files, node_name='sim_node')
+
+
+def test_load_names_the_last_file_of_the_keys_in_conflict(tmp_path):
+    """The file that overrode one of the keys in conflict is named, not the model file."""
+    f = tmp_path / 'o.yaml'
+    files = list(params.config_files(CONFIG, 'nominal', 'stwca')) + [f]
+    for text, words in (('rates:\n      physics: 1500.0', 'rates.control: 1000.0 Hz'),
+                        ('uav:\n      rotor_speed_max: 100.0', 'the rotors cannot lift'),
+                        ('arm:\n      link_mass: 1.0', 'arm.link_inertia_joint: ')):
+        f.write_text(f'/**:\n  ros__parameters:\n    {text}\n')
+        with pytest.raises(params.ParamError) as err:
+            params.load(files)
+        assert str(err.value).startswith(f'{f}: {words}'), str(err.value)
+
+
+def test_consistency_refusals_name_the_file_of_each_key_compared():
+    speeds = {'uav.rotor_speed_min': 900.0, 'uav.rotor_speed_max': 800.0}
+    link = {'arm.link_inertia_joint': 0.0015, 'arm.link_mass': 0.1, 'arm.link_length': 0.25}
+    for values, words in ((speeds, 'uav.rotor_speed_min: 900.0 is above'),
+                          (link, 'arm.link_inertia_joint: 0.0015 must exceed')):
+        for key in values:
+            msg = _refusal(values, {key: (values[key], 'k.yaml')})
+            assert msg.startswith(f'k.yaml: {words}'), (key, msg)
+        raw = {k: (v, f'{k}.yaml') for k, v in values.items()}
+        for last in values:
+            order = [f'{k}.yaml' for k in values if k != last] + [f'{last}.yaml']
+            with pytest.raises(params.ParamError, match=f'^{last}.yaml: '):
+                params.check_consistency(values, raw, order)
+    # the inertia about the joint must exceed m (L/2)^2: equal to it is refused
+    m, length = 0.1, 0.25
+    assert 'must exceed' in _refusal({'arm.link_inertia_joint': m * (length / 2.0) ** 2,
+                                      'arm.link_mass': m, 'arm.link_length': length})
+
+
+def test_a_section_name_is_its_last_name_whatever_it_ends_with():
+    assert params._section('/ns/sim_nodeX') == 'sim_nodeX'
+    assert params._section('quad_controllerXX/') == 'quad_controllerXX'
+
+
+def test_a_shared_key_in_a_node_section_names_the_file_and_the_section(tmp_path):
+    f = tmp_path / 's.yaml'
+    f.write_text('/ns/sim_node:\n  ros__parameters:\n    gravity: 1.0\n')
+    with pytest.raises(params.ParamError) as err:
+        params.read_yaml_params(f, 'sim_node')
+    assert str(err.value).startswith(f'{f}: /ns/sim_node: gravity is read by sim_node, '
+                                     'clik_node'), str(err.value)
+
+
+def _parse_refusal(text) -> str | None:
+    try:
+        param_files.parse_yaml(text, 'w.yaml')
+    except params.ParamError as exc:
+        return str(exc)
+    return None
+
+
+def _bounded(pad: int, aliases_first: bool) -> str:
+    # s expands to 10 values, m to 34; 585 aliases of m and `pad` scalars: 20000 values
+    # with pad = 65 (the scalars: the 4 keys, s's 9, m's 2 keys, the pad)
+    head = 's: &s [1, 2, 3, 4, 5, 6, 7, 8, 9]\nm: &m {a: *s, b: [*s, *s]}\n'
+    t = 't: [' + ', '.join(['*m'] * 585) + ']\n'
+    p = 'pad: [' + ', '.join(['0'] * pad) + ']\n'
+    return head + (t + p if aliases_first else p + t)
+
+
+def test_yaml_bounds_are_exact_and_say_which_and_where():
+    """MAX_NODES values (aliases expanded) and MAX_DEPTH levels pass; one more is refused."""
+    assert param_files.MAX_NODES == 20000 and param_files.MAX_DEPTH == 64
+    assert _parse_refusal(_bounded(65, True)) is None
+    assert _parse_refusal(_bounded(65, False)) is None
+    assert _parse_refusal(_bounded(66, True)) == (
+        'w.yaml: refused: more than 20000 values (line 4)')
+    assert _parse_refusal(_bounded(66, False)) == (
+        'w.yaml: refused: an alias to line 2 takes it past 20000 values (aliases expanded)')
+    deep = 'a:\n  ' + '[' * 63 + ']' * 63  # the root mapping and 63 sequences
+    assert _parse_refusal(deep) is None
+    assert _parse_refusal('a:\n  ' + '[' * 64 + ']' * 64) == (
+        'w.yaml: refused: nested more than 64 levels deep (line 2)')
+    # the depth is back to its own after a sibling
+    assert _parse_refusal('a: [[], ' + '[' * 62 + ']' * 62 + ']') is None
+    assert _parse_refusal('a: [[], ' + '[' * 63 + ']' * 63 + ']') == (
+        'w.yaml: refused: nested more than 64 levels deep (line 1)')
+    assert _parse_refusal('a: 1\nb: &b [1, *b]\n') == (
+        'w.yaml: refused: line 2: an alias inside the node it refers to (a structure that '
+        'contains itself)')
+    assert _parse_refusal('a: \x07\n').startswith(
+        'w.yaml: not valid YAML (unacceptable character #x0007')
+
+
+def test_read_text_file_limits_and_errors(tmp_path):
+    f = tmp_path / 'f.yaml'
+    f.write_text('0123456789')
+    assert param_files.read_text_file(f, limit=10) == '0123456789'
+    with pytest.raises(params.ParamError) as err:
+        param_files.read_text_file(f, limit=9)
+    assert str(err.value) == f'{f}: 10 bytes, more than the 9 a parameter file may have'
+    with pytest.raises(params.ParamError) as err:
+        param_files.read_text_file(f / 'x')
+    assert str(err.value) == f'{f / "x"}: cannot read (Not a directory)'
+    mem = '/proc/self/mem'  # Linux: a regular file whose read at offset 0 fails
+    if os.path.exists(mem):
+        with pytest.raises(params.ParamError, match=r'^/proc/self/mem: cannot read \('):
+            param_files.read_text_file(mem)
+
+
+def test_config_files_refuse_a_path_for_a_name_and_name_the_trajectory(tmp_path):
+    for kind, folder in (('scenario', 'scenarios'), ('controller', 'controllers'),
+                         ('trajectory', 'trajectories')):
+        for name in ('', '..', '.', 'a/b'):
+            names = {'scenario': 'nominal', 'controller': 'pid', kind: name}
+            with pytest.raises(params.ParamError) as err:
+                params.config_files(CONFIG, names['scenario'], names['controller'],
+                                    names.get('trajectory'))
+            assert str(err.value) == (f'{kind} {name!r}: a file name of {CONFIG / folder} '
+                                      'without .yaml, not a path'), (kind, name)
+    files = params.config_files(CONFIG, 'nominal', 'pid', 'lemniscate')
+    assert [f.relative_to(CONFIG).as_posix() for f in files] == [
+        'uam.yaml', 'mission.yaml', 'trajectories/lemniscate.yaml', 'controllers/pid.yaml',
+        'scenarios/nominal.yaml']
+    with pytest.raises(params.ParamError) as err:
+        params.config_files(CONFIG, 'nominal', 'pid', 'spiral')
+    assert str(err.value) == (f'{CONFIG / "trajectories" / "spiral.yaml"}: no such trajectory '
+                              '"spiral" (choices: helix, lemniscate, pick_and_place)')
+
+
+def test_lift_refusals_at_the_weight_exactly_and_the_file_of_each_key():
+    """Thrust equal to the weight is refused (at w_max: cannot climb; at w_min: cannot descend)."""
+    exact = {'gravity': 4.0, 'uav.mass': 1.0, 'uav.thrust_coefficient': 0.25}  # 4 b 2^2 = 4 N
+    assert _refusal({**exact, 'uav.rotor_speed_max': 2.0}).startswith(
+        'the rotors cannot lift the vehicle')
+    assert _refusal({**exact, 'uav.rotor_speed_min': 2.0, 'uav.rotor_speed_max': 9.0}).startswith(
+        'uav.rotor_speed_min: the rotors at their lowest speed push 4 N')
+    values = {**LIFT, 'uav.rotor_speed_min': 437.0, 'uav.rotor_speed_max': 1000.0}
+    for key in ('uav.rotor_speed_min', *LIFT_KEYS[:-1]):
+        assert _refusal(values, {key: (values[key], 'x.yaml')}).startswith(
+            'x.yaml: uav.rotor_speed_min: the rotors at their lowest speed'), key
