@@ -115,8 +115,10 @@ def _load(rootdir: Path) -> dict[str, float]:
 
 
 def pytest_collection_modifyitems(session, config, items) -> None:
-    """Leave out the tests that cannot kill the mutant or are not its module's own, and
-    sort the rest fastest first.
+    """Leave out the tests a mutant's run does not need, and sort the rest fastest first.
+
+    Left out: those that cannot kill it (:func:`cannot_kill`) and those not its module's
+    own (:func:`outside_own_tests`).
 
     Sorted in place by recorded duration (stable for ties).
 
