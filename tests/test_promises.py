@@ -207,10 +207,11 @@ def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
     box = {}
 
     def run():
-        # (10 s: composed, the run starts at once and runs at several times real time;
-        # the listener's discovery of the publishers takes a good part of a second)
-        box['r'] = uam('run', '--duration', '10.0', '--no-record', '--no-progress', '--json',
-                       env=_env(ROS_DOMAIN_ID=str(domain)))
+        # (real time, 3 s: the run's wall time must not depend on the machine's speed.
+        # A lockstep run flies 10 s in about 2 s of wall time composed, and on a loaded CI
+        # it ended before the listener had discovered its publishers: 0 clocks heard.)
+        box['r'] = uam('run', '--realtime', '--duration', '3.0', '--no-record',
+                       '--no-progress', '--json', env=_env(ROS_DOMAIN_ID=str(domain)))
     worker = threading.Thread(target=run, daemon=True)
     worker.start()
     try:
@@ -226,7 +227,7 @@ def test_a_ros_domain_id_you_set_is_used_as_it_is(domain):
     assert json.loads(r.stdout.strip().splitlines()[-1])['domain_id'] == domain
     assert len(heard['clock']) > 100 and len(heard['odom']) > 100
     t = heard['clock'][-1].clock
-    assert t.sec * 1e9 + t.nanosec <= 10e9
+    assert t.sec * 1e9 + t.nanosec <= 3e9
     assert math.isfinite(heard['odom'][-1].pose.pose.position.z)
     # unset: a fresh id of its own, never the default 0 every stray ROS process uses
     env = _env()
