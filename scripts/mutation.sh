@@ -60,8 +60,8 @@ case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be o
 fast_tests() {
   tests=
   for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
-           tests/test_plant.py tests/test_params.py tests/test_cdr.py tests/test_contracts.py \
-           tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
+           tests/test_plant.py tests/test_params.py tests/test_param_readers.py tests/test_cdr.py \
+           tests/test_contracts.py tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
            tests/test_control_switches.py tests/test_debug.py tests/test_trajectories.py \
            tests/test_implicit_stw.py tests/test_typed_params.py tests/test_payload_pickup.py \
            tests/test_kernels.py tests/test_mutation_kills.py; do

@@ -74,7 +74,8 @@ def cannot_kill(nodeid: str, mutant: str) -> bool:
 # the rule can lower the score, never raise it.
 OWN_TESTS = {
     ('uam_core.params.', 'uam_core.param_files.', 'uam_core.spec_groups.'): (
-        'tests/test_params.py', 'tests/test_typed_params.py', 'tests/test_trajectories.py'),
+        'tests/test_params.py', 'tests/test_param_readers.py', 'tests/test_typed_params.py',
+        'tests/test_trajectories.py'),
 }
 
 

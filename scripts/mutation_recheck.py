@@ -7,8 +7,9 @@ Run by ``MUTATION_RECHECK=1 scripts/mutation.sh`` in the run's work folder:
 A full run takes tens of minutes; a test written to kill some survivors should not need
 another. This copies the TEST_FILEs (paths in the repository) into the run's
 ``mutants/tests``, runs them in this one process once unmutated (they must pass), then
-once per survivor of ``mutmut-results.txt`` with that mutant switched on, the way mutmut
-switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
+once per survivor of ``mutmut-results.txt`` (each in a child forked from this process,
+so that a mutant that crashes ends only its child) with that mutant switched on, the way
+mutmut switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every call): only
 the tests that call the mutated function (found as mutmut finds them; ``-k`` leaves out
 tests by name as the run's selection does, and scripts/mutation_order.py's rules those
 that the run left out for that mutant), the fastest first, and writes
@@ -48,22 +49,42 @@ def _alarm(signum, frame):
 
 
 def _pytest(tests: list[str]) -> int:
-    """Return pytest's exit code for ``tests`` (its output swallowed); 3 on a time-out.
+    """Return pytest's exit code for ``tests`` in a child process (its output swallowed).
+
+    The child is forked from this process, so the imports and compiled kernels are
+    there already; a mutant that corrupts memory (an index past a compiled kernel's array:
+    `Plant.x` one size too long once aborted the whole re-check) or loops for ever ends the
+    child only, and counts as killed, as mutmut counts a crash or a time-out.
 
     :param tests: the test node ids to run.
-    :return: pytest's exit code (0: all passed, the mutant survived).
+    :return: pytest's exit code (0: all passed, the mutant survived); 3 on a time-out;
+        128 + the signal for a child that crashed.
     """
-    import pytest
-    signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(TIMEOUT)
-    try:
-        with contextlib.redirect_stdout(io.StringIO()), \
-                contextlib.redirect_stderr(io.StringIO()):
-            return int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
-    except _TimedOut:
-        return 3
-    finally:
-        signal.alarm(0)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: run the tests, never return into the caller's loop
+        code = 1
+        try:
+            import pytest
+            signal.signal(signal.SIGALRM, _alarm)
+            signal.alarm(TIMEOUT)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            with contextlib.redirect_stdout(io.StringIO()), \
+                    contextlib.redirect_stderr(io.StringIO()):
+                code = int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
+        except _TimedOut:
+            code = 3
+        except BaseException:  # (anything: the parent reads only the exit status)
+            code = 1
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    if os.WIFSIGNALED(status):
+        return 128 + os.WTERMSIG(status)
+    return os.WEXITSTATUS(status)
 
 
 class _Hits:

@@ -114,3 +114,25 @@ def test_parameter_loading_mutants_run_their_own_tests_only():
     for m in ('uam_core.plant.xǁPlantǁ__init____mutmut_2', 'uam_core.physical.x_f__mutmut_1',
               'uam_core.paramsx', 'stats', ''):
         assert not order.outside_own_tests('tests/test_plant.py::test_hover_holds', m)
+
+
+def test_a_recheck_child_that_crashes_or_fails_kills_the_mutant_and_spares_the_recheck(
+        tmp_path, monkeypatch):
+    """A mutant's tests run in a forked child: a crash there is a kill, not the re-check's end.
+
+    (A mutant that wrote past a compiled kernel's array once corrupted the heap and aborted
+    a whole shard of the re-check.)
+    """
+    spec = importlib.util.spec_from_file_location(
+        'mutation_recheck', ROOT / 'scripts' / 'mutation_recheck.py')
+    recheck = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recheck)
+    case = tmp_path / 'test_case.py'
+    case.write_text('import os\n\n\ndef test_passes():\n    pass\n\n\n'
+                    'def test_fails():\n    assert False\n\n\n'
+                    'def test_aborts():\n    os.abort()\n')
+    monkeypatch.chdir(tmp_path)
+    assert recheck._pytest([f'{case}::test_passes']) == 0
+    assert recheck._pytest([f'{case}::test_fails']) == 1
+    assert recheck._pytest([f'{case}::test_aborts']) == 128 + 6  # SIGABRT
+    assert recheck._pytest([f'{case}::test_passes']) == 0  # this process goes on
