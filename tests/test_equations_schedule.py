@@ -34,6 +34,27 @@ def test_trace_grows_and_keeps_every_row():
     assert len(tr.arrays()['t']) == 9 and Trace().n == 0
 
 
+def test_a_whole_row_is_the_row_of_every_column_named():
+    """append_all (the batch loop's) writes what append with every column named writes.
+
+    Each column gets its own value (a value in the wrong column, or a row that the
+    doubling of the buffer loses, would differ), across the growth of the buffer.
+    """
+    rng = np.random.default_rng(3)
+    named, whole = Trace(capacity=2), Trace(capacity=3)
+    for _ in range(7):
+        row = {k: rng.standard_normal(shape) for k, shape in Trace.COLUMNS.items()}
+        row['t'] = float(rng.standard_normal())
+        named.append(**row)
+        whole.append_all(*row.values())
+        assert whole.n == named.n
+    a, b = named.arrays(), whole.arrays()
+    assert list(Trace.COLUMNS) == list(a) == list(b)
+    for k in Trace.COLUMNS:
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)
+    assert len({float(b[k].ravel()[0]) for k in b}) == len(b)  # no two columns alike
+
+
 @pytest.mark.parametrize('law', ['stwca', 'implicit_stw', 'pid'])
 def test_the_trace_records_the_state_and_commands_of_each_tick(load, law):
     p = load(controller=law)

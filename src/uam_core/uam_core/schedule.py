@@ -100,6 +100,7 @@ class Trace:
     def __init__(self, capacity: int = 1024):
         self.n = 0
         self._cols = {k: np.zeros((capacity, *shape)) for k, shape in self.COLUMNS.items()}
+        self._in_order = list(self._cols.values())  # the columns in COLUMNS' order
 
     def reserve(self, rows: int) -> None:
         """Make room for ``rows`` rows in all (the rows kept are kept).
@@ -112,6 +113,7 @@ class Trace:
                 b = np.zeros((rows, *a.shape[1:]))
                 b[:cap] = a
                 self._cols[k] = b
+            self._in_order = list(self._cols.values())
 
     def append(self, **row) -> None:
         """Append one row: a value for some or all of :attr:`COLUMNS` (others stay 0)."""
@@ -121,6 +123,31 @@ class Trace:
         for k, value in row.items():
             self._cols[k][i] = value
         self.n += 1
+
+    def append_all(self, t, q, v, ee_pos, ee_rot, kappa_d, zeta_r, wrench_cmd, wrench, effort,
+                   rotor_speeds, gains) -> None:
+        """Append one row of every column, given in the order of :attr:`COLUMNS`.
+
+        What :meth:`append` does with all the columns named, without walking keywords: the
+        batch loop records a row at every tick, and the walk cost it about 1.5 us a row.
+        """
+        if self.n == len(self._in_order[0]):
+            self.reserve(2 * self.n)
+        i = self.n
+        c = self._in_order
+        c[0][i] = t
+        c[1][i] = q
+        c[2][i] = v
+        c[3][i] = ee_pos
+        c[4][i] = ee_rot
+        c[5][i] = kappa_d
+        c[6][i] = zeta_r
+        c[7][i] = wrench_cmd
+        c[8][i] = wrench
+        c[9][i] = effort
+        c[10][i] = rotor_speeds
+        c[11][i] = gains
+        self.n = i + 1
 
     def last(self, name: str) -> np.ndarray:
         """The newest sample of a column (a view).
@@ -206,9 +233,8 @@ class Simulation:
         pl = self.plant
         q8 = meas.q8()
         p_ee, R_ee = self.kin.ee_pose(q8)
-        self.trace.append(t=t, q=q8, v=meas.v8(), ee_pos=p_ee, ee_rot=R_ee, kappa_d=ref.kappa_d,
-                          zeta_r=ref.zeta, wrench_cmd=wrench_cmd, wrench=pl.wrench,
-                          effort=pl.effort, rotor_speeds=pl.speeds, gains=self._gains())
+        self.trace.append_all(t, q8, meas.v8(), p_ee, R_ee, ref.kappa_d, ref.zeta, wrench_cmd,
+                              pl.wrench, pl.effort, pl.speeds, self._gains())
 
     def _gains(self):
         if self.p['control.law'] not in STW_LAWS:  # stwca and implicit_stw adapt K1, K2
