@@ -13,7 +13,8 @@
 # hand mutations of tests/test_hand_mutations.py (which .ci/run only checks still apply).
 #
 # Environment: MUTATION_WORKDIR (scratch folder, default ${TMPDIR:-/tmp}/uam-mutation,
-# emptied first), MUTATION_JOBS (default 2), MUTATION_CODECS (codec files to mutate besides
+# emptied first: refused if it is /, $HOME, the repository, a folder in it or above it, or
+# a folder of other files than a run's), MUTATION_JOBS (default 2, at least 1), MUTATION_CODECS (codec files to mutate besides
 # uam_core, default: cdr.py and wire.py of uam_runtime if present, else of uam_tools),
 # MUTATION_REV (a git revision, e.g. HEAD: mutate that commit's code and tests instead of
 # the working tree's, which others may be editing), MUTATION_WRITE=1 (rewrite
@@ -28,7 +29,9 @@
 # mutmut's).
 #
 # A failed step says what failed in one line (mutmut's own message, the failing tests) and
-# exits non-zero; tests/MUTATION_SURVIVORS.md is rewritten only after a whole run.
+# exits non-zero; tests/MUTATION_SURVIVORS.md is rewritten only after a whole run. A bad
+# MUTATION_WORKDIR, MUTATION_JOBS, MUTATION_NICE or MUTATION_REV is refused before anything
+# is emptied. Ctrl-C or SIGTERM stops a re-check's shards too (exit 130).
 set -eo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -48,10 +51,37 @@ export PYTEST_DISABLE_PLUGIN_AUTOLOAD=1
 nice=${MUTATION_NICE:-19}
 
 work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
+# The folder is emptied (rm -rf) below: resolved first (a relative path, '..' or '//' would
+# otherwise slip past the checks), and never /, $HOME, the repository, a folder inside it
+# or one that holds it.
+work=$(realpath -m -- "$work")
+case $work in
+  /|"$HOME"|"$root"|"$root"/*|"${root%/*}") bad=1 ;;
+  *) case $root/ in "$work"/*) bad=1 ;; *) bad= ;; esac ;;
+esac
+if [ -n "$bad" ]; then
+  echo "mutation.sh: MUTATION_WORKDIR $work: must be a folder of its own outside the repository $root (it is emptied first)" >&2
+  exit 2
+fi
+# an existing folder is emptied only if it is one of ours (a run's setup.cfg), or empty
+if [ -d "$work" ] && [ -n "$(ls -A "$work" 2> /dev/null)" ] \
+    && ! grep -qs '^\[mutmut\]' "$work/setup.cfg"; then
+  echo "mutation.sh: MUTATION_WORKDIR $work: holds files that are not a mutation run's; give a new or empty folder (it is emptied first)" >&2
+  exit 2
+fi
 # mutmut's messages when a step before or during the mutants fails (mutmut 3.8's wording)
 mutmut_failures='Failed to run clean test|failed to collect stats|Failed to collect list of tests|Unable to force test failures|Stopping early|Stopping\.\.\.|Error|Exception'
 jobs=${MUTATION_JOBS:-2}
-case $work in /|"$root"|"$root"/*) echo "mutation.sh: MUTATION_WORKDIR must be outside the repository" >&2; exit 2 ;; esac
+case $jobs in
+  ''|*[!0-9]*|0*) echo "mutation.sh: MUTATION_JOBS $jobs: not a whole number of processes of at least 1" >&2; exit 2 ;;
+esac
+case $nice in
+  ''|*[!0-9-]*) echo "mutation.sh: MUTATION_NICE $nice: not a whole number (-20 to 19)" >&2; exit 2 ;;
+esac
+if [ -n "${MUTATION_REV:-}" ] && ! git rev-parse -q --verify "${MUTATION_REV}^{commit}" > /dev/null; then
+  echo "mutation.sh: MUTATION_REV $MUTATION_REV: no such commit in $root" >&2
+  exit 2
+fi
 # The fast unit tests: no node processes, no CLI subprocesses, none longer than a second
 # (test_reproduction's 12 s flights and the 5 s hover flights of test_plant run in
 # scripts/test.sh; here each surviving mutant would pay for them). The files' tests that
@@ -89,6 +119,15 @@ if [ "${MUTATION_RECHECK:-}" = 1 ]; then
   fast_tests "$root"
   rm -f mutants/rechecked*.json
   pids=()
+  # Ctrl-C or SIGTERM stops the shards too (background jobs of a script ignore SIGINT)
+  stop_shards() {
+    trap - INT TERM
+    [ ${#pids[@]} -eq 0 ] || kill -TERM "${pids[@]}" 2> /dev/null || true
+    wait
+    echo "mutation.sh: re-check stopped: tests/MUTATION_SURVIVORS.md left as it is" >&2
+    exit 130
+  }
+  trap stop_shards INT TERM
   for ((k = 0; k < jobs; k++)); do  # a part of the survivors on each core
     nice -n "$nice" "$root/.venv/bin/python" "$root/scripts/mutation_recheck.py" \
       --shard "$k/$jobs" -k "$select" $(for t in $tests; do echo "$root/$t"; done) &
@@ -96,6 +135,7 @@ if [ "${MUTATION_RECHECK:-}" = 1 ]; then
   done
   rrc=0
   for p in "${pids[@]}"; do wait "$p" || rrc=$?; done
+  trap - INT TERM
   if [ "$rrc" -ne 0 ]; then
     echo "mutation.sh: the re-check failed (exit $rrc, its line above): tests/MUTATION_SURVIVORS.md left as it is" >&2
     exit 2

@@ -13,13 +13,15 @@ mutmut switches it (``MUTANT_UNDER_TEST``, read by mutmut's trampolines at every
 the tests that call the mutated function (found as mutmut finds them; ``-k`` leaves out
 tests by name as the run's selection does, and scripts/mutation_order.py's rules those
 that the run left out for that mutant), the fastest first, and writes
-``mutants/rechecked.json``: {mutant: 'killed' | 'survived'} (with ``--shard K/N``, the
-K-th of N interleaved parts of the survivors, into ``rechecked-K.json``: N processes side
-by side), which scripts/mutation_report.py counts, as it goes. Prints a line per killed
-mutant and the totals.
+``mutants/rechecked.json``: {mutant: 'killed' | 'timed out' | 'survived'} (with
+``--shard K/N``, the K-th of N interleaved parts of the survivors, into
+``rechecked-K.json``: N processes side by side), which scripts/mutation_report.py
+counts, as it goes. Prints a line per mutant killed or timed out, and the totals.
 
-Exit status 0; 2 with one line if the run folder is missing or the tests cannot run (a test
-that fails unmutated is left out, named).
+Exit status 0; 2 with one line if the run folder is missing, the tests cannot run (a test
+that fails unmutated is left out, named) or a mutant's tests end in a way that says nothing
+of it (pytest interrupted or unable to run them, a child killed from outside); 130 on
+SIGINT or SIGTERM (the verdicts so far are kept).
 """
 
 from __future__ import annotations
@@ -32,59 +34,99 @@ import re
 import shutil
 import signal
 import sys
+import time
 from pathlib import Path
 
 UNDETECTED = ('survived', 'no tests', 'suspicious')
 
 
-class _TimedOut(Exception):
-    """A mutant ran longer than TIMEOUT."""
+class _Stopped(Exception):
+    """SIGINT or SIGTERM reached the re-check: its child is stopped, its results kept."""
 
 
-TIMEOUT = 120  # s for one mutant's run of the tests (a mutant may loop for ever)
+TIMEOUT = 120  # s of CPU time for one mutant's run of the tests (a mutant may loop for ever)
+WALL_TIMEOUT = 4 * TIMEOUT  # s of wall time, for a child that waits instead of computing
+# How a child ends that says its mutant was detected: pytest's "tests failed" (1), or a
+# crash of the interpreter (a mutant that writes past a compiled kernel's array).
+KILLED_BY = {'exit': (1,), 'signal': (signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS,
+                                      signal.SIGFPE, signal.SIGILL)}
 
 
-def _alarm(signum, frame):
-    raise _TimedOut()
+class RecheckError(RuntimeError):
+    """A child ended in a way that says nothing of its mutant (pytest could not run, OOM)."""
 
 
-def _pytest(tests: list[str]) -> int:
-    """Return pytest's exit code for ``tests`` in a child process (its output swallowed).
+def _child(tests: list[str]) -> None:
+    """Run ``tests`` in this forked child and end it with pytest's exit code."""
+    code = 4
+    try:
+        import resource
 
-    The child is forked from this process, so the imports and compiled kernels are
-    there already; a mutant that corrupts memory (an index past a compiled kernel's array:
-    `Plant.x` one size too long once aborted the whole re-check) or loops for ever ends the
-    child only, and counts as killed, as mutmut counts a crash or a time-out.
+        import pytest
+        # the default actions: SIGXCPU ends the child even inside a compiled call
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGXCPU, signal.SIGALRM):
+            signal.signal(sig, signal.SIG_DFL)
+        resource.setrlimit(resource.RLIMIT_CPU, (TIMEOUT, TIMEOUT + 5))
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        with contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):
+            code = int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
+    finally:
+        os._exit(code)
+
+
+def _pytest(tests: list[str]) -> str:
+    """Run ``tests`` in a child process; return 'killed', 'timed out' or 'survived'.
+
+    The child is forked from this process, so the imports and compiled kernels are there
+    already; a mutant that corrupts memory (`Plant.x` one size too long once aborted a
+    whole shard of the re-check through a compiled kernel) or loops for ever ends the
+    child only. Killed: some test failed, or the interpreter crashed. Timed out (counted
+    as detected, as mutmut counts it): more than TIMEOUT s of CPU time, or WALL_TIMEOUT
+    s of wall time.
 
     :param tests: the test node ids to run.
-    :return: pytest's exit code (0: all passed, the mutant survived); 3 on a time-out;
-        128 + the signal for a child that crashed.
+    :return: the verdict.
+    :raises RecheckError: the child ended otherwise (pytest interrupted or unable to run
+        the tests, a child killed from outside): a verdict would be a guess.
+    :raises _Stopped: on SIGINT or SIGTERM (the child is stopped first).
     """
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()
-    if pid == 0:  # the child: run the tests, never return into the caller's loop
-        code = 1
-        try:
-            import pytest
-            signal.signal(signal.SIGALRM, _alarm)
-            signal.alarm(TIMEOUT)
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 1)
-            os.dup2(devnull, 2)
-            with contextlib.redirect_stdout(io.StringIO()), \
-                    contextlib.redirect_stderr(io.StringIO()):
-                code = int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
-        except _TimedOut:
-            code = 3
-        except BaseException:  # (anything: the parent reads only the exit status)
-            code = 1
-        finally:
-            os._exit(code)
-    _, status = os.waitpid(pid, 0)
+    if pid == 0:
+        _child(tests)
+    deadline = time.monotonic() + WALL_TIMEOUT
+    try:
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return 'timed out'
+            time.sleep(0.002)
+    except BaseException:  # (Ctrl-C, SIGTERM: the child goes too)
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        raise
     if os.WIFSIGNALED(status):
-        return 128 + os.WTERMSIG(status)
-    return os.WEXITSTATUS(status)
+        sig = os.WTERMSIG(status)
+        if sig == signal.SIGXCPU:
+            return 'timed out'
+        if sig in KILLED_BY['signal']:
+            return 'killed'
+        raise RecheckError(f'the tests ended by signal {signal.Signals(sig).name}')
+    code = os.WEXITSTATUS(status)
+    if code == 0:
+        return 'survived'
+    if code in KILLED_BY['exit']:
+        return 'killed'
+    raise RecheckError(f'pytest exited {code} (not a test failure: interrupted, a usage '
+                       'error or no tests)')
 
 
 class _Hits:
@@ -152,7 +194,14 @@ def main(argv: list[str]) -> int:
     """
     shard, shards = 0, 1
     if argv[:1] == ['--shard']:  # K/N: the K-th of N interleaved parts of the survivors
-        shard, shards = (int(x) for x in argv[1].split('/'))
+        try:
+            shard, shards = (int(x) for x in argv[1].split('/'))
+            if not 0 <= shard < shards:
+                raise ValueError
+        except (IndexError, ValueError):
+            print(f'mutation_recheck: --shard {" ".join(argv[1:2])}: not K/N with 0 <= K < N',
+                  file=sys.stderr)
+            return 2
         argv = argv[2:]
     select = argv[:2] if argv[:1] == ['-k'] else []
     argv = argv[len(select):]
@@ -182,19 +231,33 @@ def main(argv: list[str]) -> int:
     durations = mutation_order._load(Path.cwd())
     verdict = {}
     out = Path('rechecked.json' if shards == 1 else f'rechecked-{shard}.json')
-    for name in survivors[shard::shards]:
-        calling = sorted((t for t in by_function.get(re.sub(r'__mutmut_\d+$', '', name), [])
-                          if not (mutation_order.cannot_kill(t, name)
-                                  or mutation_order.outside_own_tests(t, name))),
-                         key=lambda t: durations.get(t, float('inf')))
-        os.environ['MUTANT_UNDER_TEST'] = name
-        verdict[name] = 'killed' if calling and _pytest(calling) != 0 else 'survived'
-        if verdict[name] == 'killed':
-            print('   killed', name)
-        out.write_text(json.dumps(verdict, indent=1))  # as it goes: a stopped re-check counts
+
+    def on_signal(signum, frame):
+        raise _Stopped()
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        for name in survivors[shard::shards]:
+            calling = sorted((t for t in by_function.get(re.sub(r'__mutmut_\d+$', '', name),
+                                                         [])
+                              if not (mutation_order.cannot_kill(t, name)
+                                      or mutation_order.outside_own_tests(t, name))),
+                             key=lambda t: durations.get(t, float('inf')))
+            os.environ['MUTANT_UNDER_TEST'] = name
+            verdict[name] = _pytest(calling) if calling else 'survived'
+            if verdict[name] != 'survived':
+                print(f'   {verdict[name]}', name)
+            out.write_text(json.dumps(verdict, indent=1))  # as it goes: a stopped one counts
+    except RecheckError as exc:
+        print(f'mutation_recheck: {name}: {exc}; stopped (the verdicts so far are in {out})',
+              file=sys.stderr)
+        return 2
+    except _Stopped:
+        print(f'mutation_recheck: stopped by a signal (the verdicts so far are in {out})',
+              file=sys.stderr)
+        return 130
     os.environ['MUTANT_UNDER_TEST'] = ''
-    out.write_text(json.dumps(verdict, indent=1))
-    killed = sum(v == 'killed' for v in verdict.values())
+    killed = sum(v != 'survived' for v in verdict.values())
     print(f'mutation_recheck: {killed} of {len(verdict)} survivors killed by {" ".join(argv)}')
     return 0
 

@@ -148,7 +148,7 @@ def main(argv: list[str]) -> int:
     rechecked: dict = {}
     for recheck in sorted(Path('mutants').glob('rechecked*.json')):  # one, or a file a shard
         rechecked.update(json.loads(recheck.read_text()))
-    late = [n for n in survivors if rechecked.get(n) == 'killed']
+    late = [n for n in survivors if rechecked.get(n) in ('killed', 'timed out')]
     survivors = [n for n in survivors if n not in late]
     header, entries = read_list(listing)
     sources: dict = {}
@@ -170,7 +170,7 @@ def main(argv: list[str]) -> int:
               'tests written since (scripts/mutation_recheck.py); counted as killed below')
     detected = tested - len(survivors)
     print(f'score: {detected}/{tested} = {100.0 * detected / max(tested, 1):.1f}% '
-          'of all mutants detected')
+          'of the mutants tested detected')
     print(f'not detected: {len(survivors)} ({len(core)} in uam_core); listed as equivalent '
           f'in tests/MUTATION_SURVIVORS.md: {len(equivalent)}; '
           f"open: {sum(status[n] == 'open' for n in survivors)}")
@@ -181,7 +181,8 @@ def main(argv: list[str]) -> int:
              for c in json.loads(p.read_text())['exit_code_by_key'].values()]
     n_core = sum(c is not None for c in codes)  # the mutants tested (an interrupted run)
     if n_core < len(codes):
-        print(f'not tested (the run was interrupted): {len(codes) - n_core} of the '
+        print(f'not tested (a run of some mutants only, or one stopped before its end): '
+              f'{len(codes) - n_core} of the '
               f'{len(codes)} mutants of uam_core, {s["total"] - tested} in all')
     core_eq = [n for n in equivalent if n.startswith('uam_core.')]
     print(f'uam_core: {n_core - len(core)}/{n_core - len(core_eq)} = '

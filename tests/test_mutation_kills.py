@@ -966,3 +966,20 @@ def test_an_unknown_trajectory_is_a_value_error_naming_the_choices():
     with pytest.raises(ValueError, match='spiral') as err:
         trajectory_params({'trajectory': 'spiral'})
     assert all(kind in str(err.value) for kind in KINDS)
+
+
+def test_a_quaternion_at_a_pitch_of_90_degrees_decodes_to_plus_or_minus_half_pi():
+    """The clamp of euler_from_quat is reached by a unit quaternion, not only by bad input.
+
+    At a pitch of +-90 degrees, (0, +-sqrt(1/2), 0, sqrt(1/2)), 2 (w y - z x) rounds to
+    +-1.0000000000000002: without the clamp at +-1 the square root of a negative number
+    would raise.
+    """
+    from uam_core.signals import euler_from_quat
+
+    r = math.sqrt(0.5)
+    for sign in (1.0, -1.0):
+        assert 2.0 * (r * (sign * r)) == sign * 1.0000000000000002  # past +-1: the clamp acts
+        phi, theta, psi = euler_from_quat(0.0, sign * r, 0.0, r)
+        # (roll and yaw are not unique at gimbal lock: finite is all that holds)
+        assert theta == sign * math.pi / 2 and math.isfinite(phi) and math.isfinite(psi)

@@ -121,18 +121,34 @@ def test_a_recheck_child_that_crashes_or_fails_kills_the_mutant_and_spares_the_r
     """A mutant's tests run in a forked child: a crash there is a kill, not the re-check's end.
 
     (A mutant that wrote past a compiled kernel's array once corrupted the heap and aborted
-    a whole shard of the re-check.)
+    a whole shard of the re-check.) A failing test or a crash kills; a child over its CPU
+    time or its wall time is timed out; any other end (pytest finding no test, a child
+    killed from outside) is an error, never a kill.
     """
+    import pytest
+
     spec = importlib.util.spec_from_file_location(
         'mutation_recheck', ROOT / 'scripts' / 'mutation_recheck.py')
     recheck = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(recheck)
     case = tmp_path / 'test_case.py'
-    case.write_text('import os\n\n\ndef test_passes():\n    pass\n\n\n'
+    case.write_text('import os\nimport signal\nimport time\n\n\n'
+                    'def test_passes():\n    pass\n\n\n'
                     'def test_fails():\n    assert False\n\n\n'
-                    'def test_aborts():\n    os.abort()\n')
+                    'def test_aborts():\n    os.abort()\n\n\n'
+                    'def test_spins():\n    while True:\n        pass\n\n\n'
+                    'def test_sleeps():\n    time.sleep(60)\n\n\n'
+                    'def test_killed_from_outside():\n    os.kill(os.getpid(), signal.SIGKILL)\n')
     monkeypatch.chdir(tmp_path)
-    assert recheck._pytest([f'{case}::test_passes']) == 0
-    assert recheck._pytest([f'{case}::test_fails']) == 1
-    assert recheck._pytest([f'{case}::test_aborts']) == 128 + 6  # SIGABRT
-    assert recheck._pytest([f'{case}::test_passes']) == 0  # this process goes on
+    assert recheck._pytest([f'{case}::test_passes']) == 'survived'
+    assert recheck._pytest([f'{case}::test_fails']) == 'killed'
+    assert recheck._pytest([f'{case}::test_aborts']) == 'killed'  # SIGABRT
+    monkeypatch.setattr(recheck, 'TIMEOUT', 1)  # s of CPU time
+    assert recheck._pytest([f'{case}::test_spins']) == 'timed out'
+    monkeypatch.setattr(recheck, 'WALL_TIMEOUT', 1.0)
+    assert recheck._pytest([f'{case}::test_sleeps']) == 'timed out'
+    with pytest.raises(recheck.RecheckError, match='SIGKILL'):
+        recheck._pytest([f'{case}::test_killed_from_outside'])
+    with pytest.raises(recheck.RecheckError, match='exited 4'):  # no such test: usage
+        recheck._pytest([f'{case}::test_none'])
+    assert recheck._pytest([f'{case}::test_passes']) == 'survived'  # this process goes on
