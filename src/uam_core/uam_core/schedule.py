@@ -130,6 +130,19 @@ class Trace:
 
         What :meth:`append` does with all the columns named, without walking keywords: the
         batch loop records a row at every tick, and the walk cost it about 1.5 us a row.
+
+        :param t: the tick's time [s].
+        :param q: the generalized coordinates (8,) [m, rad].
+        :param v: the generalized velocities (8,) [m/s, rad/s].
+        :param ee_pos: the end effector's position (3,) [m], world frame.
+        :param ee_rot: its rotation matrix (3, 3).
+        :param kappa_d: the desired end-effector pose (6,) [m, rad].
+        :param zeta_r: CLIK's reference [x y z psi q1 q2] (6,) [m, rad].
+        :param wrench_cmd: the commanded wrench U1..U4 (4,) [N, N m].
+        :param wrench: the wrench applied (4,) [N, N m].
+        :param effort: the joint torques applied (2,) [N m].
+        :param rotor_speeds: the rotor speeds (4,) [rad/s].
+        :param gains: K1, K2 of each super-twisting loop (12,).
         """
         if self.n == len(self._in_order[0]):
             self.reserve(2 * self.n)
