@@ -14,8 +14,9 @@
 #
 # Environment: MUTATION_WORKDIR (scratch folder, default ${TMPDIR:-/tmp}/uam-mutation,
 # emptied first: refused if it is /, $HOME, the repository, a folder in it or above it, or
-# a folder of other files than a run's), MUTATION_JOBS (default 2, at least 1), MUTATION_CODECS (codec files to mutate besides
-# uam_core, default: cdr.py and wire.py of uam_runtime if present, else of uam_tools),
+# a folder of other files than a run's), MUTATION_JOBS (default 2, at least 1),
+# MUTATION_CODECS (codec files to mutate besides uam_core, default: cdr.py and wire.py of
+# uam_runtime if present, else of uam_tools),
 # MUTATION_REV (a git revision, e.g. HEAD: mutate that commit's code and tests instead of
 # the working tree's, which others may be editing), MUTATION_WRITE=1 (rewrite
 # tests/MUTATION_SURVIVORS.md: this run's survivors under the reasons of the entries they
@@ -56,8 +57,8 @@ work=${MUTATION_WORKDIR:-${TMPDIR:-/tmp}/uam-mutation}
 # or one that holds it.
 work=$(realpath -m -- "$work")
 case $work in
-  /|"$HOME"|"$root"|"$root"/*|"${root%/*}") bad=1 ;;
-  *) case $root/ in "$work"/*) bad=1 ;; *) bad= ;; esac ;;
+  /|"$HOME"|"$root"|"$root"/*) bad=1 ;;
+  *) case $root/ in "$work"/*) bad=1 ;; *) bad= ;; esac ;;  # a folder above the repository
 esac
 if [ -n "$bad" ]; then
   echo "mutation.sh: MUTATION_WORKDIR $work: must be a folder of its own outside the repository $root (it is emptied first)" >&2
@@ -91,7 +92,8 @@ fast_tests() {
   tests=
   for t in tests/test_equations_*.py tests/test_control.py tests/test_kinematics.py \
            tests/test_plant.py tests/test_params.py tests/test_param_readers.py tests/test_cdr.py \
-           tests/test_contracts.py tests/test_error_split.py tests/test_tf.py tests/test_urdf.py tests/test_disturbance.py \
+           tests/test_contracts.py tests/test_error_split.py tests/test_tf.py tests/test_urdf.py \
+           tests/test_disturbance.py \
            tests/test_control_switches.py tests/test_debug.py tests/test_trajectories.py \
            tests/test_implicit_stw.py tests/test_typed_params.py tests/test_payload_pickup.py \
            tests/test_kernels.py tests/test_mutation_kills.py; do

@@ -67,12 +67,10 @@ def _child(tests: list[str]) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGXCPU, signal.SIGALRM):
             signal.signal(sig, signal.SIG_DFL)
         resource.setrlimit(resource.RLIMIT_CPU, (TIMEOUT, TIMEOUT + 5))
-        devnull = os.open(os.devnull, os.O_WRONLY)
+        devnull = os.open(os.devnull, os.O_WRONLY)  # (the compiled code's output too)
         os.dup2(devnull, 1)
         os.dup2(devnull, 2)
-        with contextlib.redirect_stdout(io.StringIO()), \
-                contextlib.redirect_stderr(io.StringIO()):
-            code = int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
+        code = int(pytest.main(['-x', '-q', '-p', 'no:cacheprovider', *tests]))
     finally:
         os._exit(code)
 
@@ -247,7 +245,11 @@ def main(argv: list[str]) -> int:
             verdict[name] = _pytest(calling) if calling else 'survived'
             if verdict[name] != 'survived':
                 print(f'   {verdict[name]}', name)
-            out.write_text(json.dumps(verdict, indent=1))  # as it goes: a stopped one counts
+            # as it goes (a stopped re-check counts), whole or not at all: a signal may
+            # come in the middle of the write
+            part = out.with_suffix('.part')
+            part.write_text(json.dumps(verdict, indent=1))
+            os.replace(part, out)
     except RecheckError as exc:
         print(f'mutation_recheck: {name}: {exc}; stopped (the verdicts so far are in {out})',
               file=sys.stderr)

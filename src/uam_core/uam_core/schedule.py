@@ -148,6 +148,7 @@ class Trace:
             self.reserve(2 * self.n)
         i = self.n
         c = self._in_order
+        # (one line a column, not a loop over zip(c, row): the loop cost 0.6 us more a row)
         c[0][i] = t
         c[1][i] = q
         c[2][i] = v
