@@ -22,9 +22,9 @@ from uam_tools import bag, graph  # noqa: E402
 
 from test_graph import CONFIG, _rclpy_context  # noqa: E402
 
-DURATION = 10.0  # s: the intruder is discovered during the run (in 0.5-2 s), not before it;
-# a composed run flies 10 s in about 3 s of wall time (6 s was too short: the fresh-clone
-# CI of 2026-12-25 saw a run end before the intruder answered a clock)
+DURATION = 30.0  # s: the intruder is discovered during the run (in 0.5-2 s, more on a loaded
+# machine), not before it; a composed run flies 10 s in 2-3 s of wall time, and fresh-clone
+# CIs of 2026-12-25 saw runs of 6 s and of 10 s end before the intruder answered a clock
 # An isolated run flies several times slower than a composed one (a DDS hop per message):
 # 4 s of it last longer in wall time than the composed 10 s, and discovery is all its test
 # needs of the length (its assertions are of the intruder being named, not of the flight).
