@@ -228,7 +228,10 @@ TOPICS = {
 NEW_LAMBDA = 14.0
 # Long enough for the parameter calls to land while it runs (composed, a 3 s run was over
 # in about a second).
-LIVE_DURATION = 12.0
+# s: long enough for the ten service calls made during it (each a new client, discovered
+# afresh); the fresh-clone CI of 2026-12-25 03:24 saw a 12 s run (3-4 s of wall time
+# composed) end before /quad_controller answered set_parameters
+LIVE_DURATION = 40.0
 
 
 @pytest.fixture(scope='module')
