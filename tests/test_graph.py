@@ -226,11 +226,10 @@ TOPICS = {
     '/uam/diagnostics': ('diagnostic_msgs.msg', 'DiagnosticArray'),
 }
 NEW_LAMBDA = 14.0
-# Long enough for the parameter calls to land while it runs (composed, a 3 s run was over
-# in about a second).
-# s: long enough for the ten service calls made during it (each a new client, discovered
-# afresh); the fresh-clone CI of 2026-12-25 03:24 saw a 12 s run (3-4 s of wall time
-# composed) end before /quad_controller answered set_parameters
+# s: long enough for the ten service calls made while it runs (each a new client,
+# discovered afresh). Composed, a 3 s run was over in about a second, and the fresh-clone
+# CI of 2026-12-25 03:24 saw a 12 s run (3-4 s of wall time) end before /quad_controller
+# answered set_parameters.
 LIVE_DURATION = 40.0
 
 
